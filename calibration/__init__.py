@@ -1,0 +1,1 @@
+"""robocosim calibration package."""

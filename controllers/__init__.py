@@ -1,0 +1,1 @@
+"""robocosim controllers package."""

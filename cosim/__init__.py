@@ -1,0 +1,1 @@
+"""robocosim cosim package."""

@@ -1,0 +1,1 @@
+"""robocosim fmus package."""
