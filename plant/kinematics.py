@@ -1,0 +1,181 @@
+"""Forward kinematics, geometric Jacobian and POE, as CasADi functions of the joint angles *and*
+the kinematic parameters (so calibration can differentiate with respect to both).
+
+Parameters are the packed vector of :meth:`plant.robot.Robot.kinematic_parameters` (length
+``5n + 12``). One joint transform serves standard DH and Hayati's modified DH::
+
+    T_i = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i) Ry(beta_i)
+
+Poses are 4x4 in the world frame: ``T(q) = base * T_1 ... T_n * tool``. The geometric Jacobian
+is taken at the tool point, rows ``[linear velocity (3); angular velocity (3)]`` in the world frame.
+
+POE (space frame): ``T(q) = exp([xi_1] q_1) ... exp([xi_n] q_n) M``, ``xi_i = [omega_i; v_i]``.
+The exponential is the general one for a twist whose ``omega`` is not unit length (needed by the
+minimal POE error model of seed 001, which never normalises twists).
+
+Functions are built once per joint count and cached.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from plant.robot import Robot, n_kinematic_parameters
+
+
+def _rot_x(angle: ca.SX) -> ca.SX:
+    c, s = ca.cos(angle), ca.sin(angle)
+    return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+
+
+def _rot_y(angle: ca.SX) -> ca.SX:
+    c, s = ca.cos(angle), ca.sin(angle)
+    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+
+
+def _rot_z(angle: ca.SX) -> ca.SX:
+    c, s = ca.cos(angle), ca.sin(angle)
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def homogeneous(R: ca.SX, p: ca.SX) -> ca.SX:
+    """4x4 transform from a 3x3 rotation and a 3-vector."""
+    return ca.vertcat(ca.horzcat(R, p), ca.horzcat(0, 0, 0, 1))
+
+
+def frame_transform(v: ca.SX) -> ca.SX:
+    """``[x, y, z, roll, pitch, yaw]`` to a 4x4 transform (``R = Rz(yaw) Ry(pitch) Rx(roll)``)."""
+    R = _rot_z(v[5]) @ _rot_y(v[4]) @ _rot_x(v[3])
+    return homogeneous(R, v[0:3])
+
+
+def joint_transform(q: ca.SX, theta_offset: ca.SX, d: ca.SX, a: ca.SX, alpha: ca.SX,
+                    beta: ca.SX) -> ca.SX:
+    """``Rz(q + theta_offset) Tz(d) Tx(a) Rx(alpha) Ry(beta)`` as a 4x4 transform."""
+    Rz = _rot_z(q + theta_offset)
+    R = Rz @ _rot_x(alpha) @ _rot_y(beta)
+    p = Rz @ ca.vertcat(a, 0, d)
+    return homogeneous(R, p)
+
+
+def split_kinematic_parameters(p_kin: ca.SX, n: int) -> tuple[list[ca.SX], ca.SX, ca.SX]:
+    """Packed vector to (per-joint 5-vectors, base 6-vector, tool 6-vector)."""
+    joints = [p_kin[5 * i : 5 * i + 5] for i in range(n)]
+    return joints, p_kin[5 * n : 5 * n + 6], p_kin[5 * n + 6 : 5 * n + 12]
+
+
+def chain_frames(q: ca.SX, p_kin: ca.SX, n: int) -> list[ca.SX]:
+    """World transforms ``[base, base*T_1, ..., base*T_1...T_n, ... * tool]`` (n + 2 entries)."""
+    joints, base, tool = split_kinematic_parameters(p_kin, n)
+    frames = [frame_transform(base)]
+    for i in range(n):
+        frames.append(frames[-1] @ joint_transform(q[i], *[joints[i][k] for k in range(5)]))
+    frames.append(frames[-1] @ frame_transform(tool))
+    return frames
+
+
+def _symbols(n: int) -> tuple[ca.SX, ca.SX]:
+    return ca.SX.sym("q", n), ca.SX.sym("p_kin", n_kinematic_parameters(n))
+
+
+@cache
+def fk_function(n: int) -> ca.Function:
+    """``fk(q, p_kin) -> T`` (4x4 tool pose in the world frame)."""
+    q, p = _symbols(n)
+    return ca.Function("fk", [q, p], [chain_frames(q, p, n)[-1]], ["q", "p_kin"], ["T"])
+
+
+@cache
+def position_function(n: int) -> ca.Function:
+    """``tool_position(q, p_kin) -> p`` (3, world frame)."""
+    q, p = _symbols(n)
+    T = chain_frames(q, p, n)[-1]
+    return ca.Function("tool_position", [q, p], [T[0:3, 3]], ["q", "p_kin"], ["p"])
+
+
+def geometric_jacobian(q: ca.SX, p_kin: ca.SX, n: int) -> ca.SX:
+    """6xn geometric Jacobian at the tool point, world frame, rows [linear; angular]."""
+    frames = chain_frames(q, p_kin, n)
+    p_tool = frames[-1][0:3, 3]
+    cols = []
+    for i in range(n):
+        z = frames[i][0:3, 2]
+        o = frames[i][0:3, 3]
+        cols.append(ca.vertcat(ca.cross(z, p_tool - o), z))
+    return ca.horzcat(*cols)
+
+
+@cache
+def jacobian_function(n: int) -> ca.Function:
+    """``jacobian(q, p_kin) -> J`` (6xn geometric Jacobian at the tool point)."""
+    q, p = _symbols(n)
+    return ca.Function("jacobian", [q, p], [geometric_jacobian(q, p, n)], ["q", "p_kin"], ["J"])
+
+
+@cache
+def frames_function(n: int) -> ca.Function:
+    """``frames(q, p_kin) -> (T_0, ..., T_n, T_tool)``: every frame of the chain in the world."""
+    q, p = _symbols(n)
+    frames = chain_frames(q, p, n)
+    names = [f"T{i}" for i in range(n + 1)] + ["T_tool"]
+    return ca.Function("frames", [q, p], frames, ["q", "p_kin"], names)
+
+
+# --------------------------------------------------------------------------- POE
+
+def _skew(w: ca.SX) -> ca.SX:
+    return ca.vertcat(
+        ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]), ca.horzcat(-w[1], w[0], 0)
+    )
+
+
+def twist_exponential(twist: ca.SX, theta: ca.SX) -> ca.SX:
+    """``exp([xi] theta)`` for ``xi = [omega; v]``, omega of any length (series near zero)."""
+    w = twist[0:3] * theta
+    v = twist[3:6] * theta
+    phi2 = ca.dot(w, w)
+    small = phi2 < 1e-10
+    phi = ca.sqrt(ca.if_else(small, 1.0, phi2))
+    phi2_safe = ca.if_else(small, 1.0, phi2)
+    s1 = ca.if_else(small, 1 - phi2 / 6, ca.sin(phi) / phi)
+    s2 = ca.if_else(small, 0.5 - phi2 / 24, (1 - ca.cos(phi)) / phi2_safe)
+    s3 = ca.if_else(small, 1.0 / 6 - phi2 / 120, (phi - ca.sin(phi)) / (phi2_safe * phi))
+    W = _skew(w)
+    W2 = W @ W
+    R = ca.SX.eye(3) + s1 * W + s2 * W2
+    V = ca.SX.eye(3) + s2 * W + s3 * W2
+    return homogeneous(R, V @ v)
+
+
+@cache
+def poe_fk_function(n: int) -> ca.Function:
+    """``poe_fk(q, twists, home) -> T``; twists ``6n`` (joint-major ``[omega; v]``), home 16
+    (the 4x4 home pose flattened column-major, i.e. ``M.flatten(order="F")``)."""
+    q = ca.SX.sym("q", n)
+    twists = ca.SX.sym("twists", 6 * n)
+    home = ca.SX.sym("home", 16)
+    T = ca.SX.eye(4)
+    for i in range(n):
+        T = T @ twist_exponential(twists[6 * i : 6 * i + 6], q[i])
+    T = T @ ca.reshape(home, 4, 4)
+    return ca.Function("poe_fk", [q, twists, home], [T], ["q", "twists", "home"], ["T"])
+
+
+def dh_to_poe(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """Space-frame twists ``(n, 6)`` and home pose ``(4, 4)`` of the same robot as its DH model.
+
+    At ``q = 0`` joint ``i`` turns about the z axis of frame ``i-1``: ``omega_i = z_{i-1}``,
+    ``v_i = -omega_i x o_{i-1}``; the home pose is the tool pose at ``q = 0``.
+    """
+    n = robot.n
+    frames = frames_function(n)(np.zeros(n), robot.kinematic_parameters())
+    frames = [np.array(T) for T in frames]
+    twists = np.zeros((n, 6))
+    for i in range(n):
+        omega = frames[i][:3, 2]
+        twists[i, :3] = omega
+        twists[i, 3:] = -np.cross(omega, frames[i][:3, 3])
+    return twists, frames[-1]
