@@ -1,0 +1,399 @@
+"""Iterative optimal impedance controller (IOIC), the outer loop of seed 002 (eqs. 1-10).
+
+Per task-space axis the controller feeds back ``X = [e (m), ė (m/s), f (N)]`` and outputs the
+error acceleration ``u_e = ë`` [m/s²] that the impedance trajectory follows (held by the caller
+until the next communication point). Axes are independent (three by default).
+
+It is a sampled, step-wise object, driven at communication points as an FMU would drive it:
+
+1. ``LEARNING`` for ``n_intervals`` intervals of ``interval`` seconds: ``u_e = −K₀X + v_e(t)``
+   (behaviour policy, eq. 8), rows δ_xx, I_xx, I_xu collected ZOH-consistently
+   (:mod:`controllers.ioic_data`).
+2. ``ITERATE``: rank condition checked, data-driven policy iteration (eq. 9,
+   :mod:`controllers.policy_iteration`), at most ``iterations_per_step`` iterations per call
+   (default: all at once, so this phase lasts no communication step); ``u_e = −K₀X`` meanwhile.
+3. ``BLENDING`` over ``T_s`` seconds from ``K₀`` to the learned gain (eq. 10,
+   :mod:`controllers.blend`); ``u_e = −K(t)X``.
+4. ``CONVERGED``: ``u_e = −K*X``.
+
+:meth:`IoicController.get_state` / :meth:`set_state` capture everything (buffers, indices, phase,
+blend start, exploration tones, iteration history) as plain numpy arrays and numbers, so an FMU's
+state get/set/serialise is exact. The controller is model-free: the human constants in
+:class:`AxisParameters` are the nominal model used only to check ``K₀`` and for reports.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+from controllers import lqr
+from controllers.blend import BlendEvaluator, blend
+from controllers.ioic_data import Exploration, ExplorationParameters, IntervalCollector
+from controllers.ioic_model import (
+    gain_from_impedance,
+    impedance_from_gain,
+    outer_loop_matrices,
+)
+from controllers.policy_iteration import IterationStep, PolicyIteration, check_rank
+
+__all__ = [
+    "AxisParameters",
+    "blend",
+    "ExplorationParameters",
+    "IoicController",
+    "IoicParameters",
+    "Phase",
+    "gain_from_impedance",
+    "impedance_from_gain",
+    "outer_loop_matrices",
+]
+
+
+def _frozen_array(value, shape: tuple[int, ...], name: str) -> np.ndarray:
+    a = np.array(value, dtype=float)
+    if a.shape != shape:
+        raise ValueError(f"IOIC parameter {name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"IOIC parameter {name} contains NaN or infinite entries")
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class AxisParameters:
+    """One task-space axis: nominal human (eq. 2), cost (eq. 6) and initial gain (eq. 8).
+
+    Defaults (the HRI scenario's outer loop): a human with time constant ``K_h = 0.2 s``,
+    ``K_f = 1`` and arm stiffness ``K_c = 500 N/m`` (the ranges of Modares et al. 2016 and the HRI
+    literature: K_h 0.1-1 s, K_c 100-1000 N/m); ``Q = diag(100, 1, 0.1)`` on ``[e, ė, f]``
+    (tracking error in m, its rate, human force in N: effort dominates) and ``R = 0.1`` on ``ë``.
+    The optimal impedance of these is ``M_d ≈ 2.09 kg, B_d ≈ 48.2 N·s/m, K_d ≈ 545 N/m``
+    (K* ≈ [261.3, 23.08, 0.4793]). ``K₀`` is the impedance ``M_d = 5 kg, B_d = 50 N·s/m,
+    K_d = 200 N/m`` (K₀ = [40, 10, 0.2]), stabilising with closed-loop poles −1.35 ± 7.42j, −12.3.
+    """
+
+    K_h: float = 0.2
+    K_f: float = 1.0
+    K_c: float = 500.0
+    Q: np.ndarray = field(default_factory=lambda: np.diag([100.0, 1.0, 0.1]))
+    R: float = 0.1
+    K0: np.ndarray = field(default_factory=lambda: gain_from_impedance(5.0, 50.0, 200.0))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "Q", _frozen_array(self.Q, (3, 3), "Q"))
+        object.__setattr__(self, "K0", _frozen_array(np.ravel(self.K0), (3,), "K0"))
+        object.__setattr__(self, "R", float(self.R))
+        A, B = outer_loop_matrices(self.K_h, self.K_f, self.K_c)
+        lqr.check_weights(self.Q, np.array([[self.R]]))
+        lqr.check_stabilising_gain(A, B, self.K0.reshape(1, 3), "K0")
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """Nominal outer-loop ``(A, B)`` of this axis (from :mod:`plant.human`)."""
+        return outer_loop_matrices(self.K_h, self.K_f, self.K_c)
+
+    def optimal_gain(self) -> np.ndarray:
+        """python-control's K* (shape (3,)) for the nominal model."""
+        A, B = self.matrices()
+        K, _, _ = lqr.lqr_reference(A, B, self.Q, np.array([[self.R]]))
+        return K.ravel()
+
+
+@dataclass(frozen=True, eq=False)
+class IoicParameters:
+    """All IOIC settings; the single place for the HRI scenario's outer-loop defaults.
+
+    ``interval`` [s] × ``n_intervals`` is the learning window (default 0.1 s × 40 = 4 s, 9 needed
+    for the rank condition); ``exploration`` the sum of sinusoids (default 1 m/s² peak, 8 tones in
+    0.5-10 rad/s); ``T_s`` [s] the blend duration; ``tol`` the relative stop criterion
+    ``‖P_k − P_{k−1}‖_F <= tol ‖P_k‖_F``; ``integration`` "zoh" (default) or "naive" (comparison
+    only, biased; see :mod:`controllers.ioic_data`).
+    """
+
+    axes: tuple[AxisParameters, ...] = (AxisParameters(), AxisParameters(), AxisParameters())
+    interval: float = 0.1
+    n_intervals: int = 40
+    exploration: ExplorationParameters = ExplorationParameters()
+    T_s: float = 1.0
+    tol: float = 1e-10
+    max_iter: int = 30
+    iterations_per_step: int = 30
+    integration: str = "zoh"
+    rank_rtol: float = 1e-9
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "axes", tuple(self.axes))
+        checks = (
+            ("axes", len(self.axes) >= 1, "at least one AxisParameters"),
+            ("interval", self.interval > 0, "a positive duration in s"),
+            (
+                "n_intervals",
+                int(self.n_intervals) == self.n_intervals and self.n_intervals >= 9,
+                "an integer >= 9 (p(p+1)/2 + p·r, the rank condition)",
+            ),
+            ("T_s", self.T_s > 0, "a positive blend duration in s"),
+            ("tol", self.tol > 0, "a positive relative tolerance"),
+            ("max_iter", self.max_iter >= 2, "an integer >= 2"),
+            ("iterations_per_step", self.iterations_per_step >= 1, "an integer >= 1"),
+            ("integration", self.integration in ("zoh", "naive"), "'zoh' or 'naive'"),
+        )
+        for name, ok, expected in checks:
+            if not ok:
+                raise ValueError(
+                    f"IOIC parameter {name} = {getattr(self, name)!r}: expected {expected}"
+                )
+
+    @classmethod
+    def default(cls, n_axes: int = 3, **overrides) -> IoicParameters:
+        """Defaults with ``n_axes`` identical axes; keyword overrides for the other fields."""
+        return cls(axes=tuple(AxisParameters() for _ in range(n_axes)), **overrides)
+
+    @property
+    def n_axes(self) -> int:
+        return len(self.axes)
+
+    @property
+    def K0(self) -> np.ndarray:
+        """Initial gains, shape (n_axes, 3)."""
+        return np.array([a.K0 for a in self.axes])
+
+
+class Phase(IntEnum):
+    LEARNING = 0
+    ITERATE = 1
+    BLENDING = 2
+    CONVERGED = 3
+
+
+class IoicController:
+    """The sampled IOIC for ``params.n_axes`` axes; see the module docstring for the phases."""
+
+    def __init__(self, params: IoicParameters | None = None) -> None:
+        self.params = params or IoicParameters()
+        n = self.params.n_axes
+        self._exploration = Exploration(self.params.exploration, n)
+        self._collector = IntervalCollector(n, self.params.n_intervals, self.params.integration)
+        self._blend = BlendEvaluator(3 * n)
+        self._pis: list[PolicyIteration] = []
+        self.phase = Phase.LEARNING
+        self.t_prev = float("nan")
+        self.t_interval_start = float("nan")
+        self.T0 = float("nan")
+        self.X_prev = np.zeros((n, 3))
+        self.u_prev = np.zeros(n)
+        self.K_old = self.params.K0.copy()
+        self.K_new = self.params.K0.copy()
+        self.gain = self.params.K0.copy()  # K(t) used at the last step, (n_axes, 3)
+        self.gain_rate = np.zeros((n, 3))  # dK/dt at the last step, 1/s
+
+    # ---------------------------------------------------------------- stepping
+    def _check_sample(self, t: float, X) -> np.ndarray:
+        n = self.params.n_axes
+        X = np.asarray(X, dtype=float)
+        if X.size != 3 * n:
+            raise ValueError(
+                f"IOIC at t = {t} s: X must hold [e, ė, f] for {n} axes (shape ({n}, 3)), "
+                f"got shape {X.shape}"
+            )
+        X = X.reshape(n, 3)
+        if not np.all(np.isfinite(X)):
+            bad = sorted({int(i) for i in np.argwhere(~np.isfinite(X))[:, 0]})
+            raise ValueError(f"IOIC at t = {t} s: X has NaN/inf on axis {bad}")
+        return X
+
+    def step(self, t: float, X) -> np.ndarray:
+        """Take the sample ``X`` (n_axes, 3) at time ``t`` [s]; return ``u_e`` (n_axes,) [m/s²].
+
+        ``u_e`` is to be held until the next call. Time must increase; a repeated call at the
+        same ``t`` with the same sample returns the same output.
+        """
+        t = float(t)
+        X = self._check_sample(t, X)
+        first = np.isnan(self.t_prev)
+        if not first:
+            h = t - self.t_prev
+            if h < 0 or (h == 0 and not np.array_equal(X, self.X_prev)):
+                raise ValueError(
+                    f"IOIC: time must increase between samples; got t = {t} s after "
+                    f"t = {self.t_prev} s"
+                )
+            if h == 0:
+                return self.u_prev.copy()
+        u = self._learning_step(t, X, first) if self.phase == Phase.LEARNING else None
+        if self.phase == Phase.ITERATE:
+            self._iterate(t)
+        if u is None or self.phase != Phase.LEARNING:
+            u = self._feedback(t, X)
+        self.t_prev, self.X_prev, self.u_prev = t, X.copy(), u
+        return u.copy()
+
+    def _learning_step(self, t: float, X: np.ndarray, first: bool) -> np.ndarray:
+        p = self.params
+        self.gain = p.K0.copy()
+        self.gain_rate[:] = 0.0
+        u = -np.sum(p.K0 * X, axis=1) + self._exploration(t)
+        if first:
+            self._collector.start(X)
+            self.t_interval_start = t
+            return u
+        self._collector.add_step(self.X_prev, X, self.u_prev, u, t - self.t_prev)
+        if t - self.t_interval_start >= p.interval - 1e-9 * max(1.0, abs(t)):
+            self._collector.close_interval(X)
+            self.t_interval_start = t
+            if self._collector.full:
+                self._start_iteration(t)
+        return u
+
+    def _start_iteration(self, t: float) -> None:
+        p = self.params
+        self._pis = []
+        for i, ax in enumerate(p.axes):
+            dxx, Ixx, Ixu = self._collector.rows(i)
+            check_rank(
+                Ixx, Ixu, p.rank_rtol, where=f"IOIC axis {i}, learning window ending t = {t} s"
+            )
+            self._pis.append(
+                PolicyIteration(
+                    dxx,
+                    Ixx,
+                    Ixu,
+                    ax.Q,
+                    np.array([[ax.R]]),
+                    ax.K0.reshape(1, 3),
+                    tol=p.tol,
+                    max_iter=p.max_iter,
+                )
+            )
+        self.phase = Phase.ITERATE
+
+    def _iterate(self, t: float) -> None:
+        for _ in range(self.params.iterations_per_step):
+            pending = [pi for pi in self._pis if not pi.done]
+            if not pending:
+                break
+            for pi in pending:
+                pi.step()
+        if all(pi.done for pi in self._pis):
+            for i, pi in enumerate(self._pis):
+                if not pi.converged:
+                    raise RuntimeError(
+                        f"IOIC axis {i}: policy iteration did not converge to tol = "
+                        f"{self.params.tol} in {self.params.max_iter} iterations (t = {t} s, last "
+                        f"‖ΔP‖/‖P‖ = {pi.history[-1].rel_change:.3g}); raise max_iter or tol, or "
+                        "excite more"
+                    )
+            self.K_new = np.array([pi.K.ravel() for pi in self._pis])
+            self.T0 = t
+            self.phase = Phase.BLENDING
+
+    def _feedback(self, t: float, X: np.ndarray) -> np.ndarray:
+        n = self.params.n_axes
+        if self.phase == Phase.ITERATE:
+            K, Kdot = self.K_old.copy(), np.zeros((n, 3))
+        else:
+            Kc, Kdc = self._blend(self.K_old, self.K_new, t, self.T0, self.params.T_s)
+            K, Kdot = Kc.reshape(n, 3).copy(), Kdc.reshape(n, 3).copy()
+            if self.phase == Phase.BLENDING and t >= self.T0 + self.params.T_s:
+                self.phase = Phase.CONVERGED
+        self.gain, self.gain_rate = K, Kdot
+        return -np.sum(K * X, axis=1)
+
+    # ---------------------------------------------------------------- outputs
+    def impedance(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Current ``(M_d [kg], B_d [N·s/m], K_d [N/m])`` per axis from the gain in use."""
+        return impedance_from_gain(self.gain)
+
+    @property
+    def learned_gain(self) -> np.ndarray | None:
+        """The learned gains (n_axes, 3) once the iteration has finished, else None."""
+        return self.K_new.copy() if self.phase >= Phase.BLENDING else None
+
+    def learning_data(self, axis: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows ``(δ_xx (l, 9), I_xx (l, 9), I_xu (l, 3))`` of one axis collected so far."""
+        return self._collector.rows(axis)
+
+    def history(self, axis: int) -> list[IterationStep]:
+        """Iteration history of one axis (empty before the ITERATE phase)."""
+        return list(self._pis[axis].history) if self._pis else []
+
+    def report(self, axis: int, x0=None) -> lqr.GainReport:
+        """Learned gain of ``axis`` against python-control's optimum for the nominal human model."""
+        if self.learned_gain is None:
+            raise RuntimeError(f"IOIC axis {axis}: no learned gain yet (phase {self.phase.name})")
+        ax = self.params.axes[axis]
+        A, B = ax.matrices()
+        return lqr.learned_gain_report(A, B, ax.Q, np.array([[ax.R]]), self.K_new[axis], x0)
+
+    # ---------------------------------------------------------------- state
+    def get_state(self) -> dict:
+        """Everything that evolves, as plain data (numpy arrays, floats, ints)."""
+        s = {
+            "phase": int(self.phase),
+            "t_prev": self.t_prev,
+            "t_interval_start": self.t_interval_start,
+            "T0": self.T0,
+            "X_prev": self.X_prev.copy(),
+            "u_prev": self.u_prev.copy(),
+            "K_old": self.K_old.copy(),
+            "K_new": self.K_new.copy(),
+            "gain": self.gain.copy(),
+            "gain_rate": self.gain_rate.copy(),
+            "n_pi": len(self._pis),
+        }
+        s.update({f"exploration.{k}": v for k, v in self._exploration.get_state().items()})
+        s.update({f"collector.{k}": v for k, v in self._collector.get_state().items()})
+        for i, pi in enumerate(self._pis):
+            s.update({f"pi{i}.{k}": v for k, v in pi.get_state().items()})
+        return s
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state from :meth:`get_state` (copies; later steps are bit-identical)."""
+        n = self.params.n_axes
+        try:
+            self._exploration.set_state(
+                {k.split(".", 1)[1]: v for k, v in state.items() if k.startswith("exploration.")}
+            )
+            self._collector.set_state(
+                {k.split(".", 1)[1]: v for k, v in state.items() if k.startswith("collector.")}
+            )
+            self.phase = Phase(int(state["phase"]))
+            self.t_prev = float(state["t_prev"])
+            self.t_interval_start = float(state["t_interval_start"])
+            self.T0 = float(state["T0"])
+            for key, shape in (
+                ("X_prev", (n, 3)),
+                ("u_prev", (n,)),
+                ("K_old", (n, 3)),
+                ("K_new", (n, 3)),
+                ("gain", (n, 3)),
+                ("gain_rate", (n, 3)),
+            ):
+                value = np.array(state[key], dtype=float)
+                if value.shape != shape:
+                    raise ValueError(
+                        f"IOIC state '{key}' must have shape {shape}, got {value.shape}"
+                    )
+                setattr(self, key, value)
+            self._pis = []
+            if int(state["n_pi"]):
+                p = self.params
+                for i, ax in enumerate(p.axes):
+                    dxx, Ixx, Ixu = self._collector.rows(i)
+                    pi = PolicyIteration(
+                        dxx,
+                        Ixx,
+                        Ixu,
+                        ax.Q,
+                        np.array([[ax.R]]),
+                        ax.K0.reshape(1, 3),
+                        tol=p.tol,
+                        max_iter=p.max_iter,
+                    )
+                    pi.set_state(
+                        {k.split(".", 1)[1]: v for k, v in state.items() if k.startswith(f"pi{i}.")}
+                    )
+                    self._pis.append(pi)
+        except KeyError as exc:
+            raise ValueError(f"IOIC state is missing the entry {exc}") from None

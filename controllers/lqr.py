@@ -1,0 +1,250 @@
+"""LQR validation: the reference solution, model-based Kleinman iteration and a learned-gain report.
+
+Convention (continuous time, state feedback ``u = -K x``):
+
+    dx/dt = A x + B u,    J = ∫ (xᵀ Q x + uᵀ R u) dt,    K* = R⁻¹ Bᵀ P*,
+    Aᵀ P* + P* A − P* B R⁻¹ Bᵀ P* + Q = 0.
+
+``A`` is (n, n), ``B`` (n, m), ``Q`` (n, n) symmetric positive semidefinite, ``R`` (m, m) symmetric
+positive definite, gains ``K`` are (m, n). Units follow the state and input: for the IOIC outer loop
+``x = [e (m), ė (m/s), f (N)]`` and ``u = ë (m/s²)``, so ``K = [1/s², 1/s, m/(N·s²)]``.
+
+The reference gain is computed twice with python-control (``control.lqr`` and ``control.care``)
+and the two are cross-checked; Kleinman's iteration (Kleinman 1968) is the model-based counterpart
+of the data-driven policy iteration (Jiang & Jiang 2012) and is used to compare them step by step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+import scipy.linalg
+
+_PSD_TOL = 1e-10  # relative tolerance on eigenvalues for PSD / PD checks
+_STAB_TOL = 1e-9  # eigenvalues with real part above -_STAB_TOL count as not stable
+
+
+def _as_matrices(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return float arrays (A, B, Q, R) with shapes checked; scalars R are accepted."""
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = np.asarray(B, dtype=float)
+    if B.ndim == 1:
+        B = B.reshape(-1, 1)
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    R = np.atleast_2d(np.asarray(R, dtype=float))
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ValueError(f"A must be square, got shape {A.shape}")
+    if B.shape[0] != n:
+        raise ValueError(f"B must have {n} rows (the size of A), got shape {B.shape}")
+    m = B.shape[1]
+    if Q.shape != (n, n):
+        raise ValueError(f"Q must be {n}x{n} (the size of A), got shape {Q.shape}")
+    if R.shape != (m, m):
+        raise ValueError(f"R must be {m}x{m} (the number of inputs, columns of B), got {R.shape}")
+    for name, M in (("A", A), ("B", B), ("Q", Q), ("R", R)):
+        if not np.all(np.isfinite(M)):
+            raise ValueError(f"{name} contains NaN or infinite entries")
+    return A, B, Q, R
+
+
+def check_weights(Q: np.ndarray, R: np.ndarray) -> None:
+    """Raise ValueError unless Q is symmetric PSD and R symmetric PD (names the faulty one)."""
+    for name, M in (("Q", Q), ("R", R)):
+        if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(M).max())):
+            raise ValueError(
+                f"{name} must be symmetric; got {name} - {name}ᵀ != 0: use ({name} + {name}ᵀ)/2"
+            )
+    scale = max(1.0, float(np.abs(Q).max()))
+    q_min = float(np.linalg.eigvalsh(Q).min())
+    if q_min < -_PSD_TOL * scale:
+        raise ValueError(
+            f"Q must be positive semidefinite; its smallest eigenvalue is {q_min:.3g}: "
+            "make every eigenvalue of Q >= 0 (e.g. nonnegative diagonal weights)"
+        )
+    r_min = float(np.linalg.eigvalsh(R).min())
+    if r_min <= _PSD_TOL * max(1.0, float(np.abs(R).max())):
+        raise ValueError(
+            f"R must be positive definite; its smallest eigenvalue is {r_min:.3g}: "
+            "make every eigenvalue of R > 0 (e.g. positive diagonal input weights)"
+        )
+
+
+def check_stabilisable(A: np.ndarray, B: np.ndarray) -> None:
+    """Raise ValueError unless (A, B) is stabilisable (PBH test on modes with Re λ >= 0)."""
+    n = A.shape[0]
+    for lam in np.linalg.eigvals(A):
+        if lam.real < -_STAB_TOL:
+            continue
+        M = np.hstack([A - lam * np.eye(n), B])
+        s = np.linalg.svd(M, compute_uv=False)
+        if s[-1] <= 1e-9 * max(1.0, s[0]):
+            raise ValueError(
+                f"(A, B) is not stabilisable: the mode λ = {lam:.4g} (Re λ >= 0) cannot be "
+                "moved by the input; add an actuator that reaches it (change B) or change A"
+            )
+
+
+def check_detectable(A: np.ndarray, Q: np.ndarray) -> None:
+    """Raise ValueError unless (Q, A) is detectable, so that the LQR solution is stabilising."""
+    n = A.shape[0]
+    for lam in np.linalg.eigvals(A):
+        if lam.real < -_STAB_TOL:
+            continue
+        M = np.vstack([A - lam * np.eye(n), Q])
+        s = np.linalg.svd(M, compute_uv=False)
+        if s[-1] <= 1e-9 * max(1.0, s[0]):
+            raise ValueError(
+                f"(Q, A) is not detectable: the mode λ = {lam:.4g} (Re λ >= 0) carries no cost; "
+                "give Q weight on that mode"
+            )
+
+
+def check_stabilising_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, name: str = "K0") -> None:
+    """Raise ValueError unless A - B K is Hurwitz (names the gain and the worst eigenvalue)."""
+    K = np.atleast_2d(np.asarray(K, dtype=float))
+    if K.shape != (B.shape[1], A.shape[0]):
+        raise ValueError(f"{name} must have shape {(B.shape[1], A.shape[0])}, got {K.shape}")
+    eigs = np.linalg.eigvals(A - B @ K)
+    worst = eigs[np.argmax(eigs.real)]
+    if worst.real >= -_STAB_TOL:
+        raise ValueError(
+            f"{name} = {K.ravel().tolist()} is not stabilising: A - B {name} has the eigenvalue "
+            f"{worst:.4g} with Re >= 0; choose {name} so that every eigenvalue of A - B {name} "
+            "has a negative real part (e.g. a stiffer, better damped initial impedance)"
+        )
+
+
+def lqr_reference(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Optimal gain with python-control: returns ``(K*, P*, closed-loop eigenvalues)``.
+
+    ``control.lqr`` and ``control.care`` are both called and must agree to 1e-8 relative.
+    Bad input (Q not PSD, R not PD, (A, B) not stabilisable, (Q, A) not detectable) raises
+    ValueError naming the culprit.
+    """
+    A, B, Q, R = _as_matrices(A, B, Q, R)
+    check_weights(Q, R)
+    check_stabilisable(A, B)
+    check_detectable(A, Q)
+    K, P, eigs = control.lqr(A, B, Q, R)
+    P2, eigs2, K2 = control.care(A, B, Q, R)
+    K, P, K2, P2 = (np.asarray(M, dtype=float) for M in (K, P, K2, P2))
+    for what, X, Y in (("K", K, K2), ("P", P, P2)):
+        err = np.linalg.norm(X - Y) / max(np.linalg.norm(X), 1e-300)
+        if err > 1e-8:
+            raise RuntimeError(
+                f"control.lqr and control.care disagree on {what}: rel. diff {err:.3g}"
+            )
+    return K, P, np.sort_complex(np.asarray(eigs))
+
+
+def lyapunov_cost(A, B, Q, R, K) -> np.ndarray:
+    """Cost matrix P of the stabilising gain K: (A-BK)ᵀP + P(A-BK) + Q + KᵀRK = 0."""
+    A, B, Q, R = _as_matrices(A, B, Q, R)
+    K = np.atleast_2d(np.asarray(K, dtype=float))
+    Ak = A - B @ K
+    P = scipy.linalg.solve_continuous_lyapunov(Ak.T, -(Q + K.T @ R @ K))
+    return 0.5 * (P + P.T)
+
+
+def kleinman_iteration(
+    A, B, Q, R, K0, tol: float = 1e-12, max_iter: int = 50
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Model-based policy iteration (Kleinman 1968) from the stabilising gain ``K0``.
+
+    Returns the list ``[(K_0, P_0), (K_1, P_1), ...]``: ``P_k`` is the cost matrix of ``K_k``
+    (a Lyapunov solve) and ``K_{k+1} = R⁻¹ Bᵀ P_k``. It stops after the first ``k >= 1`` with
+    ``‖P_k − P_{k−1}‖_F <= tol · ‖P_k‖_F`` (relative, so it is independent of the state units),
+    or after ``max_iter`` evaluations.
+    """
+    A, B, Q, R = _as_matrices(A, B, Q, R)
+    check_weights(Q, R)
+    check_stabilisable(A, B)
+    K = np.atleast_2d(np.asarray(K0, dtype=float))
+    check_stabilising_gain(A, B, K, "K0")
+    history: list[tuple[np.ndarray, np.ndarray]] = []
+    P_prev = None
+    for _ in range(max_iter):
+        P = lyapunov_cost(A, B, Q, R, K)
+        history.append((K.copy(), P))
+        if P_prev is not None and np.linalg.norm(P - P_prev) <= tol * np.linalg.norm(P):
+            break
+        P_prev = P
+        K = np.linalg.solve(R, B.T @ P)
+    return history
+
+
+@dataclass(frozen=True, eq=False)
+class GainReport:
+    """How close a learned gain is to the LQR optimum (all arrays numpy, units of the model)."""
+
+    K_learned: np.ndarray
+    K_optimal: np.ndarray
+    relative_error: float  # ‖K − K*‖_F / ‖K*‖_F
+    eigs_learned: np.ndarray  # eigenvalues of A − B K (1/s)
+    eigs_optimal: np.ndarray  # eigenvalues of A − B K*
+    stable: bool
+    x0: np.ndarray
+    cost_learned: float  # x0ᵀ P_K x0 (inf if K is not stabilising)
+    cost_optimal: float  # x0ᵀ P* x0
+
+    @property
+    def cost_ratio(self) -> float:
+        """cost_learned / cost_optimal (>= 1 up to rounding for any stabilising K)."""
+        return self.cost_learned / self.cost_optimal if self.cost_optimal > 0 else float("nan")
+
+    def to_markdown(self) -> str:
+        """A small Markdown table for reports."""
+
+        def vec(v) -> str:
+            return "[" + ", ".join(f"{x:.6g}" for x in np.ravel(v)) + "]"
+
+        def eig(v) -> str:
+            return ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in np.ravel(v))
+
+        rows = [
+            ("learned gain K", vec(self.K_learned)),
+            ("optimal gain K* (python-control)", vec(self.K_optimal)),
+            ("relative error ‖K − K*‖/‖K*‖", f"{self.relative_error:.3e}"),
+            ("closed-loop eigenvalues with K", eig(self.eigs_learned)),
+            ("closed-loop eigenvalues with K*", eig(self.eigs_optimal)),
+            ("stable", "yes" if self.stable else "NO"),
+            ("x0", vec(self.x0)),
+            ("cost x0ᵀ P_K x0", f"{self.cost_learned:.6g}"),
+            ("optimal cost x0ᵀ P* x0", f"{self.cost_optimal:.6g}"),
+            ("cost ratio", f"{self.cost_ratio:.9f}"),
+        ]
+        lines = ["| quantity | value |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in rows]
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.to_markdown()
+
+
+def learned_gain_report(A, B, Q, R, K_learned, x0=None) -> GainReport:
+    """Compare ``K_learned`` with the python-control optimum; ``x0`` defaults to all ones."""
+    A, B, Q, R = _as_matrices(A, B, Q, R)
+    K_opt, P_opt, eigs_opt = lqr_reference(A, B, Q, R)
+    K = np.atleast_2d(np.asarray(K_learned, dtype=float))
+    if K.shape != K_opt.shape:
+        raise ValueError(f"K_learned must have shape {K_opt.shape}, got {K.shape}")
+    x0 = np.ones(A.shape[0]) if x0 is None else np.asarray(x0, dtype=float).ravel()
+    if x0.shape != (A.shape[0],):
+        raise ValueError(f"x0 must have length {A.shape[0]}, got shape {x0.shape}")
+    eigs = np.sort_complex(np.linalg.eigvals(A - B @ K))
+    stable = bool(np.all(eigs.real < -_STAB_TOL))
+    cost = float(x0 @ lyapunov_cost(A, B, Q, R, K) @ x0) if stable else float("inf")
+    return GainReport(
+        K_learned=K,
+        K_optimal=K_opt,
+        relative_error=float(np.linalg.norm(K - K_opt) / np.linalg.norm(K_opt)),
+        eigs_learned=eigs,
+        eigs_optimal=eigs_opt,
+        stable=stable,
+        x0=x0,
+        cost_learned=cost,
+        cost_optimal=float(x0 @ P_opt @ x0),
+    )

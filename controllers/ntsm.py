@@ -1,0 +1,175 @@
+"""Nonsingular terminal sliding-mode (NTSM) joint trajectory controller of seed 002 (eqs. 11-17, 26).
+
+Joint space, ``n`` joints, SI units (rad, rad/s, rad/s², N·m). With ``e = q - q_r`` and
+``ė = q̇ - q̇_r`` (eq. 12):
+
+- sliding surface (eq. 13): ``s = ė + λ₁ e + λ₂ φ(e)`` [rad/s], ``λ₁`` [1/s] and ``λ₂`` positive
+  per joint (diagonal);
+- ``φ`` (eq. 14), per joint, with ``r = b/a`` (``1/2 < r < 1``) and the band ``μ`` [rad]::
+
+      φ(e) = |e|^r sign(e)               if |e| > μ
+      φ(e) = ϱ₁ e + ϱ₂ e² sign(e)         if |e| <= μ,
+      ϱ₁ = (2 - r) μ^(r-1),  ϱ₂ = (r - 1) μ^(r-2)
+
+  which makes ``φ`` C¹ at ``|e| = μ`` (no singular ``|e|^(r-1)`` near zero). The condition
+  "or R̄_i = 0" of eq. 14 (the OCR is unclear) is not used: the switch is on ``|e|`` alone;
+- control law (eq. 17)::
+
+      τ = M₀(q̈_r - λ₁ ė - λ₂ φ̇) + C₀ q̇ + G₀ + F₀(q̇) - τ_ext - M₀(η w(s) + β s)
+
+  with ``τ_ext = J(q)ᵀ f_ext`` (``f_ext = [force N; moment N·m]`` in the world frame at the tool),
+  ``φ̇ = (∂φ/∂e) ė`` taken by CasADi from the same ``φ`` expression (never by hand), and the
+  switching ``w(s) = sign(s)`` (eq. 17) or ``sat(s/δ)`` (eq. 26, boundary layer ``δ`` [rad/s]).
+
+``M₀, C₀ q̇, G₀`` are :mod:`plant.dynamics` functions evaluated on the *controller's own* robot
+parameters ``p_dyn`` (nominal, calibrated or deliberately perturbed), passed as an input, so one
+function serves every robot with ``n`` joints. ``F₀`` is that robot's friction model
+(:func:`plant.dynamics.dynamics_functions` ``.friction``); eq. 11 has no friction term, so the
+nominal friction is compensated together with ``C₀ q̇ + G₀`` (zero for planar2).
+
+Units of the gains: ``η`` [rad/s²] (must exceed the mismatch plus disturbance seen in joint
+acceleration, eqs. 18-22), ``β`` [1/s]; ``μ`` [rad]; ``δ`` [rad/s].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from plant.dynamics import dynamics_functions
+from plant.kinematics import jacobian_function
+from plant.robot import n_dynamic_parameters, n_kinematic_parameters
+
+SWITCHING = {"sign": 0.0, "sat": 1.0}
+
+#: Names of the inputs of :func:`ntsm_function`, in order.
+NTSM_INPUTS = (
+    "q", "qd", "q_r", "qd_r", "qdd_r", "f_ext", "p_dyn",
+    "lambda1", "lambda2", "ratio", "mu", "eta", "beta", "delta", "sat",
+)
+#: Names of the outputs of :func:`ntsm_function`, in order.
+NTSM_OUTPUTS = ("tau", "s", "e", "phi", "phi_dot")
+_VECTOR_GAINS = ("lambda1", "lambda2", "eta", "beta", "delta")
+
+
+def phi_expression(e: ca.SX, ratio: ca.SX, mu: ca.SX) -> ca.SX:
+    """Elementwise ``φ(e)`` of eq. 14 (see the module docstring); C¹ at ``|e| = μ``.
+
+    The outer branch uses ``max(|e|, μ)`` so that neither branch (CasADi evaluates both) nor its
+    derivative produces ``inf``/``NaN`` at ``e = 0``.
+    """
+    abs_e = ca.fabs(e)
+    sgn = ca.sign(e)
+    outer = ca.fmax(abs_e, mu) ** ratio * sgn
+    rho1 = (2 - ratio) * mu ** (ratio - 1)
+    rho2 = (ratio - 1) * mu ** (ratio - 2)
+    inner = rho1 * e + rho2 * e**2 * sgn
+    return ca.if_else(abs_e > mu, outer, inner)
+
+
+@cache
+def phi_function(n: int = 1) -> ca.Function:
+    """``phi(e(n), ratio, mu) -> (phi(n), dphi_de(n))`` (eq. 14 and its elementwise slope)."""
+    e = ca.SX.sym("e", n)
+    ratio, mu = ca.SX.sym("ratio"), ca.SX.sym("mu")
+    phi = phi_expression(e, ratio, mu)
+    slope = ca.diag(ca.jacobian(phi, e))
+    return ca.Function("phi", [e, ratio, mu], [phi, slope], ["e", "ratio", "mu"],
+                       ["phi", "dphi_de"])
+
+
+@cache
+def ntsm_function(n: int) -> ca.Function:
+    """The NTSM law as one CasADi function (inputs :data:`NTSM_INPUTS`, outputs
+    :data:`NTSM_OUTPUTS`): ``tau`` [N·m], ``s`` [rad/s], ``e`` [rad], ``phi``, ``phi_dot``.
+
+    ``ratio = b/a``, ``mu`` are scalars; ``lambda1, lambda2, eta, beta, delta`` have length ``n``;
+    ``sat`` = 1 selects ``sat(s/δ)`` (eq. 26), 0 selects ``sign(s)`` (eq. 17).
+    """
+    dyn = dynamics_functions(n)
+    jac = jacobian_function(n)
+    sym = ca.SX.sym
+    q, qd, q_r, qd_r, qdd_r = (sym(name, n) for name in NTSM_INPUTS[:5])
+    f_ext = sym("f_ext", 6)
+    p_dyn = sym("p_dyn", n_dynamic_parameters(n))
+    lambda1, lambda2 = sym("lambda1", n), sym("lambda2", n)
+    ratio, mu = sym("ratio"), sym("mu")
+    eta, beta, delta = sym("eta", n), sym("beta", n), sym("delta", n)
+    sat = sym("sat")
+
+    e = q - q_r
+    ed = qd - qd_r
+    phi, slope = phi_function(n)(e, ratio, mu)
+    phi_dot = slope * ed  # (∂φ/∂e) ė, eq. 16; ∂φ/∂e is CasADi's Jacobian of eq. 14 (diagonal)
+    s = ed + lambda1 * e + lambda2 * phi
+    switch = ca.if_else(sat > 0.5, ca.fmin(ca.fmax(s / delta, -1), 1), ca.sign(s))
+    M0 = dyn.mass_matrix(q, p_dyn)
+    bias = (dyn.coriolis_vector(q, qd, p_dyn) + dyn.gravity_vector(q, p_dyn)
+            + dyn.friction(qd, p_dyn))
+    J = jac(q, p_dyn[: n_kinematic_parameters(n)])
+    tau_ext = J.T @ f_ext
+    tau = (M0 @ (qdd_r - lambda1 * ed - lambda2 * phi_dot) + bias - tau_ext
+           - M0 @ (eta * switch + beta * s))
+    return ca.Function(
+        "ntsm",
+        [q, qd, q_r, qd_r, qdd_r, f_ext, p_dyn, lambda1, lambda2, ratio, mu, eta, beta, delta, sat],
+        [tau, s, e, phi, phi_dot],
+        list(NTSM_INPUTS),
+        list(NTSM_OUTPUTS),
+    )
+
+
+def _positive_vector(value, n: int, name: str) -> np.ndarray:
+    a = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    if not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise ValueError(f"NTSM parameter {name} = {a.tolist()}: expected {n} finite values > 0")
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class NtsmParameters:
+    """Gains of the NTSM law for ``n`` joints (scalars are broadcast to every joint).
+
+    Defaults (``lambda1 = 5 /s``, ``lambda2 = 2``, ``b/a = 0.6``, ``mu = 1e-3 rad``,
+    ``eta = 5 rad/s²``, ``beta = 20 /s``, ``delta = 0.05 rad/s``, saturation) are the project's
+    choice for a 1-10 ms controller step; the paper's values are unreadable.
+    """
+
+    n: int
+    lambda1: np.ndarray | float = 5.0
+    lambda2: np.ndarray | float = 2.0
+    ratio: float = 0.6
+    mu: float = 1e-3
+    eta: np.ndarray | float = 5.0
+    beta: np.ndarray | float = 20.0
+    delta: np.ndarray | float = 0.05
+    switching: str = "sat"
+
+    def __post_init__(self) -> None:
+        if int(self.n) != self.n or self.n < 1:
+            raise ValueError(f"NTSM parameter n = {self.n!r}: expected a positive joint count")
+        for name in _VECTOR_GAINS:
+            object.__setattr__(self, name, _positive_vector(getattr(self, name), self.n, name))
+        if not 0.5 < self.ratio < 1:
+            raise ValueError(f"NTSM parameter ratio (b/a) = {self.ratio!r}: expected 1/2 < b/a < 1")
+        if not (np.isfinite(self.mu) and self.mu > 0):
+            raise ValueError(f"NTSM parameter mu = {self.mu!r}: expected a band > 0 rad")
+        if self.switching not in SWITCHING:
+            raise ValueError(
+                f"NTSM parameter switching = {self.switching!r}: expected 'sign' or 'sat'"
+            )
+
+    def arguments(self) -> list:
+        """The gain inputs of :func:`ntsm_function` (``lambda1`` .. ``sat``), in order."""
+        return [self.lambda1, self.lambda2, float(self.ratio), float(self.mu), self.eta,
+                self.beta, self.delta, SWITCHING[self.switching]]
+
+
+def ntsm_torque(q, qd, q_r, qd_r, qdd_r, f_ext, p_dyn, params: NtsmParameters) -> np.ndarray:
+    """Convenience: ``tau`` [N·m] (shape (n,)) of the NTSM law for numpy arguments (slow path)."""
+    out = ntsm_function(params.n)(q, qd, q_r, qd_r, qdd_r, f_ext, p_dyn, *params.arguments())
+    return np.asarray(out[0]).ravel()

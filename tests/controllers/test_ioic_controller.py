@@ -1,0 +1,172 @@
+"""The sampled IOIC driven at communication points on the exactly discretised outer-loop plant.
+
+The plant between samples is the linear outer loop with the controller's output held (ZOH), stepped
+with the exact matrix exponential, so the only approximation is the controller's own quadrature.
+"""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from controllers.ioic import AxisParameters, IoicController, IoicParameters, Phase
+from controllers.ioic_data import ExplorationParameters
+from controllers.lqr import lqr_reference
+
+
+def zoh_plant(params: IoicParameters, h: float):
+    """Exact ZOH step ``X_next = Φ X + Γ u`` per axis for the nominal human of each axis."""
+    steps = []
+    for ax in params.axes:
+        A, B = ax.matrices()
+        F = np.zeros((4, 4))
+        F[:3, :3], F[:3, 3:] = A, B
+        steps.append(scipy.linalg.expm(F * h)[:3])
+    return lambda X, u: np.array([S @ np.r_[x, ui] for S, x, ui in zip(steps, X, u, strict=True)])
+
+
+def run(ctrl: IoicController, h: float, n_steps: int, X0=None, start: int = 0, log=None):
+    plant = zoh_plant(ctrl.params, h)
+    X = np.zeros((ctrl.params.n_axes, 3)) if X0 is None else X0
+    for i in range(start, start + n_steps):
+        u = ctrl.step(i * h, X)
+        if log is not None:
+            log.append((ctrl.phase, u.copy(), ctrl.gain.copy(), ctrl.gain_rate.copy()))
+        X = plant(X, u)
+    return X
+
+
+def relative_errors(ctrl: IoicController) -> np.ndarray:
+    return np.array([ctrl.report(i).relative_error for i in range(ctrl.params.n_axes)])
+
+
+def test_zoh_consistent_learning_at_10ms_within_half_a_percent():
+    ctrl = IoicController(IoicParameters.default())
+    log = []
+    run(ctrl, 0.01, 520, log=log)
+    assert ctrl.phase == Phase.CONVERGED
+    err = relative_errors(ctrl)
+    assert np.all(err < 5e-3), err  # measured: about 1-2e-4 (0.01-0.02 %)
+    phases = [p for p, *_ in log]
+    assert phases.index(Phase.BLENDING) == 400  # 40 intervals x 0.1 s at 10 ms
+    assert phases.index(Phase.CONVERGED) == 500  # T_s = 1 s later
+    for i in range(3):
+        hist = ctrl.history(i)
+        assert hist[-1].rel_change <= 1e-10 and len(hist) < 15
+    M, B, K = ctrl.impedance()
+    np.testing.assert_allclose(M, 2.086, rtol=5e-3)
+    np.testing.assert_allclose(B, 48.15, rtol=5e-3)
+    np.testing.assert_allclose(K, 545.2, rtol=5e-3)
+
+
+def test_error_shrinks_with_step_and_naive_quadrature_is_biased():
+    errs = {}
+    for h in (0.01, 0.001):
+        for method in ("zoh", "naive"):
+            ctrl = IoicController(IoicParameters.default(n_axes=1, integration=method))
+            run(ctrl, h, int(round(4.0 / h)) + 1)
+            errs[h, method] = relative_errors(ctrl)[0]
+    # naive trapezoid on X⊗u: O(h) bias, 0.8 % at 10 ms with the default exploration
+    assert errs[0.01, "naive"] > 20 * errs[0.01, "zoh"]
+    assert errs[0.01, "naive"] > 3e-3
+    # the ZOH-consistent quadrature is second order: ~100x smaller at a 10x smaller step
+    assert errs[0.001, "zoh"] < errs[0.01, "zoh"] / 30
+    assert errs[0.001, "naive"] < errs[0.01, "naive"] / 5
+
+
+def test_learning_matches_reference_on_different_axes():
+    axes = (
+        AxisParameters(),
+        AxisParameters(K_h=0.5, K_f=0.8, K_c=200.0, Q=np.diag([50.0, 2.0, 0.05]), R=0.2),
+    )
+    ctrl = IoicController(IoicParameters(axes=axes))
+    run(ctrl, 0.01, 401)
+    for i, ax in enumerate(axes):
+        A, B = ax.matrices()
+        K_opt, _, _ = lqr_reference(A, B, ax.Q, [[ax.R]])
+        assert np.linalg.norm(ctrl.learned_gain[i] - K_opt.ravel()) < 5e-3 * np.linalg.norm(K_opt)
+
+
+def test_outputs_during_blend_are_smooth_and_end_at_learned_gain():
+    ctrl = IoicController(IoicParameters.default(n_axes=1))
+    log = []
+    run(ctrl, 0.01, 560, log=log)
+    K = np.array([g[0] for _, _, g, _ in log])
+    Kd = np.array([r[0] for *_, r in log])
+    np.testing.assert_array_equal(K[:400], np.tile(ctrl.params.K0, (400, 1)))
+    np.testing.assert_allclose(K[400], ctrl.params.K0[0], rtol=1e-15)  # blend start (rounding)
+    np.testing.assert_allclose(K[500:], np.tile(ctrl.learned_gain, (60, 1)), rtol=1e-14)
+    # the logged rate matches finite differences of the logged gain (C¹ blend)
+    fd = (K[402:500] - K[400:498]) / 0.02
+    np.testing.assert_allclose(fd, Kd[401:499], atol=2e-3 * np.abs(Kd).max())
+
+
+def test_state_round_trip_is_exact_in_every_phase():
+    params = IoicParameters.default(n_axes=2, iterations_per_step=1)
+    for split in (123, 401, 404, 450):
+        a = IoicController(params)
+        X = run(a, 0.01, split)
+        state = a.get_state()
+        for key, value in state.items():  # plain data only
+            assert isinstance(value, np.ndarray | float | int | bool), key
+        b = IoicController(params)
+        b.set_state({k: np.array(v) if isinstance(v, np.ndarray) else v for k, v in state.items()})
+        assert b.phase == a.phase
+        log_a, log_b = [], []
+        run(a, 0.01, 200, X0=X, start=split, log=log_a)
+        run(b, 0.01, 200, X0=X, start=split, log=log_b)
+        for (pa, ua, ga, _), (pb, ub, gb, _) in zip(log_a, log_b, strict=True):
+            assert pa == pb
+            np.testing.assert_array_equal(ua, ub)
+            np.testing.assert_array_equal(ga, gb)
+    state.pop("T0")
+    with pytest.raises(ValueError, match="IOIC state is missing the entry 'T0'"):
+        IoicController(params).set_state(state)
+
+
+def test_iterate_phase_spread_over_steps():
+    ctrl = IoicController(IoicParameters.default(n_axes=1, iterations_per_step=1))
+    log = []
+    run(ctrl, 0.01, 420, log=log)
+    phases = [p for p, *_ in log]
+    n_iter = len(ctrl.history(0))
+    assert phases.count(Phase.ITERATE) == n_iter - 1  # the last iteration starts the blend
+    assert phases.index(Phase.BLENDING) == 400 + n_iter - 1
+
+
+def test_repeated_sample_is_idempotent_and_time_must_increase():
+    ctrl = IoicController(IoicParameters.default(n_axes=1))
+    X = np.array([[0.01, 0.0, 1.0]])
+    u0 = ctrl.step(0.0, X)
+    np.testing.assert_array_equal(ctrl.step(0.0, X), u0)
+    with pytest.raises(ValueError, match=r"time must increase.*t = 0.0 s"):
+        ctrl.step(0.0, 2 * X)
+    ctrl.step(0.01, X)
+    with pytest.raises(ValueError, match="time must increase"):
+        ctrl.step(0.005, X)
+
+
+def test_bad_inputs_name_the_culprit():
+    with pytest.raises(ValueError, match=r"K0 = .* is not stabilising"):
+        AxisParameters(K0=[0.0, 0.0, 0.1])
+    with pytest.raises(ValueError, match="Q must be positive semidefinite"):
+        AxisParameters(Q=np.diag([1.0, -1.0, 1.0]))
+    with pytest.raises(ValueError, match="R must be positive definite"):
+        AxisParameters(R=0.0)
+    with pytest.raises(ValueError, match="n_intervals = 5: expected an integer >= 9"):
+        IoicParameters.default(n_intervals=5)
+    with pytest.raises(ValueError, match="exploration amplitude must be > 0"):
+        ExplorationParameters(amplitude=0.0)
+    with pytest.raises(ValueError, match="exploration band"):
+        ExplorationParameters(band=(5.0, 1.0))
+    ctrl = IoicController(IoicParameters.default(n_axes=2))
+    with pytest.raises(ValueError, match=r"t = 0.0 s: X must hold \[e, ė, f\] for 2 axes"):
+        ctrl.step(0.0, np.zeros(3))
+    with pytest.raises(ValueError, match=r"NaN/inf on axis \[1\]"):
+        ctrl.step(0.0, [[0.0, 0.0, 0.0], [0.0, np.nan, 0.0]])
+
+
+def test_unexcited_window_fails_the_rank_condition_with_axis_and_time():
+    ctrl = IoicController(IoicParameters.default(n_axes=2, n_intervals=9))
+    with pytest.raises(ValueError, match=r"axis 0, learning window ending t = 0.9.* s\).*rank"):
+        for i in range(200):  # the sensor reads zero: nothing is excited
+            ctrl.step(i * 0.01, np.zeros((2, 3)))
