@@ -1,4 +1,4 @@
-"""Nonsingular terminal sliding-mode (NTSM) joint trajectory controller of seed 002 (eqs. 11-17, 26).
+"""Nonsingular terminal sliding-mode (NTSM) joint trajectory controller (seed 002, eqs. 11-17, 26).
 
 Joint space, ``n`` joints, SI units (rad, rad/s, rad/s², N·m). With ``e = q - q_r`` and
 ``ė = q̇ - q̇_r`` (eq. 12):
@@ -47,8 +47,21 @@ SWITCHING = {"sign": 0.0, "sat": 1.0}
 
 #: Names of the inputs of :func:`ntsm_function`, in order.
 NTSM_INPUTS = (
-    "q", "qd", "q_r", "qd_r", "qdd_r", "f_ext", "p_dyn",
-    "lambda1", "lambda2", "ratio", "mu", "eta", "beta", "delta", "sat",
+    "q",
+    "qd",
+    "q_r",
+    "qd_r",
+    "qdd_r",
+    "f_ext",
+    "p_dyn",
+    "lambda1",
+    "lambda2",
+    "ratio",
+    "mu",
+    "eta",
+    "beta",
+    "delta",
+    "sat",
 )
 #: Names of the outputs of :func:`ntsm_function`, in order.
 NTSM_OUTPUTS = ("tau", "s", "e", "phi", "phi_dot")
@@ -77,8 +90,9 @@ def phi_function(n: int = 1) -> ca.Function:
     ratio, mu = ca.SX.sym("ratio"), ca.SX.sym("mu")
     phi = phi_expression(e, ratio, mu)
     slope = ca.diag(ca.jacobian(phi, e))
-    return ca.Function("phi", [e, ratio, mu], [phi, slope], ["e", "ratio", "mu"],
-                       ["phi", "dphi_de"])
+    return ca.Function(
+        "phi", [e, ratio, mu], [phi, slope], ["e", "ratio", "mu"], ["phi", "dphi_de"]
+    )
 
 
 @cache
@@ -107,12 +121,17 @@ def ntsm_function(n: int) -> ca.Function:
     s = ed + lambda1 * e + lambda2 * phi
     switch = ca.if_else(sat > 0.5, ca.fmin(ca.fmax(s / delta, -1), 1), ca.sign(s))
     M0 = dyn.mass_matrix(q, p_dyn)
-    bias = (dyn.coriolis_vector(q, qd, p_dyn) + dyn.gravity_vector(q, p_dyn)
-            + dyn.friction(qd, p_dyn))
+    bias = (
+        dyn.coriolis_vector(q, qd, p_dyn) + dyn.gravity_vector(q, p_dyn) + dyn.friction(qd, p_dyn)
+    )
     J = jac(q, p_dyn[: n_kinematic_parameters(n)])
     tau_ext = J.T @ f_ext
-    tau = (M0 @ (qdd_r - lambda1 * ed - lambda2 * phi_dot) + bias - tau_ext
-           - M0 @ (eta * switch + beta * s))
+    tau = (
+        M0 @ (qdd_r - lambda1 * ed - lambda2 * phi_dot)
+        + bias
+        - tau_ext
+        - M0 @ (eta * switch + beta * s)
+    )
     return ca.Function(
         "ntsm",
         [q, qd, q_r, qd_r, qdd_r, f_ext, p_dyn, lambda1, lambda2, ratio, mu, eta, beta, delta, sat],
@@ -165,8 +184,16 @@ class NtsmParameters:
 
     def arguments(self) -> list:
         """The gain inputs of :func:`ntsm_function` (``lambda1`` .. ``sat``), in order."""
-        return [self.lambda1, self.lambda2, float(self.ratio), float(self.mu), self.eta,
-                self.beta, self.delta, SWITCHING[self.switching]]
+        return [
+            self.lambda1,
+            self.lambda2,
+            float(self.ratio),
+            float(self.mu),
+            self.eta,
+            self.beta,
+            self.delta,
+            SWITCHING[self.switching],
+        ]
 
 
 def ntsm_torque(q, qd, q_r, qd_r, qdd_r, f_ext, p_dyn, params: NtsmParameters) -> np.ndarray:

@@ -1,0 +1,185 @@
+"""Seed 001 reproduction: MH-series arm, minimal POE error model, stereo-camera measurements.
+
+Setup (documented choices; the paper's numbers are not readable): nominal ``mh_series`` (MH50
+geometry standing in for the MH80); the true robot has Gaussian DH errors (0.5 mm, 2 mrad per
+entry, seed 1). A stereo rig (1280x1024 px, f = 1400 px, baseline 100 mm, 0.1 px dot noise) on the
+flange sees a 9x11 dot board (30 mm pitch) on a table; the flange poses come from the images
+(projection, triangulation, rigid fit). Poses are planned by IK on the nominal robot around a
+reference configuration facing the board. 60 poses for identification, 20 held out (errors
+against the true flange poses). The residual weights are the rig's own pose noise, measured by
+repeating the measurement 200 times at the reference pose (as one would characterise a real rig).
+
+Run: ``python -m calibration.experiments.seed001 [--out out/seed001]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from calibration.calibrate import calibrate, pose_errors  # noqa: E402
+from calibration.measurements import Measurements  # noqa: E402
+from calibration.models import make_model  # noqa: E402
+from calibration.report import error_stats  # noqa: E402
+from calibration.residual import selection_matrix  # noqa: E402
+from calibration.simulate import (  # noqa: E402
+    board_in_front,
+    perturbed_robot,
+    stereo_measurements,
+    stereo_poses,
+    true_poses,
+)
+from calibration.stereo import StereoCamera  # noqa: E402
+from plant.catalog import load_robot  # noqa: E402
+
+Q_REF = np.array([0.0, 0.3, 0.0, 0.0, 1.2, 0.0])
+
+
+def rig_noise(
+    camera: StereoCamera,
+    T_flange: np.ndarray,
+    T_board: np.ndarray,
+    rng: np.random.Generator,
+    count: int = 200,
+) -> tuple[float, float]:
+    """Per-axis position sd [m] and per-axis rotation sd [rad] of repeated measurements."""
+    errs = []
+    for _ in range(count):
+        T = camera.measure_flange(T_flange, T_board, rng)
+        E = T_flange[:3, :3].T @ T[:3, :3]
+        rot = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+        errs.append(np.concatenate([T[:3, 3] - T_flange[:3, 3], rot]))
+    sd = np.std(errs, axis=0)
+    return float(np.sqrt(np.mean(sd[:3] ** 2))), float(np.sqrt(np.mean(sd[3:] ** 2)))
+
+
+def run(out: Path, n_train: int = 60, n_test: int = 20) -> Path:
+    """Run the experiment and write the report into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    nominal = load_robot("mh_series")
+    rng = np.random.default_rng(1)
+    true = perturbed_robot(nominal, rng)
+    camera = StereoCamera()
+    board = board_in_front(nominal, camera, Q_REF, 0.7)
+    sp, sr = rig_noise(camera, true_poses(true, Q_REF)[0], board, rng)
+    q = stereo_poses(
+        nominal,
+        true,
+        camera,
+        board,
+        Q_REF,
+        n_train + n_test,
+        rng,
+        distance=(0.55, 0.9),
+        max_tilt=0.8,
+        max_roll=0.6,
+        max_tries=5000,
+    )
+    meas = stereo_measurements(true, camera, board, q, rng)
+    train = meas.subset(np.arange(n_train))
+    q_test = q[n_train:]
+    test = Measurements.from_poses(q_test, true_poses(true, q_test), orientation=True)
+    rows, results = [], {}
+    for kind in ("poe", "dh"):
+        model = make_model(kind, nominal, tool=(kind == "dh"))
+        res = calibrate(model, train, "lm", sigma_position=sp, sigma_rotation=sr)
+        dp0, dr0 = pose_errors(model, np.zeros(model.nx), test)
+        dp1, dr1 = pose_errors(model, res.x, test)
+        b, a = error_stats(dp0, dr0), error_stats(dp1, dr1)
+        results[kind] = (res, dp0, dr0, dp1, dr1)
+        rows.append(
+            f"| {kind} | {len(res.free)} of {model.nx} | "
+            f"{res.identifiability.condition_number:.0f} | {res.solver.iterations} | "
+            f"{res.solver.seconds:.4f} | "
+            f"{b['rms'] * 1e3:.3f} / {b['max'] * 1e3:.3f} | {a['rms'] * 1e3:.3f} / "
+            f"{a['max'] * 1e3:.3f} | {b['rot_rms'] * 1e3:.3f} / {b['rot_max'] * 1e3:.3f} | "
+            f"{a['rot_rms'] * 1e3:.3f} / {a['rot_max'] * 1e3:.3f} |"
+        )
+    res, dp0, dr0, dp1, dr1 = results["poe"]
+    model = res.model
+    # parameter convergence over the LM iterations
+    S = selection_matrix(model, res.free)
+    hist = np.array([S @ x for x in res.solver.history_x])
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    rad = np.array([u == "rad" for u in model.units])
+    axes[0].plot(hist[:, rad] * 1e3, "o-", ms=3)
+    axes[0].set_ylabel("angle parameters [mrad]")
+    axes[1].plot(hist[:, ~rad] * 1e3, "o-", ms=3)
+    axes[1].set_ylabel("length parameters [mm]")
+    for ax in axes:
+        ax.set_xlabel("LM iteration")
+        ax.grid(alpha=0.3)
+    fig.suptitle("seed 001: minimal POE parameters over the iterations")
+    fig.tight_layout()
+    fig.savefig(out / "parameter_convergence.png", dpi=110)
+    plt.close(fig)
+    steps = [float(np.max(np.abs(hist[k + 1] - hist[k]))) for k in range(len(hist) - 1)]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    idx = np.arange(1, len(dr0) + 1)
+    w = 0.4
+    axes[0].bar(idx - w / 2, np.linalg.norm(dp0, axis=1) * 1e3, w, label="before", color="tab:red")
+    axes[0].bar(idx + w / 2, np.linalg.norm(dp1, axis=1) * 1e3, w, label="after", color="tab:blue")
+    axes[0].set_ylabel("position error [mm]")
+    axes[1].bar(idx - w / 2, dr0 * 1e3, w, label="before", color="tab:red")
+    axes[1].bar(idx + w / 2, dr1 * 1e3, w, label="after", color="tab:blue")
+    axes[1].set_ylabel("orientation error [mrad]")
+    axes[1].set_xlabel("held-out pose")
+    for ax in axes:
+        ax.legend()
+        ax.grid(alpha=0.3)
+    fig.suptitle("seed 001: held-out flange pose errors, minimal POE + stereo camera")
+    fig.tight_layout()
+    fig.savefig(out / "pose_errors.png", dpi=110)
+    plt.close(fig)
+    lines = [
+        "# Seed 001 reproduction: MH-series, minimal POE, stereo camera",
+        "",
+        f"- true robot: `mh_series` + Gaussian DH errors (0.5 mm, 2 mrad), seed 1; "
+        f"{n_train} identification poses, {n_test} held out (vs. true poses)",
+        f"- stereo rig pose noise at the reference pose (200 repeats): {sp * 1e3:.3f} mm per "
+        f"axis, {sr * 1e3:.3f} mrad per axis; used as residual weights",
+        f"- joint ranges covered [rad]: {np.round(np.ptp(q, axis=0), 2).tolist()}",
+        f"- POE -> robot-file fit: {res.conversion_rms[0] * 1e3:.2g} mm, "
+        f"{res.conversion_rms[1] * 1e3:.2g} mrad RMS",
+        f"- LM parameter steps (max abs, SI) per iteration: {', '.join(f'{s:.1e}' for s in steps)}",
+        "",
+        "| model | identified | cond. | iterations | solve [s] | position before RMS / max "
+        "[mm] | after | orientation before RMS / max [mrad] | after |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        "The `dh` row (standard DH + tool frame) is for comparison: the injected errors are DH "
+        "errors, so both models can represent them; the minimal POE model needs no choice of "
+        "which parameters to drop (all 30 are identifiable with full-pose data).",
+        "",
+        "## Identifiability (POE)",
+        "",
+        res.identifiability.summary(),
+        "",
+        "![parameter convergence](parameter_convergence.png)",
+        "",
+        "![pose errors](pose_errors.png)",
+        "",
+    ]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/seed001")
+    args = parser.parse_args(argv)
+    print(run(Path(args.out)).read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

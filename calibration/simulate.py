@@ -1,0 +1,181 @@
+"""Simulated measurement systems: a laser tracker and the flange stereo camera (seed 001).
+
+The "true" robot's poses come from :func:`plant.kinematics.fk_function`; the instruments add their
+noise. Both produce :class:`calibration.measurements.Measurements`, written to CSV like real data.
+
+- Laser tracker: the tool point (flange centre for an identity tool) with isotropic Gaussian
+  noise of ``sigma`` [m] per axis.
+- Stereo camera: full flange pose from the images of a dot board (see :mod:`calibration.stereo`).
+  Poses are planned so the board is seen: camera viewpoints on a cap around the board (distance,
+  tilt and roll about the optical axis drawn at random), turned into joint angles by inverse
+  kinematics on the *nominal* robot (LM on the pose residual of the plant's ``fk``), kept only if
+  within the joint limits and the *true* robot sees the whole board in both images.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+
+from calibration.measurements import Measurements
+from calibration.problem import LeastSquaresProblem
+from calibration.solvers import solve_lm
+from calibration.stereo import StereoCamera
+from plant.kinematics import fk_function
+from plant.robot import Robot
+
+
+def true_poses(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Tool poses (N, 4, 4) of ``robot`` at joint angles ``q`` (N, n), one mapped call."""
+    q = np.atleast_2d(q)
+    T = np.asarray(fk_function(robot.n).map(q.shape[0])(q.T, robot.kinematic_parameters()))
+    return T.reshape(4, q.shape[0], 4).transpose(1, 0, 2)
+
+
+def tracker_measurements(
+    robot: Robot, q: np.ndarray, sigma: float, rng: np.random.Generator
+) -> Measurements:
+    """Laser-tracker positions of the tool point with Gaussian noise ``sigma`` [m] per axis."""
+    T = true_poses(robot, q)
+    p = T[:, :3, 3] + rng.normal(0.0, sigma, (T.shape[0], 3))
+    return Measurements(
+        np.atleast_2d(q), p, None, source=f"simulated laser tracker, sigma {sigma} m"
+    )
+
+
+def perturbed_robot(
+    robot: Robot,
+    rng: np.random.Generator,
+    length_sigma: float = 5e-4,
+    angle_sigma: float = 2e-3,
+    name: str | None = None,
+) -> Robot:
+    """A "true" robot: Gaussian errors on theta_offset, d, a, alpha of every joint (m, rad)."""
+    n = robot.n
+    return replace(
+        robot,
+        name=name or f"{robot.name}_true",
+        theta_offset=robot.theta_offset + rng.normal(0, angle_sigma, n),
+        d=robot.d + rng.normal(0, length_sigma, n),
+        a=robot.a + rng.normal(0, length_sigma, n),
+        alpha=robot.alpha + rng.normal(0, angle_sigma, n),
+    )
+
+
+def _look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Camera pose (OpenCV axes) at ``eye`` looking at ``target``."""
+    z = target - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-9:
+        x = np.cross(z, np.array([1.0, 0.0, 0.0]))
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+    T[:3, 3] = eye
+    return T
+
+
+def _ik_problem(robot: Robot) -> LeastSquaresProblem:
+    n = robot.n
+    q = ca.SX.sym("q", n)
+    target = ca.SX.sym("target", 12)
+    T = fk_function(n)(q, robot.kinematic_parameters())
+    Rt = ca.reshape(target[3:], 3, 3)
+    E = Rt.T @ T[0:3, 0:3]
+    r = ca.vertcat(
+        T[0:3, 3] - target[0:3],
+        0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]),
+    )
+    return LeastSquaresProblem(q, target, r, np.zeros(12), [f"q{i + 1}" for i in range(n)])
+
+
+def inverse_kinematics(
+    problem: LeastSquaresProblem, T_target: np.ndarray, q_seed: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Joint angles reaching ``T_target`` from ``q_seed`` (LM); returns (q, residual norm)."""
+    problem.data = np.concatenate([T_target[:3, 3], T_target[:3, :3].ravel(order="F")])
+    sol = solve_lm(problem, q_seed, max_iterations=60)
+    return sol.x, float(np.sqrt(2.0 * sol.cost))
+
+
+def board_in_front(
+    nominal: Robot, camera: StereoCamera, q_ref: np.ndarray, distance: float = 0.5
+) -> np.ndarray:
+    """A board pose facing the rig at ``q_ref``, ``distance`` [m] ahead, centred between cameras."""
+    T_wc = true_poses(nominal, q_ref)[0] @ camera.T_flange_cam
+    T_cb = np.eye(4)
+    T_cb[:3, :3] = np.diag([1.0, -1.0, -1.0])  # board normal toward the camera
+    T_cb[:3, 3] = [camera.baseline / 2.0, 0.0, distance]
+    return T_wc @ T_cb
+
+
+def stereo_poses(
+    nominal: Robot,
+    true: Robot,
+    camera: StereoCamera,
+    T_world_board: np.ndarray,
+    q_ref: np.ndarray,
+    count: int,
+    rng: np.random.Generator,
+    distance: tuple[float, float] = (0.35, 0.7),
+    max_tilt: float = 0.6,
+    max_roll: float = 1.0,
+    max_tries: int = 2000,
+) -> np.ndarray:
+    """``count`` joint vectors at which the board is fully visible (see the module docstring)."""
+    problem = _ik_problem(nominal)
+    centre = T_world_board[:3, 3]
+    normal = T_world_board[:3, 2]
+    up = T_world_board[:3, 1]
+    tangent = np.stack([T_world_board[:3, 0], T_world_board[:3, 1]])
+    T_cf = np.linalg.inv(camera.T_flange_cam)
+    offset = np.array([camera.baseline / 2.0, 0.0, 0.0])
+    out = []
+    for _ in range(max_tries):
+        if len(out) == count:
+            break
+        tilt = rng.uniform(0, max_tilt)
+        az = rng.uniform(-np.pi, np.pi)
+        dist = rng.uniform(*distance)
+        direction = np.cos(tilt) * normal + np.sin(tilt) * (
+            np.cos(az) * tangent[0] + np.sin(az) * tangent[1]
+        )
+        eye = centre + dist * direction
+        T_wc = _look_at(eye, centre, -up)
+        roll = rng.uniform(-max_roll, max_roll)
+        c, s = np.cos(roll), np.sin(roll)
+        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        T_wc[:3, :3] = T_wc[:3, :3] @ Rz
+        T_wc[:3, 3] = T_wc[:3, 3] - T_wc[:3, :3] @ offset  # rig midpoint on the sight line
+        q, res = inverse_kinematics(problem, T_wc @ T_cf, q_ref)
+        if res > 1e-6 or not nominal.in_limits(q):
+            continue
+        if camera.visible(true_poses(true, q)[0], T_world_board):
+            out.append(q)
+    if len(out) < count:
+        raise ValueError(
+            f"found only {len(out)} of {count} poses with the board in view after {max_tries} "
+            "tries; move the board closer to the robot's reach or widen the viewpoint ranges"
+        )
+    return np.array(out)
+
+
+def stereo_measurements(
+    true: Robot,
+    camera: StereoCamera,
+    T_world_board: np.ndarray,
+    q: np.ndarray,
+    rng: np.random.Generator,
+) -> Measurements:
+    """Full flange poses measured by the stereo camera at joint angles ``q`` (N, n)."""
+    T = true_poses(true, q)
+    T_meas = np.stack([camera.measure_flange(Ti, T_world_board, rng) for Ti in T])
+    return Measurements.from_poses(
+        q,
+        T_meas,
+        orientation=True,
+        source=f"simulated stereo camera, pixel sigma {camera.pixel_sigma} px",
+    )

@@ -1,0 +1,230 @@
+"""Particle swarm optimisers: global-best PSO with inertia weight, and LDPSO-BT (seed 000).
+
+Both search a box ``[lb, ub]`` (internally the unit cube) and evaluate a whole swarm with ONE
+vectorised CasADi call (:meth:`LeastSquaresProblem.costs`, ``Function.map``). Every run is
+seeded (``numpy.random.default_rng(seed)``) and reproducible; histories keep the best cost, the
+best point and the cumulative number of cost evaluations after every iteration.
+
+PSO (Kennedy & Eberhart 1995, inertia weight of Shi & Eberhart 1998/1999)::
+
+    v <- w(t) v + c1 r1 (pbest - x) + c2 r2 (gbest - x),  |v| <= v_max,  x <- clip(x + v)
+    w(t) decreases linearly from w_start to w_end over the iterations.
+
+LDPSO-BT, the project's documented interpretation of seed 000 ("linearly decreasing" sub-swarms
+and particles, two stages; the exact update is not recoverable from the paper):
+
+- Stage 1 (iterations t < stage1_fraction * T): S(t) sub-swarms of N(t) particles, S and N both
+  decreasing linearly from (swarms_start, particles_start) to (swarms_end, particles_end). Each
+  sub-swarm follows its own best (lbest). When N(t) drops, each sub-swarm loses its worst
+  particles (by personal best); when S(t) drops, the sub-swarm with the worst best is dissolved.
+  Inertia weight linearly decreasing as in PSO.
+- Stage 2 (the rest): the modified velocity update also pulls toward the best of all swarms,
+  ``v <- w v + c1 r1 (pbest - x) + c2 r2 (lbest - x) + c3 r3 (gbest - x)``, with the velocity
+  clamp shrinking linearly from v_max to v_max_end, which refines around the best found.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from calibration.problem import LeastSquaresProblem, SolverResult
+
+
+@dataclass(frozen=True)
+class PsoOptions:
+    """Knobs of global-best PSO; ``v_max`` is a fraction of the box width.
+
+    Defaults: acceleration constants 1.49445 (Clerc's constriction values, as in Eberhart & Shi
+    2000); on the seed-000 problem they beat c1 = c2 = 2 by two orders of magnitude.
+    """
+
+    particles: int = 60
+    iterations: int = 500
+    w_start: float = 0.9
+    w_end: float = 0.4
+    c1: float = 1.49445
+    c2: float = 1.49445
+    v_max: float = 0.1
+
+
+@dataclass(frozen=True)
+class LdpsoBtOptions:
+    """Knobs of LDPSO-BT (see the module docstring); ``v_max*`` are fractions of the box width."""
+
+    swarms_start: int = 4
+    swarms_end: int = 1
+    particles_start: int = 25
+    particles_end: int = 10
+    iterations: int = 500
+    stage1_fraction: float = 0.6
+    w_start: float = 0.9
+    w_end: float = 0.4
+    c1: float = 1.49445
+    c2: float = 1.49445
+    c3: float = 1.0
+    v_max: float = 0.1
+    v_max_end: float = 0.01
+
+
+def _check_box(lb: np.ndarray, ub: np.ndarray, nx: int) -> tuple[np.ndarray, np.ndarray]:
+    lb = np.asarray(lb, dtype=float).ravel()
+    ub = np.asarray(ub, dtype=float).ravel()
+    if lb.size != nx or ub.size != nx:
+        raise ValueError(f"search box needs {nx} bounds, got lb {lb.size}, ub {ub.size}")
+    if np.any(ub <= lb):
+        bad = np.flatnonzero(ub <= lb)
+        raise ValueError(f"search box empty for unknown(s) {bad.tolist()} (ub <= lb)")
+    return lb, ub
+
+
+def _linear(start: float, end: float, t: int, T: int) -> float:
+    return start + (end - start) * (t / max(T - 1, 1))
+
+
+def solve_pso(
+    problem: LeastSquaresProblem,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    options: PsoOptions | None = None,
+    seed: int = 0,
+) -> SolverResult:
+    """Global-best PSO with linearly decreasing inertia weight over the box ``[lb, ub]``."""
+    o = options or PsoOptions()
+    lb, ub = _check_box(lb, ub, problem.nx)
+    rng = np.random.default_rng(seed)
+    width = ub - lb
+    t0, ev0 = time.perf_counter(), problem.evaluations
+    d, P = problem.nx, o.particles
+    u = rng.uniform(size=(P, d))
+    v = rng.uniform(-o.v_max, o.v_max, size=(P, d))
+    f = problem.costs((lb + u * width).T)
+    pbest, pcost = u.copy(), f.copy()
+    g = int(np.argmin(pcost))
+    hist_c, hist_x, hist_e, hist_t = [], [], [], []
+    for t in range(o.iterations):
+        w = _linear(o.w_start, o.w_end, t, o.iterations)
+        r1, r2 = rng.uniform(size=(2, P, d))
+        v = w * v + o.c1 * r1 * (pbest - u) + o.c2 * r2 * (pbest[g] - u)
+        v = np.clip(v, -o.v_max, o.v_max)
+        u = np.clip(u + v, 0.0, 1.0)
+        f = problem.costs((lb + u * width).T)
+        better = f < pcost
+        pbest[better], pcost[better] = u[better], f[better]
+        g = int(np.argmin(pcost))
+        hist_c.append(float(pcost[g]))
+        hist_x.append(lb + pbest[g] * width)
+        hist_e.append(problem.evaluations - ev0)
+        hist_t.append(time.perf_counter() - t0)
+    return SolverResult(
+        method="pso",
+        x=lb + pbest[g] * width,
+        cost=float(pcost[g]),
+        iterations=o.iterations,
+        evaluations=problem.evaluations - ev0,
+        seconds=time.perf_counter() - t0,
+        converged=True,
+        message=f"{o.iterations} iterations of {P} particles",
+        history_cost=hist_c,
+        history_x=hist_x,
+        history_evaluations=hist_e,
+        history_seconds=hist_t,
+    )
+
+
+def ldpso_bt_population(t: int, o: LdpsoBtOptions) -> tuple[int, int]:
+    """(sub-swarms, particles per swarm) of LDPSO-BT at iteration ``t`` (linear in stage 1)."""
+    T1 = int(round(o.stage1_fraction * o.iterations))
+    S_t = int(round(_linear(o.swarms_start, o.swarms_end, min(t, T1), T1 + 1)))
+    N_t = int(round(_linear(o.particles_start, o.particles_end, min(t, T1), T1 + 1)))
+    return S_t, N_t
+
+
+def ldpso_bt_evaluations(o: LdpsoBtOptions) -> int:
+    """Total cost evaluations of an LDPSO-BT run with options ``o`` (for equal-budget runs)."""
+    total = o.swarms_start * o.particles_start
+    S, N = o.swarms_start, o.particles_start
+    for t in range(o.iterations):
+        S_t, N_t = ldpso_bt_population(t, o)
+        S, N = min(S, S_t), min(N, N_t)
+        total += S * N
+    return total
+
+
+def solve_ldpso_bt(
+    problem: LeastSquaresProblem,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    options: LdpsoBtOptions | None = None,
+    seed: int = 0,
+) -> SolverResult:
+    """LDPSO-BT (two-stage, linearly decreasing sub-swarms and particles) over ``[lb, ub]``."""
+    o = options or LdpsoBtOptions()
+    if o.swarms_end < 1 or o.particles_end < 1:
+        raise ValueError("LDPSO-BT needs at least one swarm of one particle at the end")
+    lb, ub = _check_box(lb, ub, problem.nx)
+    rng = np.random.default_rng(seed)
+    width = ub - lb
+    t0, ev0 = time.perf_counter(), problem.evaluations
+    d, S, N = problem.nx, o.swarms_start, o.particles_start
+    T1 = int(round(o.stage1_fraction * o.iterations))
+    # state arrays (S, N, d); swarms and particles are only ever removed
+    u = rng.uniform(size=(S, N, d))
+    v = rng.uniform(-o.v_max, o.v_max, size=(S, N, d))
+    f = problem.costs((lb + u.reshape(-1, d) * width).T).reshape(S, N)
+    pbest, pcost = u.copy(), f.copy()
+    hist_c, hist_x, hist_e, hist_t = [], [], [], []
+    for t in range(o.iterations):
+        # shrink the population (stage 1 schedule), dropping the worst
+        S_t, N_t = ldpso_bt_population(t, o)
+        if N_t < pcost.shape[1]:
+            keep = np.argsort(pcost, axis=1)[:, :N_t]
+            u, v, pbest, pcost = (
+                np.take_along_axis(a, keep[..., None], 1)
+                if a.ndim == 3
+                else np.take_along_axis(a, keep, 1)
+                for a in (u, v, pbest, pcost)
+            )
+        if S_t < pcost.shape[0]:
+            keep = np.sort(np.argsort(pcost.min(axis=1))[:S_t])
+            u, v, pbest, pcost = u[keep], v[keep], pbest[keep], pcost[keep]
+        S, N = pcost.shape
+        lbest_i = np.argmin(pcost, axis=1)
+        lbest = pbest[np.arange(S), lbest_i][:, None, :]
+        gs = int(np.argmin(pcost.min(axis=1)))
+        gbest = pbest[gs, lbest_i[gs]]
+        w = _linear(o.w_start, o.w_end, t, o.iterations)
+        r1, r2, r3 = rng.uniform(size=(3, S, N, d))
+        v = w * v + o.c1 * r1 * (pbest - u) + o.c2 * r2 * (lbest - u)
+        if t >= T1:
+            v = v + o.c3 * r3 * (gbest - u)
+            vmax = _linear(o.v_max, o.v_max_end, t - T1, o.iterations - T1)
+        else:
+            vmax = o.v_max
+        v = np.clip(v, -vmax, vmax)
+        u = np.clip(u + v, 0.0, 1.0)
+        f = problem.costs((lb + u.reshape(-1, d) * width).T).reshape(S, N)
+        better = f < pcost
+        pbest[better], pcost[better] = u[better], f[better]
+        s, i = np.unravel_index(int(np.argmin(pcost)), pcost.shape)
+        hist_c.append(float(pcost[s, i]))
+        hist_x.append(lb + pbest[s, i] * width)
+        hist_e.append(problem.evaluations - ev0)
+        hist_t.append(time.perf_counter() - t0)
+    s, i = np.unravel_index(int(np.argmin(pcost)), pcost.shape)
+    return SolverResult(
+        method="ldpso-bt",
+        x=lb + pbest[s, i] * width,
+        cost=float(pcost[s, i]),
+        iterations=o.iterations,
+        evaluations=problem.evaluations - ev0,
+        seconds=time.perf_counter() - t0,
+        converged=True,
+        message=f"{o.iterations} iterations, final population {S} x {N}",
+        history_cost=hist_c,
+        history_x=hist_x,
+        history_evaluations=hist_e,
+        history_seconds=hist_t,
+    )

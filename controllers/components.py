@@ -1,0 +1,282 @@
+"""Step-wise components of the HRI scenario without FMI: robot plant, human, impedance controller.
+
+Each component follows the contract of ``docs/architecture.md`` ("The HRI scenario"), so an FMU
+shell can wrap it 1:1:
+
+- ``inputs`` / ``outputs``: dicts of preallocated float arrays named as the port table says; the
+  master writes inputs in place (:meth:`Component.set_input`) and reads outputs;
+- ``do_step(t, h)``: sample and hold. The inputs set at ``t`` are held over ``[t, t + h]``; the
+  internal state advances to ``t + h`` and the outputs take their values at ``t + h``. No direct
+  feedthrough: outputs change only in ``do_step``;
+- ``get_state()`` / ``set_state(state)``: every value that evolves (internal state, inputs and
+  outputs) as plain data (dict of numpy arrays and floats); a restored component continues
+  bit-identically.
+
+Initial outputs (before the first step) are computed from parameters only.
+
+The plant and human are thin wrappers over :mod:`plant` functions, integrated with
+:func:`plant.integrators.rk4_step_function`. The impedance controller wraps
+:class:`controllers.ioic.IoicController` (the outer loop, eqs. 1-10) with the reference
+integrator that turns its ``u_e`` into the robot's Cartesian reference:
+``a_r = a_d - u_e`` held over the step and integrated exactly,
+``x_r(t+h) = x_r + v_r h + a_r h²/2``, ``v_r(t+h) = v_r + a_r h``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from controllers.ioic import IoicController, IoicParameters
+from plant.human import human_force_rate_function
+from plant.integrators import rk4_step_function
+from plant.kinematics import jacobian_function, position_function
+from plant.plant_model import input_size, plant_step_function
+from plant.robot import Robot, n_kinematic_parameters
+
+
+class BufferedCall:
+    """Evaluate a CasADi function on preallocated numpy buffers (``Function.buffer``, ~1 µs).
+
+    Fill ``args[i]`` in place, call, read ``res[i]`` (flat float arrays, reused between calls).
+    """
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.fn = fn
+        self._buf, self._eval = fn.buffer()
+        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.res = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        for i, a in enumerate(self.args):
+            self._buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            self._buf.set_res(i, memoryview(r))
+
+    def __call__(self) -> None:
+        self._eval()
+
+
+class Component:
+    """Common plumbing: named input/output arrays, input checking, state of the ports."""
+
+    name = "component"
+
+    def __init__(self, inputs: dict[str, int], outputs: dict[str, int]) -> None:
+        self.inputs = {k: np.zeros(m) for k, m in inputs.items()}
+        self.outputs = {k: np.zeros(m) for k, m in outputs.items()}
+
+    def set_input(self, port: str, value) -> None:
+        """Write the input ``port`` (ValueError naming the component, port and expected size)."""
+        try:
+            target = self.inputs[port]
+        except KeyError:
+            raise ValueError(
+                f"{self.name}: no input {port!r}; inputs are {sorted(self.inputs)}"
+            ) from None
+        value = np.asarray(value, dtype=float).ravel()
+        if value.size != target.size:
+            raise ValueError(f"{self.name}.{port}: expected {target.size} values, got {value.size}")
+        target[:] = value
+
+    def _check_inputs(self, t: float) -> None:
+        for port, value in self.inputs.items():
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{self.name}.{port} at t = {t} s is not finite: {value}")
+
+    def _port_state(self) -> dict:
+        s = {f"in.{k}": v.copy() for k, v in self.inputs.items()}
+        s.update({f"out.{k}": v.copy() for k, v in self.outputs.items()})
+        return s
+
+    def _set_port_state(self, state: dict) -> None:
+        for prefix, ports in (("in.", self.inputs), ("out.", self.outputs)):
+            for k, v in ports.items():
+                try:
+                    v[:] = np.asarray(state[prefix + k], dtype=float).ravel()
+                except KeyError:
+                    raise ValueError(f"{self.name} state is missing {prefix + k!r}") from None
+
+
+# ---------------------------------------------------------------------------------- plant
+@cache
+def plant_output_function(n: int) -> ca.Function:
+    """``plant_output(x=[q; qd], p_kin) -> (x_tool [m], v_tool [m/s])`` (world frame)."""
+    xs = ca.SX.sym("x", 2 * n)
+    p_kin = ca.SX.sym("p_kin", n_kinematic_parameters(n))
+    q, qd = xs[:n], xs[n:]
+    pos = position_function(n)(q, p_kin)
+    vel = jacobian_function(n)(q, p_kin)[0:3, :] @ qd
+    return ca.Function("plant_output", [xs, p_kin], [pos, vel], ["x", "p_kin"], ["x_tool", "v"])
+
+
+class PlantComponent(Component):
+    """RobotPlant: the (true) robot, ``x = [q; qd]``; inputs ``tau[n]`` N·m, ``f_ext[6]`` (world
+    wrench at the tool), ``tau_d[n]`` N·m; outputs ``q, qd, x[3], v[3]``. RK4, ``substeps``."""
+
+    name = "plant"
+
+    def __init__(self, robot: Robot, q0, qd0=None, substeps: int = 4) -> None:
+        n = robot.n
+        super().__init__({"tau": n, "f_ext": 6, "tau_d": n}, {"q": n, "qd": n, "x": 3, "v": 3})
+        self.robot = robot
+        self._step = BufferedCall(plant_step_function(n, substeps))
+        self._out = BufferedCall(plant_output_function(n))
+        self._step.args[2][:] = robot.dynamic_parameters()
+        self._out.args[1][:] = robot.kinematic_parameters()
+        self._u = np.zeros(input_size(n))
+        qd0 = np.zeros(n) if qd0 is None else qd0
+        self.state = np.concatenate([np.asarray(q0, float).ravel(), np.asarray(qd0, float).ravel()])
+        if self.state.size != 2 * n:
+            raise ValueError(f"plant: q0 and qd0 must have {n} entries each")
+        self._update_outputs()
+
+    def _update_outputs(self) -> None:
+        n = self.robot.n
+        self._out.args[0][:] = self.state
+        self._out()
+        self.outputs["q"][:] = self.state[:n]
+        self.outputs["qd"][:] = self.state[n:]
+        self.outputs["x"][:] = self._out.res[0]
+        self.outputs["v"][:] = self._out.res[1]
+
+    def do_step(self, t: float, h: float) -> None:
+        self._check_inputs(t)
+        n = self.robot.n
+        b = self._step
+        b.args[0][:] = self.state
+        b.args[1][:n] = self.inputs["tau"]
+        b.args[1][n : n + 6] = self.inputs["f_ext"]
+        b.args[1][n + 6 :] = self.inputs["tau_d"]
+        b.args[3][0] = h
+        b()
+        if not np.all(np.isfinite(b.res[0])):
+            raise FloatingPointError(f"plant: state not finite after the step at t = {t} s")
+        self.state = b.res[0].copy()
+        self._update_outputs()
+
+    def get_state(self) -> dict:
+        return {"x": self.state.copy(), **self._port_state()}
+
+    def set_state(self, state: dict) -> None:
+        self.state = np.asarray(state["x"], dtype=float).copy()
+        self._set_port_state(state)
+
+
+# ---------------------------------------------------------------------------------- human
+@cache
+def human_step_function(substeps: int = 4) -> ca.Function:
+    """``human_step(f, [x_d; x], [K_h; K_f; K_c], h) -> f_next`` (3 axes, RK4, inputs held)."""
+    rate = human_force_rate_function(3)
+    f, u, p = ca.SX.sym("f", 3), ca.SX.sym("u", 6), ca.SX.sym("p", 9)
+    ode = ca.Function(
+        "human_ode",
+        [f, u, p],
+        [rate(f, u[:3], u[3:], p[:3], p[3:6], p[6:])],
+        ["x", "u", "p"],
+        ["xdot"],
+    )
+    return rk4_step_function(ode, substeps, name="human_step")
+
+
+class HumanComponent(Component):
+    """Human: ``K_h ḟ + K_f f = K_c (x_d - x)`` per axis (:mod:`plant.human`); input ``x[3]`` m;
+    outputs ``f[3]`` N and the task trajectory ``x_d, v_d, a_d`` it follows.
+
+    ``trajectory(t) -> (x_d, v_d, a_d)`` (arrays of 3). Over a step the human uses its own
+    ``x_d(t_k)`` and the input ``x(t_k)``, both held (as a Human FMU with ``x_d`` as a held input).
+    """
+
+    name = "human"
+
+    def __init__(
+        self,
+        K_h,
+        K_f,
+        K_c,
+        trajectory: Callable[[float], tuple],
+        f0=None,
+        t0: float = 0.0,
+        substeps: int = 4,
+    ) -> None:
+        super().__init__({"x": 3}, {"f": 3, "x_d": 3, "v_d": 3, "a_d": 3})
+        self._step = BufferedCall(human_step_function(substeps))
+        self._step.args[2][:] = np.concatenate(
+            [np.broadcast_to(np.asarray(k, float), (3,)) for k in (K_h, K_f, K_c)]
+        )
+        self.trajectory = trajectory
+        self.outputs["f"][:] = 0.0 if f0 is None else f0
+        self._set_trajectory(t0)
+
+    def _set_trajectory(self, t: float) -> None:
+        x_d, v_d, a_d = self.trajectory(t)
+        self.outputs["x_d"][:] = x_d
+        self.outputs["v_d"][:] = v_d
+        self.outputs["a_d"][:] = a_d
+
+    def do_step(self, t: float, h: float) -> None:
+        self._check_inputs(t)
+        b = self._step
+        b.args[0][:] = self.outputs["f"]
+        b.args[1][:3] = self.outputs["x_d"]
+        b.args[1][3:] = self.inputs["x"]
+        b.args[3][0] = h
+        b()
+        self.outputs["f"][:] = b.res[0]
+        self._set_trajectory(t + h)
+
+    def get_state(self) -> dict:
+        return self._port_state()
+
+    def set_state(self, state: dict) -> None:
+        self._set_port_state(state)
+
+
+# ---------------------------------------------------------------------------- impedance
+class ImpedanceComponent(Component):
+    """ImpedanceController: IOIC (:class:`controllers.ioic.IoicController`) + reference integrator.
+
+    Inputs ``x, v, f, x_d, v_d, a_d`` (3 each, m, m/s, N, m, m/s, m/s²); outputs ``x_r, v_r,
+    a_r`` (Cartesian reference), ``M_d, B_d, K_d`` (impedance in use) and ``phase`` (IOIC phase
+    number). At ``t_k``: ``X = [x_d - x, v_d - v, f]`` per axis, ``u_e = IOIC.step(t_k, X)``,
+    ``a_r = a_d - u_e`` held and integrated exactly over the step (module docstring).
+    ``x0`` [m] is the initial reference (the robot's initial tool position).
+    """
+
+    name = "ioic"
+
+    def __init__(self, params: IoicParameters, x0) -> None:
+        super().__init__(
+            {k: 3 for k in ("x", "v", "f", "x_d", "v_d", "a_d")},
+            {"x_r": 3, "v_r": 3, "a_r": 3, "M_d": 3, "B_d": 3, "K_d": 3, "phase": 1},
+        )
+        if params.n_axes != 3:
+            raise ValueError(f"ioic: the HRI scenario needs 3 task axes, got {params.n_axes}")
+        self.ioic = IoicController(params)
+        self.outputs["x_r"][:] = x0
+        self._update_impedance()
+
+    def _update_impedance(self) -> None:
+        M_d, B_d, K_d = self.ioic.impedance()
+        self.outputs["M_d"][:], self.outputs["B_d"][:], self.outputs["K_d"][:] = M_d, B_d, K_d
+        self.outputs["phase"][0] = float(self.ioic.phase)
+
+    def do_step(self, t: float, h: float) -> None:
+        self._check_inputs(t)
+        i = self.inputs
+        X = np.stack([i["x_d"] - i["x"], i["v_d"] - i["v"], i["f"]], axis=1)
+        u_e = self.ioic.step(t, X)
+        o = self.outputs
+        a_r = i["a_d"] - u_e
+        o["x_r"][:] = o["x_r"] + o["v_r"] * h + a_r * (h * h / 2)
+        o["v_r"][:] = o["v_r"] + a_r * h
+        o["a_r"][:] = a_r
+        self._update_impedance()
+
+    def get_state(self) -> dict:
+        return {**{f"ioic.{k}": v for k, v in self.ioic.get_state().items()}, **self._port_state()}
+
+    def set_state(self, state: dict) -> None:
+        self.ioic.set_state({k[5:]: v for k, v in state.items() if k.startswith("ioic.")})
+        self._set_port_state(state)

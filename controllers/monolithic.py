@@ -1,0 +1,164 @@
+"""Monolithic reference simulation of the HRI scenario: the four components, no FMUs.
+
+True plant + human + IOIC (impedance controller) + IK/NTSM (trajectory controller) of
+:mod:`controllers.components` / :mod:`controllers.trajectory`, coupled at a fixed communication
+step ``h`` with exactly the sample-and-hold semantics of a co-simulation master
+(``docs/architecture.md``):
+
+- time is ``t_k = k h`` from an integer step counter;
+- ``"jacobi"``: at ``t_k`` every component reads the outputs all components had at ``t_k``
+  (before anyone steps), then all step;
+- ``"gauss-seidel"``: components step in the order ``human, ioic, ntsm, plant``, each reading the
+  newest outputs (of those already stepped in this macro step);
+- the joint disturbance ``τ_d(t_k)`` (the scenario's signal) is sampled and held as the plant's
+  ``tau_d`` input; the human's force drives ``plant.f_ext[0:3]`` and ``ntsm.f_ext[0:3]``
+  (moments 0).
+
+Results: a dict of arrays, ``"time"`` (N+1,) and ``"<component>.<port>"`` (N+1, size) holding
+the outputs at every communication point ``t_0 .. t_N``, plus ``"plant.tau_d"`` (the held
+disturbance, last row repeated), ``"ioic.gain"`` (N+1, 3, 3) the IOIC gain in use, and
+``"meta"`` (step, algorithm, wall time, learned and optimal gains when available).
+"""
+
+from __future__ import annotations
+
+import time as _time
+
+import numpy as np
+
+from controllers.components import Component, HumanComponent, ImpedanceComponent, PlantComponent
+from controllers.scenario import Scenario
+from controllers.trajectory import TrajectoryController
+
+ALGORITHMS = ("jacobi", "gauss-seidel")
+#: Gauss-Seidel order (docs/architecture.md).
+ORDER = ("human", "ioic", "ntsm", "plant")
+#: (source component, output, destination component, input, destination slice).
+CONNECTIONS = (
+    ("plant", "x", "human", "x", slice(None)),
+    ("plant", "x", "ioic", "x", slice(None)),
+    ("plant", "v", "ioic", "v", slice(None)),
+    ("human", "f", "plant", "f_ext", slice(0, 3)),
+    ("human", "f", "ioic", "f", slice(None)),
+    ("human", "f", "ntsm", "f_ext", slice(0, 3)),
+    ("human", "x_d", "ioic", "x_d", slice(None)),
+    ("human", "v_d", "ioic", "v_d", slice(None)),
+    ("human", "a_d", "ioic", "a_d", slice(None)),
+    ("ioic", "x_r", "ntsm", "x_r", slice(None)),
+    ("ioic", "v_r", "ntsm", "v_r", slice(None)),
+    ("ioic", "a_r", "ntsm", "a_r", slice(None)),
+    ("plant", "q", "ntsm", "q", slice(None)),
+    ("plant", "qd", "ntsm", "qd", slice(None)),
+    ("ntsm", "tau", "plant", "tau", slice(None)),
+)
+
+
+def build_components(scenario: Scenario) -> dict[str, Component]:
+    """The four step-wise components of ``scenario``, in their initial state."""
+    sc = scenario
+    plant = PlantComponent(sc.plant_robot, sc.q0, substeps=sc.plant_substeps)
+    K_h, K_f, K_c = sc.human_constants
+    human = HumanComponent(K_h, K_f, K_c, sc.trajectory, substeps=sc.human_substeps)
+    ioic = ImpedanceComponent(sc.ioic, x0=plant.outputs["x"])
+    ntsm = TrajectoryController(sc.controller_robot, sc.ntsm, sc.ik, q0=sc.q0)
+    return {"human": human, "ioic": ioic, "ntsm": ntsm, "plant": plant}
+
+
+def wiring(components: dict[str, Component]) -> dict[str, list]:
+    """Per destination component, the (source array, destination array view) pairs."""
+    wires: dict[str, list] = {name: [] for name in components}
+    for src, out, dst, inp, sl in CONNECTIONS:
+        wires[dst].append((components[src].outputs[out], components[dst].inputs[inp][sl]))
+    return wires
+
+
+def macro_step(
+    ordered: list[Component], wires: dict[str, list], t: float, h: float, jacobi: bool
+) -> None:
+    """One communication step from ``t`` to ``t + h`` (inputs set here, then ``do_step``)."""
+    if jacobi:
+        for comp in ordered:
+            for src, dst in wires[comp.name]:
+                dst[:] = src
+        for comp in ordered:
+            comp.do_step(t, h)
+    else:
+        for comp in ordered:
+            for src, dst in wires[comp.name]:
+                dst[:] = src
+            comp.do_step(t, h)
+
+
+def run_monolithic(
+    scenario: Scenario,
+    algorithm: str = "gauss-seidel",
+    stop_time: float | None = None,
+    order: tuple[str, ...] = ORDER,
+) -> dict[str, np.ndarray]:
+    """Simulate ``scenario`` to ``stop_time`` [s] (default: the scenario's) with ``algorithm``.
+
+    ``order`` is the Gauss-Seidel stepping order (a permutation of :data:`ORDER`; Jacobi results
+    do not depend on it).
+
+    Returns the results dict of the module docstring. Raises ValueError for an unknown algorithm
+    or a stop time that is not a positive multiple of the step (to 1e-9 relative).
+    """
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"algorithm {algorithm!r}: expected one of {ALGORITHMS}")
+    h = scenario.step
+    stop = scenario.stop_time if stop_time is None else stop_time
+    n_steps = int(round(stop / h))
+    if n_steps < 1 or abs(n_steps * h - stop) > 1e-9 * max(1.0, stop):
+        raise ValueError(f"stop_time = {stop} s must be a positive multiple of the step {h} s")
+    if sorted(order) != sorted(ORDER):
+        raise ValueError(f"order {order!r}: expected a permutation of {ORDER}")
+    comps = build_components(scenario)
+    wires = wiring(comps)
+    ordered = [comps[name] for name in order]
+    record = {
+        f"{name}.{port}": np.empty((n_steps + 1, value.size))
+        for name in ORDER
+        for port, value in comps[name].outputs.items()
+    }
+    tau_d = np.empty((n_steps + 1, scenario.plant_robot.n))
+    gains = np.empty((n_steps + 1, 3, 3))
+    rec_items = [
+        (record[f"{name}.{port}"], value)
+        for name in ORDER
+        for port, value in comps[name].outputs.items()
+    ]
+    ioic = comps["ioic"].ioic
+    plant_tau_d = comps["plant"].inputs["tau_d"]
+    jacobi = algorithm == "jacobi"
+    wall = _time.perf_counter()
+    for k in range(n_steps + 1):
+        for arr, value in rec_items:
+            arr[k] = value
+        gains[k] = ioic.gain
+        if k == n_steps:
+            break
+        t = k * h
+        plant_tau_d[:] = scenario.disturbance(t)
+        tau_d[k] = plant_tau_d
+        macro_step(ordered, wires, t, h, jacobi)
+    wall = _time.perf_counter() - wall
+    tau_d[n_steps] = tau_d[n_steps - 1]
+    results: dict = {
+        "time": np.arange(n_steps + 1) * h,
+        **record,
+        "plant.tau_d": tau_d,
+        "ioic.gain": gains,
+    }
+    learned = ioic.learned_gain
+    meta = {
+        "step": h,
+        "algorithm": algorithm,
+        "order": tuple(order),
+        "n_steps": n_steps,
+        "wall_time": wall,
+        "real_time_factor": n_steps * h / wall,
+        "optimal_gain": np.array([ax.optimal_gain() for ax in scenario.ioic.axes]),
+        "learned_gain": learned,
+    }
+    results["meta"] = meta
+    return results

@@ -1,0 +1,222 @@
+"""The default HRI scenario of seed 002: every parameter in one documented place.
+
+A human guides the end effector of a KUKA KR5 arc along a task trajectory ``x_d(t)`` (a small
+figure eight in the world y-z plane in front of the robot); the robot runs the two-loop controller
+(IOIC outer loop, IK + NTSM inner loop). See ``docs/hri_scenario.md`` for the rationale of each
+value. SI units throughout.
+
+- Plant: ``kr5_arc_true`` (the robot with the injected geometric errors of seed 000).
+- Controllers: kinematics *calibrated* (the true kinematic parameters, as a perfect calibration
+  would give them) and dynamics *perturbed*: masses and inertias ``mass_scale = 0.9`` times the
+  plant's, a deliberate 10 % model error the NTSM has to absorb.
+- Start posture ``q0 = [0, -1, 1, 0, 1, 0] rad`` (tool ≈ 0.70 m in front of the base, 0.33 m up,
+  Jacobian singular values 0.71/0.69/0.43 m: far from singularities and limits); IK rest posture
+  ``q0``.
+- Task trajectory (:class:`TaskTrajectory`): ``x_d = c + w(t) [0, A sin ωt, (A/2) sin 2ωt]``,
+  ``A = 0.05 m``, period 8 s, ``w`` a quintic ramp 0 → 1 over 1 s (``x_d, v_d, a_d`` continuous,
+  ``v_d(0) = a_d(0) = 0``), ``c`` the initial tool position.
+- Human and outer loop: :class:`controllers.ioic.IoicParameters` defaults (``K_h = 0.2 s``,
+  ``K_f = 1``, ``K_c = 500 N/m``, ``Q = diag(100, 1, 0.1)``, ``R = 0.1``, ``K₀`` = impedance
+  5 kg / 50 N·s/m / 200 N/m, learning window 40 × 0.1 s, ``T_s = 1 s``) for each of 3 axes; the
+  simulated human has the same constants.
+- Disturbance (:class:`Disturbance`): ``τ_d,i(t) = Σ_j A_i sin(ω_j t + φ_ij)``,
+  ``A = [3, 3, 1.5, 0.2, 0.2, 0.05] N·m``, ``ω = 2π·[1.1, 2.7] rad/s``, fixed phases;
+  ``|τ_d,i| <= 2 A_i``.
+- NTSM (:func:`ntsm_gains_for_step`), ``b/a = 0.6``, ``μ = 0.01 rad``, saturation: at 10 ms
+  ``λ₁ = 5 /s``, ``λ₂ = 1``, ``η = 2 rad/s²``, ``β = 10 /s``, ``δ = 0.1 rad/s`` (low enough for
+  a one-step Jacobi delay); at <= 2 ms ``λ₁ = 20``, ``λ₂ = 4``, ``η = 5``, ``β = 40``,
+  ``δ = 0.05``. IK: DLS damping 0.01 m, gain 20 /s, null-space gain 1 /s, rest posture ``q0``.
+- Communication step ``0.01 s`` (the paper's) or ``0.001 s``; RK4 in the plant and the human
+  with one substep per 2.5 ms (4 at 10 ms, 1 at 1 ms); 12 s simulated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from controllers.ik import IkParameters
+from controllers.ioic import IoicParameters
+from controllers.ntsm import NtsmParameters
+from plant.catalog import load_robot
+from plant.kinematics import position_function
+from plant.robot import Robot
+
+Q0_DEFAULT = (0.0, -1.0, 1.0, 0.0, 1.0, 0.0)
+
+
+@cache
+def _trajectory_function() -> ca.Function:
+    """``task(t, c(3), A, omega, T_ramp) -> (x_d, v_d, a_d)``; derivatives by CasADi."""
+    t, c = ca.SX.sym("t"), ca.SX.sym("c", 3)
+    A, omega, T_ramp = ca.SX.sym("A"), ca.SX.sym("omega"), ca.SX.sym("T_ramp")
+    tau = ca.fmin(ca.fmax(t / T_ramp, 0), 1)
+    w = 10 * tau**3 - 15 * tau**4 + 6 * tau**5  # quintic ramp: C² with zero ends
+    x = c + w * ca.vertcat(0, A * ca.sin(omega * t), A / 2 * ca.sin(2 * omega * t))
+    v = ca.jacobian(x, t)
+    a = ca.jacobian(v, t)
+    return ca.Function(
+        "task_trajectory",
+        [t, c, A, omega, T_ramp],
+        [x, v, a],
+        ["t", "c", "A", "omega", "T_ramp"],
+        ["x_d", "v_d", "a_d"],
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class TaskTrajectory:
+    """Figure eight ``x_d(t)`` [m] around ``center`` in the world y-z plane (module docstring)."""
+
+    center: np.ndarray
+    amplitude: float = 0.05
+    period: float = 8.0
+    ramp: float = 1.0
+
+    def __post_init__(self) -> None:
+        c = np.array(self.center, dtype=float).ravel()
+        if c.shape != (3,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"task trajectory center must be 3 finite values in m, got {c}")
+        object.__setattr__(self, "center", c)
+        for name in ("period", "ramp"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"task trajectory {name} must be > 0 s, got {getattr(self, name)}")
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x_d [m], v_d [m/s], a_d [m/s²])`` at time ``t`` [s]."""
+        out = _trajectory_function()(
+            t, self.center, self.amplitude, 2 * np.pi / self.period, self.ramp
+        )
+        return tuple(np.asarray(o).ravel() for o in out)
+
+
+@dataclass(frozen=True, eq=False)
+class Disturbance:
+    """Bounded joint disturbance ``τ_d,i(t) = Σ_j A_i sin(ω_j t + φ_ij)`` [N·m]."""
+
+    amplitude: np.ndarray
+    omega: np.ndarray = field(default_factory=lambda: 2 * np.pi * np.array([1.1, 2.7]))
+    seed: int = 2
+    phases: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "amplitude", np.asarray(self.amplitude, dtype=float).ravel())
+        object.__setattr__(self, "omega", np.asarray(self.omega, dtype=float).ravel())
+        rng = np.random.default_rng(self.seed)
+        phases = rng.uniform(0, 2 * np.pi, (self.amplitude.size, self.omega.size))
+        object.__setattr__(self, "phases", phases)
+
+    @property
+    def bound(self) -> np.ndarray:
+        """``|τ_d,i| <= bound_i`` [N·m]."""
+        return self.amplitude * self.omega.size
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self.amplitude * np.sin(self.omega * t + self.phases).sum(axis=1)
+
+
+def perturbed_dynamics(robot: Robot, mass_scale: float, name: str | None = None) -> Robot:
+    """``robot`` with masses and inertias scaled by ``mass_scale`` (a deliberate model error)."""
+    if not mass_scale > 0:
+        raise ValueError(f"mass_scale must be > 0, got {mass_scale}")
+    return replace(
+        robot,
+        name=name or f"{robot.name}_mass_x{mass_scale:g}",
+        mass=robot.mass * mass_scale,
+        inertia=robot.inertia * mass_scale,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Everything the HRI simulation needs; build the default with :func:`default_scenario`."""
+
+    plant_robot: Robot
+    controller_robot: Robot
+    q0: np.ndarray
+    trajectory: TaskTrajectory
+    disturbance: Disturbance
+    ioic: IoicParameters
+    ntsm: NtsmParameters
+    ik: IkParameters
+    step: float = 0.01
+    stop_time: float = 12.0
+    plant_substeps: int = 4
+    human_substeps: int = 4
+
+    def __post_init__(self) -> None:
+        if not self.step > 0:
+            raise ValueError(f"scenario step must be > 0 s, got {self.step}")
+        if self.controller_robot.n != self.plant_robot.n:
+            raise ValueError("scenario: controller and plant robots have different joint counts")
+        if self.disturbance.amplitude.size != self.plant_robot.n:
+            raise ValueError(
+                f"scenario: disturbance has {self.disturbance.amplitude.size} amplitudes, the "
+                f"robot has {self.plant_robot.n} joints"
+            )
+
+    @property
+    def human_constants(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(K_h [s], K_f [-], K_c [N/m])`` per axis of the simulated human."""
+        ax = self.ioic.axes
+        return (
+            np.array([a.K_h for a in ax]),
+            np.array([a.K_f for a in ax]),
+            np.array([a.K_c for a in ax]),
+        )
+
+
+def ntsm_gains_for_step(step: float) -> NtsmParameters:
+    """NTSM gains for the communication step: soft for 10 ms (a one-step Jacobi delay must stay
+    stable), stiff for steps of 2 ms and below (tighter tracking, better learning data)."""
+    if step <= 0.002:
+        return NtsmParameters(
+            6,
+            lambda1=20.0,
+            lambda2=4.0,
+            ratio=0.6,
+            mu=0.01,
+            eta=5.0,
+            beta=40.0,
+            delta=0.05,
+            switching="sat",
+        )
+    return NtsmParameters(
+        6,
+        lambda1=5.0,
+        lambda2=1.0,
+        ratio=0.6,
+        mu=0.01,
+        eta=2.0,
+        beta=10.0,
+        delta=0.1,
+        switching="sat",
+    )
+
+
+def default_scenario(step: float = 0.01, stop_time: float = 12.0, **overrides) -> Scenario:
+    """The documented default HRI scenario (module docstring) at communication step ``step``."""
+    plant_robot = load_robot("kr5_arc_true")
+    controller_robot = perturbed_dynamics(plant_robot, 0.9, name="kr5_arc_calibrated_mass_x0.9")
+    q0 = np.array(Q0_DEFAULT)
+    x0 = np.asarray(position_function(6)(q0, plant_robot.kinematic_parameters())).ravel()
+    substeps = max(1, int(round(step / 0.0025)))
+    values = dict(
+        plant_robot=plant_robot,
+        controller_robot=controller_robot,
+        q0=q0,
+        trajectory=TaskTrajectory(center=x0),
+        disturbance=Disturbance(amplitude=np.array([3.0, 3.0, 1.5, 0.2, 0.2, 0.05])),
+        ioic=IoicParameters.default(3),
+        ntsm=ntsm_gains_for_step(step),
+        ik=IkParameters(damping=0.01, gain=20.0, k_null=1.0, q_rest=q0),
+        step=step,
+        stop_time=stop_time,
+        plant_substeps=substeps,
+        human_substeps=substeps,
+    )
+    values.update(overrides)
+    return Scenario(**values)

@@ -1,0 +1,159 @@
+"""The ``robocosim`` command line.
+
+    robocosim run CONFIG [--stop-time T] [--step H] [--out DIR] [--set inst.var=value ...]
+    robocosim validate CONFIG
+
+CONFIG is a TOML config (docs/config.md) or an SSP file (.ssp / .ssd). Exit codes: 0 ok,
+1 the run failed (results up to the failure are still written), 2 bad input (config errors,
+missing files, bad options). User errors print a message naming the file and key, never a
+traceback.
+
+Subcommands from other packages (the plug-in hook): for each module in :data:`PLUGINS` that can
+be imported, ``register(subparsers)`` is called with the ``argparse`` subparsers object; each
+subparser it adds must ``set_defaults(func=handler)`` where ``handler(args) -> int`` returns the
+exit code. Modules that are not there yet are skipped silently. A handler may raise
+:class:`cosim.problems.ConfigError` (exit 2) or :class:`UserError` (exit 2) with a message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from pathlib import Path
+
+from cosim.problems import ConfigError, SimulationError
+
+PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep_cli")
+log = logging.getLogger("cosim")
+
+
+class UserError(Exception):
+    """A user mistake outside a config (bad path, bad option): exit 2 with this message."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # argparse exits 2 on its own; keep its usage line
+        self.print_usage(sys.stderr)
+        raise UserError(f"{self.prog}: {message}")
+
+
+def _print_problems(err: ConfigError) -> None:
+    print(str(err), file=sys.stderr)
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from cosim.validate import load_and_validate
+
+    system = load_and_validate(args.config)
+    for w in system.warnings:
+        print(str(w), file=sys.stderr)
+    g = system.graph
+    print(
+        f"{Path(args.config).name}: OK: {len(system.instances)} instance(s), "
+        f"{len(system.links)} scalar connection(s), {system.n_steps} step(s) of "
+        f"{system.config.simulation.step:g} s, algorithm {system.config.simulation.algorithm}"
+    )
+    order = [[system.names[i] for i in u] for u in g.gs_units]
+    print(f"  Gauss-Seidel order: {order}")
+    for lp in g.loops:
+        print(f"  algebraic loop (iterated): {lp.describe(system.names)}")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from cosim.master import run
+    from cosim.observers import ProgressBar
+    from cosim.results import write_results
+    from cosim.validate import load_and_validate
+
+    config = Path(args.config)
+    system = load_and_validate(
+        config, stop_time=args.stop_time, step=args.step, sets=args.set or []
+    )
+    for w in system.warnings:
+        print(str(w), file=sys.stderr)
+    out = Path(args.out) if args.out else Path("out") / config.stem
+    result = run(system, observers=[ProgressBar()])
+    files = write_results(result, system.config, out)
+    s = result.summary
+    if result.error is not None:
+        print(f"robocosim: run failed: {result.error}", file=sys.stderr)
+        print(
+            f"results up to t = {s.get('final_time')} s written to {files['csv']}", file=sys.stderr
+        )
+        return 1
+    rtf = s.get("real_time_factor")
+    print(
+        f"{config.name}: {s['macro_steps']} steps to t = {s['final_time']:g} s in "
+        f"{s['wall_time_s']:.3f} s wall ({rtf:.3g}x real time); results in {out}"
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="robocosim", description="Robot co-simulation with FMI 2.0")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log FMU messages")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("run", help="run a co-simulation config")
+    p.add_argument("config", help="TOML config, .ssp or .ssd")
+    p.add_argument("--stop-time", type=float, help="override simulation.stop (s)")
+    p.add_argument("--step", type=float, help="override simulation.step (s)")
+    p.add_argument("--out", help="output directory (default out/CONFIG_STEM)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="INST.VAR=VALUE",
+        help="set a parameter or start value (repeatable)",
+    )
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("validate", help="check a config against its FMUs")
+    p.add_argument("config")
+    p.set_defaults(func=cmd_validate)
+    for name in PLUGINS:
+        try:
+            module = importlib.import_module(name)
+        except ImportError as e:
+            if e.name is not None and name.startswith(e.name):
+                continue  # that package has no CLI yet
+            print(f"robocosim: warning: subcommands of {name} unavailable: {e}", file=sys.stderr)
+            continue
+        register = getattr(module, "register", None)
+        if register is not None:
+            register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``robocosim`` console script; returns the exit code."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
+    cosim_log = logging.getLogger("cosim")
+    level = cosim_log.level
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not args.verbose:
+            cosim_log.setLevel(logging.ERROR)
+        return int(args.func(args))
+    except ConfigError as e:
+        _print_problems(e)
+        return 2
+    except UserError as e:
+        print(str(e), file=sys.stderr)
+        return 2
+    except SimulationError as e:
+        print(f"robocosim: run failed: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:
+        print(f"robocosim: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("robocosim: interrupted", file=sys.stderr)
+        return 1
+    finally:
+        cosim_log.setLevel(level)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,456 @@
+"""The co-simulation config: a TOML file read into dataclasses (SSP imports map to them too).
+
+Schema (all times in seconds; see docs/config.md for the long version)::
+
+    [simulation]
+    start = 0.0                 # s, default 0
+    stop = 10.0                 # s, required
+    step = 0.001                # s, macro (communication) step, required
+    algorithm = "gauss-seidel"  # "jacobi" (default) or "gauss-seidel"
+    order = ["human", "plant"]  # optional Gauss-Seidel order (default: from the graph)
+    loop_tolerance = 1e-10      # algebraic loops: |change| <= tol * (1 + |value|)
+    loop_max_iterations = 100
+
+    [instances.plant]           # instance name: a Python identifier
+    fmu = "../build/fmus/RobotPlant.fmu"   # relative to this file
+    decimation = 1              # steps every k-th macro step with step k*h (multi-rate)
+    feedthrough = false         # optional: override the FMU's declared output dependencies
+    [instances.plant.parameters]          # set before initialisation: parameters and start values
+    q0 = [0.0, -1.57, 1.57, 0.0, 0.0, 0.0] # a list sets the structured names q0[1]..q0[n]
+    robot = "kr5"
+
+    connections = [             # source output -> target input; must come before any [table]
+        "plant.q -> ntsm.q",    # vector shorthand: q[1]..q[n] -> q[1]..q[n]
+        "plant.x[1] -> human.x[1]",
+    ]
+    # or, anywhere in the file:  [[connection]]  from = "plant.q"  to = "ntsm.q"
+
+    [outputs]
+    variables = ["plant.q", "human.f[1]"]   # default: every connected output
+    interval = 0.01             # s, a multiple of the step (default: every step)
+    file = "results.csv"        # relative to the output directory; a .npz is written beside it
+
+    [[plots]]
+    file = "q.png"
+    y = ["plant.q"]
+    title = "Joint angles"
+    ylabel = "rad"
+
+:func:`load_config` checks keys and value types and reports every problem at once
+(:class:`cosim.problems.ConfigError`); checks against the FMUs are in :mod:`cosim.validate`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cosim.problems import Problems, suggest
+
+Value = float | int | bool | str | list
+
+ALGORITHMS = ("jacobi", "gauss-seidel")
+NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+REF_RE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.(\S+)$")
+TOP_KEYS = ("simulation", "instances", "connections", "connection", "outputs", "plots")
+SIM_KEYS = (
+    "start",
+    "stop",
+    "step",
+    "algorithm",
+    "order",
+    "loop_tolerance",
+    "loop_max_iterations",
+)
+INSTANCE_KEYS = ("fmu", "decimation", "feedthrough", "parameters")
+OUTPUT_KEYS = ("variables", "interval", "file")
+PLOT_KEYS = ("file", "y", "title", "ylabel")
+
+
+@dataclass
+class InstanceConfig:
+    """One FMU instance. ``fmu`` is absolute (resolved against the config's folder)."""
+
+    name: str
+    fmu: Path
+    parameters: dict[str, Value] = field(default_factory=dict)
+    decimation: int = 1
+    feedthrough: bool | None = None
+    key: str = ""
+
+
+@dataclass
+class ConnectionConfig:
+    """``source -> target`` as written (``inst.var``; vectors expanded by validation)."""
+
+    source: str
+    target: str
+    key: str = ""
+
+
+@dataclass
+class SimulationConfig:
+    start: float = 0.0
+    stop: float = 1.0
+    step: float = 1e-3
+    algorithm: str = "jacobi"
+    order: list[str] | None = None
+    loop_tolerance: float = 1e-10
+    loop_max_iterations: int = 100
+
+
+@dataclass
+class OutputConfig:
+    variables: list[str] | None = None
+    interval: float | None = None
+    file: str = "results.csv"
+
+
+@dataclass
+class PlotConfig:
+    file: str
+    y: list[str]
+    title: str = ""
+    ylabel: str = ""
+    key: str = ""
+
+
+@dataclass
+class Config:
+    """A whole co-simulation. ``path`` is the file it came from (named in every message)."""
+
+    path: Path
+    instances: dict[str, InstanceConfig]
+    connections: list[ConnectionConfig]
+    simulation: SimulationConfig
+    outputs: OutputConfig = field(default_factory=OutputConfig)
+    plots: list[PlotConfig] = field(default_factory=list)
+
+    @property
+    def label(self) -> str:
+        return self.path.name
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _finite(v: Any) -> bool:
+    return _is_number(v) and math.isfinite(v)
+
+
+def _check_keys(p: Problems, key: str, table: dict, allowed: tuple[str, ...]) -> None:
+    for k in table:
+        if k not in allowed:
+            where = f"{key}.{k}" if key else str(k)
+            p.error(where, f"unknown key{suggest(str(k), allowed)}; expected one of {allowed}")
+
+
+def _table(p: Problems, key: str, v: Any) -> dict:
+    if not isinstance(v, dict):
+        p.error(key, f"expected a table, got {type(v).__name__} {v!r:.60}")
+        return {}
+    return v
+
+
+def _number(p: Problems, key: str, v: Any, *, positive: bool = False) -> float | None:
+    if not _finite(v):
+        p.error(key, f"expected a finite number, got {v!r:.60}")
+        return None
+    if positive and v <= 0:
+        p.error(key, f"expected a positive number, got {v!r}")
+        return None
+    return float(v)
+
+
+def _string_list(p: Problems, key: str, v: Any) -> list[str] | None:
+    if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
+        p.error(key, f"expected a list of strings, got {v!r:.60}")
+        return None
+    return list(v)
+
+
+def _parse_simulation(p: Problems, raw: Any) -> SimulationConfig:
+    sim = SimulationConfig()
+    if raw is None:
+        p.error("simulation", "missing table [simulation] (with stop and step)")
+        return sim
+    t = _table(p, "simulation", raw)
+    _check_keys(p, "simulation", t, SIM_KEYS)
+    for name in ("stop", "step"):
+        if name not in t and isinstance(raw, dict):
+            p.error(f"simulation.{name}", "missing (a number of seconds)")
+    if "start" in t and (v := _number(p, "simulation.start", t["start"])) is not None:
+        sim.start = v
+    if "stop" in t and (v := _number(p, "simulation.stop", t["stop"])) is not None:
+        sim.stop = v
+    if "step" in t and (v := _number(p, "simulation.step", t["step"], positive=True)) is not None:
+        sim.step = v
+    if "algorithm" in t:
+        a = t["algorithm"]
+        if a not in ALGORITHMS:
+            hint = suggest(a, ALGORITHMS) if isinstance(a, str) else ""
+            p.error("simulation.algorithm", f"expected one of {ALGORITHMS}, got {a!r:.60}{hint}")
+        else:
+            sim.algorithm = a
+    if "order" in t:
+        sim.order = _string_list(p, "simulation.order", t["order"])
+    if "loop_tolerance" in t:
+        v = _number(p, "simulation.loop_tolerance", t["loop_tolerance"], positive=True)
+        if v is not None:
+            sim.loop_tolerance = v
+    if "loop_max_iterations" in t:
+        v = t["loop_max_iterations"]
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            p.error("simulation.loop_max_iterations", f"expected an integer >= 1, got {v!r:.60}")
+        else:
+            sim.loop_max_iterations = v
+    stop_ok = "stop" in t and _finite(t["stop"])
+    start_ok = "start" not in t or _finite(t["start"])
+    if stop_ok and start_ok and sim.stop <= sim.start:
+        p.error("simulation.stop", f"stop {sim.stop} s must be after start {sim.start} s")
+    return sim
+
+
+def _valid_value(v: Any) -> bool:
+    if isinstance(v, bool | str | int):
+        return True
+    if isinstance(v, float):
+        return math.isfinite(v)
+    if isinstance(v, list):
+        return (
+            len(v) > 0
+            and all(isinstance(x, bool | str | int | float) for x in v)
+            and all(_valid_value(x) for x in v)
+        )
+    return False
+
+
+def _parse_instances(p: Problems, raw: Any, base: Path) -> dict[str, InstanceConfig]:
+    out: dict[str, InstanceConfig] = {}
+    if raw is None:
+        p.error("instances", "missing: at least one [instances.NAME] table with an fmu path")
+        return out
+    t = _table(p, "instances", raw)
+    for name, body in t.items():
+        key = f"instances.{name}"
+        if not NAME_RE.match(str(name)):
+            p.error(key, "instance names must be identifiers (letters, digits, _)")
+            continue
+        b = _table(p, key, body)
+        if not isinstance(body, dict):
+            continue
+        _check_keys(p, key, b, INSTANCE_KEYS)
+        fmu = b.get("fmu")
+        if not isinstance(fmu, str) or not fmu:
+            p.error(f"{key}.fmu", f"expected a path to an .fmu file, got {fmu!r:.60}")
+            fmu_path = Path("<missing>")
+        else:
+            fmu_path = (base / fmu).resolve()
+        inst = InstanceConfig(name=name, fmu=fmu_path, key=key)
+        if "decimation" in b:
+            d = b["decimation"]
+            if not isinstance(d, int) or isinstance(d, bool) or d < 1:
+                p.error(f"{key}.decimation", f"expected an integer >= 1, got {d!r:.60}")
+            else:
+                inst.decimation = d
+        if "feedthrough" in b:
+            f = b["feedthrough"]
+            if not isinstance(f, bool):
+                p.error(f"{key}.feedthrough", f"expected true or false, got {f!r:.60}")
+            else:
+                inst.feedthrough = f
+        params = _table(p, f"{key}.parameters", b.get("parameters", {}))
+        for pname, value in params.items():
+            if not _valid_value(value):
+                p.error(
+                    f"{key}.parameters.{pname}",
+                    f"expected a number, boolean, string or non-empty list of them, "
+                    f"got {value!r:.60}",
+                )
+            else:
+                inst.parameters[str(pname)] = value
+        out[name] = inst
+    if not out and isinstance(raw, dict) and not p.errors:
+        p.error("instances", "no instances defined")
+    return out
+
+
+def _parse_ref(p: Problems, key: str, ref: Any) -> str | None:
+    if not isinstance(ref, str) or not REF_RE.match(ref.strip()):
+        p.error(key, f"expected 'instance.variable', got {ref!r:.60}")
+        return None
+    return ref.strip()
+
+
+def _parse_connections(p: Problems, data: dict) -> list[ConnectionConfig]:
+    conns: list[ConnectionConfig] = []
+    raw = data.get("connections", [])
+    if not isinstance(raw, list):
+        p.error("connections", f"expected a list of 'a.y -> b.u' strings, got {raw!r:.60}")
+        raw = []
+    for i, c in enumerate(raw):
+        key = f"connections[{i}]"
+        if isinstance(c, str):
+            parts = c.split("->")
+            if len(parts) != 2:
+                p.error(key, f"expected 'source.output -> target.input', got {c!r:.80}")
+                continue
+            src, dst = (_parse_ref(p, key, s) for s in parts)
+        elif isinstance(c, dict):
+            _check_keys(p, key, c, ("from", "to"))
+            src, dst = _parse_ref(p, key, c.get("from")), _parse_ref(p, key, c.get("to"))
+        else:
+            p.error(key, f"expected 'source.output -> target.input', got {c!r:.60}")
+            continue
+        if src and dst:
+            conns.append(ConnectionConfig(src, dst, key))
+    raw2 = data.get("connection", [])
+    if not isinstance(raw2, list):
+        p.error("connection", "expected [[connection]] tables with from and to")
+        raw2 = []
+    for i, c in enumerate(raw2):
+        key = f"connection[{i}]"
+        c = _table(p, key, c)
+        _check_keys(p, key, c, ("from", "to"))
+        src, dst = _parse_ref(p, key, c.get("from")), _parse_ref(p, key, c.get("to"))
+        if src and dst:
+            conns.append(ConnectionConfig(src, dst, key))
+    return conns
+
+
+def _parse_outputs(p: Problems, raw: Any, sim: SimulationConfig) -> OutputConfig:
+    out = OutputConfig()
+    if raw is None:
+        return out
+    t = _table(p, "outputs", raw)
+    _check_keys(p, "outputs", t, OUTPUT_KEYS)
+    if "variables" in t:
+        out.variables = _string_list(p, "outputs.variables", t["variables"])
+        for i, v in enumerate(out.variables or []):
+            if not REF_RE.match(v):
+                p.error(f"outputs.variables[{i}]", f"expected 'instance.variable', got {v!r:.60}")
+    if "interval" in t:
+        out.interval = _number(p, "outputs.interval", t["interval"], positive=True)
+    if "file" in t:
+        f = t["file"]
+        if not isinstance(f, str) or not f.endswith(".csv"):
+            p.error("outputs.file", f"expected a file name ending in .csv, got {f!r:.60}")
+        else:
+            out.file = f
+    return out
+
+
+def _parse_plots(p: Problems, raw: Any) -> list[PlotConfig]:
+    plots: list[PlotConfig] = []
+    if raw is None:
+        return plots
+    if not isinstance(raw, list):
+        p.error("plots", "expected [[plots]] tables")
+        return plots
+    for i, body in enumerate(raw):
+        key = f"plots[{i}]"
+        b = _table(p, key, body)
+        if not isinstance(body, dict):
+            continue
+        _check_keys(p, key, b, PLOT_KEYS)
+        f = b.get("file")
+        if not isinstance(f, str) or not f.endswith(".png"):
+            p.error(f"{key}.file", f"expected a file name ending in .png, got {f!r:.60}")
+            continue
+        y = _string_list(p, f"{key}.y", b.get("y"))
+        if not y:
+            if y is not None:
+                p.error(f"{key}.y", "expected at least one variable")
+            continue
+        title, ylabel = b.get("title", ""), b.get("ylabel", "")
+        for k, v in (("title", title), ("ylabel", ylabel)):
+            if not isinstance(v, str):
+                p.error(f"{key}.{k}", f"expected a string, got {v!r:.60}")
+        plots.append(PlotConfig(f, y, str(title), str(ylabel), key))
+    return plots
+
+
+def config_from_dict(data: Any, path: Path) -> tuple[Config, Problems]:
+    """Build a Config from parsed TOML data; returns it with every problem found."""
+    p = Problems(path.name)
+    if not isinstance(data, dict):
+        p.error("", "expected a TOML document")
+        data = {}
+    _check_keys(p, "", data, TOP_KEYS)
+    sim = _parse_simulation(p, data.get("simulation"))
+    instances = _parse_instances(p, data.get("instances"), path.parent)
+    conns = _parse_connections(p, data)
+    outputs = _parse_outputs(p, data.get("outputs"), sim)
+    plots = _parse_plots(p, data.get("plots"))
+    cfg = Config(path, instances, conns, sim, outputs, plots)
+    return cfg, p
+
+
+def load_config(path: str | Path) -> tuple[Config, Problems]:
+    """Read a TOML config. Returns (config, problems); the caller decides when to raise.
+
+    Use :func:`cosim.validate.load_and_validate` to get a checked, runnable system.
+    """
+    path = Path(path)
+    p = Problems(path.name)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        p.error("", f"cannot read the file: {e}")
+        return Config(path, {}, [], SimulationConfig()), p
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        p.error("", f"not valid TOML: {e}")
+        return Config(path, {}, [], SimulationConfig()), p
+    return config_from_dict(data, path)
+
+
+def parse_value(text: str) -> Value:
+    """A ``--set`` value: a TOML literal (number, true/false, [list], "string") or a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(
+    cfg: Config,
+    p: Problems,
+    *,
+    stop_time: float | None = None,
+    step: float | None = None,
+    sets: list[str] | None = None,
+) -> None:
+    """Apply command-line overrides (``--stop-time``, ``--step``, ``--set inst.var=value``)."""
+    if stop_time is not None:
+        if not _finite(stop_time) or stop_time <= cfg.simulation.start:
+            p.error("--stop-time", f"expected a time after start {cfg.simulation.start} s")
+        else:
+            cfg.simulation.stop = float(stop_time)
+    if step is not None:
+        if not _finite(step) or step <= 0:
+            p.error("--step", f"expected a positive number of seconds, got {step!r}")
+        else:
+            cfg.simulation.step = float(step)
+    for s in sets or []:
+        key = f"--set {s!r}"
+        lhs, sep, rhs = s.partition("=")
+        m = REF_RE.match(lhs.strip())
+        if not sep or not m:
+            p.error(key, "expected instance.variable=value")
+            continue
+        inst, var = m.groups()
+        if inst not in cfg.instances:
+            p.error(key, f"no instance '{inst}'{suggest(inst, cfg.instances)}")
+            continue
+        value = parse_value(rhs.strip())
+        if not _valid_value(value):
+            p.error(key, f"bad value {rhs!r}")
+            continue
+        cfg.instances[inst].parameters[var] = value

@@ -1,0 +1,176 @@
+"""Mock components built from lambdas (like libcosim's mock slaves), for testing the master.
+
+A mock holds named Real values in a dict ``v``. ``step(t, h, v)`` advances it over one
+communication step (returning an FMI status or None for ok); ``compute(v)``, if given, makes the
+outputs direct functions of the inputs (evaluated whenever inputs are set: direct feedthrough).
+States can be saved and restored (a deep copy of ``v``), so algebraic loops can be iterated.
+
+Example, an adder whose output changes only in doStep (no direct feedthrough)::
+
+    add = MockComponent("Adder", inputs={"u": 0.0}, outputs={"y": 0.0},
+                        step=lambda t, h, v: v.update(y=v["u"] + 1.0))
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from typing import Any
+
+from cosim.components import Component, ComponentInfo, Port
+
+
+class MockComponent(Component):
+    """A component whose behaviour is given by Python callables (see the module docstring)."""
+
+    def __init__(
+        self,
+        model_name: str,
+        *,
+        inputs: dict[str, float] | None = None,
+        outputs: dict[str, float] | None = None,
+        parameters: dict[str, float] | None = None,
+        locals_: dict[str, float] | None = None,
+        step: Callable[[float, float, dict], int | None] | None = None,
+        compute: Callable[[dict], None] | None = None,
+        units: dict[str, str] | None = None,
+        can_get_set_state: bool = True,
+    ):
+        self.name = model_name
+        self.log_lines = []
+        self.v: dict[str, Any] = {}
+        names: list[str] = []
+        ports: dict[str, Port] = {}
+        units = units or {}
+        for causality, table in (
+            ("parameter", parameters),
+            ("input", inputs),
+            ("output", outputs),
+            ("local", locals_),
+        ):
+            for n, start in (table or {}).items():
+                var = "fixed" if causality == "parameter" else "continuous"
+                ports[n] = Port(n, len(names), "Real", causality, var, units.get(n), start)
+                names.append(n)
+                self.v[n] = float(start)
+        deps = {o: (None if compute else []) for o in (outputs or {})}
+        self.info = ComponentInfo(model_name, ports, deps, can_get_set_state, "", model_name)
+        self._names = names
+        self._step = step
+        self._compute = compute
+        self.calls: list[str] = []
+        self.step_times: list[float] = []
+        self.record_times = False
+        self.do_step = self._do_step
+        self.get_real = self._get_real
+        self.set_real = self._set_real
+
+    def _do_step(self, t: float, h: float, no_set_prior: int = 1) -> int:
+        if self.record_times:
+            self.step_times.append(t)
+        if self._step is None:
+            return 0
+        st = self._step(t, h, self.v)
+        if self._compute is not None:
+            self._compute(self.v)
+        return int(st or 0)
+
+    def _get_real(self, vrs: Any, n: int, values: Any) -> int:
+        v, names = self.v, self._names
+        for i in range(n):
+            values[i] = v[names[vrs[i]]]
+        return 0
+
+    def _set_real(self, vrs: Any, n: int, values: Any) -> int:
+        v, names = self.v, self._names
+        for i in range(n):
+            v[names[vrs[i]]] = values[i]
+        if self._compute is not None:
+            self._compute(self.v)
+        return 0
+
+    def instantiate(self) -> int:
+        self.calls.append("instantiate")
+        return 0
+
+    def setup_experiment(self, start: float, stop: float) -> int:
+        self.calls.append("setupExperiment")
+        return 0
+
+    def enter_initialization_mode(self) -> int:
+        self.calls.append("enterInitializationMode")
+        if self._compute is not None:
+            self._compute(self.v)
+        return 0
+
+    def exit_initialization_mode(self) -> int:
+        self.calls.append("exitInitializationMode")
+        return 0
+
+    def terminate(self) -> int:
+        self.calls.append("terminate")
+        return 0
+
+    def free(self) -> None:
+        self.calls.append("freeInstance")
+
+    def set_value(self, port: Port, value: Any) -> int:
+        self.calls.append(f"set {port.name}")
+        self.v[port.name] = float(value)
+        return 0
+
+    def get_state(self) -> Any:
+        return copy.deepcopy(self.v)
+
+    def set_state(self, state: Any) -> int:
+        self.v = copy.deepcopy(state)
+        return 0
+
+    def free_state(self, state: Any) -> None:
+        return None
+
+
+def mock_system(
+    components: dict[str, MockComponent],
+    connections: list[str],
+    *,
+    stop: float,
+    step: float,
+    start: float = 0.0,
+    algorithm: str = "jacobi",
+    outputs: list[str] | None = None,
+    interval: float | None = None,
+    decimation: dict[str, int] | None = None,
+    parameters: dict[str, dict[str, Any]] | None = None,
+    **simulation: Any,
+):
+    """A validated System of mock components (no FMU files), for tests and examples."""
+    from pathlib import Path
+
+    from cosim.config import (
+        Config,
+        ConnectionConfig,
+        InstanceConfig,
+        OutputConfig,
+        SimulationConfig,
+    )
+    from cosim.validate import validate
+
+    instances = {
+        name: InstanceConfig(
+            name,
+            Path(f"<mock {name}>"),
+            dict((parameters or {}).get(name, {})),
+            (decimation or {}).get(name, 1),
+            None,
+            f"instances.{name}",
+        )
+        for name in components
+    }
+    conns = []
+    for k, c in enumerate(connections):
+        src, dst = (s.strip() for s in c.split("->"))
+        conns.append(ConnectionConfig(src, dst, f"connections[{k}]"))
+    sim = SimulationConfig(start=start, stop=stop, step=step, algorithm=algorithm, **simulation)
+    cfg = Config(Path("mock.toml"), instances, conns, sim, OutputConfig(outputs, interval))
+    return validate(cfg, infos={n: c.info for n, c in components.items()})

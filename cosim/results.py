@@ -1,0 +1,122 @@
+"""Writing a run's results: CSV (header with units), .npz, a JSON summary and PNG plots.
+
+CSV: the first column is ``time [s]``; the others are ``inst.var [unit]`` (``inst.var`` when the
+FMU gives no unit), one row per output point, full double precision (``%.17g``).
+NPZ: arrays ``time`` (s), ``data`` (samples x variables), ``names`` and ``units``.
+Summary JSON: status, error, algorithm, times, macro and FMU steps, wall time (s) and the
+real-time factor (simulated / wall time).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+_HEAD = re.compile(r"^(.*?)(?: \[(.*)\])?$")
+
+
+def _header(name: str, unit: str) -> str:
+    return f"{name} [{unit}]" if unit else name
+
+
+def write_csv(
+    path: Path, names: list[str], units: list[str], times: np.ndarray, data: np.ndarray
+) -> None:
+    """Write ``time`` and the recorded columns to ``path``."""
+    head = ",".join(
+        [_header("time", "s")] + [_header(n, u) for n, u in zip(names, units, strict=True)]
+    )
+    table = np.column_stack([times, data]) if len(times) else np.zeros((0, 1 + len(names)))
+    np.savetxt(path, table, delimiter=",", header=head, comments="", fmt="%.17g")
+
+
+def read_csv(path: Path) -> tuple[list[str], list[str], np.ndarray, np.ndarray]:
+    """Read a results CSV back: (names, units, times, data) without the time column."""
+    path = Path(path)
+    with path.open(encoding="utf-8") as f:
+        head = f.readline().strip().split(",")
+    parsed = [_HEAD.match(h).groups() for h in head]
+    table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if table.size == 0:
+        table = np.zeros((0, len(head)))
+    names = [n for n, _ in parsed[1:]]
+    units = [u or "" for _, u in parsed[1:]]
+    return names, units, table[:, 0], table[:, 1:]
+
+
+def write_npz(
+    path: Path, names: list[str], units: list[str], times: np.ndarray, data: np.ndarray
+) -> None:
+    np.savez(path, time=times, data=data, names=np.array(names), units=np.array(units))
+
+
+def write_summary(path: Path, summary: dict[str, Any]) -> None:
+    path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+
+
+def write_plots(
+    out_dir: Path,
+    plots: list,
+    names: list[str],
+    units: list[str],
+    times: np.ndarray,
+    data: np.ndarray,
+) -> list[Path]:
+    """One PNG per ``[[plots]]`` entry; a vector name plots all its elements."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for plot in plots:
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        for ref in plot.y:
+            cols = [
+                j
+                for j, n in enumerate(names)
+                if n == ref or (n.startswith(ref + "[") and n.endswith("]"))
+            ]
+            for j in cols:
+                ax.plot(times, data[:, j], label=names[j])
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(plot.ylabel)
+        ax.set_title(plot.title)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+        fig.tight_layout()
+        target = out_dir / plot.file
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(target, dpi=100)
+        plt.close(fig)
+        written.append(target)
+    return written
+
+
+def write_results(result: Any, config: Any, out_dir: Path) -> dict[str, Path]:
+    """Write CSV, NPZ, summary JSON and plots of ``result`` (a RunResult) under ``out_dir``.
+
+    Called also after a failed run: the rows recorded up to the failure are written.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv = out_dir / config.outputs.file
+    csv.parent.mkdir(parents=True, exist_ok=True)
+    write_csv(csv, result.names, result.units, result.times, result.data)
+    npz = csv.with_suffix(".npz")
+    write_npz(npz, result.names, result.units, result.times, result.data)
+    summary = out_dir / "summary.json"
+    write_summary(summary, {**result.summary, "warnings": result.warnings, "results": csv.name})
+    files = {"csv": csv, "npz": npz, "summary": summary}
+    if config.plots and len(result.times):
+        for k, p in enumerate(
+            write_plots(
+                out_dir, config.plots, result.names, result.units, result.times, result.data
+            )
+        ):
+            files[f"plot{k}"] = p
+    return files

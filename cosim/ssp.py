@@ -1,0 +1,371 @@
+"""SSP 1.0 import and export: ``.ssd`` system structures and ``.ssp`` archives <-> our Config.
+
+Import reads one ``ssd:System``: ``Elements/Component`` (FMU ``source`` relative to the .ssd, or
+to the archive root for .ssp), ``Connections/Connection`` between components, inline
+``ParameterBindings`` (``ssv:ParameterSet`` with Real/Integer/Boolean/String values; a binding
+``prefix`` is prepended), and ``DefaultExperiment`` start/stop. What SSP 1.0 cannot say (step,
+algorithm, decimation, recorded variables) travels in an annotation of type
+``org.robocosim.settings`` (JSON text); a foreign SSD without it needs ``--step``, else the step
+is an error. Not supported (reported by name): nested systems, system-level connectors,
+connection transformations, parameter mappings, external parameter files.
+
+Export writes the validated system with scalar connections (vectors expanded), the connectors of
+every component (kind, type, unit), parameters as an inline ParameterSet, and the annotation.
+"""
+
+from __future__ import annotations
+
+import atexit
+import json
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+from typing import Any
+
+from cosim.config import (
+    ALGORITHMS,
+    Config,
+    ConnectionConfig,
+    InstanceConfig,
+    OutputConfig,
+    SimulationConfig,
+)
+from cosim.problems import Problems
+
+NS = {
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+}
+ANNOTATION = "org.robocosim.settings"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+for _p, _u in NS.items():
+    ET.register_namespace(_p, _u)
+
+
+def _q(tag: str) -> str:
+    prefix, name = tag.split(":")
+    return f"{{{NS[prefix]}}}{name}"
+
+
+_tmpdirs: list[str] = []
+
+
+@atexit.register
+def _cleanup() -> None:
+    for d in _tmpdirs:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def load_ssp(
+    path: str | Path, step: float | None = None, stop_time: float | None = None
+) -> tuple[Config, Problems]:
+    """Read an ``.ssp`` archive or ``.ssd`` file into a Config (with the problems found).
+
+    ``step`` / ``stop_time`` (s) stand in for what the SSD does not say (command-line values).
+    """
+    path = Path(path)
+    p = Problems(path.name)
+    root_dir = path.parent
+    ssd = path
+    if path.suffix.lower() == ".ssp":
+        try:
+            tmp = tempfile.mkdtemp(prefix="robocosim-ssp-")
+            _tmpdirs.append(tmp)
+            with zipfile.ZipFile(path) as z:
+                z.extractall(tmp)
+        except (OSError, zipfile.BadZipFile) as e:
+            p.error("", f"cannot open the SSP archive: {e}")
+            return _empty(path), p
+        root_dir = Path(tmp)
+        ssd = root_dir / "SystemStructure.ssd"
+        if not ssd.is_file():
+            p.error("", "the archive has no SystemStructure.ssd at its root")
+            return _empty(path), p
+    try:
+        tree = ET.parse(ssd)
+    except (OSError, ET.ParseError) as e:
+        p.error("", f"cannot read the SSD XML: {e}")
+        return _empty(path), p
+    root = tree.getroot()
+    if root.tag != _q("ssd:SystemStructureDescription"):
+        p.error("", f"expected an ssd:SystemStructureDescription root element, got {root.tag}")
+        return _empty(path), p
+    system = root.find("ssd:System", NS)
+    if system is None:
+        p.error("System", "missing ssd:System")
+        return _empty(path), p
+    settings = _read_settings(root, p)
+    cfg = Config(path, {}, [], SimulationConfig(), OutputConfig())
+    _read_components(system, root_dir, settings, cfg, p)
+    _read_connections(system, cfg, p)
+    _read_experiment(root, settings, cfg, p, step, stop_time)
+    return cfg, p
+
+
+def _empty(path: Path) -> Config:
+    return Config(path, {}, [], SimulationConfig())
+
+
+def _read_settings(root: ET.Element, p: Problems) -> dict[str, Any]:
+    for ann in root.iter(_q("ssc:Annotation")):
+        if ann.get("type") == ANNOTATION:
+            try:
+                data = json.loads((ann.text or "").strip() or "{}")
+            except json.JSONDecodeError as e:
+                p.error(f"Annotation[{ANNOTATION}]", f"not valid JSON: {e}")
+                return {}
+            if not isinstance(data, dict):
+                p.error(f"Annotation[{ANNOTATION}]", "expected a JSON object")
+                return {}
+            return data
+    return {}
+
+
+def _value(el: ET.Element) -> Any:
+    kind = el.tag.split("}")[-1]
+    v = el.get("value")
+    if v is None:
+        raise ValueError(f"ssv:{kind} has no value attribute")
+    if kind == "Real":
+        return float(v)
+    if kind in ("Integer", "Enumeration"):
+        return int(v)
+    if kind == "Boolean":
+        if v not in ("true", "false", "1", "0"):
+            raise ValueError(f"bad Boolean {v!r}")
+        return v in ("true", "1")
+    return v
+
+
+def _read_components(system, root_dir, settings, cfg, p) -> None:
+    if system.find("ssd:Elements/ssd:System", NS) is not None:
+        p.error("System/Elements/System", "nested systems are not supported")
+    per = settings.get("instances", {}) if isinstance(settings.get("instances"), dict) else {}
+    for k, comp in enumerate(system.findall("ssd:Elements/ssd:Component", NS)):
+        name = comp.get("name")
+        key = f"Elements/Component[{k}]" + (f" '{name}'" if name else "")
+        if not name or not name.isidentifier():
+            p.error(key, f"component name {name!r} must be an identifier")
+            continue
+        ctype = comp.get("type", FMU_TYPE)
+        if ctype != FMU_TYPE:
+            p.error(key, f"component type {ctype!r} is not supported (expected {FMU_TYPE})")
+            continue
+        source = comp.get("source")
+        if not source:
+            p.error(key, "missing source attribute (the FMU path)")
+            continue
+        inst = InstanceConfig(name, (root_dir / source).resolve(), key=key)
+        extra = per.get(name, {})
+        if isinstance(extra, dict):
+            if isinstance(extra.get("decimation"), int) and extra["decimation"] >= 1:
+                inst.decimation = extra["decimation"]
+            if isinstance(extra.get("feedthrough"), bool):
+                inst.feedthrough = extra["feedthrough"]
+        for b, binding in enumerate(comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)):
+            bkey = f"{key}/ParameterBindings[{b}]"
+            if binding.get("source"):
+                p.error(bkey, "external parameter files (source=...) are not supported")
+                continue
+            if binding.find("ssd:ParameterMapping", NS) is not None:
+                p.error(bkey, "parameter mappings are not supported")
+            prefix = binding.get("prefix", "")
+            for par in binding.findall(
+                "ssd:ParameterValues/ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS
+            ):
+                pname = par.get("name")
+                if not pname or len(par) == 0:
+                    p.error(bkey, f"parameter {pname!r} has no value")
+                    continue
+                try:
+                    inst.parameters[prefix + pname] = _value(par[0])
+                except ValueError as e:
+                    p.error(f"{bkey}: '{pname}'", str(e))
+        cfg.instances[name] = inst
+
+
+def _read_connections(system, cfg, p) -> None:
+    for k, c in enumerate(system.findall("ssd:Connections/ssd:Connection", NS)):
+        key = f"Connections/Connection[{k}]"
+        se, sc = c.get("startElement"), c.get("startConnector")
+        ee, ec = c.get("endElement"), c.get("endConnector")
+        if not se or not ee:
+            p.error(
+                key,
+                "connections to system-level connectors are not supported "
+                "(startElement and endElement are required)",
+            )
+            continue
+        if not sc or not ec:
+            p.error(key, "missing startConnector or endConnector")
+            continue
+        if len(c):
+            kinds = ", ".join(ch.tag.split("}")[-1] for ch in c)
+            p.error(key, f"connection transformations are not supported ({kinds})")
+            continue
+        cfg.connections.append(ConnectionConfig(f"{se}.{sc}", f"{ee}.{ec}", key))
+
+
+def _read_experiment(root, settings, cfg, p, step, stop_time) -> None:
+    sim = cfg.simulation
+    exp = root.find("ssd:DefaultExperiment", NS)
+    try:
+        if exp is not None and exp.get("startTime") is not None:
+            sim.start = float(exp.get("startTime"))
+        if exp is not None and exp.get("stopTime") is not None:
+            sim.stop = float(exp.get("stopTime"))
+        elif stop_time is None:
+            p.error("DefaultExperiment", "no stopTime (use --stop-time)")
+    except ValueError as e:
+        p.error("DefaultExperiment", f"bad time: {e}")
+    s = settings.get("simulation", {}) if isinstance(settings.get("simulation"), dict) else {}
+    if step is not None:
+        sim.step = step
+    elif isinstance(s.get("step"), int | float) and s["step"] > 0:
+        sim.step = float(s["step"])
+    else:
+        p.error(f"Annotation[{ANNOTATION}]", "no macro step size in the SSD (use --step)")
+    if s.get("algorithm") in ALGORITHMS:
+        sim.algorithm = s["algorithm"]
+    for name in ("loop_tolerance", "loop_max_iterations"):
+        if name in s:
+            setattr(sim, name, s[name])
+    if isinstance(s.get("order"), list):
+        sim.order = [str(x) for x in s["order"]]
+    out = settings.get("outputs", {})
+    if isinstance(out, dict):
+        if isinstance(out.get("variables"), list):
+            cfg.outputs.variables = [str(v) for v in out["variables"]]
+        if isinstance(out.get("interval"), int | float):
+            cfg.outputs.interval = float(out["interval"])
+
+
+# ---- export ------------------------------------------------------------------------------
+
+
+def _typed(parent: ET.Element, ns: str, value: Any) -> None:
+    if isinstance(value, bool):
+        ET.SubElement(parent, _q(f"{ns}:Boolean"), value="true" if value else "false")
+    elif isinstance(value, int):
+        ET.SubElement(parent, _q(f"{ns}:Integer"), value=str(value))
+    elif isinstance(value, float):
+        ET.SubElement(parent, _q(f"{ns}:Real"), value=repr(value))
+    else:
+        ET.SubElement(parent, _q(f"{ns}:String"), value=str(value))
+
+
+def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
+    """The SSD XML tree of a validated System; ``sources[instance]`` is each FMU's source."""
+    cfg: Config = system.config
+    root = ET.Element(
+        _q("ssd:SystemStructureDescription"),
+        version="1.0",
+        name=cfg.path.stem,
+        generationTool="robocosim",
+    )
+    sysel = ET.SubElement(root, _q("ssd:System"), name=cfg.path.stem)
+    elements = ET.SubElement(sysel, _q("ssd:Elements"))
+    for r in system.instances:
+        comp = ET.SubElement(
+            elements, _q("ssd:Component"), name=r.name, type=FMU_TYPE, source=sources[r.name]
+        )
+        conns = ET.SubElement(comp, _q("ssd:Connectors"))
+        for port in r.info.variables.values():
+            if port.causality not in ("input", "output", "parameter"):
+                continue
+            c = ET.SubElement(conns, _q("ssd:Connector"), name=port.name, kind=port.causality)
+            tag = "Integer" if port.type == "Enumeration" else port.type
+            attrs = {"unit": port.unit} if (port.unit and tag == "Real") else {}
+            ET.SubElement(c, _q(f"ssc:{tag}"), attrs)
+        if r.settings:
+            pb = ET.SubElement(
+                ET.SubElement(comp, _q("ssd:ParameterBindings")), _q("ssd:ParameterBinding")
+            )
+            pv = ET.SubElement(pb, _q("ssd:ParameterValues"))
+            ps = ET.SubElement(pv, _q("ssv:ParameterSet"), version="1.0", name=r.name)
+            params = ET.SubElement(ps, _q("ssv:Parameters"))
+            for port, value, _key in r.settings:
+                el = ET.SubElement(params, _q("ssv:Parameter"), name=port.name)
+                v = float(value) if port.type == "Real" else value
+                _typed(el, "ssv", v)
+    connections = ET.SubElement(sysel, _q("ssd:Connections"))
+    for lk in system.links:
+        ET.SubElement(
+            connections,
+            _q("ssd:Connection"),
+            startElement=system.names[lk.src],
+            startConnector=lk.src_port.name,
+            endElement=system.names[lk.dst],
+            endConnector=lk.dst_port.name,
+        )
+    sim = cfg.simulation
+    exp = ET.SubElement(
+        root, _q("ssd:DefaultExperiment"), startTime=repr(sim.start), stopTime=repr(sim.stop)
+    )
+    settings = {
+        "simulation": {
+            "step": sim.step,
+            "algorithm": sim.algorithm,
+            "loop_tolerance": sim.loop_tolerance,
+            "loop_max_iterations": sim.loop_max_iterations,
+            **({"order": sim.order} if sim.order else {}),
+        },
+        "instances": {
+            r.name: {
+                "decimation": r.decimation,
+                **(
+                    {"feedthrough": r.config.feedthrough}
+                    if r.config.feedthrough is not None
+                    else {}
+                ),
+            }
+            for r in system.instances
+        },
+        "outputs": {
+            "variables": [f"{system.names[i]}.{port.name}" for i, port in system.recorded],
+            **({"interval": cfg.outputs.interval} if cfg.outputs.interval else {}),
+        },
+    }
+    anns = ET.SubElement(exp, _q("ssd:Annotations"))
+    ann = ET.SubElement(anns, _q("ssc:Annotation"), type=ANNOTATION)
+    ann.text = json.dumps(settings)
+    ET.indent(root)
+    return ET.ElementTree(root)
+
+
+def export_ssd(system: Any, path: str | Path) -> Path:
+    """Write ``path`` (.ssd) referencing the FMUs where they are (relative paths if possible)."""
+    path = Path(path)
+    import os
+
+    sources = {
+        r.name: Path(os.path.relpath(r.config.fmu, path.parent.resolve())).as_posix()
+        for r in system.instances
+    }
+    system_to_ssd(system, sources).write(path, encoding="utf-8", xml_declaration=True)
+    return path
+
+
+def export_ssp(system: Any, path: str | Path) -> Path:
+    """Write an .ssp archive: SystemStructure.ssd plus the FMUs under resources/."""
+    path = Path(path)
+    sources: dict[str, str] = {}
+    files: dict[str, Path] = {}
+    for r in system.instances:
+        arc = f"resources/{r.config.fmu.name}"
+        if arc in files and files[arc] != r.config.fmu:
+            arc = f"resources/{r.name}_{r.config.fmu.name}"
+        files[arc] = r.config.fmu
+        sources[r.name] = arc
+    tree = system_to_ssd(system, sources)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr(
+            "SystemStructure.ssd",
+            ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True),
+        )
+        for arc, src in files.items():
+            z.write(src, arc)
+    return path

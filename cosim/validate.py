@@ -1,0 +1,412 @@
+"""Check a config against each FMU's modelDescription and resolve it into a runnable System.
+
+Every problem is collected before anything runs and reported at once, each naming the config
+file and key: unknown instances or variables, wrong direction (connections go output -> input),
+type mismatches, an input driven twice, vector length mismatches, bad parameter values, algebraic
+loops that cannot be iterated, a step that does not divide the run; unit mismatches and
+unconnected inputs are warnings.
+
+``validate(config)`` reads the FMUs (``fmpy.read_model_description``); tests pass ``infos`` (for
+example from :class:`cosim.mock.MockComponent`) to validate systems that need no FMU file.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cosim.components import ComponentInfo, Port, info_from_model_description
+from cosim.config import Config, InstanceConfig, Value, load_config
+from cosim.graph import Edge, SystemGraph, build_graph
+from cosim.problems import Problem, Problems, suggest
+
+SETTABLE = ("parameter", "input")
+
+
+@dataclass
+class ResolvedInstance:
+    name: str
+    config: InstanceConfig
+    info: ComponentInfo
+    settings: list[tuple[Port, Any, str]] = field(default_factory=list)  # (port, value, key)
+
+    @property
+    def decimation(self) -> int:
+        return self.config.decimation
+
+
+@dataclass(frozen=True)
+class Link:
+    """A scalar connection: ``src``'s output port to ``dst``'s input port."""
+
+    key: str
+    src: int
+    src_port: Port
+    dst: int
+    dst_port: Port
+
+
+@dataclass
+class System:
+    """A validated, resolved co-simulation, ready for :mod:`cosim.master`."""
+
+    config: Config
+    instances: list[ResolvedInstance]
+    links: list[Link]
+    recorded: list[tuple[int, Port]]
+    graph: SystemGraph
+    n_steps: int
+    output_every: int
+    warnings: list[Problem]
+
+    @property
+    def names(self) -> list[str]:
+        return [r.name for r in self.instances]
+
+
+_INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
+
+
+def vector_elements(info: ComponentInfo, base: str) -> list[Port]:
+    """``base[1]..base[n]`` of an FMU (structured naming), in index order; [] if none."""
+    found: dict[int, Port] = {}
+    for name, port in info.variables.items():
+        m = _INDEXED.match(name)
+        if m and m.group(1) == base:
+            found[int(m.group(2))] = port
+    n = len(found)
+    if n and sorted(found) == list(range(1, n + 1)):
+        return [found[k] for k in range(1, n + 1)]
+    return []
+
+
+def _no_variable(info: ComponentInfo, var: str) -> str:
+    msg = f"FMU {info.model_name} has no variable '{var}'"
+    m = _RANGE.match(var) or _INDEXED.match(var)
+    base = m.group(1) if m else var
+    elems = vector_elements(info, base)
+    if elems:
+        return msg + f" (it has {elems[0].name}..{elems[-1].name})"
+    return msg + suggest(var, info.variables)
+
+
+_RANGE = re.compile(r"^(.*)\[(\d+)\.\.(\d+)\]$")
+
+
+def resolve(info: ComponentInfo, var: str) -> list[Port] | None:
+    """A scalar variable, the elements of a vector written by its base name (``q``), or a
+    range of them (``f_ext[1..3]``)."""
+    if var in info.variables:
+        return [info.variables[var]]
+    m = _RANGE.match(var)
+    if m:
+        base, a, b = m.group(1), int(m.group(2)), int(m.group(3))
+        elems = vector_elements(info, base)
+        if 1 <= a <= b <= len(elems):
+            return elems[a - 1 : b]
+        return None
+    return vector_elements(info, var) or None
+
+
+def _read_info(inst: InstanceConfig, p: Problems, cache: dict[Path, ComponentInfo]) -> Any:
+    path = inst.fmu
+    if path in cache:
+        return cache[path]
+    key = f"{inst.key}.fmu"
+    if not path.is_file():
+        p.error(key, f"FMU file not found: {path}")
+        return None
+    try:
+        import fmpy
+
+        md = fmpy.read_model_description(str(path), validate=False)
+    except Exception as e:  # any unreadable zip / XML
+        p.error(key, f"cannot read the FMU's modelDescription ({path.name}): {e}")
+        return None
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        p.error(
+            key, f"{path.name} is not an FMI 2.0 co-simulation FMU (fmiVersion {md.fmiVersion})"
+        )
+        return None
+    info = info_from_model_description(md)
+    cache[path] = info
+    return info
+
+
+def _check_value(port: Port, value: Any) -> str | None:
+    if port.type == "Real":
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+    elif port.type in ("Integer", "Enumeration"):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif port.type == "Boolean":
+        ok = isinstance(value, bool)
+    else:
+        ok = isinstance(value, str)
+    return None if ok else f"expected a {port.type} value, got {value!r:.60}"
+
+
+def _resolve_settings(r: ResolvedInstance, p: Problems) -> None:
+    for name, value in r.config.parameters.items():
+        key = f"{r.config.key}.parameters.{name}"
+        ports = resolve(r.info, name)
+        if ports is None:
+            p.error(key, _no_variable(r.info, name))
+            continue
+        values: list[Value] = value if isinstance(value, list) else [value]
+        if len(ports) != len(values):
+            p.error(key, f"'{name}' has {len(ports)} element(s), the value has {len(values)}")
+            continue
+        for port, v in zip(ports, values, strict=True):
+            settable = port.causality in SETTABLE or (
+                port.start is not None
+                and port.variability not in ("constant",)
+                and port.causality not in ("independent", "calculatedParameter")
+            )
+            if not settable:
+                p.error(
+                    key,
+                    f"'{port.name}' ({port.causality}, {port.variability}) cannot be set; "
+                    f"expected a parameter, an input or a variable with a start value",
+                )
+                continue
+            if (err := _check_value(port, v)) is not None:
+                p.error(key, f"'{port.name}': {err}")
+                continue
+            r.settings.append((port, v, key))
+
+
+def _resolve_ref(
+    ref: str, key: str, by_name: dict[str, int], insts: list[ResolvedInstance], p: Problems
+) -> tuple[int, list[Port]] | None:
+    inst, _, var = ref.partition(".")
+    if inst not in by_name:
+        p.error(key, f"'{ref}': no instance '{inst}'{suggest(inst, by_name)}")
+        return None
+    i = by_name[inst]
+    if insts[i].info is None:
+        return None  # its FMU already failed to load
+    ports = resolve(insts[i].info, var)
+    if ports is None:
+        p.error(key, f"'{ref}': {_no_variable(insts[i].info, var)}")
+        return None
+    return i, ports
+
+
+def _resolve_links(cfg: Config, insts: list[ResolvedInstance], p: Problems) -> list[Link]:
+    by_name = {r.name: k for k, r in enumerate(insts)}
+    links: list[Link] = []
+    driven: dict[tuple[int, str], str] = {}
+    for c in cfg.connections:
+        src = _resolve_ref(c.source, c.key, by_name, insts, p)
+        dst = _resolve_ref(c.target, c.key, by_name, insts, p)
+        if src is None or dst is None:
+            continue
+        (si, sports), (di, dports) = src, dst
+        if len(sports) != len(dports):
+            p.error(
+                c.key,
+                f"'{c.source}' has {len(sports)} element(s) but '{c.target}' has {len(dports)}",
+            )
+            continue
+        for sp, dp in zip(sports, dports, strict=True):
+            sref, dref = f"{insts[si].name}.{sp.name}", f"{insts[di].name}.{dp.name}"
+            bad = False
+            if sp.causality != "output":
+                p.error(
+                    c.key,
+                    f"'{sref}' is {_article(sp.causality)}, expected an output "
+                    "(connections go output -> input)",
+                )
+                bad = True
+            if dp.causality != "input":
+                p.error(
+                    c.key,
+                    f"'{dref}' is {_article(dp.causality)}, expected an input "
+                    "(connections go output -> input)",
+                )
+                bad = True
+            if sp.type != dp.type:
+                p.error(c.key, f"type mismatch: '{sref}' is {sp.type}, '{dref}' is {dp.type}")
+                bad = True
+            elif sp.type != "Real":
+                p.error(
+                    c.key,
+                    f"'{sref}' -> '{dref}': only Real connections are supported "
+                    f"(this one is {sp.type})",
+                )
+                bad = True
+            if sp.unit and dp.unit and sp.unit != dp.unit:
+                p.warning(c.key, f"unit mismatch: '{sref}' is in {sp.unit}, '{dref}' in {dp.unit}")
+            target = (di, dp.name)
+            if target in driven and not bad:
+                p.error(c.key, f"input '{dref}' is driven twice (also by {driven[target]})")
+                bad = True
+            if bad:
+                continue
+            driven[target] = c.key
+            links.append(Link(c.key, si, sp, di, dp))
+    for k, r in enumerate(insts):
+        if r.info is None:
+            continue
+        for port in r.info.ports("input"):
+            if (k, port.name) not in driven:
+                p.warning(
+                    r.config.key,
+                    f"input '{port.name}' is not connected (it keeps its start value {port.start})",
+                )
+    return links
+
+
+def _article(causality: str) -> str:
+    return f"an {causality}" if causality[0] in "aeiou" else f"a {causality}"
+
+
+def _resolve_recorded(cfg: Config, insts: list[ResolvedInstance], p: Problems) -> list:
+    by_name = {r.name: k for k, r in enumerate(insts)}
+    rec: list[tuple[int, Port]] = []
+    seen: set[tuple[int, str]] = set()
+
+    def add(i: int, ports: list[Port], key: str) -> None:
+        for port in ports:
+            if port.type != "Real":
+                p.error(
+                    key,
+                    f"'{insts[i].name}.{port.name}' is {port.type}; only Real "
+                    "variables can be recorded",
+                )
+                continue
+            if (i, port.name) not in seen:
+                seen.add((i, port.name))
+                rec.append((i, port))
+
+    if cfg.outputs.variables is None:
+        for k, r in enumerate(insts):
+            if r.info is not None:
+                add(k, [q for q in r.info.ports("output") if q.type == "Real"], "outputs")
+    else:
+        for j, ref in enumerate(cfg.outputs.variables):
+            key = f"outputs.variables[{j}]"
+            res = _resolve_ref(ref, key, by_name, insts, p)
+            if res is not None:
+                add(res[0], res[1], key)
+    for plot in cfg.plots:
+        for j, ref in enumerate(plot.y):
+            key = f"{plot.key}.y[{j}]"
+            res = _resolve_ref(ref, key, by_name, insts, p)
+            if res is not None:
+                add(res[0], res[1], key)
+    return rec
+
+
+def _check_time_grid(cfg: Config, p: Problems) -> tuple[int, int]:
+    sim = cfg.simulation
+    span = sim.stop - sim.start
+    if span <= 0 or sim.step <= 0:
+        return 1, 1
+    ratio = span / sim.step
+    n = round(ratio)
+    if n < 1 or abs(n - ratio) > 1e-9 * max(1.0, ratio):
+        p.error(
+            "simulation.step",
+            f"the step {sim.step} s does not divide stop - start = "
+            f"{span} s into whole steps ({ratio:.6g} steps)",
+        )
+        return 1, 1
+    every = 1
+    if cfg.outputs.interval is not None:
+        r = cfg.outputs.interval / sim.step
+        every = round(r)
+        if every < 1 or abs(every - r) > 1e-9 * max(1.0, r):
+            p.error(
+                "outputs.interval",
+                f"the interval {cfg.outputs.interval} s is not a whole "
+                f"multiple of the step {sim.step} s",
+            )
+            every = 1
+    return n, every
+
+
+def validate(
+    cfg: Config,
+    problems: Problems | None = None,
+    infos: dict[str, ComponentInfo] | None = None,
+) -> System:
+    """Check ``cfg`` and resolve it; raises :class:`ConfigError` listing every error found.
+
+    ``problems`` carries what loading already found; ``infos`` maps instance names to
+    ComponentInfo and replaces reading the FMU files (for mocks).
+    """
+    p = problems or Problems(cfg.label)
+    cache: dict[Path, ComponentInfo] = {}
+    insts: list[ResolvedInstance] = []
+    for name, ic in cfg.instances.items():
+        if infos is not None and name in infos:
+            info = infos[name]
+        elif ic.fmu.name == "<missing>":
+            info = None
+        else:
+            info = _read_info(ic, p, cache)
+        r = ResolvedInstance(name, ic, info)
+        if info is not None:
+            _resolve_settings(r, p)
+        insts.append(r)
+    links = _resolve_links(cfg, insts, p)
+    recorded = _resolve_recorded(cfg, insts, p)
+    n_steps, every = _check_time_grid(cfg, p)
+
+    names = [r.name for r in insts]
+    ok = [r.info is not None for r in insts]
+    graph = build_graph(
+        names,
+        [[q.name for q in r.info.ports("output")] if r.info else [] for r in insts],
+        [r.info.dependencies if r.info else {} for r in insts],
+        [Edge(lk.src, lk.src_port.name, lk.dst, lk.dst_port.name) for lk in links],
+        [r.config.feedthrough for r in insts],
+    )
+    for loop in graph.loops:
+        desc = loop.describe(names)
+        stuck = [names[i] for i in loop.instances if ok[i] and not insts[i].info.can_get_set_state]
+        if stuck:
+            p.error(
+                "connections",
+                f"algebraic loop {desc}: instance(s) {', '.join(stuck)} "
+                "cannot get/set FMU state (canGetAndSetFMUstate=false), so the loop cannot "
+                "be iterated; break it, or set feedthrough = false on an instance whose "
+                "outputs only change in doStep",
+            )
+        decs = {insts[i].decimation for i in loop.instances}
+        if len(decs) > 1:
+            p.error(
+                "connections",
+                f"algebraic loop {desc}: its instances must have the same "
+                f"decimation (they have {sorted(decs)})",
+            )
+    order = cfg.simulation.order
+    if order is not None and (sorted(order) != sorted(names) or len(set(order)) != len(order)):
+        p.error("simulation.order", f"expected each instance exactly once, {names}, got {order}")
+    p.raise_if_errors()
+    if order is not None:
+        from cosim.graph import order_units
+
+        graph.gs_units = order_units(graph.gs_units, [names.index(x) for x in order])
+    return System(cfg, insts, links, recorded, graph, n_steps, every, p.warnings)
+
+
+def load_and_validate(path: str | Path, **overrides: Any) -> System:
+    """Load a TOML (or .ssd/.ssp) config, apply CLI-style overrides, validate it."""
+    from cosim.config import apply_overrides
+
+    path = Path(path)
+    if path.suffix.lower() in (".ssd", ".ssp"):
+        from cosim.ssp import load_ssp
+
+        cfg, p = load_ssp(path, step=overrides.get("step"), stop_time=overrides.get("stop_time"))
+    else:
+        cfg, p = load_config(path)
+    if overrides:
+        apply_overrides(cfg, p, **overrides)
+    if p.errors and not cfg.instances:
+        p.raise_if_errors()
+    return validate(cfg, p)

@@ -1,0 +1,272 @@
+"""Build the robocosim FMUs: ``python -m fmus.build --out build/fmus``.
+
+For each shell whose model packages import (:data:`SHELLS`), the build
+
+1. stages the project packages the shell imports (``PACKAGES`` of its module: ``*.py`` files and
+   the robot catalog ``plant/robots/*.toml``), the pre-built CasADi functions (``FUNCTIONS``,
+   see :mod:`fmus.functions`) and a ``requirements.txt`` of the third-party dependencies;
+2. runs pythonfmu's ``FmuBuilder`` with ``needsExecutionTool=false`` and FMU-state support;
+3. post-processes ``modelDescription.xml`` from the port table: units and
+   ``<UnitDefinitions>``, ``<Outputs>`` with their real ``dependencies`` (direct feedthrough) and
+   the ``<InitialUnknowns>`` pythonfmu omits.
+
+It is idempotent: an FMU whose inputs (sources, catalog, versions) hash to the value stored in its
+``resources/build_hash.txt`` is left untouched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import importlib
+import shutil
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.dom.minidom import parseString
+from xml.etree import ElementTree as ET
+
+import casadi as ca
+import pythonfmu
+from pythonfmu.builder import FmuBuilder
+
+from fmus.functions import SUBDIR, write_function
+from fmus.ports import UNITS, FmuSpec
+
+ROOT = Path(__file__).resolve().parent.parent
+HASH_FILE = "resources/build_hash.txt"
+
+#: Model name -> shell module. A shell whose module (or the model it wraps) cannot be imported
+#: is skipped with a message.
+SHELLS: dict[str, str] = {
+    "Human": "fmus.human_fmu",
+    "RobotPlant": "fmus.robot_plant_fmu",
+    "ImpedanceController": "fmus.impedance_fmu",
+    "TrajectoryController": "fmus.trajectory_fmu",
+}
+
+#: Third-party packages an FMU needs installed in the host's Python (pythonfmu itself is bundled).
+REQUIREMENTS = ("numpy>=1.26", "casadi>=3.6.5", "tomli-w>=1.0")
+
+#: FMI 2.0 CoSimulation capability flags written into every modelDescription.xml.
+CAPABILITIES = {
+    "needsExecutionTool": False,
+    "canHandleVariableCommunicationStepSize": True,
+    "canBeInstantiatedOnlyOncePerProcess": False,
+    "canGetAndSetFMUstate": True,
+    "canSerializeFMUstate": True,
+}
+
+
+@dataclass(frozen=True)
+class ShellInfo:
+    """What the build needs to know about one shell module."""
+
+    name: str
+    module: object
+    spec: FmuSpec
+    script: Path
+    packages: tuple[str, ...]
+    functions: dict
+
+
+def available_shells() -> tuple[dict[str, ShellInfo], dict[str, str]]:
+    """Import every shell module; returns (available shells, skipped name -> reason)."""
+    found, skipped = {}, {}
+    for name, module_name in SHELLS.items():
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as exc:
+            skipped[name] = f"{module_name} not importable ({exc})"
+            continue
+        cls = getattr(module, name)
+        found[name] = ShellInfo(
+            name=name,
+            module=module,
+            spec=cls.spec,
+            script=Path(module.__file__).resolve(),
+            packages=tuple(module.PACKAGES),
+            functions=dict(module.FUNCTIONS),
+        )
+    return found, skipped
+
+
+def _package_files(package: str) -> list[Path]:
+    base = ROOT / package
+    files = [p for p in sorted(base.rglob("*.py")) if "__pycache__" not in p.parts]
+    files += sorted(base.rglob("*.toml"))
+    if package == "fmus":  # native C FMUs are not part of the Python FMUs
+        files = [p for p in files if "native" not in p.relative_to(base).parts]
+    return files
+
+
+def source_hash(info: ShellInfo) -> str:
+    """Hash of everything that goes into the FMU (so an unchanged FMU is not rebuilt)."""
+    h = hashlib.sha256()
+    for pkg in info.packages:
+        for f in _package_files(pkg):
+            h.update(str(f.relative_to(ROOT)).encode())
+            h.update(f.read_bytes())
+    h.update(f"pythonfmu {pythonfmu.__version__} casadi {ca.__version__}".encode())
+    h.update(Path(pythonfmu.__file__).parent.joinpath("fmi2slave.py").read_bytes())
+    return h.hexdigest()
+
+
+def _stage(info: ShellInfo, stage: Path) -> list[Path]:
+    """Copy the packages, write functions and requirements; returns the project files."""
+    project = []
+    for pkg in info.packages:
+        for f in _package_files(pkg):
+            dest = stage / f.relative_to(ROOT)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(f, dest)
+        project.append(stage / pkg)
+    if info.functions:
+        casadi_dir = stage / SUBDIR
+        for builder in info.functions.values():
+            write_function(builder(), casadi_dir)
+        project.append(casadi_dir)
+    req = stage / "requirements.txt"
+    req.write_text("\n".join(REQUIREMENTS) + "\n")
+    project.append(req)
+    return project
+
+
+def _indices(root: ET.Element) -> dict[str, int]:
+    variables = root.find("ModelVariables")
+    return {sv.get("name"): i + 1 for i, sv in enumerate(variables.findall("ScalarVariable"))}
+
+
+def postprocess_model_description(xml_text: bytes, spec: FmuSpec) -> bytes:
+    """Add units, UnitDefinitions, Outputs dependencies and InitialUnknowns from ``spec``."""
+    root = ET.fromstring(xml_text)
+    cosim = root.find("CoSimulation")
+    for key, value in CAPABILITIES.items():
+        cosim.set(key, str(value).lower())
+
+    used_units = sorted({u for p in spec.ports for u in p.units() if u is not None})
+    if used_units:
+        units_el = ET.Element("UnitDefinitions")
+        for unit in used_units:
+            u = ET.SubElement(units_el, "Unit", name=unit)
+            ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+        root.insert(list(root).index(cosim) + 1, units_el)
+
+    index = _indices(root)
+    by_name = {sv.get("name"): sv for sv in root.find("ModelVariables")}
+    for port in spec.ports:
+        for scalar, unit in zip(port.scalar_names(), port.units(), strict=True):
+            if unit is not None and port.type == "Real":
+                by_name[scalar].find("Real").set("unit", unit)
+
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    outputs = spec.by_causality("output")
+    if outputs:
+        out_el = ET.SubElement(structure, "Outputs")
+        init_el = ET.SubElement(structure, "InitialUnknowns")
+        for port in outputs:
+            feed = [index[s] for dep in port.depends_on for s in spec.port(dep).scalar_names()]
+            init = [index[s] for dep in port.init_depends_on for s in spec.port(dep).scalar_names()]
+            init += feed
+            for scalar in port.scalar_names():
+                ET.SubElement(
+                    out_el,
+                    "Unknown",
+                    index=str(index[scalar]),
+                    dependencies=" ".join(map(str, sorted(set(feed)))),
+                )
+            if port.initial in (None, "calculated", "approx"):
+                for scalar in port.scalar_names():
+                    ET.SubElement(
+                        init_el,
+                        "Unknown",
+                        index=str(index[scalar]),
+                        dependencies=" ".join(map(str, sorted(set(init)))),
+                    )
+        # InitialUnknowns are sorted by index (FMI 2.0 requires ascending order)
+        items = sorted(init_el, key=lambda e: int(e.get("index")))
+        for child in list(init_el):
+            init_el.remove(child)
+        init_el.extend(items)
+        if not items:
+            structure.remove(init_el)
+    pretty = parseString(ET.tostring(root, encoding="UTF-8")).toprettyxml(
+        indent="  ", encoding="UTF-8"
+    )
+    return b"\n".join(line for line in pretty.splitlines() if line.strip()) + b"\n"
+
+
+def _rewrite_fmu(fmu: Path, spec: FmuSpec, build_hash: str) -> None:
+    tmp = fmu.with_suffix(".fmu.tmp")
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = postprocess_model_description(data, spec)
+            dst.writestr(item.filename, data)
+        dst.writestr(HASH_FILE, build_hash + "\n")
+    tmp.replace(fmu)
+
+
+def stored_hash(fmu: Path) -> str | None:
+    """The build hash stored in an FMU, or ``None``."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return z.read(HASH_FILE).decode().strip()
+    except (KeyError, OSError, zipfile.BadZipFile):
+        return None
+
+
+def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bool]:
+    """Build one FMU into ``out``; returns ``(path, rebuilt)``."""
+    out.mkdir(parents=True, exist_ok=True)
+    fmu = out / f"{info.name}.fmu"
+    digest = source_hash(info)
+    if not force and fmu.is_file() and stored_hash(fmu) == digest:
+        return fmu, False
+    with tempfile.TemporaryDirectory(prefix=f"rcs_{info.name}_") as tmp:
+        stage = Path(tmp) / "stage"
+        project = _stage(info, stage)
+        script = stage / "fmus" / info.script.name
+        built = FmuBuilder.build_FMU(
+            script,
+            dest=Path(tmp) / f"{info.name}.fmu",
+            project_files=project,
+            **CAPABILITIES,
+        )
+        _rewrite_fmu(Path(built), info.spec, digest)
+        shutil.move(str(built), fmu)
+    return fmu, True
+
+
+def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> int:
+    """Build every available FMU (or those in ``only``); prints one line each; returns 0/1."""
+    found, skipped = available_shells()
+    status = 0
+    for name in only or list(SHELLS):
+        if name not in SHELLS:
+            print(f"build-fmus: unknown FMU {name!r}; expected one of {sorted(SHELLS)}")
+            status = 1
+        elif name in skipped:
+            print(f"skip  {name}: {skipped[name]}")
+        else:
+            path, rebuilt = build_fmu(found[name], out, force)
+            print(f"{'built' if rebuilt else 'ok   '} {path}")
+    return status
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.split("\n")[0])
+    parser.add_argument("--out", type=Path, default=ROOT / "build" / "fmus", help="output folder")
+    parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    parser.add_argument("names", nargs="*", help=f"FMUs to build (default all: {', '.join(SHELLS)})")
+    args = parser.parse_args(argv)
+    return build_all(args.out, args.force, args.names or None)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

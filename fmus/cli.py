@@ -1,0 +1,128 @@
+"""``robocosim inspect FMU`` and ``robocosim build-fmus`` (registered by ``cosim.cli``).
+
+Handlers return the exit code: 0 ok, 1 the build failed, 2 bad input (missing or invalid FMU,
+unknown FMU name). User errors print one message, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import zipfile
+from pathlib import Path
+
+_STRUCTURED = re.compile(r"^(?P<base>.+)\[(?P<i>\d+)\]$")
+
+
+def register(subparsers) -> None:
+    """Add the ``inspect`` and ``build-fmus`` subcommands to an argparse subparsers object."""
+    p = subparsers.add_parser("inspect", help="print the ports table of an FMU")
+    p.add_argument("fmu", help="path to a .fmu file (or an extracted FMU folder)")
+    p.set_defaults(func=cmd_inspect)
+    p = subparsers.add_parser("build-fmus", help="build the robocosim FMUs (idempotent)")
+    p.add_argument("--out", type=Path, default=Path("build/fmus"), help="output folder")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("names", nargs="*", help="FMUs to build (default: all available)")
+    p.set_defaults(func=cmd_build_fmus)
+
+
+def _rows(md) -> list[list[str]]:
+    """One row per port: consecutive ``v[1]..v[m]`` with equal attributes are grouped."""
+    outputs = {u.variable.name: u for u in md.outputs}
+    rows: list[list[str]] = []
+    group: list = []
+
+    def attrs(v):
+        deps = ""
+        if v.name in outputs:
+            d = outputs[v.name].dependencies
+            deps = "-" if not d else ", ".join(sorted({_base(x.name) for x in d}))
+        return (v.causality, v.variability, v.type, v.unit or "", v.description or "", deps)
+
+    def flush():
+        if not group:
+            return
+        first = group[0]
+        name = first.name
+        if len(group) > 1:
+            i0, i1 = _STRUCTURED.match(first.name)["i"], _STRUCTURED.match(group[-1].name)["i"]
+            name = f"{_base(first.name)}[{i0}..{i1}]"
+        starts = [v.start for v in group]
+        start = "" if starts[0] is None else (starts[0] if len(set(starts)) == 1 else
+                                               "[" + ", ".join(map(str, starts)) + "]")
+        c, var, t, unit, desc, deps = attrs(first)
+        rows.append([name, c, var, t, unit, str(start), deps, desc])
+        group.clear()
+
+    for v in md.modelVariables:
+        m = _STRUCTURED.match(v.name)
+        if group:
+            prev = group[-1]
+            pm = _STRUCTURED.match(prev.name)
+            same = (m and pm and m["base"] == pm["base"] and int(m["i"]) == int(pm["i"]) + 1
+                    and attrs(v)[:4] == attrs(prev)[:4])
+            if not same:
+                flush()
+        group.append(v)
+    flush()
+    return rows
+
+
+def _base(name: str) -> str:
+    m = _STRUCTURED.match(name)
+    return m["base"] if m else name
+
+
+def format_ports(fmu: str | Path) -> str:
+    """The ports table of an FMU's modelDescription.xml as aligned text."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    header = ["name", "causality", "variability", "type", "unit", "start", "feedthrough",
+              "description"]
+    rows = [header, *_rows(md)]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(header) - 1)]
+    lines = [f"{md.modelName} ({md.fmiVersion}, {md.generationTool}): {md.description or ''}"]
+    for r in rows:
+        lines.append("  ".join(c.ljust(w) for c, w in zip(r[:-1], widths, strict=True)) + "  "
+                     + r[-1])
+    cs = md.coSimulation
+    if cs is not None:
+        lines.append(
+            f"CoSimulation: needsExecutionTool={cs.needsExecutionTool} "
+            f"canGetAndSetFMUstate={cs.canGetAndSetFMUstate} "
+            f"canSerializeFMUstate={cs.canSerializeFMUstate}"
+        )
+    return "\n".join(lines)
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    path = Path(args.fmu)
+    if not path.exists():
+        print(f"robocosim inspect: {path}: no such file; expected a .fmu file", file=sys.stderr)
+        return 2
+    try:
+        print(format_ports(path))
+    except (zipfile.BadZipFile, KeyError, OSError, ValueError) as exc:
+        print(f"robocosim inspect: {path}: not a readable FMU ({exc})", file=sys.stderr)
+        return 2
+    except Exception as exc:  # fmpy raises plain Exceptions for invalid XML
+        print(f"robocosim inspect: {path}: invalid modelDescription.xml ({exc})", file=sys.stderr)
+        return 2
+    return 0
+
+
+def cmd_build_fmus(args: argparse.Namespace) -> int:
+    from fmus.build import SHELLS, build_all
+
+    unknown = [n for n in args.names if n not in SHELLS]
+    if unknown:
+        print(f"robocosim build-fmus: unknown FMU {unknown[0]!r}; expected one of "
+              f"{', '.join(SHELLS)}", file=sys.stderr)
+        return 2
+    try:
+        return build_all(args.out, args.force, args.names or None)
+    except Exception as exc:
+        print(f"robocosim build-fmus: build failed: {exc}", file=sys.stderr)
+        return 1

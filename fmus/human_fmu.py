@@ -1,0 +1,59 @@
+"""Human FMU: :class:`controllers.components.HumanComponent` (the human arm of
+:mod:`plant.human`, RK4 via :mod:`plant.integrators`) following a
+:class:`controllers.scenario.TaskTrajectory`.
+
+Ports: :data:`fmus.ports.HUMAN` (docs/architecture.md, "The HRI scenario"). Input ``x`` [m] is
+held over the step; the force ``f`` and the trajectory ``x_d, v_d, a_d`` are the values at the
+end of the step (no direct feedthrough). The trajectory clock starts at the experiment's start
+time. State: the component's state (``f``, the held input, the trajectory outputs).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pythonfmu.default_experiment import DefaultExperiment
+
+from fmus.component_shell import ComponentShell
+from fmus.shell import _guarded
+from fmus.ports import HUMAN
+
+#: Packages of the project this FMU imports (bundled in its resources by the build).
+PACKAGES = ("plant", "controllers", "fmus")
+#: No pre-built functions: the human and trajectory functions build in milliseconds.
+FUNCTIONS: dict = {}
+
+
+class Human(ComponentShell):
+    """FMU shell of the human arm model (seed 002 eq. 2) with its task trajectory."""
+
+    spec = HUMAN
+    default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
+
+    def setup(self) -> None:
+        self._t0 = 0.0
+
+    @_guarded
+    def setup_experiment(self, start_time: float, *args) -> None:
+        self._t0 = float(start_time)
+
+    def extra_checks(self) -> list[str]:
+        v = self.values
+        problems = []
+        for name, strict in (("K_h", True), ("K_f", True), ("K_c", False)):
+            for scalar, value in zip(HUMAN.port(name).scalar_names(), v[name], strict=True):
+                if not np.isfinite(value) or (value <= 0 if strict else value < 0):
+                    rel = "> 0" if strict else ">= 0"
+                    problems.append(f"{scalar} = {float(value)!r}, expected a finite number {rel}")
+        if v["substeps"][0] < 1:
+            problems.append(f"substeps = {int(v['substeps'][0])}, expected an integer >= 1")
+        return problems
+
+    def make_component(self):
+        from controllers.components import HumanComponent
+        from controllers.scenario import TaskTrajectory
+
+        v = self.values
+        trajectory = TaskTrajectory(center=v["center"].copy(), amplitude=float(v["amplitude"][0]),
+                                    period=float(v["period"][0]), ramp=float(v["ramp"][0]))
+        return HumanComponent(v["K_h"].copy(), v["K_f"].copy(), v["K_c"].copy(), trajectory,
+                              f0=v["f0"].copy(), t0=self._t0, substeps=int(v["substeps"][0]))

@@ -1,0 +1,392 @@
+"""The thin FMU shell base class on pythonfmu's ``Fmi2Slave``.
+
+A concrete shell sets ``spec`` (an :class:`fmus.ports.FmuSpec`) and implements:
+
+- ``setup()`` — load the pre-built CasADi functions (called from ``__init__``);
+- ``check_parameters() -> list[str]`` — one message per invalid parameter, each naming it;
+- ``initialize()`` — compute the internal state and the outputs from the parameters;
+- ``step(t, h)`` — advance one communication step, reading ``self.values`` inputs and writing
+  outputs; it must not commit anything it cannot roll back if the outputs come out non-finite
+  (the base restores the state captured before the step);
+- ``internal_state() -> dict`` / ``set_internal_state(dict)`` — everything that is not a
+  registered variable (integrator state, buffers, counters, RNG state);
+- optionally ``feedthrough()`` — recompute direct-feedthrough outputs from the current inputs.
+
+Port values live in ``self.values[port_name]`` (numpy arrays, ``list[str]`` for strings); the
+FMI getters/setters read and write those arrays in place.
+
+Status mapping (pythonfmu 0.7's C wrapper decides it, see docs/fmus/README.md): a Python
+exception becomes ``fmi2Fatal`` and ``do_step`` returning ``False`` becomes ``fmi2Discard``; no
+path gives ``fmi2Error``. So: invalid parameters -> a ``logStatusError`` message naming each
+parameter, then ``exitInitializationMode`` returns ``fmi2Fatal``; a NaN/inf input or a
+non-finite result -> a ``logStatusError`` message naming the variable and the time, ``doStep``
+returns ``fmi2Discard`` and the instance keeps its state from before the step (it stays usable).
+
+The wrapper has a reference-counting defect on its exception path: it releases the class, the
+instance and the log queue once when the exception is caught and again in ``fmi2FreeInstance``,
+which crashes the host later (use after free). Every method the wrapper calls is therefore
+guarded (:func:`_guarded`): on an exception it logs, takes one extra reference on exactly those
+three objects, and re-raises. Constructors never raise (a failed ``setup`` is reported at
+``exitInitializationMode``).
+"""
+
+from __future__ import annotations
+
+import copy
+import ctypes
+import functools
+import json
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+from fmus.ports import FmuSpec, Port
+
+LOG_CATEGORIES: dict[str, str] = {
+    "logStatusWarning": "Log messages with fmi2Warning status.",
+    "logStatusDiscard": "Log messages with fmi2Discard status.",
+    "logStatusError": "Log messages with fmi2Error status.",
+    "logStatusFatal": "Log messages with fmi2Fatal status.",
+    "logAll": "Log all messages.",
+    "logParameters": "Parameter values and how the pre-built functions were loaded.",
+    "logEvents": "Controller events: learning finished, gain blend started/ended.",
+}
+
+_VAR_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_DTYPE = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_}
+
+
+class FmuParameterError(ValueError):
+    """Invalid parameter values found at initialisation (message names each parameter)."""
+
+
+def _encode(obj: Any) -> Any:
+    """JSON-able form of a state object; numpy arrays keep dtype and shape, floats are exact."""
+    if isinstance(obj, np.ndarray):
+        return {"__ndarray__": obj.tolist(), "dtype": str(obj.dtype), "shape": list(obj.shape)}
+    if isinstance(obj, dict):
+        return {str(k): _encode(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_encode(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def _decode(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        if "__ndarray__" in obj:
+            arr = np.array(obj["__ndarray__"], dtype=obj["dtype"])
+            return arr.reshape(obj["shape"])
+        return {k: _decode(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_decode(v) for v in obj]
+    return obj
+
+
+def _wrapper_incref(*objects: Any) -> None:
+    """Add one reference to each object (compensates pythonfmu 0.7's double release)."""
+    incref = ctypes.pythonapi.Py_IncRef
+    incref.argtypes = [ctypes.py_object]
+    incref.restype = None
+    for obj in objects:
+        incref(obj)
+
+
+def _guarded(method):
+    """Wrap a method the FMI wrapper calls: log an exception, compensate, re-raise."""
+
+    @functools.wraps(method)
+    def guarded(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except Exception as exc:
+            if not isinstance(exc, FmuParameterError):
+                self.log(
+                    f"{self.instance_name}: {method.__name__} failed: {exc!r}",
+                    Fmi2Status.fatal,
+                    "logStatusFatal",
+                )
+            if self._under_wrapper:
+                _wrapper_incref(type(self), self, self.log_queue)
+            raise
+
+    return guarded
+
+
+class Shell(Fmi2Slave):
+    """Base of the robocosim FMU shells: ports from the spec table, status and state handling."""
+
+    spec: ClassVar[FmuSpec]
+    log_categories = LOG_CATEGORIES
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.modelName = self.spec.name
+        self.description = self.spec.description
+        self.author = "robocosim"
+        self.version = "0.1.0"
+        self.values: dict[str, Any] = {}
+        self._mode = "instantiated"  # -> "initialization" -> "step" (or "failed")
+        self._step_index = 0
+        self._dirty = True
+        # pythonfmu's C wrapper passes a "logger" argument; direct (in-process) use does not.
+        self._under_wrapper = "logger" in kwargs
+        self._setup_error: str | None = None
+        for port in self.spec.ports:
+            self._register_port(port)
+        try:
+            self.setup()
+        except Exception as exc:  # never raise from a constructor (see module docstring)
+            self._setup_error = f"loading the model failed: {exc!r}"
+            self.log_error(self._setup_error)
+
+    # ----------------------------------------------------------------- port registration
+    def _register_port(self, port: Port) -> None:
+        if port.type == "String":
+            store: Any = [("" if v is None else str(v)) for v in port.start_values()]
+        else:
+            starts = [0 if v is None else v for v in port.start_values()]
+            store = np.array(starts, dtype=_DTYPE[port.type])
+        self.values[port.name] = store
+        is_output = port.causality == "output"
+        for i, name in enumerate(port.scalar_names()):
+            kwargs: dict[str, Any] = {
+                "causality": Fmi2Causality[port.causality],
+                "variability": Fmi2Variability[port.variability],
+                "description": port.description,
+                "getter": self._make_getter(port, store, i, is_output),
+                "setter": None if is_output else self._make_setter(store, i),
+            }
+            if port.initial is not None:
+                kwargs["initial"] = Fmi2Initial[port.initial]
+            self.register_variable(_VAR_CLASS[port.type](name, **kwargs), nested=False)
+
+    def _make_getter(self, port: Port, store: Any, i: int, is_output: bool):
+        if not is_output:
+            return lambda: store[i]
+        feedthrough = bool(port.depends_on)
+
+        def get():
+            if self._dirty and (self._mode != "step" or feedthrough):
+                self._refresh()
+            return store[i]
+
+        return get
+
+    def _make_setter(self, store: Any, i: int):
+        def set_(value):
+            store[i] = value
+            self._dirty = True
+
+        return set_
+
+    def _refresh(self) -> None:
+        """Bring outputs in line with parameters (init mode) or inputs (feedthrough)."""
+        self._dirty = False
+        if self._mode in ("instantiated", "initialization"):
+            if not self.check_parameters():
+                self.initialize()
+        elif self._mode == "step" and self._inputs_finite():
+            self.feedthrough()
+
+    # ----------------------------------------------------------------- hooks to override
+    def setup(self) -> None:
+        """Load pre-built functions (from ``self.resources``)."""
+
+    def check_parameters(self) -> list[str]:
+        """Messages for invalid parameters, each naming the parameter and what is expected."""
+        return []
+
+    def initialize(self) -> None:
+        """Set the internal state and outputs from the parameters."""
+
+    def step(self, t: float, h: float) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def feedthrough(self) -> None:
+        """Recompute direct-feedthrough outputs from the inputs (default: none)."""
+
+    def internal_state(self) -> dict[str, Any]:
+        """State that is not a registered variable (copied by the caller)."""
+        return {}
+
+    def set_internal_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`internal_state` returned."""
+
+    # ----------------------------------------------------------------- logging helpers
+    def log_error(self, msg: str) -> None:
+        """Log ``msg`` under ``logStatusError`` with the instance name."""
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error, "logStatusError")
+
+    def log_info(self, msg: str, category: str = "logAll") -> None:
+        """Log an informational message under ``category``."""
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.ok, category)
+
+    # ----------------------------------------------------------------- FMI life cycle
+    @_guarded
+    def setup_experiment(self, start_time: float, *args: Any) -> None:
+        pass
+
+    @_guarded
+    def enter_initialization_mode(self) -> None:
+        self._mode = "initialization"
+        self._dirty = True
+
+    @_guarded
+    def exit_initialization_mode(self) -> None:
+        problems = [self._setup_error] if self._setup_error else self.check_parameters()
+        if problems:
+            for p in problems:
+                self.log_error(f"invalid parameter: {p}")
+            self._mode = "failed"
+            raise FmuParameterError("; ".join(problems))
+        self.initialize()
+        params = {
+            p.name: (self.values[p.name].tolist() if p.type != "String" else self.values[p.name])
+            for p in self.spec.by_causality("parameter")
+        }
+        self.log_info(f"initialized with {params}", "logParameters")
+        self._mode = "step"
+        self._dirty = False
+        self._param_snapshot = self._parameters_copy()
+
+    def _parameters_copy(self) -> list:
+        return [copy.copy(self.values[p.name]) for p in self.spec.by_causality("parameter")]
+
+    def _inputs_finite(self, t: float | None = None) -> bool:
+        ok = True
+        for port in self.spec.by_causality("input"):
+            arr = self.values[port.name]
+            if port.type == "Real" and not np.all(np.isfinite(arr)):
+                bad = [n for n, v in zip(port.scalar_names(), arr, strict=True) if not math.isfinite(v)]
+                when = "" if t is None else f" at t = {t:.9g} s"
+                self.log_error(f"input {', '.join(bad)} is not finite{when}; expected a number")
+                ok = False
+        return ok
+
+    @_guarded
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._mode != "step":
+            self.log_error(f"doStep at t = {current_time:.9g} s before successful initialization")
+            return False
+        if not self._inputs_finite(current_time):
+            return False
+        changed = self._parameters_copy()
+        if any(not np.array_equal(a, b) for a, b in zip(changed, self._param_snapshot, strict=True)):
+            problems = self.check_parameters()
+            if problems:
+                for p in problems:
+                    self.log_error(f"invalid tunable parameter at t = {current_time:.9g} s: {p}")
+                for port, old in zip(
+                    self.spec.by_causality("parameter"), self._param_snapshot, strict=True
+                ):
+                    self.values[port.name][:] = old
+                return False
+            self._param_snapshot = changed
+        before = self._get_fmu_state()
+        try:
+            self.step(current_time, step_size)
+        except (ValueError, ArithmeticError) as exc:  # the model rejected the step
+            self.log_error(
+                f"step from t = {current_time:.9g} s (h = {step_size:.9g} s) rejected: {exc}; "
+                "state rolled back"
+            )
+            self._set_fmu_state(before)
+            return False
+        for port in self.spec.by_causality("output"):
+            arr = self.values[port.name]
+            if port.type == "Real" and not np.all(np.isfinite(arr)):
+                self.log_error(
+                    f"output {port.name} became non-finite in the step from t = "
+                    f"{current_time:.9g} s (h = {step_size:.9g} s); state rolled back"
+                )
+                self._set_fmu_state(before)
+                return False
+        self._step_index += 1
+        self._dirty = False
+        return True
+
+    # ----------------------------------------------------------------- guarded FMI accessors
+    @_guarded
+    def terminate(self) -> None:
+        self._mode = "terminated"
+
+    @_guarded
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return super().get_real(vrs)
+
+    @_guarded
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        return super().get_integer(vrs)
+
+    @_guarded
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        return super().get_boolean(vrs)
+
+    @_guarded
+    def get_string(self, vrs: list[int]) -> list[str]:
+        return super().get_string(vrs)
+
+    @_guarded
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        super().set_real(vrs, values)
+
+    @_guarded
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        super().set_integer(vrs, values)
+
+    @_guarded
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        super().set_boolean(vrs, values)
+
+    @_guarded
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        super().set_string(vrs, values)
+
+    # ----------------------------------------------------------------- FMU state
+    @_guarded
+    def _get_fmu_state(self) -> dict[str, Any]:
+        """All registered values plus the shell's internal state (deep copies)."""
+        return {
+            "values": {k: copy.copy(v) for k, v in self.values.items()},
+            "internal": copy.deepcopy(self.internal_state()),
+            "mode": self._mode,
+            "step_index": self._step_index,
+            "param_snapshot": copy.deepcopy(getattr(self, "_param_snapshot", None)),
+        }
+
+    @_guarded
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        if "invalid" in state:
+            raise ValueError(f"cannot restore FMU state: {state['invalid']}")
+        self._restore(state)
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        for name, value in state["values"].items():
+            store = self.values[name]
+            store[:] = value  # in place: the registered getters hold the arrays
+        self.set_internal_state(copy.deepcopy(state["internal"]))
+        self._mode = state["mode"]
+        self._step_index = state["step_index"]
+        self._param_snapshot = copy.deepcopy(state["param_snapshot"])
+        self._dirty = False
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        return json.dumps(_encode(state), allow_nan=True).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
+        # Called on the class (no instance to compensate): never raise, mark the state invalid.
+        try:
+            decoded = _decode(json.loads(state.decode("utf-8")))
+            if not isinstance(decoded, dict) or "values" not in decoded:
+                return {"invalid": "serialized state is not a robocosim FMU state"}
+            return decoded
+        except Exception as exc:
+            return {"invalid": f"serialized state unreadable: {exc!r}"}

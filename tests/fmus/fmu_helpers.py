@@ -1,0 +1,113 @@
+"""Helpers to drive built FMUs through fmpy's FMU2Slave in the tests (no assertions here)."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from ctypes import byref
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+try:
+    from fmpy.logging import addLoggerProxy
+except ImportError:  # pragma: no cover - older fmpy
+    addLoggerProxy = None
+
+STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+
+
+class Extracted:
+    """An FMU extracted once; hands out instances with a recording logger."""
+
+    def __init__(self, fmu: Path) -> None:
+        self.fmu = Path(fmu)
+        self.md = read_model_description(str(fmu))
+        self.dir = extract(str(fmu), tempfile.mkdtemp(prefix="rcs_fmu_"))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.var = {v.name: v for v in self.md.modelVariables}
+
+    def names(self, port: str, size: int | None) -> list[str]:
+        return [port] if size is None else [f"{port}[{i + 1}]" for i in range(size)]
+
+    def instance(self, name: str = "inst", resource_uri: str | None = None) -> Instance:
+        return Instance(self, name, resource_uri)
+
+    def cleanup(self) -> None:
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+class Instance:
+    """One FMU2Slave instance whose log messages are kept in ``self.messages``."""
+
+    def __init__(self, ex: Extracted, name: str, resource_uri: str | None) -> None:
+        self.ex = ex
+        self.messages: list[tuple[str, str, str]] = []
+        self.slave = FMU2Slave(
+            guid=ex.md.guid,
+            unzipDirectory=ex.dir,
+            modelIdentifier=ex.md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        callbacks = fmi2CallbackFunctions()
+
+        def logger(env, inst, status, category, message):
+            self.messages.append(
+                (STATUS.get(status, str(status)), (category or b"").decode(), message.decode())
+            )
+
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        if addLoggerProxy is not None:
+            addLoggerProxy(byref(callbacks))
+        self._callbacks = callbacks  # keep alive
+        if resource_uri is None:
+            self.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        else:
+            self.slave.callbacks = callbacks
+            self.slave.component = self.slave.fmi2Instantiate(
+                name.encode(), 1, ex.md.guid.encode(), resource_uri.encode(),
+                byref(callbacks), False, True,
+            )
+            if not self.slave.component:
+                raise RuntimeError(f"fmi2Instantiate returned NULL for {resource_uri!r}")
+
+    def vrs(self, names: list[str]) -> list[int]:
+        return [self.ex.vr[n] for n in names]
+
+    def set(self, values: dict[str, float]) -> None:
+        reals = {k: v for k, v in values.items() if self.ex.var[k].type == "Real"}
+        ints = {k: v for k, v in values.items() if self.ex.var[k].type == "Integer"}
+        strs = {k: v for k, v in values.items() if self.ex.var[k].type == "String"}
+        if reals:
+            self.slave.setReal(self.vrs(list(reals)), list(reals.values()))
+        if ints:
+            self.slave.setInteger(self.vrs(list(ints)), [int(v) for v in ints.values()])
+        if strs:
+            self.slave.setString(self.vrs(list(strs)), list(strs.values()))
+
+    def get(self, names: list[str]) -> list[float]:
+        return self.slave.getReal(self.vrs(names))
+
+    def init(self, params: dict | None = None, t0: float = 0.0) -> None:
+        self.slave.setupExperiment(startTime=t0)
+        self.slave.enterInitializationMode()
+        if params:
+            self.set(params)
+        self.slave.exitInitializationMode()
+
+    def step(self, t: float, h: float) -> str:
+        """``doStep``; returns the status name instead of raising."""
+        try:
+            self.slave.doStep(t, h)
+            return "ok"
+        except FMICallException as exc:
+            return STATUS.get(exc.status, str(exc.status))
+
+    def free(self) -> None:
+        try:
+            self.slave.terminate()
+        except FMICallException:
+            pass
+        self.slave.freeInstance()
