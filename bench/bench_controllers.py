@@ -112,7 +112,8 @@ def main() -> None:
         m = r["meta"]
         rtf[(step, algorithm)] = m["real_time_factor"]
         line = (
-            f"  h = {step * 1e3:4g} ms {algorithm:12s} {stop:4g} s: RTF {m['real_time_factor']:6.2f}"
+            f"  h = {step * 1e3:4g} ms {algorithm:12s} {stop:4g} s: "
+            f"RTF {m['real_time_factor']:6.2f}"
             f"  ({m['wall_time'] / m['n_steps'] * 1e6:7.1f} µs per macro step)"
         )
         if m["learned_gain"] is not None:

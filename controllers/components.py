@@ -160,6 +160,8 @@ class PlantComponent(Component):
         return {"x": self.state.copy(), **self._port_state()}
 
     def set_state(self, state: dict) -> None:
+        if "x" not in state:
+            raise ValueError("plant state is missing 'x' ([q; qd])")
         self.state = np.asarray(state["x"], dtype=float).copy()
         self._set_port_state(state)
 
@@ -254,10 +256,16 @@ class ImpedanceComponent(Component):
         if params.n_axes != 3:
             raise ValueError(f"ioic: the HRI scenario needs 3 task axes, got {params.n_axes}")
         self.ioic = IoicController(params)
+        self._gain_seen: np.ndarray | None = None
         self.outputs["x_r"][:] = x0
         self._update_impedance()
 
     def _update_impedance(self) -> None:
+        gain = self.ioic.gain
+        if self._gain_seen is not None and np.array_equal(gain, self._gain_seen):
+            self.outputs["phase"][0] = float(self.ioic.phase)
+            return  # impedance unchanged (learning and converged phases): skip the conversion
+        self._gain_seen = np.array(gain, dtype=float)
         M_d, B_d, K_d = self.ioic.impedance()
         self.outputs["M_d"][:], self.outputs["B_d"][:], self.outputs["K_d"][:] = M_d, B_d, K_d
         self.outputs["phase"][0] = float(self.ioic.phase)
@@ -280,3 +288,4 @@ class ImpedanceComponent(Component):
     def set_state(self, state: dict) -> None:
         self.ioic.set_state({k[5:]: v for k, v in state.items() if k.startswith("ioic.")})
         self._set_port_state(state)
+        self._gain_seen = None

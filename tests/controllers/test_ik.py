@@ -79,7 +79,9 @@ def test_velocity_consistent_with_jacobian_and_finite_differences(kr5):
     pos = np.array([np.asarray(position_function(6)(q, p_kin)).ravel() for q in qs])
     steady = slice(500, -1)
     # J q̇_r vs v_r (DLS damping and the null-space motion leave a small residual)
-    Jv = np.array([np.asarray(jacobian_function(6)(q, p_kin))[:3] @ qd for q, qd in zip(qs, qds)])
+    Jv = np.array(
+        [np.asarray(jacobian_function(6)(q, p_kin))[:3] @ qd for q, qd in zip(qs, qds, strict=True)]
+    )
     assert np.max(np.abs(Jv[steady] - vs[steady])) < 1e-4 * np.max(np.abs(vs))
     # finite difference of the tool position of the integrated joint reference
     fd_v = (pos[2:] - pos[:-2]) / (2 * h)

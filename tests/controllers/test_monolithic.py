@@ -23,7 +23,6 @@ def test_time_grid_from_integer_counter(jacobi_10ms):
     assert np.array_equal(t, np.arange(1201) * 0.01)
 
 
-@pytest.mark.slow
 def test_jacobi_10ms_bounded_and_learns_near_optimal_gain(jacobi_10ms):
     r = jacobi_10ms
     for key, value in r.items():
