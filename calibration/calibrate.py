@@ -20,7 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibration.identifiability import Identifiability, UnidentifiableError, analyse
+from calibration.identifiability import (
+    Identifiability,
+    UnidentifiableError,
+    analyse,
+    greedy_d_optimal,
+)
 from calibration.measurements import Measurements
 from calibration.models import ErrorModel, dh_model
 from calibration.problem import LeastSquaresProblem, SolverResult
@@ -74,7 +79,15 @@ def pose_errors(
 def structural_identifiability(
     model: ErrorModel, orientation: bool, n_poses: int = 40, seed: int = 12345
 ) -> Identifiability:
-    """What the model can identify at all: the analysis on random poses within the joint limits."""
+    """What the model can identify at all: the analysis on random poses within the joint limits
+    (cached on the model)."""
+    key = ("structural", orientation, n_poses, seed)
+    if key not in model.cache:
+        model.cache[key] = _structural(model, orientation, n_poses, seed)
+    return model.cache[key]
+
+
+def _structural(model: ErrorModel, orientation: bool, n_poses: int, seed: int) -> Identifiability:
     rng = np.random.default_rng(seed)
     q = model.robot.random_configurations(n_poses, rng)
     T = model.predict(q, np.zeros(model.nx))
@@ -111,6 +124,21 @@ def check_identifiable(
             f"({'; '.join(combos)}). Add poses that move every joint."
         )
     return ident
+
+
+def select_poses(model: ErrorModel, candidates: Measurements, count: int) -> np.ndarray:
+    """Indices of ``count`` candidate poses chosen greedily for D-optimality (log det J^T J of
+    the identifiable, unit-scaled columns at the nominal); only ``candidates.q`` is used."""
+    if count > candidates.count:
+        raise ValueError(f"cannot select {count} poses from {candidates.count} candidates")
+    problem = build_problem(model, candidates)
+    _, J = problem.residual_jacobian(np.zeros(model.nx))
+    prior = default_bounds(model, model.names)[1]
+    idx = analyse(J, problem.names, prior_scale=prior).identifiable_index
+    Js = J[:, idx] / np.linalg.norm(J[:, idx], axis=0)
+    k = problem.nr // candidates.count
+    blocks = [Js[k * i : k * (i + 1)] for i in range(candidates.count)]
+    return np.array(greedy_d_optimal(blocks, count), dtype=int)
 
 
 def default_bounds(

@@ -2,7 +2,8 @@
 
 ``register(subparsers)`` adds both subcommands to the robocosim parser (the cosim CLI calls it);
 ``main(argv)`` runs them standalone (``python -m calibration.cli ...``). Handlers return an exit
-code: 0 on success, 2 for user errors (bad file, key, option), printed without a traceback.
+code (``set_defaults(func=handler)``, the cosim plug-in contract): 0 on success, 2 for user
+errors (bad file, key, option), printed without a traceback.
 """
 
 from __future__ import annotations
@@ -59,8 +60,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument(
         "--particles", type=int, default=None, help="PSO particles / LDPSO-BT start per swarm"
     )
-    c.add_argument("--true-robot", default=None, help="true robot, for the parameter-error table")
-    c.set_defaults(handler=run_calibrate)
+    c.add_argument(
+        "--true-robot", default=None, help="true robot: adds a true-value column (dh, mdh)"
+    )
+    c.set_defaults(func=run_calibrate)
 
     s = subparsers.add_parser(
         "simulate-measurements", help="simulated measurement CSV from a true robot"
@@ -79,7 +82,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--board-distance", type=float, default=0.7, help="stereo: board distance at q-ref [m]"
     )
     s.add_argument("--seed", type=int, default=0)
-    s.set_defaults(handler=run_simulate)
+    s.set_defaults(func=run_simulate)
 
 
 def _fail(command: str, exc: Exception) -> int:
@@ -181,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     register(sub)
     args = parser.parse_args(argv)
-    return args.handler(args)
+    return int(args.func(args))
 
 
 if __name__ == "__main__":

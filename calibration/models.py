@@ -21,7 +21,7 @@ gives the exact identification Jacobian.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -44,6 +44,7 @@ class ErrorModel:
     units: list[str]
     pose: ca.Function
     selection: np.ndarray | None = None  # (5n+12, nx) map x -> p_kin increment (DH models)
+    cache: dict = field(default_factory=dict, repr=False, compare=False)  # derived results
 
     @property
     def nx(self) -> int:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calibration.calibrate import calibrate, pose_errors
+from calibration.calibrate import calibrate, pose_errors, select_poses
 from calibration.measurements import Measurements
 from calibration.models import make_model
 from calibration.report import error_stats, plot_convergence, plot_xyz_errors
@@ -34,6 +34,32 @@ def _less(a: float, b: float) -> str:
     """``a`` relative to ``b`` in words: "37 % less" or "12 % more"."""
     p = 100.0 * (1.0 - a / b)
     return f"{abs(p):.0f} % {'less' if p >= 0 else 'more'}"
+
+
+def pose_selection(
+    model, nominal, true, test, rng, count: int = 20, candidates: int = 300, repeats: int = 10
+) -> str:
+    """Greedy D-optimal ``count`` of ``candidates`` random poses vs ``count`` random poses (LM)."""
+    q_cand = nominal.random_configurations(candidates, rng)
+    cand = tracker_measurements(true, q_cand, SIGMA, rng)
+    chosen = select_poses(model, cand, count)
+    rms = {}
+    for label, sets in (
+        ("D-optimal", [chosen] * repeats),
+        ("random", [rng.choice(candidates, count, replace=False) for _ in range(repeats)]),
+    ):
+        vals = []
+        for k, idx in enumerate(sets):
+            noisy = tracker_measurements(true, q_cand[idx], SIGMA, np.random.default_rng(100 + k))
+            res = calibrate(model, noisy, "lm")
+            dp, _ = pose_errors(model, res.x, test)
+            vals.append(error_stats(dp, None)["rms"])
+        rms[label] = float(np.mean(vals))
+    return (
+        f"{count} poses chosen greedily (D-optimal) from {candidates} random candidates vs "
+        f"{count} random poses, LM, {repeats} noise draws / random sets: test RMS "
+        f"{rms['D-optimal'] * 1e3:.4f} mm vs {rms['random'] * 1e3:.4f} mm."
+    )
 
 
 def run(out: Path, seeds: int = 5, n_train: int = 50, n_test: int = 30) -> Path:
@@ -76,6 +102,7 @@ def run(out: Path, seeds: int = 5, n_train: int = 50, n_test: int = 30) -> Path:
         )
     dp0, _ = pose_errors(model, np.zeros(model.nx), test)
     before = error_stats(dp0, None)
+    selection = pose_selection(model, nominal, true, test, rng)
     for method, (_res, dp) in results.items():
         plot_xyz_errors(
             dp0, dp, out / f"errors_{method}.png", f"seed 000, KR5 arc: 30 test poses, {method}"
@@ -141,6 +168,10 @@ def run(out: Path, seeds: int = 5, n_train: int = 50, n_test: int = 30) -> Path:
         f"mm. So LDPSO-BT {verdict}. The equal-budget comparison is in "
         "`bench/bench_calibration.py`. LM reaches the noise floor in milliseconds, about "
         f"{over_seeds['pso'][0] / results['lm'][0].solver.seconds:.0f} times faster than PSO.",
+        "",
+        "## Pose selection (optional tool)",
+        "",
+        selection,
         "",
         "![convergence](convergence.png)",
         "",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+import pytest
 
 from calibration.cli import main, register
 from calibration.measurements import read_csv
@@ -17,9 +18,9 @@ def test_register_adds_both_subcommands():
     args = parser.parse_args(
         ["calibrate", "--robot", "kr5_arc", "--measurements", "m.csv", "--out", "o"]
     )
-    assert args.command == "calibrate" and callable(args.handler)
+    assert args.command == "calibrate" and callable(args.func)
     args = parser.parse_args(["simulate-measurements", "--robot", "kr5_arc_true", "--out", "m.csv"])
-    assert callable(args.handler)
+    assert callable(args.func)
 
 
 def test_simulate_then_calibrate_writes_a_loadable_robot_and_report(tmp_path):
@@ -128,6 +129,7 @@ def test_user_errors_exit_2_without_traceback(tmp_path, capsys):
     assert code == 2 and "not identifiable with these poses" in err and str(few) in err
 
 
+@pytest.mark.slow
 def test_stereo_simulation_and_poe_calibration(tmp_path):
     csv = tmp_path / "stereo.csv"
     assert (

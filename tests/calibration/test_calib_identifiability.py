@@ -98,3 +98,14 @@ def test_greedy_d_optimal_beats_random_selection(kr5, kr5_true):
 
     random_best = max(logdet(rng.choice(meas.count, 15, replace=False)) for _ in range(50))
     assert logdet(chosen) > random_best
+
+
+def test_select_poses_returns_distinct_identifying_poses(kr5, kr5_true):
+    from calibration.calibrate import select_poses
+
+    rng = np.random.default_rng(11)
+    cand = tracker_measurements(kr5_true, kr5.random_configurations(60, rng), 0.0, rng)
+    model = make_model("dh", kr5)
+    idx = select_poses(model, cand, 10)
+    assert len(set(idx.tolist())) == 10
+    check_identifiable(model, cand.subset(idx))  # 10 chosen poses identify all 19
