@@ -55,7 +55,7 @@ def raw_loop(fmu: Path, n: int) -> float:
     from fmpy.fmi2 import FMU2Slave
 
     md = fmpy.read_model_description(str(fmu))
-    unzip = fmpy.extract(str(fmu))
+    unzip = fmpy.extract(str(fmu), unzipdir=tempfile.mkdtemp(dir=fmu.parent))
     s = FMU2Slave(
         guid=md.guid,
         unzipDirectory=unzip,

@@ -2,6 +2,7 @@
 
     robocosim run CONFIG [--stop-time T] [--step H] [--out DIR] [--set inst.var=value ...]
     robocosim validate CONFIG
+    robocosim export CONFIG OUT.ssp|OUT.ssd
 
 CONFIG is a TOML config (docs/config.md) or an SSP file (.ssp / .ssd). Exit codes: 0 ok,
 1 the run failed (results up to the failure are still written), 2 bad input (config errors,
@@ -92,6 +93,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from cosim.ssp import export_ssd, export_ssp
+    from cosim.validate import load_and_validate
+
+    target = Path(args.target)
+    if target.suffix.lower() not in (".ssp", ".ssd"):
+        raise UserError(f"robocosim export: {target.name}: expected a .ssp or .ssd file name")
+    system = load_and_validate(args.config)
+    (export_ssp if target.suffix.lower() == ".ssp" else export_ssd)(system, target)
+    print(f"{Path(args.config).name}: exported to {target}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="robocosim", description="Robot co-simulation with FMI 2.0")
     parser.add_argument("-v", "--verbose", action="store_true", help="log FMU messages")
@@ -111,6 +125,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("validate", help="check a config against its FMUs")
     p.add_argument("config")
     p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("export", help="write a config as SSP (.ssp archive or .ssd)")
+    p.add_argument("config")
+    p.add_argument("target", help="OUT.ssp (with the FMUs) or OUT.ssd (referencing them)")
+    p.set_defaults(func=cmd_export)
     for name in PLUGINS:
         try:
             module = importlib.import_module(name)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
@@ -56,6 +57,8 @@ class ComponentInfo:
     can_get_set_state: bool = False
     guid: str = ""
     model_identifier: str = ""
+    variable_step: bool = True  # canHandleVariableCommunicationStepSize
+    only_one_per_process: bool = False  # canBeInstantiatedOnlyOncePerProcess
 
     def ports(self, causality: str) -> list[Port]:
         return [v for v in self.variables.values() if v.causality == causality]
@@ -88,6 +91,8 @@ def info_from_model_description(md: Any) -> ComponentInfo:
         can_get_set_state=bool(cs is not None and cs.canGetAndSetFMUstate),
         guid=md.guid,
         model_identifier=cs.modelIdentifier if cs is not None else "",
+        variable_step=bool(cs is None or cs.canHandleVariableCommunicationStepSize),
+        only_one_per_process=bool(cs is not None and cs.canBeInstantiatedOnlyOncePerProcess),
     )
 
 
@@ -96,7 +101,7 @@ class Component:
 
     name: str
     info: ComponentInfo
-    log_lines: list[str]
+    log_lines: list[str] | deque[str]
 
     # lifecycle: each returns an FMI status
     def instantiate(self) -> int:
@@ -157,7 +162,7 @@ class FmuComponent(Component):
         self.name = name
         self.info = info
         self.fmu_path = fmu_path
-        self.log_lines = []
+        self.log_lines = deque(maxlen=200)  # the FMU's last messages
         self._slave = FMU2Slave(
             guid=info.guid,
             unzipDirectory=str(unzip_dir),

@@ -81,6 +81,7 @@ class InstanceConfig:
     decimation: int = 1
     feedthrough: bool | None = None
     key: str = ""
+    parameter_keys: dict[str, str] = field(default_factory=dict)  # where a value came from
 
 
 @dataclass
@@ -147,7 +148,15 @@ def _check_keys(p: Problems, key: str, table: dict, allowed: tuple[str, ...]) ->
     for k in table:
         if k not in allowed:
             where = f"{key}.{k}" if key else str(k)
-            p.error(where, f"unknown key{suggest(str(k), allowed)}; expected one of {allowed}")
+            hint = ""
+            if key and k in TOP_KEYS:
+                hint = (
+                    f"; '{k}' belongs at the top level: in TOML, top-level keys must come "
+                    "before the first [table]"
+                )
+            p.error(
+                where, f"unknown key{suggest(str(k), allowed)}; expected one of {allowed}" + hint
+            )
 
 
 def _table(p: Problems, key: str, v: Any) -> dict:
@@ -454,3 +463,4 @@ def apply_overrides(
             p.error(key, f"bad value {rhs!r}")
             continue
         cfg.instances[inst].parameters[var] = value
+        cfg.instances[inst].parameter_keys[var] = key

@@ -18,6 +18,7 @@ the FMI function, the time and the FMU's last log lines; warnings are logged.
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import logging
 import shutil
@@ -34,6 +35,29 @@ log = logging.getLogger("cosim")
 LOG_LINES = 20
 
 
+_EXTRACTED: dict[tuple[str, int, int], str] = {}
+_ROOT: list[str] = []
+
+
+def extracted(fmu: Path) -> str:
+    """The FMU unzipped once per process (keyed by path, size and mtime), removed at exit.
+
+    Kept for the whole process on purpose: Python FMUs (pythonfmu) import their module into the
+    host interpreter, so a later run in the same process still uses the first extraction.
+    """
+    from fmpy import extract
+
+    st = fmu.stat()
+    key = (str(fmu.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _EXTRACTED:
+        if not _ROOT:
+            _ROOT.append(tempfile.mkdtemp(prefix="robocosim-fmus-"))
+            atexit.register(shutil.rmtree, _ROOT[0], True)
+        target = Path(_ROOT[0]) / f"{len(_EXTRACTED)}_{fmu.stem}"
+        _EXTRACTED[key] = extract(str(fmu), unzipdir=str(target))
+    return _EXTRACTED[key]
+
+
 def _view(buf: np.ndarray, lo: int, hi: int):
     """A ctypes double array sharing memory with ``buf[lo:hi]``."""
     n = hi - lo
@@ -46,7 +70,6 @@ class Execution:
     def __init__(self, system: System, components: dict[str, Component] | None = None):
         self.system = system
         self.names = system.names
-        self._tmp: str | None = None
         self.components: list[Component] = []
         self.failed: set[int] = set()
         self.fatal: set[int] = set()  # fmi2Fatal: no further FMI calls at all
@@ -55,17 +78,17 @@ class Execution:
             if components is not None and r.name in components:
                 self.components.append(components[r.name])
             else:
-                self.components.append(self._fmu_component(r))
+                try:
+                    self.components.append(self._fmu_component(r))
+                except Exception as e:  # no binary for this platform, bad zip, ...
+                    self.stop()
+                    raise SimulationError(
+                        f"instance '{r.name}' ({r.config.fmu.name}): cannot load the FMU: {e}"
+                    ) from e
         self._build_buffers()
 
     def _fmu_component(self, r) -> Component:
-        from fmpy import extract
-
-        if self._tmp is None:
-            self._tmp = tempfile.mkdtemp(prefix="robocosim-")
-        target = Path(self._tmp) / r.name
-        unzip = extract(str(r.config.fmu), unzipdir=str(target))
-        return FmuComponent(r.name, r.info, unzip, r.config.fmu)
+        return FmuComponent(r.name, r.info, extracted(r.config.fmu), r.config.fmu)
 
     def _build_buffers(self) -> None:
         sys = self.system
@@ -122,7 +145,7 @@ class Execution:
             self.fatal.add(i)
         src = getattr(comp, "fmu_path", None)
         where = f"instance '{self.names[i]}'" + (f" ({Path(src).name})" if src else "")
-        lines = comp.log_lines[-LOG_LINES:]
+        lines = list(comp.log_lines)[-LOG_LINES:]
         logtext = "\n".join("    " + s for s in lines) if lines else "    (no log messages)"
         raise SimulationError(
             f"{where}: {what} returned {status_name(status)}\n  FMU log:\n{logtext}"
@@ -192,7 +215,7 @@ class Execution:
         self.propagate(t0, passes, sim.loop_tolerance, "after initialization")
 
     def stop(self) -> None:
-        """Terminate (instances that did not fail) and free every instance; remove temp files."""
+        """Terminate (instances that did not fail) and free every instance."""
         for i, comp in enumerate(self.components):
             try:
                 if self.initialized and i not in self.failed:
@@ -207,6 +230,3 @@ class Execution:
                     comp.free()
             except Exception as e:  # freeing must never hide the run's own error
                 log.warning("instance '%s': cleanup failed: %s", self.names[i], e)
-        if self._tmp is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = None

@@ -20,7 +20,8 @@ outputs are published when the master's time reaches the end of its step (zero-o
 
 Algebraic loops (see :mod:`cosim.graph`) are stepped as a group: save every member's FMU state,
 then repeat {restore, set inputs, step, read outputs} in Gauss-Seidel order until the loop's
-outputs change by at most ``loop_tolerance * (1 + |value|)``.
+outputs change by at most ``loop_tolerance * (1 + |value|)``. All members of a group share one
+decimation; a group publishes its outputs as soon as it has stepped.
 """
 
 from __future__ import annotations
@@ -203,7 +204,9 @@ class Master:
             if n == 1:
                 lines.append(f"val{a}[{j}] = OUT[{src[j]}]")
             else:
-                lines.append(f"memmove({base_in + 8 * j}, {base_out + 8 * src[j]}, {8 * n})")
+                env[f"dst{a}_{j}"] = base_in + 8 * j  # addresses in inbuf / outbuf
+                env[f"src{a}_{j}"] = base_out + 8 * src[j]
+                lines.append(f"memmove(dst{a}_{j}, src{a}_{j}, {8 * n})  # {n} values")
             j = r + 1
         return lines
 
@@ -261,7 +264,9 @@ class Master:
 
     # ---- running -----------------------------------------------------------------------------
     def run(self) -> RunResult:
-        """Initialise, step to the stop time, finish; never raises SimulationError (see .error)."""
+        """Initialise, step to the stop time, finish. Never raises for a failed run: the
+        error (any exception, wrapped in SimulationError) is in ``RunResult.error`` and the
+        samples recorded before it are kept."""
         sim = self.system.config.simulation
         start, stop, h, N = sim.start, sim.stop, self.h, self.N
         every = self.system.output_every
@@ -292,6 +297,12 @@ class Master:
         except SimulationError as e:
             error = e
             log.info("run failed: %s", e)
+        except Exception as e:  # a bug or a broken FMU wrapper: still keep the results
+            log.debug("unexpected error", exc_info=True)
+            error = SimulationError(
+                f"unexpected {type(e).__name__} in macro step {k} (t = {t:.12g} s): {e}"
+            )
+            error.__cause__ = e
         finally:
             ex.stop()
             for o in obs:

@@ -78,16 +78,32 @@ class Recorder(Observer):
         self._times = np.zeros(n_samples)
         self._npub = len(published)
         self._execution = execution
+        # published columns: runs of consecutive outbuf entries, each copied by one memmove
+        src = self._src.tolist()
+        self._runs: list[tuple[int, int, int]] = []  # (column offset, source address, bytes)
+        out_addr, j = execution.outbuf.ctypes.data, 0
+        while j < len(src):
+            r = j
+            while r + 1 < len(src) and src[r + 1] == src[r] + 1:
+                r += 1
+            self._runs.append((8 * j, out_addr + 8 * src[j], 8 * (r - j + 1)))
+            j = r + 1
+        self._row_bytes = 8 * len(rec)
+        self._buf_addr = self._buf.ctypes.data
 
     def sampled(self, k: int, t: float) -> None:
-        row = self._buf[self.rows]
-        if self._npub:
-            np.take(self._execution.outbuf, self._src, out=row[: self._npub])
-        for comp, vrs, n, view, vals, lo, hi, i in self._groups:
-            st = comp.get_real(vrs, n, view)
-            if st:
-                self._execution.fail(st, i, "fmi2GetReal (recording)", t)
-            row[lo:hi] = vals
+        if self.rows >= len(self._times):  # never write past the preallocated rows
+            raise RuntimeError(f"recorder full at sample {self.rows} (t = {t} s)")
+        base = self._buf_addr + self.rows * self._row_bytes
+        for offset, src, nbytes in self._runs:
+            ctypes.memmove(base + offset, src, nbytes)
+        if self._groups:
+            row = self._buf[self.rows]
+            for comp, vrs, n, view, vals, lo, hi, i in self._groups:
+                st = comp.get_real(vrs, n, view)
+                if st:
+                    self._execution.fail(st, i, "fmi2GetReal (recording)", t)
+                row[lo:hi] = vals
         self._times[self.rows] = t
         self.rows += 1
 
@@ -103,18 +119,23 @@ class Recorder(Observer):
 
 
 class ProgressBar(Observer):
-    """A one-line progress bar on ``stream`` (stderr), drawn only when it is a terminal."""
+    """A one-line progress bar on ``stream`` (stderr), drawn only when it is a terminal and
+    only for runs still going after ``delay`` seconds; redrawn at most every ``min_interval``."""
 
-    def __init__(self, stream: IO[str] | None = None, min_interval: float = 0.2) -> None:
+    def __init__(
+        self, stream: IO[str] | None = None, min_interval: float = 0.2, delay: float = 1.0
+    ) -> None:
         self.stream = stream or sys.stderr
         self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
         self.min_interval = min_interval
+        self.delay = delay
         self._last = 0.0
+        self._drawn = False
 
     def started(self, system: Any, execution: Any) -> None:
         self.t0 = system.config.simulation.start
         self.t1 = system.config.simulation.stop
-        self._wall = time.perf_counter()
+        self._last = time.perf_counter() + self.delay - self.min_interval
 
     def progressed(self, k: int, t: float) -> None:
         if not self.enabled:
@@ -123,13 +144,14 @@ class ProgressBar(Observer):
         if now - self._last < self.min_interval:
             return
         self._last = now
+        self._drawn = True
         frac = (t - self.t0) / (self.t1 - self.t0)
         n = int(30 * frac)
         self.stream.write(f"\r[{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%  t = {t:.4g} s")
         self.stream.flush()
 
     def finished(self, k: int, t: float, error: Exception | None) -> None:
-        if self.enabled and self._last:
+        if self.enabled and self._drawn:
             self.stream.write("\n")
             self.stream.flush()
 

@@ -1,13 +1,14 @@
 """SSP 1.0 import and export: ``.ssd`` system structures and ``.ssp`` archives <-> our Config.
 
 Import reads one ``ssd:System``: ``Elements/Component`` (FMU ``source`` relative to the .ssd, or
-to the archive root for .ssp), ``Connections/Connection`` between components, inline
-``ParameterBindings`` (``ssv:ParameterSet`` with Real/Integer/Boolean/String values; a binding
-``prefix`` is prepended), and ``DefaultExperiment`` start/stop. What SSP 1.0 cannot say (step,
+to the archive root for .ssp), ``Connections/Connection`` between components,
+``ParameterBindings`` (inline ``ssv:ParameterSet`` or an external ``.ssv`` file named by
+``source``, with Real/Integer/Boolean/String values; a binding ``prefix`` is prepended), and
+``DefaultExperiment`` start/stop. What SSP 1.0 cannot say (step,
 algorithm, decimation, recorded variables) travels in an annotation of type
 ``org.robocosim.settings`` (JSON text); a foreign SSD without it needs ``--step``, else the step
 is an error. Not supported (reported by name): nested systems, system-level connectors,
-connection transformations, parameter mappings, external parameter files.
+connection transformations, parameter mappings.
 
 Export writes the validated system with scalar connections (vectors expanded), the connectors of
 every component (kind, type, unit), parameters as an inline ParameterSet, and the annotation.
@@ -167,15 +168,21 @@ def _read_components(system, root_dir, settings, cfg, p) -> None:
                 inst.feedthrough = extra["feedthrough"]
         for b, binding in enumerate(comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)):
             bkey = f"{key}/ParameterBindings[{b}]"
-            if binding.get("source"):
-                p.error(bkey, "external parameter files (source=...) are not supported")
-                continue
             if binding.find("ssd:ParameterMapping", NS) is not None:
                 p.error(bkey, "parameter mappings are not supported")
             prefix = binding.get("prefix", "")
-            for par in binding.findall(
-                "ssd:ParameterValues/ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS
-            ):
+            if binding.get("source"):  # an external .ssv file
+                try:
+                    ssv = ET.parse(root_dir / binding.get("source")).getroot()
+                except (OSError, ET.ParseError) as e:
+                    p.error(bkey, f"cannot read parameter file {binding.get('source')!r}: {e}")
+                    continue
+                params = ssv.findall("ssv:Parameters/ssv:Parameter", NS)
+            else:
+                params = binding.findall(
+                    "ssd:ParameterValues/ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS
+                )
+            for par in params:
                 pname = par.get("name")
                 if not pname or len(par) == 0:
                     p.error(bkey, f"parameter {pname!r} has no value")

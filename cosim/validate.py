@@ -12,7 +12,6 @@ example from :class:`cosim.mock.MockComponent`) to validate systems that need no
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ from typing import Any
 from cosim.components import ComponentInfo, Port, info_from_model_description
 from cosim.config import Config, InstanceConfig, Value, load_config
 from cosim.graph import Edge, SystemGraph, build_graph
+from cosim.names import article, compress_names, no_variable, resolve
 from cosim.problems import Problem, Problems, suggest
 
 SETTABLE = ("parameter", "input")
@@ -66,50 +66,6 @@ class System:
         return [r.name for r in self.instances]
 
 
-_INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
-
-
-def vector_elements(info: ComponentInfo, base: str) -> list[Port]:
-    """``base[1]..base[n]`` of an FMU (structured naming), in index order; [] if none."""
-    found: dict[int, Port] = {}
-    for name, port in info.variables.items():
-        m = _INDEXED.match(name)
-        if m and m.group(1) == base:
-            found[int(m.group(2))] = port
-    n = len(found)
-    if n and sorted(found) == list(range(1, n + 1)):
-        return [found[k] for k in range(1, n + 1)]
-    return []
-
-
-def _no_variable(info: ComponentInfo, var: str) -> str:
-    msg = f"FMU {info.model_name} has no variable '{var}'"
-    m = _RANGE.match(var) or _INDEXED.match(var)
-    base = m.group(1) if m else var
-    elems = vector_elements(info, base)
-    if elems:
-        return msg + f" (it has {elems[0].name}..{elems[-1].name})"
-    return msg + suggest(var, info.variables)
-
-
-_RANGE = re.compile(r"^(.*)\[(\d+)\.\.(\d+)\]$")
-
-
-def resolve(info: ComponentInfo, var: str) -> list[Port] | None:
-    """A scalar variable, the elements of a vector written by its base name (``q``), or a
-    range of them (``f_ext[1..3]``)."""
-    if var in info.variables:
-        return [info.variables[var]]
-    m = _RANGE.match(var)
-    if m:
-        base, a, b = m.group(1), int(m.group(2)), int(m.group(3))
-        elems = vector_elements(info, base)
-        if 1 <= a <= b <= len(elems):
-            return elems[a - 1 : b]
-        return None
-    return vector_elements(info, var) or None
-
-
 def _read_info(inst: InstanceConfig, p: Problems, cache: dict[Path, ComponentInfo]) -> Any:
     path = inst.fmu
     if path in cache:
@@ -144,15 +100,15 @@ def _check_value(port: Port, value: Any) -> str | None:
         ok = isinstance(value, bool)
     else:
         ok = isinstance(value, str)
-    return None if ok else f"expected a {port.type} value, got {value!r:.60}"
+    return None if ok else f"expected {article(port.type)} value, got {value!r:.60}"
 
 
 def _resolve_settings(r: ResolvedInstance, p: Problems) -> None:
     for name, value in r.config.parameters.items():
-        key = f"{r.config.key}.parameters.{name}"
+        key = r.config.parameter_keys.get(name, f"{r.config.key}.parameters.{name}")
         ports = resolve(r.info, name)
         if ports is None:
-            p.error(key, _no_variable(r.info, name))
+            p.error(key, no_variable(r.info, name))
             continue
         values: list[Value] = value if isinstance(value, list) else [value]
         if len(ports) != len(values):
@@ -189,7 +145,7 @@ def _resolve_ref(
         return None  # its FMU already failed to load
     ports = resolve(insts[i].info, var)
     if ports is None:
-        p.error(key, f"'{ref}': {_no_variable(insts[i].info, var)}")
+        p.error(key, f"'{ref}': {no_variable(insts[i].info, var)}")
         return None
     return i, ports
 
@@ -216,14 +172,14 @@ def _resolve_links(cfg: Config, insts: list[ResolvedInstance], p: Problems) -> l
             if sp.causality != "output":
                 p.error(
                     c.key,
-                    f"'{sref}' is {_article(sp.causality)}, expected an output "
+                    f"'{sref}' is {article(sp.causality)}, expected an output "
                     "(connections go output -> input)",
                 )
                 bad = True
             if dp.causality != "input":
                 p.error(
                     c.key,
-                    f"'{dref}' is {_article(dp.causality)}, expected an input "
+                    f"'{dref}' is {article(dp.causality)}, expected an input "
                     "(connections go output -> input)",
                 )
                 bad = True
@@ -250,17 +206,20 @@ def _resolve_links(cfg: Config, insts: list[ResolvedInstance], p: Problems) -> l
     for k, r in enumerate(insts):
         if r.info is None:
             continue
-        for port in r.info.ports("input"):
-            if (k, port.name) not in driven:
-                p.warning(
-                    r.config.key,
-                    f"input '{port.name}' is not connected (it keeps its start value {port.start})",
-                )
+        free = [q for q in r.info.ports("input") if (k, q.name) not in driven]
+        if len(free) == 1:
+            p.warning(
+                r.config.key,
+                f"input '{free[0].name}' is not connected "
+                f"(it keeps its start value {free[0].start})",
+            )
+        elif free:
+            p.warning(
+                r.config.key,
+                f"inputs {compress_names([q.name for q in free])} are not "
+                "connected (they keep their start values)",
+            )
     return links
-
-
-def _article(causality: str) -> str:
-    return f"an {causality}" if causality[0] in "aeiou" else f"a {causality}"
 
 
 def _resolve_recorded(cfg: Config, insts: list[ResolvedInstance], p: Problems) -> list:
@@ -300,14 +259,25 @@ def _resolve_recorded(cfg: Config, insts: list[ResolvedInstance], p: Problems) -
     return rec
 
 
-def _check_time_grid(cfg: Config, p: Problems) -> tuple[int, int]:
+MAX_STEPS = 10**10
+MAX_RECORDED_VALUES = 2.5e8  # 2 GB of float64
+
+
+def _check_time_grid(cfg: Config, p: Problems, n_recorded: int) -> tuple[int, int]:
     sim = cfg.simulation
     span = sim.stop - sim.start
-    if span <= 0 or sim.step <= 0:
+    if not span > 0 or not sim.step > 0:
         return 1, 1
     ratio = span / sim.step
+    if not ratio <= MAX_STEPS:
+        p.error(
+            "simulation.step",
+            f"the step {sim.step} s gives {ratio:.3g} steps from "
+            f"{sim.start} s to {sim.stop} s; at most {MAX_STEPS:.0e} are allowed",
+        )
+        return 1, 1
     n = round(ratio)
-    if n < 1 or abs(n - ratio) > 1e-9 * max(1.0, ratio):
+    if n < 1 or abs(n - ratio) > 1e-11 * max(1.0, ratio):
         p.error(
             "simulation.step",
             f"the step {sim.step} s does not divide stop - start = "
@@ -317,15 +287,47 @@ def _check_time_grid(cfg: Config, p: Problems) -> tuple[int, int]:
     every = 1
     if cfg.outputs.interval is not None:
         r = cfg.outputs.interval / sim.step
-        every = round(r)
-        if every < 1 or abs(every - r) > 1e-9 * max(1.0, r):
+        every = round(r) if r < 2 * MAX_STEPS else 0
+        if every < 1 or abs(every - r) > 1e-11 * max(1.0, r):
             p.error(
                 "outputs.interval",
                 f"the interval {cfg.outputs.interval} s is not a whole "
                 f"multiple of the step {sim.step} s",
             )
             every = 1
+    samples = n // every + 2
+    if samples * max(1, n_recorded) > MAX_RECORDED_VALUES:
+        p.error(
+            "outputs.interval",
+            f"{samples} samples of {n_recorded} variables would not fit "
+            "in memory; record fewer variables or set a longer outputs.interval",
+        )
     return n, every
+
+
+def _check_capabilities(insts: list[ResolvedInstance], n_steps: int, p: Problems) -> None:
+    """What the FMUs' CoSimulation flags forbid: a shortened last step, two instances."""
+    by_fmu: dict[Path, list[str]] = {}
+    for r in insts:
+        if r.info is None:
+            continue
+        d = r.decimation
+        if d > 1 and n_steps % d and not r.info.variable_step:
+            p.error(
+                f"{r.config.key}.decimation",
+                f"{n_steps} steps are not a multiple of "
+                f"{d}, and FMU {r.info.model_name} cannot change its step size "
+                "(canHandleVariableCommunicationStepSize=false) for the shortened last step",
+            )
+        if r.info.only_one_per_process:
+            by_fmu.setdefault(r.config.fmu, []).append(r.name)
+    for fmu, names in by_fmu.items():
+        if len(names) > 1:
+            p.error(
+                "instances",
+                f"instances {', '.join(names)} use {fmu.name}, which can be "
+                "instantiated only once per process (canBeInstantiatedOnlyOncePerProcess)",
+            )
 
 
 def validate(
@@ -354,7 +356,7 @@ def validate(
         insts.append(r)
     links = _resolve_links(cfg, insts, p)
     recorded = _resolve_recorded(cfg, insts, p)
-    n_steps, every = _check_time_grid(cfg, p)
+    n_steps, every = _check_time_grid(cfg, p, len(recorded))
 
     names = [r.name for r in insts]
     ok = [r.info is not None for r in insts]
@@ -383,6 +385,7 @@ def validate(
                 f"algebraic loop {desc}: its instances must have the same "
                 f"decimation (they have {sorted(decs)})",
             )
+    _check_capabilities(insts, n_steps, p)
     order = cfg.simulation.order
     if order is not None and (sorted(order) != sorted(names) or len(set(order)) != len(order)):
         p.error("simulation.order", f"expected each instance exactly once, {names}, got {order}")

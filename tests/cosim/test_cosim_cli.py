@@ -206,3 +206,33 @@ def test_plugin_modules_are_optional(name):
 
     assert name in PLUGINS
     build_parser()  # missing plug-ins are skipped silently
+
+
+def test_export_then_run_the_ssp_gives_the_same_csv(tmp_path, fmus):
+    cfg = write(tmp_path / "sys.toml", tomli_w.dumps(good(fmus)))
+    assert main(["run", str(cfg), "--out", str(tmp_path / "a")]) == 0
+    assert main(["export", str(cfg), str(tmp_path / "sys.ssp")]) == 0
+    assert main(["run", str(tmp_path / "sys.ssp"), "--out", str(tmp_path / "b")]) == 0
+    a = read_csv(tmp_path / "a" / "results.csv")
+    b = read_csv(tmp_path / "b" / "results.csv")
+    assert a[0] == b[0] and np.array_equal(a[2], b[2]) and np.array_equal(a[3], b[3])
+    assert main(["export", str(cfg), str(tmp_path / "sys.zip")]) == 2
+
+
+@settings(
+    max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    sets=st.lists(st.text(max_size=20), max_size=3),
+    stop=st.one_of(st.none(), st.floats(allow_nan=True)),
+    step=st.one_of(st.none(), st.floats(allow_nan=True)),
+)
+def test_malformed_overrides_give_config_errors_only(tmp_path, fmus, sets, stop, step):
+    from cosim.problems import ConfigError
+    from cosim.validate import load_and_validate
+
+    cfg = write(tmp_path / "o.toml", tomli_w.dumps(good(fmus)))
+    try:
+        load_and_validate(cfg, sets=sets, stop_time=stop, step=step)
+    except ConfigError as e:
+        assert all(p.file == "o.toml" for p in e.problems)

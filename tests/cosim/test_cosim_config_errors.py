@@ -227,3 +227,36 @@ algorithm = "euler"
     assert len(errs) == 6, errs
     keys = [e.split(": ")[1] for e in errs]
     assert keys.count("connections[2]") == 2 and "simulation.step" in keys
+
+
+def test_element_ranges_connect_and_bad_ranges_are_named(tmp_path, fmus):
+    ok = write(
+        tmp_path / "r.toml",
+        'connections = ["a.y[2..2] -> b.u[1..1]", "a.y[1] -> '
+        'b.u[2]"]\n' + HEAD + instances(fmus, a="Lag", b="Lag"),
+    )
+    system = load_and_validate(ok)
+    pairs = [(lk.src_port.name, lk.dst_port.name) for lk in system.links]
+    assert pairs == [("y[2]", "u[1]"), ("y[1]", "u[2]")]
+    msg = one_error(tmp_path, fmus, 'connections = ["a.y -> b.u[2..3]"]\n', a="Lag", b="Lag")
+    assert msg.endswith("'b.u[2..3]': FMU Lag has no variable 'u[2..3]' (it has u[1]..u[2])")
+
+
+def test_connections_after_a_table_get_a_toml_hint(tmp_path, fmus):
+    path = write(
+        tmp_path / "late.toml", HEAD + instances(fmus, g="Gain") + 'connections = ["g.y -> g.u"]\n'
+    )
+    (err,) = errors_of(path)
+    assert err.startswith("late.toml: instances.g.connections: unknown key")
+    assert "top-level keys must come before the first [table]" in err
+
+
+def test_set_errors_name_the_command_line_option(tmp_path, fmus):
+    path = write(tmp_path / "s.toml", HEAD + instances(fmus, g="Gain"))
+    with pytest.raises(ConfigError) as e:
+        load_and_validate(path, sets=["g.k=true", "g.nope=1"])
+    msgs = [str(p) for p in e.value.problems if p.severity == "error"]
+    assert msgs == [
+        "s.toml: --set 'g.k=true': 'k': expected a Real value, got True",
+        "s.toml: --set 'g.nope=1': FMU Gain has no variable 'nope'",
+    ]

@@ -222,3 +222,74 @@ def test_warning_status_is_logged_and_the_run_goes_on(caplog):
     r = run(system, {"w": m})
     assert r.ok and len(r.times) == 3
     assert "fmi2Warning" in caplog.text and "'w'" in caplog.text
+
+
+def test_decimation_under_gauss_seidel_samples_the_fresh_value():
+    h, n, d = 0.1, 10, 3
+    seen: list[float] = []
+
+    def slow_step(t, hh, v):
+        seen.append(v["u"])
+        v["y"] = v["u"]
+
+    slow = MockComponent("Sampler", inputs={"u": 0.0}, outputs={"y": 0.0}, step=slow_step)
+    sink = MockComponent("Sink", inputs={"u": 0.0})
+    comps = {"src": clock(), "slow": slow, "sink": sink}
+    system = mock_system(
+        comps,
+        ["src.y -> slow.u", "slow.y -> sink.u"],
+        stop=n * h,
+        step=h,
+        decimation={"slow": d},
+        outputs=["sink.u"],
+        algorithm="gauss-seidel",
+    )
+    r = run(system, comps)
+    assert r.ok
+    # the slow instance steps after the clock: it samples t_{k+1} at k = 0, 3, 6, 9
+    assert np.allclose(seen, [0.1, 0.4, 0.7, 1.0], rtol=1e-15)
+    # published when its step ends; the sink, later in the order, sees it in that macro step
+    expected = [0.0] * 3 + [0.1] * 3 + [0.4] * 3 + [0.7, 1.0]
+    assert np.allclose(r.column("sink.u"), expected, rtol=0, atol=1e-15)
+
+
+def test_gauss_seidel_order_in_a_feedback_loop_follows_the_config():
+    # x <- x + u (plant, output from its state), u <- -y / 2 (controller, sampled in doStep)
+    def plant():
+        return MockComponent(
+            "Plant",
+            inputs={"u": 0.0},
+            outputs={"x": 1.0},
+            step=lambda t, h, v: v.update(x=v["x"] + v["u"]),
+        )
+
+    def ctrl():
+        return MockComponent(
+            "Ctrl",
+            inputs={"y": 0.0},
+            outputs={"u": 0.0},
+            step=lambda t, h, v: v.update(u=-0.5 * v["y"]),
+        )
+
+    def sim(order):
+        comps = {"plant": plant(), "ctrl": ctrl()}
+        system = mock_system(
+            comps,
+            ["plant.x -> ctrl.y", "ctrl.u -> plant.u"],
+            stop=0.4,
+            step=0.1,
+            algorithm="gauss-seidel",
+            order=order,
+            outputs=["plant.x"],
+        )
+        assert not system.graph.loops  # a feedback loop, not an algebraic one
+        return run(system, comps).column("plant.x")
+
+    # ctrl first: u_k = -x_k / 2 then x_{k+1} = x_k + u_k = x_k / 2
+    assert np.allclose(sim(["ctrl", "plant"]), [1, 0.5, 0.25, 0.125, 0.0625], rtol=1e-15)
+    # plant first: x_1 = x_0 + u_init; then the controller (stepping after it) has seen x_k when
+    # the plant takes step k: x_{k+1} = x_k + u_{k-1} = x_k - x_k / 2
+    x = [1.0, 1.0]
+    for _ in range(3):
+        x.append(x[-1] - 0.5 * x[-1])
+    assert np.allclose(sim(None), x, rtol=1e-15)  # declaration order: plant, ctrl

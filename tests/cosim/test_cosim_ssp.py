@@ -125,3 +125,23 @@ def test_unsupported_ssp_features_are_named(tmp_path, fmus):
     bad = write(tmp_path / "bad.ssd", "<not-ssd/>")
     with pytest.raises(ConfigError, match="bad.ssd: expected an ssd:SystemStructureDescription"):
         load_and_validate(bad)
+
+
+def test_external_parameter_file_is_read(tmp_path, fmus):
+    ssv = write(
+        tmp_path / "params.ssv",
+        """<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet version="1.0" name="p"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssv:Parameters><ssv:Parameter name="ope"><ssv:Real value="-2.5"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>""",
+    )
+    text = FOREIGN.format(ramp=fmus["Ramp"], gain=fmus["Gain"], extra="").replace(
+        "<ssd:ParameterBinding>", f'<ssd:ParameterBinding source="{ssv.name}" prefix="sl">', 1
+    )
+    text = text.replace('<ssv:Parameter name="slope"><ssv:Real value="4"/></ssv:Parameter>', "")
+    ssd = write(tmp_path / "ext.ssd", text)
+    r = run(load_and_validate(ssd, step=0.1))
+    assert r.ok
+    assert np.allclose(r.column("src.y"), -2.5 * np.arange(6) * 0.1, rtol=1e-14)
