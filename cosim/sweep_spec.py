@@ -7,7 +7,7 @@ cartesian product (keys in file order, the last key varying fastest), each point
 every random sample. Random samples are drawn from ``numpy.random.default_rng(random.seed)``,
 sample by sample, so raising ``random.count`` keeps the earlier samples (and their run ids).
 
-A run's id is the first 16 hex digits of the SHA-256 of its kind, its resolved settings (the
+A run's id is the first 16 hex digits of the SHA-256 of its kind, its settings as written (the
 base with the run's parameters applied) and, for co-simulations, its metric definitions: equal
 settings give equal ids, in any process, so finished runs are found again (resumable sweeps).
 """
@@ -77,17 +77,20 @@ CALIBRATION_SETTINGS: dict[str, Setting] = {
     "method": Setting(str, "lm", "solver", choices=("lm", "ipopt", "pso", "ldpso-bt")),
     "poses": Setting(int, 30, "measured poses (training + held out)", _positive),
     "sigma": Setting(float, 1e-5, "tracker noise per axis [m]", _non_negative),
-    "holdout": Setting(float, 0.3, "held-out fraction of the poses, in [0, 1)",
-                       lambda v: 0 <= v < 1),
+    "holdout": Setting(
+        float, 0.3, "held-out fraction of the poses, in [0, 1)", lambda v: 0 <= v < 1
+    ),
     "seed": Setting(int, 0, "seed of poses, noise and split", _non_negative),
-    "iterations": Setting(int, 100, "solver iterations (pso / ldpso-bt: swarm iterations)",
-                          _positive),
+    "iterations": Setting(
+        int, 100, "solver iterations (pso / ldpso-bt: swarm iterations)", _positive
+    ),
 }
 
 #: Settings of a co-simulation run besides ``inst.var`` parameters.
 COSIM_SETTINGS: dict[str, Setting] = {
-    "config": Setting(str, None, "co-simulation config (TOML or .ssp/.ssd), relative to the "
-                      "sweep file"),
+    "config": Setting(
+        str, None, "co-simulation config (TOML or .ssp/.ssd), relative to the sweep file"
+    ),
     "stop_time": Setting(float, None, "override simulation.stop [s]", _positive),
     "step": Setting(float, None, "override simulation.step [s]", _positive),
 }
@@ -174,8 +177,10 @@ class SweepSpec:
     def points(self) -> list[dict[str, Any]]:
         """Every run's parameters: grid points x random samples."""
         keys = list(self.grid)
-        grid = [dict(zip(keys, combo, strict=True))
-                for combo in itertools.product(*(self.grid[k] for k in keys))]
+        grid = [
+            dict(zip(keys, combo, strict=True))
+            for combo in itertools.product(*(self.grid[k] for k in keys))
+        ]
         samples = self.samples()
         return [{**g, **s} for g in grid for s in samples]
 
@@ -184,9 +189,31 @@ class SweepSpec:
         out = []
         config = str(self.config_path) if self.config_path else None
         for index, params in enumerate(self.points()):
-            settings = {**self.base, **params}
-            out.append(RunSpec(run_id(self.kind, settings, self.metrics), index, self.kind,
-                               params, settings, self.metrics, config))
+            written = {**self.base, **params}
+            settings = self._resolve_paths(written)
+            out.append(
+                RunSpec(
+                    run_id(self.kind, written, self.metrics),
+                    index,
+                    self.kind,
+                    params,
+                    settings,
+                    self.metrics,
+                    config,
+                )
+            )
+        return out
+
+    def _resolve_paths(self, settings: dict[str, Any]) -> dict[str, Any]:
+        """Robot TOML paths of a calibration run, relative to the sweep file, made absolute
+        (ids are computed from the settings as written, so moving a study keeps its ids)."""
+        if self.kind != "calibration":
+            return settings
+        out = dict(settings)
+        for key in ("robot", "true_robot"):
+            v = out[key]
+            if v.lower().endswith(".toml") and not Path(v).is_absolute():
+                out[key] = str((self.path.parent / v).resolve())
         return out
 
 
@@ -194,7 +221,8 @@ def run_id(kind: str, settings: dict[str, Any], metrics: tuple[Metric, ...] = ()
     """16 hex digits of SHA-256 over the canonical JSON of kind, settings and metrics."""
     blob = json.dumps(
         {"kind": kind, "settings": settings, "metrics": [m.to_dict() for m in metrics]},
-        sort_keys=True, separators=(",", ":"),
+        sort_keys=True,
+        separators=(",", ":"),
     )
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()[:16]
 
@@ -223,12 +251,21 @@ def _type_name(t: type) -> str:
 def _check_value(kind: str, name: str, value: Any, key: str, p: Problems) -> Any:
     """Check one value for setting ``name`` of ``kind``; returns it normalised (or None)."""
     if kind == "cosim" and name not in COSIM_SETTINGS:
-        ok = (_is_number(value) or isinstance(value, bool | str)
-              or (isinstance(value, list) and value
-                  and all(_is_number(x) or isinstance(x, bool | str) for x in value)))
+        ok = (
+            _is_number(value)
+            or isinstance(value, bool | str)
+            or (
+                isinstance(value, list)
+                and value
+                and all(_is_number(x) or isinstance(x, bool | str) for x in value)
+            )
+        )
         if not ok:
-            p.error(key, f"expected a number, true/false, a string or a non-empty list of them "
-                         f"for '{name}', got {value!r:.60}")
+            p.error(
+                key,
+                f"expected a number, true/false, a string or a non-empty list of them "
+                f"for '{name}', got {value!r:.60}",
+            )
             return None
         return value
     s = SETTINGS[kind][name]
@@ -240,8 +277,7 @@ def _check_value(kind: str, name: str, value: Any, key: str, p: Problems) -> Any
         p.error(key, f"'{name}' ({s.doc}): expected {_type_name(s.type)}, got {value!r:.60}")
         return None
     if s.choices and value not in s.choices:
-        p.error(key, f"'{name}': expected one of {', '.join(map(repr, s.choices))}, "
-                     f"got {value!r}")
+        p.error(key, f"'{name}': expected one of {', '.join(map(repr, s.choices))}, got {value!r}")
         return None
     if s.check is not None and not s.check(value):
         p.error(key, f"'{name}' ({s.doc}): value {value!r} is out of range")
@@ -256,16 +292,25 @@ def _check_name(kind: str, name: str, key: str, p: Problems, instances: set[str]
     if kind == "cosim":
         m = REF_RE.match(name)
         if m is None:
-            p.error(key, f"'{name}': expected an FMU variable 'instance.variable' or one of "
-                         f"{', '.join(k for k in known if k != 'config')}")
+            p.error(
+                key,
+                f"'{name}': expected an FMU variable 'instance.variable' or one of "
+                f"{', '.join(k for k in known if k != 'config')}",
+            )
             return False
         if instances is not None and m.group(1) not in instances:
-            p.error(key, f"'{name}': the base config has no instance '{m.group(1)}'"
-                         f"{suggest(m.group(1), instances)}")
+            p.error(
+                key,
+                f"'{name}': the base config has no instance '{m.group(1)}'"
+                f"{suggest(m.group(1), instances)}",
+            )
             return False
         return True
-    p.error(key, f"unknown {kind} parameter '{name}'{suggest(name, known)}; expected one of "
-                 f"{', '.join(known)}")
+    p.error(
+        key,
+        f"unknown {kind} parameter '{name}'{suggest(name, known)}; expected one of "
+        f"{', '.join(known)}",
+    )
     return False
 
 
@@ -296,8 +341,11 @@ def _cosim_instances(path: Path, p: Problems, key: str) -> set[str] | None:
 def _load_random(t: dict, kind: str, p: Problems, instances) -> tuple[int, int, dict]:
     for k in t:
         if k not in ("count", "seed", "parameters"):
-            p.error(f"random.{k}", f"unknown key; expected count, seed, parameters"
-                                   f"{suggest(k, ['count', 'seed', 'parameters'])}")
+            p.error(
+                f"random.{k}",
+                f"unknown key; expected count, seed, parameters"
+                f"{suggest(k, ['count', 'seed', 'parameters'])}",
+            )
     count, seed = t.get("count"), t.get("seed", 0)
     if not (isinstance(count, int) and not isinstance(count, bool) and count >= 1):
         p.error("random.count", f"expected a positive integer number of samples, got {count!r}")
@@ -315,9 +363,12 @@ def _load_random(t: dict, kind: str, p: Problems, instances) -> tuple[int, int, 
         if not _check_name(kind, name, key, p, instances):
             continue
         if not (isinstance(spec, dict) and len(spec) == 1 and next(iter(spec)) in DISTRIBUTIONS):
-            p.error(key, f"expected one distribution, {{ uniform = [lo, hi] }} or loguniform, "
-                         f"normal = [mean, sd], integers = [lo, hi], choice = [...]; got "
-                         f"{spec!r:.80}")
+            p.error(
+                key,
+                f"expected one distribution, {{ uniform = [lo, hi] }} or loguniform, "
+                f"normal = [mean, sd], integers = [lo, hi], choice = [...]; got "
+                f"{spec!r:.80}",
+            )
             continue
         dist, args = next(iter(spec.items()))
         dkey = f"{key}.{dist}"
@@ -364,29 +415,36 @@ def _load_random(t: dict, kind: str, p: Problems, instances) -> tuple[int, int, 
 
 def _load_metrics(t: dict, kind: str, p: Problems, instances) -> tuple[Metric, ...]:
     if t and kind != "cosim":
-        p.error("metrics", f"[metrics] is for kind = \"cosim\"; {kind} runs have fixed metrics "
-                           "(docs/sweeps.md)")
+        p.error(
+            "metrics",
+            f'[metrics] is for kind = "cosim"; {kind} runs have fixed metrics (docs/sweeps.md)',
+        )
         return ()
     out = []
     for name, spec in t.items():
         key = f"metrics.{name}"
         if not isinstance(spec, dict):
-            p.error(key, "expected { of = \"inst.var\" (or [\"a.x\", \"b.x\"]), stat = ... }")
+            p.error(key, 'expected { of = "inst.var" (or ["a.x", "b.x"]), stat = ... }')
             continue
         for k in spec:
             if k not in ("of", "stat"):
                 p.error(f"{key}.{k}", f"unknown key; expected of, stat{suggest(k, ['of', 'stat'])}")
         of = spec.get("of")
         refs = [of] if isinstance(of, str) else of
-        if not (isinstance(refs, list) and len(refs) in (1, 2)
-                and all(isinstance(r, str) and REF_RE.match(r) for r in refs)):
-            p.error(f"{key}.of", f"expected \"inst.var\" or [\"inst.a\", \"inst.b\"] (a - b), "
-                                 f"got {of!r:.60}")
+        if not (
+            isinstance(refs, list)
+            and len(refs) in (1, 2)
+            and all(isinstance(r, str) and REF_RE.match(r) for r in refs)
+        ):
+            p.error(
+                f"{key}.of", f'expected "inst.var" or ["inst.a", "inst.b"] (a - b), got {of!r:.60}'
+            )
             continue
         bad = [r for r in refs if instances is not None and r.split(".")[0] not in instances]
         if bad:
-            p.error(f"{key}.of", f"'{bad[0]}': the base config has no instance "
-                                 f"'{bad[0].split('.')[0]}'")
+            p.error(
+                f"{key}.of", f"'{bad[0]}': the base config has no instance '{bad[0].split('.')[0]}'"
+            )
             continue
         stat = spec.get("stat", "final")
         if stat not in STATS:
@@ -429,8 +487,11 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if kind == "cosim":
         cfg = base_t.get("config")
         if not isinstance(cfg, str) or not cfg:
-            p.error("base.config", "required for kind = \"cosim\": the co-simulation config "
-                                   "file (relative to the sweep file)")
+            p.error(
+                "base.config",
+                'required for kind = "cosim": the co-simulation config '
+                "file (relative to the sweep file)",
+            )
         else:
             instances = _cosim_instances((path.parent / cfg).resolve(), p, "base.config")
     else:

@@ -1,0 +1,329 @@
+"""Parameter sweeps and Monte Carlo on Dask: many co-simulations, HRI runs or calibrations.
+
+``run_sweep(spec, out)`` runs every run of a :class:`cosim.sweep_spec.SweepSpec` on a Dask
+cluster: a ``distributed.LocalCluster`` of ``workers`` processes (one thread each) by default,
+or the cluster at ``scheduler`` (``distributed.Client(address)``); ``client=`` reuses a client.
+
+- One Dask task per run, keyed by the run id. The task (:func:`execute`) first looks for a
+  finished ``runs/<id>``; otherwise it runs into a temporary directory and renames it into place
+  (:mod:`cosim.sweep_store`), so each run is written once, completely, or not at all.
+- Resumable: runs whose directory exists are not submitted again (failed ones neither, unless
+  ``retry_failed``). A run that fails is recorded (status "failed", the error) and the sweep
+  goes on. A worker that dies mid-run: the scheduler gives its task to another worker (up to
+  ``allowed_failures`` deaths per task for a local cluster, the scheduler's
+  ``distributed.scheduler.allowed-failures`` otherwise); a run that kills every worker it
+  lands on is recorded as failed with the KilledWorker error.
+- FMUs are extracted once per worker process: :class:`FmuCache` (a ``WorkerPlugin``) extracts
+  the base config's FMUs into the per-process cache of :func:`cosim.execution.extracted` when
+  a worker starts, and every run on that worker uses that extraction.
+- The output directory must be visible at the same path to the client and every worker (a
+  local disk for a LocalCluster, a shared filesystem for a cluster).
+
+Then ``summary.csv`` (and ``summary.parquet`` with pyarrow) and one PNG per metric and swept
+parameter are written from every run's ``status.json``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import socket
+import sys
+import time
+import traceback
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from cosim import sweep_store as store
+from cosim.sweep_spec import RunSpec, SweepSpec
+
+ALLOWED_FAILURES = 6
+
+
+# ---- the task, on a worker ---------------------------------------------------------------------
+def execute(run: dict[str, Any], out: str) -> dict[str, Any]:
+    """Run one sweep run on this worker and record it under ``out/runs/<id>``; returns its
+    status. Never raises for a failing run (its error is in the status)."""
+    from cosim.sweep_runs import RUNNERS
+
+    out_dir = Path(out)
+    done = store.read_status(out_dir, run["id"])
+    if done is not None:
+        return done
+    tmp = store.new_temp_dir(out_dir, run["id"])
+    store.write_json(tmp / "run.json", run)
+    t0 = time.perf_counter()
+    status: dict[str, Any] = {"id": run["id"], "index": run["index"], "params": run["params"]}
+    try:
+        metrics, info = RUNNERS[run["kind"]](run, tmp)
+        status.update(status="ok", error=None, metrics=metrics, info=info)
+    except Exception as e:  # any failure of the run itself is its result
+        status.update(status="failed", error=f"{type(e).__name__}: {e}", metrics={}, info={})
+        (tmp / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+    status["wall_time_s"] = time.perf_counter() - t0
+    status["finished_at"] = time.time()  # s since the epoch
+    status["worker"] = {"pid": os.getpid(), "host": socket.gethostname()}
+    status["metrics"]["wall_time_s"] = status["wall_time_s"]
+    store.write_json(tmp / store.STATUS, status)
+    if not store.commit(tmp, out_dir, run["id"]):
+        return store.read_status(out_dir, run["id"]) or status
+    return status
+
+
+# ---- worker-local FMU cache --------------------------------------------------------------------
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin
+except ImportError:  # pragma: no cover - distributed is a dependency
+    WorkerPlugin = object  # type: ignore[misc,assignment]
+
+
+class FmuCache(WorkerPlugin):
+    """Extract the given FMUs once when a worker starts (per-process cache of
+    :func:`cosim.execution.extracted`; runs on the worker reuse the extraction)."""
+
+    def __init__(self, fmus: list[str]):
+        self.fmus = sorted(set(fmus))
+        digest = hashlib.sha256("\n".join(self.fmus).encode()).hexdigest()[:12]
+        self.name = f"robocosim-fmu-cache-{digest}"
+
+    def setup(self, worker: Any) -> None:
+        from cosim.execution import extracted
+
+        for f in self.fmus:
+            if Path(f).is_file():
+                extracted(Path(f))
+
+
+def worker_fmu_dirs() -> dict[str, str]:
+    """FMU path -> extraction directory in this process (for tests and diagnostics)."""
+    from cosim import execution
+
+    return {k[0]: v for k, v in execution._EXTRACTED.items()}
+
+
+# ---- progress ----------------------------------------------------------------------------------
+class Progress:
+    """A one-line progress bar on ``stream`` when it is a terminal; silent otherwise."""
+
+    def __init__(self, total: int, stream: TextIO | None = None, enabled: bool | None = None):
+        self.total, self.done, self.failed = total, 0, 0
+        self.stream = stream or sys.stderr
+        self.enabled = self.stream.isatty() if enabled is None else enabled
+        self.t0 = time.perf_counter()
+
+    def update(self, status: dict[str, Any]) -> None:
+        self.done += 1
+        self.failed += status.get("status") != "ok"
+        if not self.enabled:
+            return
+        width = 30
+        fill = int(width * self.done / max(1, self.total))
+        rate = self.done / max(1e-9, time.perf_counter() - self.t0)
+        self.stream.write(
+            f"\r[{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} runs, "
+            f"{self.failed} failed, {rate:.2f} runs/s"
+        )
+        if self.done == self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+# ---- the sweep, on the client ------------------------------------------------------------------
+@dataclass
+class SweepReport:
+    """What :func:`run_sweep` did. ``statuses`` are every run's, in sweep order."""
+
+    out: Path
+    total: int
+    submitted: int
+    skipped: int
+    statuses: list[dict[str, Any]] = field(default_factory=list)
+    files: dict[str, Path] = field(default_factory=dict)
+    plots: list[Path] = field(default_factory=list)
+    dashboard: str | None = None
+    wall_time_s: float = 0.0
+
+    @property
+    def ok(self) -> int:
+        return sum(s["status"] == "ok" for s in self.statuses)
+
+    @property
+    def failed(self) -> int:
+        return sum(s["status"] != "ok" for s in self.statuses)
+
+
+def preflight(spec: SweepSpec) -> list[str]:
+    """Check what can be checked before any run on the client: for co-simulations, the first
+    run's config against its FMUs (ConfigError naming the config and key) and that each metric's
+    variables are recorded (ConfigError naming the sweep file). Returns the FMU paths."""
+    if spec.kind != "cosim":
+        return []
+    from cosim.problems import Problems
+    from cosim.sweep_runs import load_cosim_system, signal
+
+    runs = spec.runs()
+    system = load_cosim_system(runs[0].to_dict())
+    recorded = [f"{system.names[i]}.{port.name}" for i, port in system.recorded]
+    p = Problems(spec.path.name)
+    import numpy as np
+
+    empty = np.zeros((0, len(recorded)))
+    for m in spec.metrics:
+        for ref in m.of:
+            if signal(recorded, empty, ref) is None:
+                p.error(
+                    f"metrics.{m.name}.of",
+                    f"'{ref}' is not recorded by the config "
+                    f"{spec.config_path.name} (outputs.variables)",
+                )
+    p.raise_if_errors()
+    return sorted({str(r.config.fmu) for r in system.instances})
+
+
+def _local_cluster(workers: int, dashboard_address: str | None):
+    import dask
+    from distributed import LocalCluster
+
+    with (
+        dask.config.set(
+            {
+                "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+                "distributed.scheduler.worker-saturation": 1.0,
+            }
+        ),
+        warnings.catch_warnings(),
+    ):
+        # a busy dashboard port moves to a free one; the address used is printed
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=dashboard_address,
+            silence_logs=50,
+        )
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    client: Any = None,
+    retry_failed: bool = False,
+    progress: Progress | bool | None = None,
+    dashboard_address: str | None = ":8787",
+    plots: bool = True,
+    log: TextIO | None = None,
+) -> SweepReport:
+    """Run ``spec`` into ``out`` (see the module docstring); returns a :class:`SweepReport`.
+
+    ``progress``: a Progress, True/False, or None (a bar when stderr is a terminal). ``log``
+    receives the dashboard address and short notices (default stderr). ``plots=False`` skips
+    the PNGs (the summary table is always written)."""
+    t0 = time.perf_counter()
+    log = log or sys.stderr
+    out = Path(out).resolve()
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    store.clear_temp(out)
+    shutil.copyfile(spec.path, out / "sweep.toml")
+    fmus = preflight(spec)
+    runs: list[RunSpec] = spec.runs()
+    todo = []
+    for r in runs:
+        st = store.read_status(out, r.id)
+        if st is not None and retry_failed and st["status"] != "ok":
+            store.discard(out, r.id)
+            st = None
+        if st is None:
+            todo.append(r)
+    report = SweepReport(out, len(runs), len(todo), len(runs) - len(todo))
+    if todo:
+        report.dashboard = _submit_all(
+            spec, out, todo, fmus, scheduler, workers, client, progress, dashboard_address, log
+        )
+    report.statuses = [store.read_status(out, r.id) or _missing(r) for r in runs]
+    report.files = store.write_summary(out, report.statuses, spec.swept)
+    from cosim.sweep_plots import plot_metrics
+
+    if plots:
+        report.plots = plot_metrics(out / "plots", report.statuses, spec.swept)
+    report.wall_time_s = time.perf_counter() - t0
+    return report
+
+
+def _missing(r: RunSpec) -> dict[str, Any]:
+    return {
+        "id": r.id,
+        "index": r.index,
+        "status": "failed",
+        "params": r.params,
+        "error": "no result was recorded",
+        "metrics": {},
+    }
+
+
+def _submit_all(spec, out, todo, fmus, scheduler, workers, client, progress, dash, log):
+    from distributed import Client, as_completed
+
+    cluster = None
+    own_client = client is None
+    if client is None:
+        if scheduler:
+            client = Client(scheduler, timeout="10s")
+        else:
+            cluster = _local_cluster(workers or os.cpu_count() or 1, dash)
+            client = Client(cluster)
+    try:
+        link = _dashboard(client)
+        print(
+            f"dask: {len(client.scheduler_info()['workers'])} worker(s), "
+            f"scheduler {client.scheduler.address}, dashboard {link or 'not available'}",
+            file=log,
+        )
+        if fmus:
+            client.register_plugin(FmuCache(fmus))
+        bar = (
+            progress
+            if isinstance(progress, Progress)
+            else Progress(len(todo), enabled=progress if isinstance(progress, bool) else None)
+        )
+        # task keys: the run id and the output directory (two sweeps sharing a cluster and a
+        # run but not an output directory must not share the task)
+        where = hashlib.sha256(str(out).encode()).hexdigest()[:8]
+        futures = {
+            client.submit(
+                execute,
+                r.to_dict(),
+                str(out),
+                key=f"robocosim-run-{r.id}-{where}",
+                pure=False,
+                retries=1,
+            ): r
+            for r in todo
+        }
+        for fut in as_completed(futures):
+            r = futures[fut]
+            try:
+                status = fut.result()
+            except Exception as e:  # KilledWorker, lost connection, ...: record, go on
+                status = store.write_failed_status(out, r.to_dict(), f"{type(e).__name__}: {e}")
+            bar.update(status)
+            fut.release()
+        return link
+    finally:
+        if own_client:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _dashboard(client: Any) -> str | None:
+    try:
+        return client.dashboard_link
+    except Exception:  # no bokeh, or the scheduler serves no dashboard
+        return None
