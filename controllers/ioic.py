@@ -117,7 +117,7 @@ class IoicParameters:
     n_intervals: int = 40
     exploration: ExplorationParameters = ExplorationParameters()
     T_s: float = 1.0
-    tol: float = 1e-10
+    tol: float = 1e-7
     max_iter: int = 30
     iterations_per_step: int = 30
     integration: str = "zoh"

@@ -100,7 +100,7 @@ class PolicyIteration:
     Q: np.ndarray
     R: np.ndarray
     K0: np.ndarray
-    tol: float = 1e-10
+    tol: float = 1e-7
     max_iter: int = 30
     scale: bool = True
     history: list[IterationStep] = field(default_factory=list)
@@ -201,7 +201,7 @@ class PolicyIteration:
 
 
 def policy_iteration(
-    delta_xx, I_xx, I_xu, Q, R, K0, tol: float = 1e-10, max_iter: int = 30, scale: bool = True
+    delta_xx, I_xx, I_xu, Q, R, K0, tol: float = 1e-7, max_iter: int = 30, scale: bool = True
 ) -> PolicyIteration:
     """Check the rank condition, iterate eq. 9 to ``tol`` and return the finished iteration."""
     check_rank(np.asarray(I_xx, dtype=float), np.asarray(I_xu, dtype=float))

@@ -260,10 +260,14 @@ def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m fmus.build", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--out", type=Path, default=ROOT / "build" / "fmus", help="output folder")
     parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    parser.add_argument("names", nargs="*", help=f"FMUs to build (default all: {', '.join(SHELLS)})")
+    parser.add_argument(
+        "names", nargs="*", help=f"FMUs to build (default all: {', '.join(SHELLS)})"
+    )
     args = parser.parse_args(argv)
     return build_all(args.out, args.force, args.names or None)
 

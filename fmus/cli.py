@@ -49,8 +49,11 @@ def _rows(md) -> list[list[str]]:
             i0, i1 = _STRUCTURED.match(first.name)["i"], _STRUCTURED.match(group[-1].name)["i"]
             name = f"{_base(first.name)}[{i0}..{i1}]"
         starts = [v.start for v in group]
-        start = "" if starts[0] is None else (starts[0] if len(set(starts)) == 1 else
-                                               "[" + ", ".join(map(str, starts)) + "]")
+        start = (
+            ""
+            if starts[0] is None
+            else (starts[0] if len(set(starts)) == 1 else "[" + ", ".join(map(str, starts)) + "]")
+        )
         c, var, t, unit, desc, deps = attrs(first)
         rows.append([name, c, var, t, unit, str(start), deps, desc])
         group.clear()
@@ -60,8 +63,13 @@ def _rows(md) -> list[list[str]]:
         if group:
             prev = group[-1]
             pm = _STRUCTURED.match(prev.name)
-            same = (m and pm and m["base"] == pm["base"] and int(m["i"]) == int(pm["i"]) + 1
-                    and attrs(v)[:4] == attrs(prev)[:4])
+            same = (
+                m
+                and pm
+                and m["base"] == pm["base"]
+                and int(m["i"]) == int(pm["i"]) + 1
+                and attrs(v)[:4] == attrs(prev)[:4]
+            )
             if not same:
                 flush()
         group.append(v)
@@ -79,14 +87,23 @@ def format_ports(fmu: str | Path) -> str:
     from fmpy import read_model_description
 
     md = read_model_description(str(fmu))
-    header = ["name", "causality", "variability", "type", "unit", "start", "feedthrough",
-              "description"]
+    header = [
+        "name",
+        "causality",
+        "variability",
+        "type",
+        "unit",
+        "start",
+        "feedthrough",
+        "description",
+    ]
     rows = [header, *_rows(md)]
     widths = [max(len(r[i]) for r in rows) for i in range(len(header) - 1)]
     lines = [f"{md.modelName} ({md.fmiVersion}, {md.generationTool}): {md.description or ''}"]
     for r in rows:
-        lines.append("  ".join(c.ljust(w) for c, w in zip(r[:-1], widths, strict=True)) + "  "
-                     + r[-1])
+        lines.append(
+            "  ".join(c.ljust(w) for c, w in zip(r[:-1], widths, strict=True)) + "  " + r[-1]
+        )
     cs = md.coSimulation
     if cs is not None:
         lines.append(
@@ -118,8 +135,11 @@ def cmd_build_fmus(args: argparse.Namespace) -> int:
 
     unknown = [n for n in args.names if n not in SHELLS]
     if unknown:
-        print(f"robocosim build-fmus: unknown FMU {unknown[0]!r}; expected one of "
-              f"{', '.join(SHELLS)}", file=sys.stderr)
+        print(
+            f"robocosim build-fmus: unknown FMU {unknown[0]!r}; expected one of "
+            f"{', '.join(SHELLS)}",
+            file=sys.stderr,
+        )
         return 2
     try:
         return build_all(args.out, args.force, args.names or None)

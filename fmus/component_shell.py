@@ -66,8 +66,10 @@ class ComponentShell(Shell):
         # component, so rebuild it when they differ from those it was built with.
         params = self._parameters_copy()
         built = getattr(self, "_built_with", None)
-        if self.component is None or built is None or any(
-            not np.array_equal(a, b) for a, b in zip(params, built, strict=True)
+        if (
+            self.component is None
+            or built is None
+            or any(not np.array_equal(a, b) for a, b in zip(params, built, strict=True))
         ):
             self.component = self.make_component()
             self._built_with = params

@@ -14,8 +14,8 @@ import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 
 from fmus.component_shell import ComponentShell
-from fmus.shell import _guarded
 from fmus.ports import HUMAN
+from fmus.shell import _guarded
 
 #: Packages of the project this FMU imports (bundled in its resources by the build).
 PACKAGES = ("plant", "controllers", "fmus")
@@ -53,7 +53,18 @@ class Human(ComponentShell):
         from controllers.scenario import TaskTrajectory
 
         v = self.values
-        trajectory = TaskTrajectory(center=v["center"].copy(), amplitude=float(v["amplitude"][0]),
-                                    period=float(v["period"][0]), ramp=float(v["ramp"][0]))
-        return HumanComponent(v["K_h"].copy(), v["K_f"].copy(), v["K_c"].copy(), trajectory,
-                              f0=v["f0"].copy(), t0=self._t0, substeps=int(v["substeps"][0]))
+        trajectory = TaskTrajectory(
+            center=v["center"].copy(),
+            amplitude=float(v["amplitude"][0]),
+            period=float(v["period"][0]),
+            ramp=float(v["ramp"][0]),
+        )
+        return HumanComponent(
+            v["K_h"].copy(),
+            v["K_f"].copy(),
+            v["K_c"].copy(),
+            trajectory,
+            f0=v["f0"].copy(),
+            t0=self._t0,
+            substeps=int(v["substeps"][0]),
+        )

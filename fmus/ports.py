@@ -36,6 +36,8 @@ UNITS: dict[str, dict[str, int]] = {
     "N/m": {"kg": 1, "s": -2},
     "N.s/m": {"kg": 1, "s": -1},
     "kg": {"kg": 1},
+    "1/s": {"s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
 }
 
 CAUSALITIES = ("parameter", "input", "output", "local")
@@ -171,36 +173,130 @@ HUMAN = FmuSpec(
         "following a figure-eight task trajectory x_d(t); RK4, inputs held over the step."
     ),
     ports=(
-        Port("K_h", "parameter", "fixed", "s", _vec(HUMAN_AXES, 0.2),
-             "Human force time constant per axis (> 0)", size=HUMAN_AXES, initial="exact"),
-        Port("K_f", "parameter", "fixed", "1", _vec(HUMAN_AXES, 1.0),
-             "Human force feedback gain per axis (> 0)", size=HUMAN_AXES, initial="exact"),
-        Port("K_c", "parameter", "fixed", "N/m", _vec(HUMAN_AXES, 500.0),
-             "Human arm stiffness per axis (>= 0)", size=HUMAN_AXES, initial="exact"),
-        Port("f0", "parameter", "fixed", "N", _vec(HUMAN_AXES, 0.0),
-             "Initial human force per axis", size=HUMAN_AXES, initial="exact"),
-        Port("substeps", "parameter", "fixed", None, 4,
-             "RK4 substeps per communication step (>= 1)", type="Integer", initial="exact"),
-        Port("center", "parameter", "fixed", "m", SCENARIO_X0,
-             "Centre c of the task trajectory (world)", size=3, initial="exact"),
-        Port("amplitude", "parameter", "fixed", "m", 0.05,
-             "Figure-eight amplitude A: x_d = c + w(t) [0, A sin wt, A/2 sin 2wt]",
-             initial="exact"),
-        Port("period", "parameter", "fixed", "s", 8.0, "Figure-eight period (> 0)",
-             initial="exact"),
-        Port("ramp", "parameter", "fixed", "s", 1.0,
-             "Duration of the quintic start ramp w: 0 -> 1 (> 0)", initial="exact"),
-        Port("x", "input", "continuous", "m", _vec(3, 0.0),
-             "End-effector position (world)", size=3),
-        Port("f", "output", "continuous", "N", None,
-             "Force the human applies on the end effector (world)", size=3,
-             init_depends_on=("f0",)),
-        Port("x_d", "output", "continuous", "m", None, "Task trajectory position", size=3,
-             init_depends_on=("center", "amplitude", "period", "ramp")),
-        Port("v_d", "output", "continuous", "m/s", None, "Task trajectory velocity", size=3,
-             init_depends_on=("center", "amplitude", "period", "ramp")),
-        Port("a_d", "output", "continuous", "m/s2", None, "Task trajectory acceleration",
-             size=3, init_depends_on=("center", "amplitude", "period", "ramp")),
+        Port(
+            "K_h",
+            "parameter",
+            "fixed",
+            "s",
+            _vec(HUMAN_AXES, 0.2),
+            "Human force time constant per axis (> 0)",
+            size=HUMAN_AXES,
+            initial="exact",
+        ),
+        Port(
+            "K_f",
+            "parameter",
+            "fixed",
+            "1",
+            _vec(HUMAN_AXES, 1.0),
+            "Human force feedback gain per axis (> 0)",
+            size=HUMAN_AXES,
+            initial="exact",
+        ),
+        Port(
+            "K_c",
+            "parameter",
+            "fixed",
+            "N/m",
+            _vec(HUMAN_AXES, 500.0),
+            "Human arm stiffness per axis (>= 0)",
+            size=HUMAN_AXES,
+            initial="exact",
+        ),
+        Port(
+            "f0",
+            "parameter",
+            "fixed",
+            "N",
+            _vec(HUMAN_AXES, 0.0),
+            "Initial human force per axis",
+            size=HUMAN_AXES,
+            initial="exact",
+        ),
+        Port(
+            "substeps",
+            "parameter",
+            "fixed",
+            None,
+            4,
+            "RK4 substeps per communication step (>= 1)",
+            type="Integer",
+            initial="exact",
+        ),
+        Port(
+            "center",
+            "parameter",
+            "fixed",
+            "m",
+            SCENARIO_X0,
+            "Centre c of the task trajectory (world)",
+            size=3,
+            initial="exact",
+        ),
+        Port(
+            "amplitude",
+            "parameter",
+            "fixed",
+            "m",
+            0.05,
+            "Figure-eight amplitude A: x_d = c + w(t) [0, A sin wt, A/2 sin 2wt]",
+            initial="exact",
+        ),
+        Port(
+            "period", "parameter", "fixed", "s", 8.0, "Figure-eight period (> 0)", initial="exact"
+        ),
+        Port(
+            "ramp",
+            "parameter",
+            "fixed",
+            "s",
+            1.0,
+            "Duration of the quintic start ramp w: 0 -> 1 (> 0)",
+            initial="exact",
+        ),
+        Port(
+            "x", "input", "continuous", "m", _vec(3, 0.0), "End-effector position (world)", size=3
+        ),
+        Port(
+            "f",
+            "output",
+            "continuous",
+            "N",
+            None,
+            "Force the human applies on the end effector (world)",
+            size=3,
+            init_depends_on=("f0",),
+        ),
+        Port(
+            "x_d",
+            "output",
+            "continuous",
+            "m",
+            None,
+            "Task trajectory position",
+            size=3,
+            init_depends_on=("center", "amplitude", "period", "ramp"),
+        ),
+        Port(
+            "v_d",
+            "output",
+            "continuous",
+            "m/s",
+            None,
+            "Task trajectory velocity",
+            size=3,
+            init_depends_on=("center", "amplitude", "period", "ramp"),
+        ),
+        Port(
+            "a_d",
+            "output",
+            "continuous",
+            "m/s2",
+            None,
+            "Task trajectory acceleration",
+            size=3,
+            init_depends_on=("center", "amplitude", "period", "ramp"),
+        ),
     ),
 )
 
@@ -218,35 +314,274 @@ ROBOT_PLANT = FmuSpec(
         "the tool point, base frame), tau_d; RK4 over each communication step, inputs held."
     ),
     ports=(
-        Port("robot", "parameter", "fixed", None, "kr5_arc_true",
-             "Robot catalog name (plant/robots) or path to a robot .toml file", type="String",
-             initial="exact"),
-        Port("q0", "parameter", "fixed", "rad", SCENARIO_Q0,
-             "Initial joint angles", size=PLANT_JOINTS, initial="exact"),
-        Port("qd0", "parameter", "fixed", "rad/s", _vec(PLANT_JOINTS, 0.0),
-             "Initial joint velocities", size=PLANT_JOINTS, initial="exact"),
-        Port("substeps", "parameter", "fixed", None, 4,
-             "RK4 substeps per communication step (>= 1)", type="Integer", initial="exact"),
-        Port("tau", "input", "continuous", "N.m", _vec(PLANT_JOINTS, 0.0),
-             "Joint torques commanded", size=PLANT_JOINTS),
-        Port("f_ext", "input", "continuous", _WRENCH_UNITS, _vec(6, 0.0),
-             "External wrench [fx, fy, fz, mx, my, mz] at the tool point, base frame", size=6),
-        Port("tau_d", "input", "continuous", "N.m", _vec(PLANT_JOINTS, 0.0),
-             "Joint disturbance torques", size=PLANT_JOINTS),
-        Port("q", "output", "continuous", "rad", None, "Joint angles", size=PLANT_JOINTS,
-             init_depends_on=("q0",)),
-        Port("qd", "output", "continuous", "rad/s", None, "Joint velocities", size=PLANT_JOINTS,
-             init_depends_on=("qd0",)),
-        Port("x", "output", "continuous", "m", None,
-             "Tool-point position (world)", size=3, init_depends_on=("robot", "q0")),
-        Port("v", "output", "continuous", "m/s", None,
-             "Tool-point linear velocity (world)", size=3,
-             init_depends_on=("robot", "q0", "qd0")),
-        Port("R_ee", "output", "continuous", "1", None,
-             "Tool orientation matrix (world), row-major (R11, R12, ..., R33)", size=9,
-             init_depends_on=("robot", "q0")),
+        Port(
+            "robot",
+            "parameter",
+            "fixed",
+            None,
+            "kr5_arc_true",
+            "Robot catalog name (plant/robots) or path to a robot .toml file",
+            type="String",
+            initial="exact",
+        ),
+        Port(
+            "q0",
+            "parameter",
+            "fixed",
+            "rad",
+            SCENARIO_Q0,
+            "Initial joint angles",
+            size=PLANT_JOINTS,
+            initial="exact",
+        ),
+        Port(
+            "qd0",
+            "parameter",
+            "fixed",
+            "rad/s",
+            _vec(PLANT_JOINTS, 0.0),
+            "Initial joint velocities",
+            size=PLANT_JOINTS,
+            initial="exact",
+        ),
+        Port(
+            "substeps",
+            "parameter",
+            "fixed",
+            None,
+            4,
+            "RK4 substeps per communication step (>= 1)",
+            type="Integer",
+            initial="exact",
+        ),
+        Port(
+            "tau",
+            "input",
+            "continuous",
+            "N.m",
+            _vec(PLANT_JOINTS, 0.0),
+            "Joint torques commanded",
+            size=PLANT_JOINTS,
+        ),
+        Port(
+            "f_ext",
+            "input",
+            "continuous",
+            _WRENCH_UNITS,
+            _vec(6, 0.0),
+            "External wrench [fx, fy, fz, mx, my, mz] at the tool point, base frame",
+            size=6,
+        ),
+        Port(
+            "tau_d",
+            "input",
+            "continuous",
+            "N.m",
+            _vec(PLANT_JOINTS, 0.0),
+            "Joint disturbance torques",
+            size=PLANT_JOINTS,
+        ),
+        Port(
+            "q",
+            "output",
+            "continuous",
+            "rad",
+            None,
+            "Joint angles",
+            size=PLANT_JOINTS,
+            init_depends_on=("q0",),
+        ),
+        Port(
+            "qd",
+            "output",
+            "continuous",
+            "rad/s",
+            None,
+            "Joint velocities",
+            size=PLANT_JOINTS,
+            init_depends_on=("qd0",),
+        ),
+        Port(
+            "x",
+            "output",
+            "continuous",
+            "m",
+            None,
+            "Tool-point position (world)",
+            size=3,
+            init_depends_on=("robot", "q0"),
+        ),
+        Port(
+            "v",
+            "output",
+            "continuous",
+            "m/s",
+            None,
+            "Tool-point linear velocity (world)",
+            size=3,
+            init_depends_on=("robot", "q0", "qd0"),
+        ),
+        Port(
+            "R_ee",
+            "output",
+            "continuous",
+            "1",
+            None,
+            "Tool orientation matrix (world), row-major (R11, R12, ..., R33)",
+            size=9,
+            init_depends_on=("robot", "q0"),
+        ),
+    ),
+)
+
+
+# --------------------------------------------------------------------------------------------
+# ImpedanceController: IOIC outer loop (seed 002 eqs. 1-10) + reference integrator, the same on
+# the three task axes. Defaults: controllers.ioic.IoicParameters.default(3).
+# --------------------------------------------------------------------------------------------
+def _p(name, unit, start, description, size=None, type="Real"):
+    return Port(
+        name, "parameter", "fixed", unit, start, description, size=size, type=type, initial="exact"
+    )
+
+
+def _in(name, unit, description, size):
+    return Port(name, "input", "continuous", unit, _vec(size, 0.0), description, size=size)
+
+
+def _out(name, unit, description, size=None, init=(), variability="continuous"):
+    return Port(
+        name, "output", variability, unit, None, description, size=size, init_depends_on=init
+    )
+
+
+_IOIC_INIT = ("K0", "x0")
+IMPEDANCE = FmuSpec(
+    name="ImpedanceController",
+    description=(
+        "Iterative optimal impedance controller (IOIC, seed 002 eqs. 1-10): learns the impedance "
+        "from data by policy iteration, blends it in softly, and integrates the Cartesian "
+        "reference a_r = a_d - u_e; the same settings on the three task axes."
+    ),
+    ports=(
+        _p("K_h", "s", 0.2, "Nominal human time constant (checks K0, reports; > 0)"),
+        _p("K_f", "1", 1.0, "Nominal human force gain (> 0)"),
+        _p("K_c", "N/m", 500.0, "Nominal human arm stiffness (>= 0)"),
+        _p("Q", "1", (100.0, 1.0, 0.1), "Diagonal of the state weight Q on [e, de/dt, f]", size=3),
+        _p("R", "1", 0.1, "Input weight R on u_e (> 0)"),
+        _p(
+            "K0",
+            "1",
+            (40.0, 10.0, 0.2),
+            "Initial stabilising gain [K_d/M_d, B_d/M_d, 1/M_d] (default 5 kg, 50 N.s/m, 200 N/m)",
+            size=3,
+        ),
+        _p("interval", "s", 0.1, "Length of one learning interval"),
+        _p(
+            "n_intervals", None, 40, "Learning intervals (>= 9, the rank condition)", type="Integer"
+        ),
+        _p("T_s", "s", 1.0, "Duration of the soft gain blend (eq. 10)"),
+        _p("tol", "1", 1e-10, "Relative stop criterion of the policy iteration"),
+        _p("max_iter", None, 30, "Maximum policy iterations", type="Integer"),
+        _p(
+            "iterations_per_step",
+            None,
+            30,
+            "Policy iterations per communication step",
+            type="Integer",
+        ),
+        _p("exploration_amplitude", "m/s2", 1.0, "Peak of the exploration signal v_e"),
+        _p("band_min", "rad/s", 0.5, "Lowest exploration frequency"),
+        _p("band_max", "rad/s", 10.0, "Highest exploration frequency"),
+        _p("n_tones", None, 8, "Exploration sinusoids per axis", type="Integer"),
+        _p("seed", None, 0, "Seed of the exploration frequencies and phases", type="Integer"),
+        _p(
+            "x0",
+            "m",
+            SCENARIO_X0,
+            "Initial Cartesian reference (the robot's initial tool position)",
+            size=3,
+        ),
+        _in("x", "m", "Tool position", 3),
+        _in("v", "m/s", "Tool velocity", 3),
+        _in("f", "N", "Human force", 3),
+        _in("x_d", "m", "Task trajectory position", 3),
+        _in("v_d", "m/s", "Task trajectory velocity", 3),
+        _in("a_d", "m/s2", "Task trajectory acceleration", 3),
+        _out("x_r", "m", "Cartesian reference position for the robot", 3, ("x0",)),
+        _out("v_r", "m/s", "Cartesian reference velocity", 3, ("x0",)),
+        _out("a_r", "m/s2", "Cartesian reference acceleration", 3, ("x0",)),
+        _out("M_d", "kg", "Impedance mass in use", 3, _IOIC_INIT),
+        _out("B_d", "N.s/m", "Impedance damping in use", 3, _IOIC_INIT),
+        _out("K_d", "N/m", "Impedance stiffness in use", 3, _IOIC_INIT),
+        _out(
+            "phase",
+            "1",
+            "IOIC phase: 0 learning, 1 iterating, 2 blending, 3 converged",
+            init=_IOIC_INIT,
+            variability="discrete",
+        ),
+    ),
+)
+
+# --------------------------------------------------------------------------------------------
+# TrajectoryController: DLS resolved-rate IK + NTSM (seed 002 eqs. 11-26) on the controller's
+# own robot model. Defaults: controllers.scenario.default_scenario().
+# --------------------------------------------------------------------------------------------
+_J = PLANT_JOINTS
+TRAJECTORY = FmuSpec(
+    name="TrajectoryController",
+    description=(
+        "Inverse kinematics (damped least squares, resolved rate) from the Cartesian reference to "
+        "the joint reference, then the nonsingular terminal sliding-mode torque law (NTSM, seed "
+        "002) on the controller's robot model."
+    ),
+    ports=(
+        _p(
+            "robot",
+            None,
+            "kr5_arc_true",
+            "Controller robot model: catalog name or .toml path",
+            type="String",
+        ),
+        _p("mass_scale", "1", 0.9, "Model error: masses and inertias times this factor (> 0)"),
+        _p(
+            "q0", "rad", SCENARIO_Q0, "Initial IK state (the plant's initial joint angles)", size=_J
+        ),
+        _p("lambda1", "1/s", _vec(_J, 5.0), "Sliding surface gain lambda1 (> 0)", size=_J),
+        _p("lambda2", "1", _vec(_J, 1.0), "Terminal term gain lambda2 (> 0)", size=_J),
+        _p("ratio", "1", 0.6, "Exponent b/a, 1/2 < b/a < 1"),
+        _p("mu", "rad", 0.01, "Band |e| <= mu of the nonsingular extension (> 0)"),
+        _p("eta", "rad/s2", _vec(_J, 2.0), "Switching gain eta (> 0)", size=_J),
+        _p("beta", "1/s", _vec(_J, 10.0), "Proportional reaching gain beta (> 0)", size=_J),
+        _p("delta", "rad/s", _vec(_J, 0.1), "Saturation boundary layer delta (> 0)", size=_J),
+        _p("switching", None, "sat", "Switching function: 'sat' or 'sign'", type="String"),
+        _p("ik_damping", "m", 0.01, "IK damping lambda (> 0)"),
+        _p("ik_gain", "1/s", 20.0, "IK position gain (> 0)"),
+        _p("ik_k_null", "1/s", 1.0, "IK null-space gain towards q_rest (>= 0)"),
+        _p("ik_k_limit", "1/s", 10.0, "IK joint-limit repulsion gain (>= 0)"),
+        _p("ik_margin", "rad", 0.1, "IK joint-limit margin (>= 0)"),
+        _p("ik_q_rest", "rad", SCENARIO_Q0, "IK rest posture", size=_J),
+        _p("ik_substeps", None, 2, "IK RK4 substeps per step (>= 1)", type="Integer"),
+        _in("q", "rad", "Measured joint angles", _J),
+        _in("qd", "rad/s", "Measured joint velocities", _J),
+        _in("x_r", "m", "Cartesian reference position", 3),
+        _in("v_r", "m/s", "Cartesian reference velocity", 3),
+        _in("a_r", "m/s2", "Cartesian reference acceleration", 3),
+        Port(
+            "f_ext",
+            "input",
+            "continuous",
+            _WRENCH_UNITS,
+            _vec(6, 0.0),
+            "Measured external wrench at the tool (world)",
+            size=6,
+        ),
+        _out("tau", "N.m", "Joint torque command", _J, ("robot", "mass_scale", "q0")),
+        _out("q_r", "rad", "Joint reference from the IK", _J, ("q0",)),
+        _out("e", "rad", "Joint tracking error q - q_r", _J, ("q0",)),
     ),
 )
 
 #: Every FMU spec by model name (the build adds the FMUs whose models are importable).
-SPECS: dict[str, FmuSpec] = {HUMAN.name: HUMAN, ROBOT_PLANT.name: ROBOT_PLANT}
+SPECS: dict[str, FmuSpec] = {s.name: s for s in (HUMAN, ROBOT_PLANT, IMPEDANCE, TRAJECTORY)}

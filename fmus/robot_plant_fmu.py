@@ -110,13 +110,14 @@ class RobotPlant(Shell):
         if not problems:
             self._robot = robot
             if not robot.in_limits(v["q0"]):
-                self.log_info(f"q0 = {v['q0'].tolist()} rad is outside the joint limits of "
-                              f"{robot.name}", "logParameters")
+                self.log_info(
+                    f"q0 = {v['q0'].tolist()} rad is outside the joint limits of {robot.name}",
+                    "logParameters",
+                )
         return problems
 
     def _load_step(self, substeps: int) -> None:
-        fn, how = load_function(self.resources, _step_name(substeps),
-                                partial(plant_step, substeps))
+        fn, how = load_function(self.resources, _step_name(substeps), partial(plant_step, substeps))
         self._step = BufferedFunction(fn)
         self._step_substeps = substeps
         self.log_info(f"plant step ({substeps} substeps) {how}", "logParameters")

@@ -15,19 +15,27 @@ A concrete shell sets ``spec`` (an :class:`fmus.ports.FmuSpec`) and implements:
 Port values live in ``self.values[port_name]`` (numpy arrays, ``list[str]`` for strings); the
 FMI getters/setters read and write those arrays in place.
 
-Status mapping (pythonfmu 0.7's C wrapper decides it, see docs/fmus/README.md): a Python
-exception becomes ``fmi2Fatal`` and ``do_step`` returning ``False`` becomes ``fmi2Discard``; no
-path gives ``fmi2Error``. So: invalid parameters -> a ``logStatusError`` message naming each
-parameter, then ``exitInitializationMode`` returns ``fmi2Fatal``; a NaN/inf input or a
-non-finite result -> a ``logStatusError`` message naming the variable and the time, ``doStep``
-returns ``fmi2Discard`` and the instance keeps its state from before the step (it stays usable).
+Status mapping. pythonfmu 0.7's C wrapper turns a Python exception into ``fmi2Fatal`` and
+``do_step`` returning ``False`` into ``fmi2Discard``; no path gives ``fmi2Error``. Worse, its
+exception path corrupts the host: it releases the class, the instance and the log queue twice
+(use after free; measured: 3 of 20 runs of a host that freed such an instance aborted with
+"corrupted double-linked list", even with those reference counts compensated). So under the
+wrapper the shells never raise on purpose:
 
-The wrapper has a reference-counting defect on its exception path: it releases the class, the
-instance and the log queue once when the exception is caught and again in ``fmi2FreeInstance``,
-which crashes the host later (use after free). Every method the wrapper calls is therefore
-guarded (:func:`_guarded`): on an exception it logs, takes one extra reference on exactly those
-three objects, and re-raises. Constructors never raise (a failed ``setup`` is reported at
-``exitInitializationMode``).
+- invalid parameters: ``exitInitializationMode`` logs one ``logStatusError`` message per
+  parameter, naming it and saying what was expected; the instance is marked failed and every
+  ``doStep`` returns ``fmi2Discard`` repeating the message (``exitInitializationMode`` itself can
+  only return ``fmi2OK`` without an exception). Used in-process (no wrapper) it raises
+  :class:`FmuParameterError` instead;
+- a NaN/inf input, a model that rejects the step, or a non-finite result: a ``logStatusError``
+  message naming the variable and the time, ``doStep`` returns ``fmi2Discard`` and the instance
+  keeps its state from before the step (it stays usable);
+- an unexpected exception (a bug) is logged under ``logStatusFatal`` and re-raised (``fmi2Fatal``)
+  after taking one extra reference on the three objects the wrapper releases twice
+  (:func:`_guarded`), which avoids the immediate crash but not all of the corruption.
+  Constructors never raise (a failed ``setup`` is reported like an invalid parameter).
+
+The native FMUs (``fmus/native/``) are the fix: they can return ``fmi2Error``.
 """
 
 from __future__ import annotations
@@ -219,6 +227,17 @@ class Shell(Fmi2Slave):
         """Restore what :meth:`internal_state` returned."""
 
     # ----------------------------------------------------------------- logging helpers
+    def log(
+        self,
+        msg: str,
+        status: Fmi2Status = Fmi2Status.ok,
+        category: str | None = None,
+        debug: Any = None,
+    ) -> None:
+        """Queue a message for the FMI logger. FMI loggers treat the message as a printf format
+        (fmpy's proxy calls ``vsnprintf`` on it), so a literal ``%`` is escaped as ``%%``."""
+        super().log(msg.replace("%", "%%"), status, category)
+
     def log_error(self, msg: str) -> None:
         """Log ``msg`` under ``logStatusError`` with the instance name."""
         self.log(f"{self.instance_name}: {msg}", Fmi2Status.error, "logStatusError")
@@ -244,7 +263,10 @@ class Shell(Fmi2Slave):
             for p in problems:
                 self.log_error(f"invalid parameter: {p}")
             self._mode = "failed"
-            raise FmuParameterError("; ".join(problems))
+            self._setup_error = "invalid parameters: " + "; ".join(problems)
+            if not self._under_wrapper:
+                raise FmuParameterError("; ".join(problems))
+            return  # under the C wrapper: no exception (module docstring); doStep discards
         self.initialize()
         params = {
             p.name: (self.values[p.name].tolist() if p.type != "String" else self.values[p.name])
@@ -263,7 +285,9 @@ class Shell(Fmi2Slave):
         for port in self.spec.by_causality("input"):
             arr = self.values[port.name]
             if port.type == "Real" and not np.all(np.isfinite(arr)):
-                bad = [n for n, v in zip(port.scalar_names(), arr, strict=True) if not math.isfinite(v)]
+                bad = [
+                    n for n, v in zip(port.scalar_names(), arr, strict=True) if not math.isfinite(v)
+                ]
                 when = "" if t is None else f" at t = {t:.9g} s"
                 self.log_error(f"input {', '.join(bad)} is not finite{when}; expected a number")
                 ok = False
@@ -272,12 +296,17 @@ class Shell(Fmi2Slave):
     @_guarded
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._mode != "step":
-            self.log_error(f"doStep at t = {current_time:.9g} s before successful initialization")
+            why = f": {self._setup_error}" if self._setup_error else ""
+            self.log_error(
+                f"doStep at t = {current_time:.9g} s rejected, the instance is not initialised{why}"
+            )
             return False
         if not self._inputs_finite(current_time):
             return False
         changed = self._parameters_copy()
-        if any(not np.array_equal(a, b) for a, b in zip(changed, self._param_snapshot, strict=True)):
+        if any(
+            not np.array_equal(a, b) for a, b in zip(changed, self._param_snapshot, strict=True)
+        ):
             problems = self.check_parameters()
             if problems:
                 for p in problems:
@@ -363,7 +392,12 @@ class Shell(Fmi2Slave):
     @_guarded
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         if "invalid" in state:
-            raise ValueError(f"cannot restore FMU state: {state['invalid']}")
+            # Not raised: the wrapper's exception path is fragile (module docstring). The instance
+            # is marked failed, so the next doStep returns fmi2Discard with this message.
+            self._setup_error = f"cannot restore FMU state: {state['invalid']}"
+            self.log_error(self._setup_error)
+            self._mode = "failed"
+            return
         self._restore(state)
 
     def _restore(self, state: dict[str, Any]) -> None:

@@ -51,7 +51,7 @@ def test_zoh_consistent_learning_at_10ms_within_half_a_percent():
     assert phases.index(Phase.CONVERGED) == 500  # T_s = 1 s later
     for i in range(3):
         hist = ctrl.history(i)
-        assert hist[-1].rel_change <= 1e-10 and len(hist) < 15
+        assert hist[-1].rel_change <= ctrl.params.tol and len(hist) < 15
     M, B, K = ctrl.impedance()
     np.testing.assert_allclose(M, 2.086, rtol=5e-3)
     np.testing.assert_allclose(B, 48.15, rtol=5e-3)

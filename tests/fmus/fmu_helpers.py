@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import tempfile
 from ctypes import byref
@@ -12,9 +13,13 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 try:
-    from fmpy.logging import addLoggerProxy
+    import fmpy.logging as fmpy_logging
 except ImportError:  # pragma: no cover - older fmpy
-    addLoggerProxy = None
+    fmpy_logging = None
+
+#: Every logger callback ever registered stays alive: fmpy's C logger proxy keeps one static
+#: pointer to the most recently registered Python logger, so freeing one would leave it dangling.
+_CALLBACKS: list = []
 
 STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
@@ -59,16 +64,22 @@ class Instance:
             )
 
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        if addLoggerProxy is not None:
-            addLoggerProxy(byref(callbacks))
-        self._callbacks = callbacks  # keep alive
+        if fmpy_logging is not None:  # formats the variadic message in C
+            fmpy_logging.addLoggerProxy(byref(callbacks))
+        self._callbacks = callbacks
+        _CALLBACKS.append(callbacks)
         if resource_uri is None:
             self.slave.instantiate(callbacks=callbacks, loggingOn=True)
         else:
             self.slave.callbacks = callbacks
             self.slave.component = self.slave.fmi2Instantiate(
-                name.encode(), 1, ex.md.guid.encode(), resource_uri.encode(),
-                byref(callbacks), False, True,
+                name.encode(),
+                1,
+                ex.md.guid.encode(),
+                resource_uri.encode(),
+                byref(callbacks),
+                False,
+                True,
             )
             if not self.slave.component:
                 raise RuntimeError(f"fmi2Instantiate returned NULL for {resource_uri!r}")
@@ -106,8 +117,6 @@ class Instance:
             return STATUS.get(exc.status, str(exc.status))
 
     def free(self) -> None:
-        try:
+        with contextlib.suppress(FMICallException):
             self.slave.terminate()
-        except FMICallException:
-            pass
         self.slave.freeInstance()

@@ -219,12 +219,13 @@ def test_fmu_nan_input_gives_discard_with_message(human_fmu):
     np.testing.assert_allclose(got, reference(10)[5:], rtol=0, atol=1e-12)
 
 
-def test_fmu_bad_parameter_fails_init_naming_it(human_fmu):
-    from fmpy.fmi1 import FMICallException
-
+def test_fmu_bad_parameter_is_logged_naming_it_and_steps_discard(human_fmu):
+    """pythonfmu 0.7 cannot return an error from exitInitializationMode without corrupting the
+    host (fmus/shell.py): the error is logged naming the parameter, every doStep discards."""
     inst = human_fmu.instance()
-    with pytest.raises(FMICallException):
-        inst.init({"K_f[3]": -1.0})
+    inst.init({"K_f[3]": -1.0})
     errors = [m for s, c, m in inst.messages if c == "logStatusError"]
-    assert any("K_f[3] = -1.0" in m and "expected" in m for m in errors), inst.messages
-    inst.slave.freeInstance()
+    assert any("K_f[3] = -1.0, expected a finite number > 0" in m for m in errors), inst.messages
+    assert inst.step(0.0, H) == "discard"
+    assert "K_f[3] = -1.0" in inst.messages[-1][2]
+    inst.free()

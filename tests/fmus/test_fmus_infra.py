@@ -7,7 +7,6 @@ import subprocess
 import sys
 import textwrap
 import zipfile
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
@@ -41,7 +40,9 @@ def test_model_structure_follows_port_table(built_fmus):
                 assert deps == feed, (name, scalar)  # real feedthrough, "" when none
         initial = {u.variable.name for u in md.initialUnknowns}
         assert initial == {s for p in spec.by_causality("output") for s in p.scalar_names()}
-        units = {s: u for p in spec.ports for s, u in zip(p.scalar_names(), p.units())}
+        units = {
+            s: u for p in spec.ports for s, u in zip(p.scalar_names(), p.units(), strict=False)
+        }
         for v in md.modelVariables:
             port = spec.port(v.name.split("[")[0])
             assert v.unit == (units[v.name] if port.type == "Real" else None), v.name
@@ -113,7 +114,11 @@ _RUNNER = textwrap.dedent(
 def test_fmu_runs_from_clean_directory_without_project_on_path(built_fmus, tmp_path):
     code = _RUNNER.format(repo=str(build.ROOT), fmu=str(built_fmus["Human"]))
     proc = subprocess.run(
-        [PY, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120,
+        [PY, "-c", code],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
         env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)},
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -149,16 +154,17 @@ def test_resource_location_forms(built_fmus, form, tmp_path):
         print("STEP", inst.step(0.0, 0.01))
         """
     )
-    proc = subprocess.run([PY, "-c", script], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [PY, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
     works = proc.returncode == 0 and "STEP ok" in proc.stdout
     assert works == _FORMS[form], proc.stdout + proc.stderr[-2000:]
 
 
 def test_error_paths_do_not_crash_the_host(built_fmus, tmp_path):
-    """Bad parameters (fatal at init) and a corrupt serialized state (fatal at setFMUstate),
-    then freeInstance and garbage collection: the host process must survive (pythonfmu 0.7
-    double-releases objects on its exception path; the shell compensates)."""
+    """Bad parameters and a corrupt serialized state (logged errors, every doStep discarded),
+    then freeInstance and garbage collection: the host process must survive. Run 3 times:
+    raising through pythonfmu 0.7's wrapper aborted about 1 run in 7 (fmus/shell.py)."""
     script = textwrap.dedent(
         f"""
         import gc, sys, pathlib
@@ -167,27 +173,54 @@ def test_error_paths_do_not_crash_the_host(built_fmus, tmp_path):
         ex = Extracted(pathlib.Path({str(built_fmus["Human"])!r}))
         for k in range(3):
             inst = ex.instance(f"bad{{k}}")
-            try:
-                inst.init({{"K_h[1]": 0.0}})
-            except Exception as exc:
-                print("init", type(exc).__name__)
+            inst.init({{"K_h[1]": 0.0}})
+            print("bad step", inst.step(0.0, 0.01))
             inst.slave.freeInstance()
             gc.collect()
         inst = ex.instance("corrupt")
         inst.init()
-        try:
-            inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(b"not a state"))
-        except Exception as exc:
-            print("restore", type(exc).__name__)
+        inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(b"not a state"))
+        print("step", inst.step(0.0, 0.01))
         print("messages", any("cannot restore FMU state" in m for _, _, m in inst.messages))
         inst.slave.freeInstance()
         gc.collect()
         print("survived")
         """
     )
-    proc = subprocess.run([PY, "-c", script], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=120)
-    assert proc.returncode == 0, proc.stdout + proc.stderr[-2000:]
-    assert proc.stdout.count("init FMICallException") == 3
-    assert "restore FMICallException" in proc.stdout
+    for _ in range(3):
+        proc = subprocess.run(
+            [PY, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=120
+        )
+        assert proc.returncode == 0, proc.stdout + proc.stderr[-2000:]
+    assert proc.stdout.count("bad step discard") == 3
+    assert "step discard" in proc.stdout
     assert "messages True" in proc.stdout and "survived" in proc.stdout
+
+
+def test_generated_doc_pages_are_up_to_date():
+    from fmus.docs import DOCS, pages
+
+    for name, text in pages().items():
+        assert (DOCS / name).read_text() == text, f"docs/fmus/{name} is stale: python -m fmus.docs"
+
+
+def test_cli_inspect_prints_ports_and_rejects_bad_input(built_fmus, tmp_path, capsys):
+    import argparse
+
+    from fmus import cli
+
+    parser = argparse.ArgumentParser()
+    cli.register(parser.add_subparsers())
+    args = parser.parse_args(["inspect", str(built_fmus["Human"])])
+    assert args.func(args) == 0
+    out = capsys.readouterr().out
+    assert "x_d[1..3]" in out and "output" in out and "needsExecutionTool=False" in out
+    bad = tmp_path / "bad.fmu"
+    bad.write_text("not a zip")
+    for target in (bad, tmp_path / "missing.fmu"):
+        args = parser.parse_args(["inspect", str(target)])
+        assert args.func(args) == 2
+        assert str(target) in capsys.readouterr().err
+    args = parser.parse_args(["build-fmus", "--out", str(tmp_path), "NoSuchFmu"])
+    assert args.func(args) == 2
+    assert "NoSuchFmu" in capsys.readouterr().err

@@ -20,10 +20,19 @@ pytest.importorskip("libcosimpy")
 STEPS = 10
 H = 0.01
 CASES = {
-    "Human": ({"amplitude": 0.0, "x[1]": 0.6046643914627151, "x[2]": 0.011908616961388151},
-              ["f[1]", "f[2]", "f[3]", "x_d[1]"]),
-    "RobotPlant": ({"tau[2]": 120.0, "tau[3]": 40.0, "f_ext[3]": 5.0},
-                   ["q[1]", "q[2]", "q[3]", "qd[2]", "x_ee[1]", "x_ee[3]"]),
+    "Human": (
+        {"amplitude": 0.0, "x[1]": 0.6046643914627151, "x[2]": 0.011908616961388151},
+        ["f[1]", "f[2]", "f[3]", "x_d[1]"],
+    ),
+    "RobotPlant": (
+        {"tau[2]": 120.0, "tau[3]": 40.0, "f_ext[3]": 5.0},
+        ["q[1]", "q[2]", "q[3]", "qd[2]", "x[1]", "x[3]", "v[2]"],
+    ),
+    "ImpedanceController": ({"f[1]": 1.0, "x[2]": 0.01}, ["a_r[1]", "x_r[2]", "M_d[1]", "phase"]),
+    "TrajectoryController": (
+        {"q[2]": -1.0, "q[3]": 1.0, "q[5]": 1.0, "x_r[1]": 0.7},
+        ["tau[1]", "tau[2]", "q_r[2]", "e[3]"],
+    ),
 }
 
 _LIBCOSIM = textwrap.dedent(
@@ -52,8 +61,13 @@ def test_libcosim_agrees_with_fmpy(built_fmus, name, tmp_path):
         pytest.skip(f"{name} not built")
     inputs, outputs = CASES[name]
     arg = json.dumps([str(built_fmus[name]), inputs, outputs, STEPS, round(H * 1e9)])
-    proc = subprocess.run([sys.executable, "-c", _LIBCOSIM, arg], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", _LIBCOSIM, arg],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
     assert result, proc.stdout[-3000:] + proc.stderr[-3000:]

@@ -1,9 +1,9 @@
 """RobotPlant FMU, in-process and built (fmpy FMU2Slave).
 
 Independent truths: the component the monolithic simulation uses
-(controllers.components.PlantComponent) and plant.kinematics.fk_function called directly, static equilibrium under tau = G(q) - J^T f_ext
-(computed with plant.dynamics / plant.kinematics, so a scrambled port order fails), and
-bit-identical replays of saved states.
+(controllers.components.PlantComponent) and plant.kinematics.fk_function called directly; static
+equilibrium under tau = G(q) - J^T f_ext (computed with plant.dynamics / plant.kinematics, so a
+scrambled port order fails); bit-identical replays of saved states.
 """
 
 from __future__ import annotations
@@ -129,9 +129,13 @@ def drive(inst, k0: int, k1: int) -> np.ndarray:
     rows = []
     for k in range(k0, k1):
         tau, f_ext, tau_d = torques(k)
-        inst.set({**dict(zip(names("tau", N), tau, strict=True)),
-                  **dict(zip(names("f_ext", 6), f_ext, strict=True)),
-                  **dict(zip(names("tau_d", N), tau_d, strict=True))})
+        inst.set(
+            {
+                **dict(zip(names("tau", N), tau, strict=True)),
+                **dict(zip(names("f_ext", 6), f_ext, strict=True)),
+                **dict(zip(names("tau_d", N), tau_d, strict=True)),
+            }
+        )
         assert inst.step(k * H, H) == "ok", inst.messages
         rows.append(inst.get(OUT))
     return np.array(rows)
@@ -153,8 +157,12 @@ def test_fmu_static_equilibrium_under_gravity_and_wrench(plant_fmu):
     wrench = np.array([30.0, -20.0, 50.0, 2.0, -1.0, 0.5])
     inst = start(plant_fmu)
     tau = G - J.T @ wrench
-    inst.set({**dict(zip(names("tau", N), tau, strict=True)),
-              **dict(zip(names("f_ext", 6), wrench, strict=True))})
+    inst.set(
+        {
+            **dict(zip(names("tau", N), tau, strict=True)),
+            **dict(zip(names("f_ext", 6), wrench, strict=True)),
+        }
+    )
     for k in range(100):
         assert inst.step(k * H, H) == "ok"
     q, qd = inst.get(names("q", N)), inst.get(names("qd", N))
@@ -193,22 +201,21 @@ def test_fmu_instances_independent_and_reset(plant_fmu):
     np.testing.assert_allclose(ra, pure_run(15), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(rb, pure_run(15, 2, "puma560", [0.2] * N), rtol=1e-12, atol=1e-12)
     a.slave.reset()
-    a.init({**dict(zip(names("q0", N), Q0, strict=True)), "substeps": 4})
+    a.init({**dict(zip(names("q0", N), Q0, strict=True)), "substeps": 4, "robot": "kr5_arc"})
     again = drive(a, 0, 15)
     a.free()
     b.free()
     np.testing.assert_allclose(again, pure_run(15), rtol=1e-12, atol=1e-12)
 
 
-def test_fmu_unknown_robot_fails_init_naming_it(plant_fmu):
-    from fmpy.fmi1 import FMICallException
-
+def test_fmu_unknown_robot_is_logged_naming_it(plant_fmu):
     inst = plant_fmu.instance("bad")
-    with pytest.raises(FMICallException):
-        inst.init({"robot": "kr99_nonexistent"})
-    assert any("robot = 'kr99_nonexistent'" in m for _, c, m in inst.messages
-               if c == "logStatusError"), inst.messages
-    inst.slave.freeInstance()
+    inst.init({"robot": "kr99_nonexistent"})
+    assert any(
+        "robot = 'kr99_nonexistent'" in m for _, c, m in inst.messages if c == "logStatusError"
+    ), inst.messages
+    assert inst.step(0.0, H) == "discard"
+    inst.free()
 
 
 def test_fmu_nan_torque_discards_step(plant_fmu):
