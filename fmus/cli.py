@@ -120,13 +120,14 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         print(f"robocosim inspect: {path}: no such file; expected a .fmu file", file=sys.stderr)
         return 2
     try:
-        print(format_ports(path))
+        text = format_ports(path)
     except (zipfile.BadZipFile, KeyError, OSError, ValueError) as exc:
         print(f"robocosim inspect: {path}: not a readable FMU ({exc})", file=sys.stderr)
         return 2
     except Exception as exc:  # fmpy raises plain Exceptions for invalid XML
         print(f"robocosim inspect: {path}: invalid modelDescription.xml ({exc})", file=sys.stderr)
         return 2
+    print(text)
     return 0
 
 

@@ -481,7 +481,7 @@ IMPEDANCE = FmuSpec(
             "n_intervals", None, 40, "Learning intervals (>= 9, the rank condition)", type="Integer"
         ),
         _p("T_s", "s", 1.0, "Duration of the soft gain blend (eq. 10)"),
-        _p("tol", "1", 1e-10, "Relative stop criterion of the policy iteration"),
+        _p("tol", "1", 1e-7, "Relative stop criterion of the policy iteration"),
         _p("max_iter", None, 30, "Maximum policy iterations", type="Integer"),
         _p(
             "iterations_per_step",

@@ -18,9 +18,9 @@ FMI getters/setters read and write those arrays in place.
 Status mapping. pythonfmu 0.7's C wrapper turns a Python exception into ``fmi2Fatal`` and
 ``do_step`` returning ``False`` into ``fmi2Discard``; no path gives ``fmi2Error``. Worse, its
 exception path corrupts the host: it releases the class, the instance and the log queue twice
-(use after free; measured: 3 of 20 runs of a host that freed such an instance aborted with
-"corrupted double-linked list", even with those reference counts compensated). So under the
-wrapper the shells never raise on purpose:
+(use after free; measured: 4 of 16 runs of an fmpy host that freed such instances aborted with
+"corrupted double-linked list", even with those reference counts compensated; 16 of 16 clean
+without the exception). So under the wrapper the shells never raise on purpose:
 
 - invalid parameters: ``exitInitializationMode`` logs one ``logStatusError`` message per
   parameter, naming it and saying what was expected; the instance is marked failed and every

@@ -10,7 +10,12 @@ from pathlib import Path
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import (
+    FMU2Slave,
+    defaultCallbacks,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 
 try:
     import fmpy.logging as fmpy_logging
@@ -64,6 +69,8 @@ class Instance:
             )
 
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = defaultCallbacks.allocateMemory
+        callbacks.freeMemory = defaultCallbacks.freeMemory
         if fmpy_logging is not None:  # formats the variadic message in C
             fmpy_logging.addLoggerProxy(byref(callbacks))
         self._callbacks = callbacks

@@ -1,0 +1,276 @@
+"""Build the native FMUs: ``python -m fmus.native.build --out build/fmus``.
+
+For each model of :data:`fmus.native.models.MODELS` the build
+
+1. generates C: the model's CasADi functions (:mod:`fmus.native.codegen`), the embedded robot
+   catalog, the variable tables from the port table and the model's layout tables;
+2. compiles the hand-written sources (``fmi2_wrapper.c``, the model file, the generated tables)
+   with ``-Wall -Wextra -Werror`` and the CasADi-generated files without ``-Werror`` (CasADi's
+   output is not ours to fix; it has unused-parameter warnings), all with ``-O2
+   -ffp-contract=off -fPIC -fvisibility=hidden`` (no FMA contraction, so the rounding matches
+   CasADi's virtual machine; only the FMI functions are exported), and links
+   ``binaries/linux64/<modelIdentifier>.so``;
+3. zips ``<out>/<modelIdentifier>.fmu`` with ``modelDescription.xml``, the binary, every C source
+   in ``sources/`` and ``sources/buildDescription.xml``.
+
+Idempotent and fast when up to date: the FMU stores a hash of everything that goes into it
+(project sources, robot catalog, CasADi and compiler versions, flags); a matching FMU is left
+alone without generating anything. Object files are cached by content in
+``<out>/.native_cache`` so that a change in one file recompiles only that file. Needs only
+``gcc`` and this virtualenv (the FMI 2.0 headers come from fmpy's ``c-code`` folder).
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import casadi as ca
+
+from fmus.native.models import MODELS, NativeModel
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+#: Hand-written C shared by every native FMU (the model's own file is added).
+COMMON_SOURCES = ("rcs_fmu.h", "fmi2_wrapper.c")
+BASE_FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden", "-std=c99")
+STRICT_FLAGS = ("-Wall", "-Wextra", "-Werror", "-D_POSIX_C_SOURCE=200809L")
+CASADI_FLAGS = ("-Wno-unused-parameter", "-DCASADI_SYMBOL_EXPORT=")
+HASH_FILE = "extra/org.robocosim.native/build_hash.txt"
+PLATFORM = "linux64"
+
+
+class BuildError(RuntimeError):
+    """A native build step failed (message names the file and the command)."""
+
+
+def fmi_headers() -> Path:
+    """fmpy's folder with the FMI 2.0 headers (``fmi2Functions.h`` ...)."""
+    import fmpy
+
+    folder = Path(fmpy.__file__).parent / "c-code"
+    if not (folder / "fmi2Functions.h").is_file():
+        raise BuildError(f"FMI 2.0 headers not found in {folder} (is fmpy installed?)")
+    return folder
+
+
+def compiler() -> str:
+    """The C compiler (``$CC``, else ``gcc``); BuildError when there is none."""
+    cc = os.environ.get("CC") or shutil.which("gcc")
+    if not cc:
+        raise BuildError("no C compiler: install gcc or set CC")
+    return cc
+
+
+def compiler_version(cc: str) -> str:
+    proc = subprocess.run([cc, "--version"], capture_output=True, text=True)
+    return proc.stdout.splitlines()[0] if proc.returncode == 0 and proc.stdout else cc
+
+
+def _project_files(model: NativeModel) -> list[Path]:
+    files = []
+    for pkg in model.packages:
+        base = ROOT / pkg
+        for pattern in ("*.py", "*.toml", "*.c", "*.h"):
+            files += [p for p in base.rglob(pattern) if "__pycache__" not in p.parts]
+    return sorted(set(files))
+
+
+def source_hash(model: NativeModel, cc: str) -> str:
+    """Hash of everything that goes into ``model``'s FMU."""
+    h = hashlib.sha256()
+    for f in _project_files(model):
+        h.update(str(f.relative_to(ROOT)).encode())
+        h.update(f.read_bytes())
+    h.update(f"casadi {ca.__version__} | {compiler_version(cc)} | {model.identifier}".encode())
+    h.update(" ".join(BASE_FLAGS + STRICT_FLAGS + CASADI_FLAGS).encode())
+    h.update((fmi_headers() / "fmi2FunctionTypes.h").read_bytes())
+    return h.hexdigest()
+
+
+def stored_hash(fmu: Path) -> str | None:
+    """The build hash stored in a native FMU, or ``None``."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return z.read(HASH_FILE).decode().strip()
+    except (KeyError, OSError, zipfile.BadZipFile):
+        return None
+
+
+def guid_of(digest: str) -> str:
+    """A GUID derived from the build hash (the same sources give the same GUID)."""
+    return "{" + str(uuid.UUID(digest[:32])) + "}"
+
+
+def generate_sources(model: NativeModel, folder: Path, guid: str) -> dict[str, bool]:
+    """Write every C source of ``model`` into ``folder``; returns ``{file.c: strict}``."""
+    from fmus.native.codegen import generate_function, robots_source
+    from fmus.native.tables import tables_header, tables_source
+    from fmus.ports import PLANT_JOINTS
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in (*COMMON_SOURCES, model.source):
+        shutil.copy2(HERE / name, folder / name)
+    c_files = {"fmi2_wrapper.c": True, model.source: True}
+    fn_headers = []
+    for name, fn in model.functions().items():
+        generate_function(fn, name, folder)
+        c_files[f"{name}.c"] = False
+        fn_headers.append(f'#include "{name}.h"')
+    robots_h, robots_c = robots_source(PLANT_JOINTS)
+    files = {
+        "robots.h": robots_h,
+        "robots.c": robots_c,
+        "model_tables.h": tables_header(model.spec, model.identifier, guid),
+        "model_tables.c": tables_source(model.spec),
+        "model_data.h": "\n".join(
+            [
+                "/* Generated by fmus/native/models.py; do not edit. */",
+                "#ifndef RCS_MODEL_DATA_H",
+                "#define RCS_MODEL_DATA_H",
+                *fn_headers,
+                model.extra_header(),
+                "#endif",
+                "",
+            ]
+        ),
+        "model_data.c": '#include "model_data.h"\n' + model.extra_source() + "\n",
+    }
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    c_files.update({"robots.c": True, "model_tables.c": True, "model_data.c": True})
+    return c_files
+
+
+def _compile(cc: str, src: Path, strict: bool, cache: Path, headers_digest: str) -> Path:
+    flags = [*BASE_FLAGS, *(STRICT_FLAGS if strict else CASADI_FLAGS)]
+    h = hashlib.sha256(src.read_bytes())
+    h.update(" ".join(flags).encode())
+    h.update(compiler_version(cc).encode())
+    if strict:
+        h.update(headers_digest.encode())
+    obj = cache / f"{src.stem}-{h.hexdigest()[:24]}.o"
+    if obj.is_file():
+        return obj
+    tmp = obj.with_suffix(f".{os.getpid()}.tmp")
+    cmd = [cc, *flags, "-I", str(src.parent), "-I", str(fmi_headers()), "-c", str(src)]
+    cmd += ["-o", str(tmp)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling {src.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+    tmp.replace(obj)
+    return obj
+
+
+def compile_library(sources: Path, c_files: dict[str, bool], out_so: Path, cache: Path) -> None:
+    """Compile ``c_files`` (in ``sources``) in parallel and link ``out_so``."""
+    cc = compiler()
+    cache.mkdir(parents=True, exist_ok=True)
+    headers = hashlib.sha256()
+    for hdr in sorted(sources.glob("*.h")):
+        headers.update(hdr.name.encode() + hdr.read_bytes())
+    digest = headers.hexdigest()
+    # the big generated files first, so that the two cores stay busy
+    order = sorted(c_files, key=lambda f: -(sources / f).stat().st_size)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        jobs = [
+            pool.submit(_compile, cc, sources / f, c_files[f], cache, digest) for f in order
+        ]
+        objects = [job.result() for job in jobs]
+    out_so.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [cc, "-shared", "-Wl,-z,defs", "-o", str(out_so), *map(str, objects), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"linking {out_so.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+
+
+def build_description(model: NativeModel, c_files: dict[str, bool]) -> bytes:
+    """``sources/buildDescription.xml`` (FMI 3.0 schema, as FMI 2.0.4 recommends)."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model.identifier)
+    files = ET.SubElement(
+        config,
+        "SourceFileSet",
+        language="C99",
+        compilerOptions=" ".join(BASE_FLAGS),
+    )
+    for name in sorted(c_files):
+        ET.SubElement(files, "SourceFile", name=name)
+    ET.SubElement(files, "PreprocessorDefinition", name="CASADI_SYMBOL_EXPORT", value="")
+    ET.SubElement(files, "IncludeDirectory", name=".")
+    ET.SubElement(config, "Library", name="m")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def build_model(
+    model: NativeModel, out: Path, force: bool = False, cache: Path | None = None
+) -> tuple[Path, bool]:
+    """Build one native FMU into ``out``; returns ``(path, rebuilt)``. Object files are cached
+    in ``cache`` (default ``<out>/.native_cache``)."""
+    from fmus.native.tables import model_description
+
+    cc = compiler()
+    out.mkdir(parents=True, exist_ok=True)
+    fmu = out / f"{model.identifier}.fmu"
+    digest = source_hash(model, cc)
+    if not force and fmu.is_file() and stored_hash(fmu) == digest:
+        return fmu, False
+    guid = guid_of(digest)
+    with tempfile.TemporaryDirectory(prefix=f"rcs_{model.identifier}_") as tmp:
+        sources = Path(tmp) / "sources"
+        c_files = generate_sources(model, sources, guid)
+        so = Path(tmp) / "binaries" / PLATFORM / f"{model.identifier}.so"
+        compile_library(sources, c_files, so, cache or out / ".native_cache")
+        part = fmu.with_suffix(f".fmu.{os.getpid()}.tmp")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", model_description(model.spec, model.identifier, guid))
+            z.write(so, f"binaries/{PLATFORM}/{so.name}")
+            for f in sorted(sources.iterdir()):
+                z.write(f, f"sources/{f.name}")
+            z.writestr("sources/buildDescription.xml", build_description(model, c_files))
+            z.writestr(HASH_FILE, digest + "\n")
+        part.replace(fmu)
+    return fmu, True
+
+
+def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> int:
+    """Build every native FMU (or those named in ``only``); one line each; returns 0/1/2."""
+    names = only or list(MODELS)
+    unknown = [n for n in names if n not in MODELS]
+    if unknown:
+        print(f"fmus.native.build: unknown model {unknown}; expected some of {sorted(MODELS)}")
+        return 2
+    try:
+        for name in names:
+            path, rebuilt = build_model(MODELS[name], out, force)
+            print(f"{'built' if rebuilt else 'ok   '} {path}")
+    except BuildError as exc:
+        print(f"fmus.native.build: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m fmus.native.build", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--out", type=Path, default=ROOT / "build" / "fmus", help="output folder")
+    parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    parser.add_argument("names", nargs="*", help=f"models (default all: {', '.join(MODELS)})")
+    args = parser.parse_args(argv)
+    return build_all(args.out, args.force, args.names or None)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,260 @@
+"""The native FMUs: for each, its port table, the CasADi functions it is generated from, its
+hand-written C model file and the extra tables that C file needs.
+
+- ``RobotPlantNative`` (model ``RobotPlant``): :func:`plant.plant_model.plant_step_function`
+  with 4 substeps (the default, as shipped in the Python FMU) and with 1 substep (called
+  ``substeps`` times with ``h / substeps`` for any other value: the same operations as the
+  ``substeps``-step function), :func:`controllers.components.plant_output_function` and the
+  Python FMU's ``plant_orientation``.
+- ``TrajectoryControllerNative`` (model ``TrajectoryController``):
+  :func:`controllers.trajectory.trajectory_step_function` for each supported ``ik_substeps``
+  and :func:`controllers.ntsm.ntsm_function` for the initial command; the packed NTSM and IK
+  parameter vectors and the ``mass_scale`` perturbation are laid out as the Python code does
+  (:func:`fmus.native.codegen.pack_table`, :func:`~fmus.native.codegen.scaled_indices`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+
+from fmus.native.codegen import (
+    SRC_SWITCHING,
+    embedded_robots,
+    pack_table,
+    pack_table_source,
+    scaled_indices,
+)
+from fmus.native.tables import c_double, c_string, slots
+from fmus.ports import PLANT_JOINTS, ROBOT_PLANT, TRAJECTORY, FmuSpec
+
+#: Plant step variants compiled (substeps); any other value loops the 1-substep function.
+PLANT_SUBSTEPS = (1, 4)
+#: IK substeps the native TrajectoryController supports (one generated step function each).
+IK_SUBSTEPS = (1, 2, 4)
+
+
+@dataclass(frozen=True)
+class NativeModel:
+    """One native FMU: ``functions()`` maps a C name to its CasADi function; ``extra_source()``
+    returns C definitions (``model_data.c``) and ``extra_header()`` their declarations."""
+
+    spec: FmuSpec
+    identifier: str
+    source: str
+    functions: Callable[[], dict[str, ca.Function]]
+    extra_header: Callable[[], str]
+    extra_source: Callable[[], str]
+    #: Python modules whose code generates this FMU (hashed for the up-to-date check).
+    packages: tuple[str, ...] = ("plant", "controllers", "fmus")
+
+
+def _plant_functions() -> dict[str, ca.Function]:
+    from fmus.robot_plant_fmu import plant_orientation, plant_output, plant_step
+
+    fns = {f"plant_step_{k}": plant_step(k) for k in PLANT_SUBSTEPS}
+    fns["plant_output"] = plant_output()
+    fns["plant_orientation"] = plant_orientation()
+    return fns
+
+
+def _variants(prefix: str, values: tuple[int, ...]) -> str:
+    names = ", ".join(f"{prefix}_{k}" for k in values)
+    return "\n".join(
+        [
+            f"const int rcs_{prefix}_variants[{len(values)}] = {{{', '.join(map(str, values))}}};",
+            f"const rcs_casadi_fn rcs_{prefix}_fns[{len(values)}] = {{{names}}};",
+        ]
+    )
+
+
+def _variants_header(prefix: str, values: tuple[int, ...]) -> str:
+    return "\n".join(
+        [
+            f"#define RCS_N_{prefix.upper()}_VARIANTS {len(values)}",
+            f"extern const int rcs_{prefix}_variants[{len(values)}];",
+            f"extern const rcs_casadi_fn rcs_{prefix}_fns[{len(values)}];",
+        ]
+    )
+
+
+_FN_TYPEDEF = "typedef int (*rcs_casadi_fn)(const double **, double **, int *, double *, int);"
+
+
+def _plant_header() -> str:
+    return "\n".join([_FN_TYPEDEF, _variants_header("plant_step", PLANT_SUBSTEPS)])
+
+
+def _plant_source() -> str:
+    return _variants("plant_step", PLANT_SUBSTEPS)
+
+
+def _trajectory_functions() -> dict[str, ca.Function]:
+    from controllers.ntsm import ntsm_function
+    from controllers.trajectory import trajectory_step_function
+
+    fns = {f"trajectory_step_{k}": trajectory_step_function(PLANT_JOINTS, k) for k in IK_SUBSTEPS}
+    fns["ntsm"] = ntsm_function(PLANT_JOINTS)
+    return fns
+
+
+def _real_ports(spec: FmuSpec, names) -> dict[str, tuple[int, int]]:
+    place = slots(spec)
+    out = {}
+    for name in names:
+        kind, first = place[name]
+        assert kind == "R", name
+        out[name] = (first, spec.port(name).length)
+    return out
+
+
+_NTSM_PORTS = ("lambda1", "lambda2", "ratio", "mu", "eta", "beta", "delta")
+_IK_PORTS = ("ik_damping", "ik_gain", "ik_k_null", "ik_k_limit", "ik_margin", "ik_q_rest")
+
+
+def ntsm_layout() -> tuple[list[tuple[int, int]], dict[str, float]]:
+    """Layout of ``pack_ntsm`` over the TrajectoryController ports, and the switching codes."""
+    from controllers.ntsm import SWITCHING, NtsmParameters
+    from controllers.trajectory import pack_ntsm
+
+    sat_marker = 7777.0
+
+    def pack(values, lo, hi):
+        # markers are > 0 and ratio's marker is replaced after construction (it must be < 1)
+        params = NtsmParameters(
+            PLANT_JOINTS,
+            lambda1=values["lambda1"],
+            lambda2=values["lambda2"],
+            ratio=0.75,
+            mu=float(values["mu"][0]),
+            eta=values["eta"],
+            beta=values["beta"],
+            delta=values["delta"],
+            switching="sat",
+        )
+        packed = pack_ntsm(params)
+        packed[packed == 0.75] = values["ratio"][0]
+        packed[packed == SWITCHING["sat"]] = sat_marker
+        return packed
+
+    table = pack_table(
+        pack,
+        _real_ports(TRAJECTORY, _NTSM_PORTS),
+        PLANT_JOINTS,
+        {sat_marker: (SRC_SWITCHING, 0)},
+    )
+    return table, dict(SWITCHING)
+
+
+def ik_layout() -> list[tuple[int, int]]:
+    """Layout of :meth:`controllers.ik.IkParameters.packed` over the TrajectoryController ports."""
+    from dataclasses import replace
+
+    from controllers.ik import IkParameters
+
+    robot = embedded_robots(PLANT_JOINTS)[0][1]
+
+    def pack(values, lo, hi):
+        ik = IkParameters(
+            damping=float(values["ik_damping"][0]),
+            gain=float(values["ik_gain"][0]),
+            k_null=float(values["ik_k_null"][0]),
+            k_limit=float(values["ik_k_limit"][0]),
+            margin=float(values["ik_margin"][0]),
+            q_rest=values["ik_q_rest"],
+        )
+        return ik.packed(replace(robot, joint_min=lo, joint_max=hi))
+
+    return pack_table(pack, _real_ports(TRAJECTORY, _IK_PORTS), PLANT_JOINTS)
+
+
+def mass_scaled_indices() -> list[int]:
+    """Entries of ``p_dyn`` that :func:`controllers.scenario.perturbed_dynamics` scales."""
+    from controllers.scenario import perturbed_dynamics
+
+    found: set[int] = set()
+    for _, robot in embedded_robots(PLANT_JOINTS):
+        p = robot.dynamic_parameters()
+        found |= set(scaled_indices(p, perturbed_dynamics(robot, 2.0).dynamic_parameters(), 2.0))
+    return sorted(found)
+
+
+def ntsm_gain_offsets() -> list[int]:
+    """Offsets in the packed NTSM vector of the gain inputs of ``ntsm_function`` (7 ..)."""
+    from controllers.ntsm import ntsm_function
+    from controllers.trajectory import n_ntsm_parameters
+
+    fn = ntsm_function(PLANT_JOINTS)
+    offsets, k = [], 0
+    for i in range(7, fn.n_in()):
+        offsets.append(k)
+        k += fn.nnz_in(i)
+    if k != n_ntsm_parameters(PLANT_JOINTS):
+        raise RuntimeError(f"ntsm gains total {k}, packed NTSM vector has a different length")
+    return offsets
+
+
+def _trajectory_header() -> str:
+    ntsm, switching = ntsm_layout()
+    ik = ik_layout()
+    scaled = mass_scaled_indices()
+    return "\n".join(
+        [
+            _FN_TYPEDEF,
+            _variants_header("trajectory_step", IK_SUBSTEPS),
+            f"#define RCS_N_PNTSM {len(ntsm)}",
+            f"#define RCS_N_PIK {len(ik)}",
+            f"#define RCS_N_MASS_SCALED {len(scaled)}",
+            f"#define RCS_N_SWITCHING {len(switching)}",
+            f"#define RCS_N_NTSM_GAINS {len(ntsm_gain_offsets())}",
+            "extern const int rcs_pack_ntsm[RCS_N_PNTSM][2];",
+            "extern const int rcs_pack_ik[RCS_N_PIK][2];",
+            "extern const int rcs_mass_scaled[RCS_N_MASS_SCALED];",
+            "extern const char *const rcs_switching_names[RCS_N_SWITCHING];",
+            "extern const double rcs_switching_values[RCS_N_SWITCHING];",
+            "extern const int rcs_ntsm_gain_offsets[RCS_N_NTSM_GAINS];",
+        ]
+    )
+
+
+def _trajectory_source() -> str:
+    ntsm, switching = ntsm_layout()
+    names = ", ".join(c_string(k) for k in switching)
+    values = ", ".join(c_double(v) for v in switching.values())
+    return "\n".join(
+        [
+            _variants("trajectory_step", IK_SUBSTEPS),
+            pack_table_source("rcs_pack_ntsm", ntsm),
+            pack_table_source("rcs_pack_ik", ik_layout()),
+            "const int rcs_mass_scaled[RCS_N_MASS_SCALED] = {"
+            + ", ".join(map(str, mass_scaled_indices()))
+            + "};",
+            f"const char *const rcs_switching_names[RCS_N_SWITCHING] = {{{names}}};",
+            f"const double rcs_switching_values[RCS_N_SWITCHING] = {{{values}}};",
+            "const int rcs_ntsm_gain_offsets[RCS_N_NTSM_GAINS] = {"
+            + ", ".join(map(str, ntsm_gain_offsets()))
+            + "};",
+        ]
+    )
+
+
+MODELS: dict[str, NativeModel] = {
+    "RobotPlant": NativeModel(
+        spec=ROBOT_PLANT,
+        identifier="RobotPlantNative",
+        source="robot_plant.c",
+        functions=_plant_functions,
+        extra_header=_plant_header,
+        extra_source=_plant_source,
+    ),
+    "TrajectoryController": NativeModel(
+        spec=TRAJECTORY,
+        identifier="TrajectoryControllerNative",
+        source="trajectory_controller.c",
+        functions=_trajectory_functions,
+        extra_header=_trajectory_header,
+        extra_source=_trajectory_source,
+    ),
+}
