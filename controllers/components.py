@@ -99,6 +99,32 @@ class Component:
                     raise ValueError(f"{self.name} state is missing {prefix + k!r}") from None
 
 
+# ---------------------------------------------------------------------------- disturbance
+class DisturbanceComponent(Component):
+    """JointDisturbance: a signal source ``tau_d(t)`` [N·m] (e.g.
+    :class:`controllers.scenario.Disturbance`); no inputs, output ``tau_d[n]``.
+
+    Output at ``t_k`` is ``signal(t_k)``; ``do_step(t, h)`` sets it to ``signal(t + h)``, so a
+    consumer that samples and holds it sees ``tau_d(t_k)`` over ``[t_k, t_k + h]`` (Jacobi).
+    """
+
+    name = "disturbance"
+
+    def __init__(self, signal: Callable[[float], np.ndarray], n: int, t0: float = 0.0) -> None:
+        super().__init__({}, {"tau_d": n})
+        self.signal = signal
+        self.outputs["tau_d"][:] = signal(t0)
+
+    def do_step(self, t: float, h: float) -> None:
+        self.outputs["tau_d"][:] = self.signal(t + h)
+
+    def get_state(self) -> dict:
+        return self._port_state()
+
+    def set_state(self, state: dict) -> None:
+        self._set_port_state(state)
+
+
 # ---------------------------------------------------------------------------------- plant
 @cache
 def plant_output_function(n: int) -> ca.Function:

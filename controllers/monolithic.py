@@ -10,13 +10,12 @@ step ``h`` with exactly the sample-and-hold semantics of a co-simulation master
   (before anyone steps), then all step;
 - ``"gauss-seidel"``: components step in the order ``human, ioic, ntsm, plant``, each reading the
   newest outputs (of those already stepped in this macro step);
-- the joint disturbance ``τ_d(t_k)`` (the scenario's signal) is sampled and held as the plant's
-  ``tau_d`` input; the human's force drives ``plant.f_ext[0:3]`` and ``ntsm.f_ext[0:3]``
+- the joint disturbance is a fifth component (``disturbance``, the JointDisturbance FMU), a signal
+  source whose output ``τ_d(t_k)`` the plant samples and holds; the human's force drives ``plant.f_ext[0:3]`` and ``ntsm.f_ext[0:3]``
   (moments 0).
 
 Results: a dict of arrays, ``"time"`` (N+1,) and ``"<component>.<port>"`` (N+1, size) holding
-the outputs at every communication point ``t_0 .. t_N``, plus ``"plant.tau_d"`` (the held
-disturbance, last row repeated), ``"ioic.gain"`` (N+1, 3, 3) the IOIC gain in use, and
+the outputs at every communication point ``t_0 .. t_N``, plus ``"ioic.gain"`` (N+1, 3, 3) the IOIC gain in use, and
 ``"meta"`` (step, algorithm, wall time, learned and optimal gains when available).
 """
 
@@ -26,13 +25,19 @@ import time as _time
 
 import numpy as np
 
-from controllers.components import Component, HumanComponent, ImpedanceComponent, PlantComponent
+from controllers.components import (
+    Component,
+    DisturbanceComponent,
+    HumanComponent,
+    ImpedanceComponent,
+    PlantComponent,
+)
 from controllers.scenario import Scenario
 from controllers.trajectory import TrajectoryController
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
 #: Gauss-Seidel order (docs/architecture.md).
-ORDER = ("human", "ioic", "ntsm", "plant")
+ORDER = ("disturbance", "human", "ioic", "ntsm", "plant")
 #: (source component, output, destination component, input, destination slice).
 CONNECTIONS = (
     ("plant", "x", "human", "x", slice(None)),
@@ -50,6 +55,7 @@ CONNECTIONS = (
     ("plant", "q", "ntsm", "q", slice(None)),
     ("plant", "qd", "ntsm", "qd", slice(None)),
     ("ntsm", "tau", "plant", "tau", slice(None)),
+    ("disturbance", "tau_d", "plant", "tau_d", slice(None)),
 )
 
 
@@ -61,7 +67,8 @@ def build_components(scenario: Scenario) -> dict[str, Component]:
     human = HumanComponent(K_h, K_f, K_c, sc.trajectory, substeps=sc.human_substeps)
     ioic = ImpedanceComponent(sc.ioic, x0=plant.outputs["x"])
     ntsm = TrajectoryController(sc.controller_robot, sc.ntsm, sc.ik, q0=sc.q0)
-    return {"human": human, "ioic": ioic, "ntsm": ntsm, "plant": plant}
+    disturbance = DisturbanceComponent(sc.disturbance, sc.plant_robot.n)
+    return {"disturbance": disturbance, "human": human, "ioic": ioic, "ntsm": ntsm, "plant": plant}
 
 
 def wiring(components: dict[str, Component]) -> dict[str, list]:
@@ -120,7 +127,6 @@ def run_monolithic(
         for name in ORDER
         for port, value in comps[name].outputs.items()
     }
-    tau_d = np.empty((n_steps + 1, scenario.plant_robot.n))
     gains = np.empty((n_steps + 1, 3, 3))
     rec_items = [
         (record[f"{name}.{port}"], value)
@@ -128,7 +134,6 @@ def run_monolithic(
         for port, value in comps[name].outputs.items()
     ]
     ioic = comps["ioic"].ioic
-    plant_tau_d = comps["plant"].inputs["tau_d"]
     jacobi = algorithm == "jacobi"
     wall = _time.perf_counter()
     for k in range(n_steps + 1):
@@ -138,15 +143,11 @@ def run_monolithic(
         if k == n_steps:
             break
         t = k * h
-        plant_tau_d[:] = scenario.disturbance(t)
-        tau_d[k] = plant_tau_d
         macro_step(ordered, wires, t, h, jacobi)
     wall = _time.perf_counter() - wall
-    tau_d[n_steps] = tau_d[n_steps - 1]
     results: dict = {
         "time": np.arange(n_steps + 1) * h,
         **record,
-        "plant.tau_d": tau_d,
         "ioic.gain": gains,
     }
     learned = ioic.learned_gain

@@ -45,6 +45,7 @@ SHELLS: dict[str, str] = {
     "RobotPlant": "fmus.robot_plant_fmu",
     "ImpedanceController": "fmus.impedance_fmu",
     "TrajectoryController": "fmus.trajectory_fmu",
+    "JointDisturbance": "fmus.disturbance_fmu",
 }
 
 #: Third-party packages an FMU needs installed in the host's Python (pythonfmu itself is bundled).

@@ -583,5 +583,30 @@ TRAJECTORY = FmuSpec(
     ),
 )
 
+# --------------------------------------------------------------------------------------------
+# JointDisturbance: a bounded joint-torque disturbance signal for the plant's tau_d input,
+# tau_d_i(t) = sum_j A_i sin(omega_j t + phi_ij) (controllers.scenario.Disturbance; the phases
+# phi come from `seed`). Defaults: the HRI scenario's.
+# --------------------------------------------------------------------------------------------
+DISTURBANCE_TONES = 2
+DISTURBANCE = FmuSpec(
+    name="JointDisturbance",
+    description=(
+        "Bounded joint-torque disturbance tau_d_i(t) = sum_j A_i sin(omega_j t + phi_ij), phases "
+        "from a seeded generator; a signal source for RobotPlant.tau_d."
+    ),
+    ports=(
+        _p("amplitude", "N.m", (3.0, 3.0, 1.5, 0.2, 0.2, 0.05), "Amplitude A_i per joint",
+           PLANT_JOINTS),
+        _p("omega", "rad/s", (2 * 3.141592653589793 * 1.1, 2 * 3.141592653589793 * 2.7),
+           "Angular frequencies omega_j of the tones", DISTURBANCE_TONES),
+        _p("seed", None, 2, "Seed of the random phases phi_ij", type="Integer"),
+        _out("tau_d", "N.m", "Disturbance torque at the end of the step", PLANT_JOINTS,
+             ("amplitude", "omega", "seed")),
+    ),
+)
+
 #: Every FMU spec by model name (the build adds the FMUs whose models are importable).
-SPECS: dict[str, FmuSpec] = {s.name: s for s in (HUMAN, ROBOT_PLANT, IMPEDANCE, TRAJECTORY)}
+SPECS: dict[str, FmuSpec] = {
+    s.name: s for s in (HUMAN, ROBOT_PLANT, IMPEDANCE, TRAJECTORY, DISTURBANCE)
+}

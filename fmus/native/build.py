@@ -77,19 +77,40 @@ def compiler_version(cc: str) -> str:
     return proc.stdout.splitlines()[0] if proc.returncode == 0 and proc.stdout else cc
 
 
-def _project_files(model: NativeModel) -> list[Path]:
-    files = []
-    for pkg in model.packages:
-        base = ROOT / pkg
-        for pattern in ("*.py", "*.toml", "*.c", "*.h"):
-            files += [p for p in base.rglob(pattern) if "__pycache__" not in p.parts]
-    return sorted(set(files))
+INPUTS_FILE = "extra/org.robocosim.native/inputs.txt"
 
 
-def source_hash(model: NativeModel, cc: str) -> str:
-    """Hash of everything that goes into ``model``'s FMU."""
+def fixed_inputs() -> list[Path]:
+    """Files every native FMU depends on besides the Python modules it imports: the C sources
+    of this folder, the build itself and the robot catalog."""
+    files = [p for p in HERE.iterdir() if p.suffix in (".c", ".h", ".py")]
+    files += sorted((ROOT / "plant" / "robots").glob("*.toml"))
+    return sorted(files)
+
+
+def imported_project_files() -> list[Path]:
+    """Project Python files imported in this process (those that generated the C code)."""
+    found = set()
+    for module in list(sys.modules.values()):
+        f = getattr(module, "__file__", None)
+        if not f:
+            continue
+        path = Path(f).resolve()
+        if path.suffix != ".py" or ROOT not in path.parents:
+            continue
+        top = path.relative_to(ROOT).parts[0]
+        if not top.startswith(".") and top not in ("tests", "build", "bench"):
+            found.add(path)
+    return sorted(found)
+
+
+def input_hash(model: NativeModel, cc: str, files: list[Path]) -> str | None:
+    """Hash of ``files`` (relative to the project) plus the tool versions and flags; ``None``
+    when a file is missing."""
     h = hashlib.sha256()
-    for f in _project_files(model):
+    for f in sorted(set(files)):
+        if not f.is_file():
+            return None
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())
     h.update(f"casadi {ca.__version__} | {compiler_version(cc)} | {model.identifier}".encode())
@@ -98,13 +119,35 @@ def source_hash(model: NativeModel, cc: str) -> str:
     return h.hexdigest()
 
 
-def stored_hash(fmu: Path) -> str | None:
-    """The build hash stored in a native FMU, or ``None``."""
+def _read(fmu: Path, member: str) -> str | None:
     try:
         with zipfile.ZipFile(fmu) as z:
-            return z.read(HASH_FILE).decode().strip()
+            return z.read(member).decode()
     except (KeyError, OSError, zipfile.BadZipFile):
         return None
+
+
+def stored_hash(fmu: Path) -> str | None:
+    """The build hash stored in a native FMU, or ``None``."""
+    text = _read(fmu, HASH_FILE)
+    return text.strip() if text else None
+
+
+def current_hash(model: NativeModel, fmu: Path, cc: str | None = None) -> str | None:
+    """The hash the FMU would have if built now from its recorded inputs (``None`` if it has
+    none or one is gone): equal to :func:`stored_hash` when the FMU is up to date."""
+    listed = _read(fmu, INPUTS_FILE)
+    if listed is None:
+        return None
+    files = [ROOT / line for line in listed.splitlines() if line.strip()]
+    return input_hash(model, cc or compiler(), files + fixed_inputs())
+
+
+def up_to_date(model: NativeModel, fmu: Path) -> bool:
+    """True when ``fmu`` exists and was built from the current sources."""
+    return fmu.is_file() and stored_hash(fmu) is not None and current_hash(model, fmu) == (
+        stored_hash(fmu)
+    )
 
 
 def guid_of(digest: str) -> str:
@@ -112,10 +155,11 @@ def guid_of(digest: str) -> str:
     return "{" + str(uuid.UUID(digest[:32])) + "}"
 
 
-def generate_sources(model: NativeModel, folder: Path, guid: str) -> dict[str, bool]:
-    """Write every C source of ``model`` into ``folder``; returns ``{file.c: strict}``."""
+def generate_sources(model: NativeModel, folder: Path) -> dict[str, bool]:
+    """Write every C source of ``model`` into ``folder`` except ``model_tables.h`` (it holds
+    the GUID, see :func:`write_guid_header`); returns ``{file.c: strict}``."""
     from fmus.native.codegen import generate_function, robots_source
-    from fmus.native.tables import tables_header, tables_source
+    from fmus.native.tables import tables_source
     from fmus.ports import PLANT_JOINTS
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -131,7 +175,6 @@ def generate_sources(model: NativeModel, folder: Path, guid: str) -> dict[str, b
     files = {
         "robots.h": robots_h,
         "robots.c": robots_c,
-        "model_tables.h": tables_header(model.spec, model.identifier, guid),
         "model_tables.c": tables_source(model.spec),
         "model_data.h": "\n".join(
             [
@@ -150,6 +193,13 @@ def generate_sources(model: NativeModel, folder: Path, guid: str) -> dict[str, b
         (folder / name).write_text(text)
     c_files.update({"robots.c": True, "model_tables.c": True, "model_data.c": True})
     return c_files
+
+
+def write_guid_header(model: NativeModel, folder: Path, guid: str) -> None:
+    """Write ``model_tables.h`` (slot macros and the GUID)."""
+    from fmus.native.tables import tables_header
+
+    (folder / "model_tables.h").write_text(tables_header(model.spec, model.identifier, guid))
 
 
 def _compile(cc: str, src: Path, strict: bool, cache: Path, headers_digest: str) -> Path:
@@ -223,13 +273,15 @@ def build_model(
     cc = compiler()
     out.mkdir(parents=True, exist_ok=True)
     fmu = out / f"{model.identifier}.fmu"
-    digest = source_hash(model, cc)
-    if not force and fmu.is_file() and stored_hash(fmu) == digest:
+    if not force and up_to_date(model, fmu):
         return fmu, False
-    guid = guid_of(digest)
     with tempfile.TemporaryDirectory(prefix=f"rcs_{model.identifier}_") as tmp:
         sources = Path(tmp) / "sources"
-        c_files = generate_sources(model, sources, guid)
+        c_files = generate_sources(model, sources)
+        inputs = imported_project_files()
+        digest = input_hash(model, cc, inputs + fixed_inputs())
+        guid = guid_of(digest)
+        write_guid_header(model, sources, guid)
         so = Path(tmp) / "binaries" / PLATFORM / f"{model.identifier}.so"
         compile_library(sources, c_files, so, cache or out / ".native_cache")
         part = fmu.with_suffix(f".fmu.{os.getpid()}.tmp")
@@ -240,6 +292,7 @@ def build_model(
                 z.write(f, f"sources/{f.name}")
             z.writestr("sources/buildDescription.xml", build_description(model, c_files))
             z.writestr(HASH_FILE, digest + "\n")
+            z.writestr(INPUTS_FILE, "".join(f"{f.relative_to(ROOT)}\n" for f in inputs))
         part.replace(fmu)
     return fmu, True
 

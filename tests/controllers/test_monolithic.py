@@ -64,7 +64,6 @@ def test_state_save_restore_is_bit_identical(algorithm, k_save, k_end, phase):
     def run(k0, k1):
         out = []
         for k in range(k0, k1):
-            comps["plant"].inputs["tau_d"][:] = sc.disturbance(k * sc.step)
             macro_step(ordered, wires, k * sc.step, sc.step, jacobi)
             out.append(np.concatenate([np.ravel(v) for c in ordered for v in c.outputs.values()]))
         return np.array(out)

@@ -1,34 +1,10 @@
-"""Session fixtures: the FMUs are built once per test session.
-
-``build/fmus/<Name>.fmu`` is reused when its stored build hash matches the sources (that is what
-``make fmus`` leaves behind); otherwise the FMU is built into a session temporary folder.
-"""
+"""FMU fixtures; ``built_fmus`` (every FMU built once per session) is in tests/conftest.py."""
 
 from __future__ import annotations
 
-import shutil
-from pathlib import Path
-
 import pytest
 
-from fmus import build
 from tests.fmus.fmu_helpers import Extracted
-
-
-@pytest.fixture(scope="session")
-def built_fmus(tmp_path_factory) -> dict[str, Path]:
-    """Model name -> path of an up-to-date built FMU, for every available shell."""
-    found, _ = build.available_shells()
-    out = tmp_path_factory.mktemp("fmus")
-    paths = {}
-    for name, info in found.items():
-        made = build.ROOT / "build" / "fmus" / f"{name}.fmu"
-        if made.is_file() and build.stored_hash(made) == build.source_hash(info):
-            shutil.copy2(made, out / made.name)
-            paths[name] = out / made.name
-        else:
-            paths[name], _ = build.build_fmu(info, out)
-    return paths
 
 
 @pytest.fixture(scope="session")

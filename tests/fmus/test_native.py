@@ -40,10 +40,9 @@ def native_fmus() -> dict[str, Path]:
 
     out = None
     paths = {}
-    cc = build.compiler()
     for name, model in MODELS.items():
         made = BUILD / f"{model.identifier}.fmu"
-        if made.is_file() and build.stored_hash(made) == build.source_hash(model, cc):
+        if build.up_to_date(model, made):
             paths[name] = made
             continue
         out = out or Path(tempfile.mkdtemp(prefix="rcs_native_"))
@@ -141,9 +140,12 @@ def test_build_is_idempotent(tmp_path):
     model = MODELS["TrajectoryController"]
     src = native_fmus()["TrajectoryController"]
     shutil.copy2(src, tmp_path / src.name)
+    cache = BUILD / ".native_cache"
+    build.build_model(model, tmp_path, cache=cache)  # rebuilds only if a source just changed
     before = (tmp_path / src.name).stat().st_mtime_ns
-    path, rebuilt = build.build_model(model, tmp_path)
+    path, rebuilt = build.build_model(model, tmp_path, cache=cache)
     assert not rebuilt and path.stat().st_mtime_ns == before
+    assert build.stored_hash(path) == build.current_hash(model, path)
 
 
 def test_only_fmi_functions_are_exported(plant_fmu):
