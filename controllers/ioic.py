@@ -187,6 +187,8 @@ class IoicController:
         self.K_new = self.params.K0.copy()
         self.gain = self.params.K0.copy()  # K(t) used at the last step, (n_axes, 3)
         self.gain_rate = np.zeros((n, 3))  # dK/dt at the last step, 1/s
+        self.learning_failed = np.zeros(n, dtype=bool)  # axes that fell back to K0
+        self.messages: list[str] = []  # why, for the host's log (not part of the state)
 
     # ---------------------------------------------------------------- stepping
     def _check_sample(self, t: float, X) -> np.ndarray:
@@ -276,17 +278,39 @@ class IoicController:
             for pi in pending:
                 pi.step()
         if all(pi.done for pi in self._pis):
-            for i, pi in enumerate(self._pis):
-                if not pi.converged:
-                    raise RuntimeError(
-                        f"IOIC axis {i}: policy iteration did not converge to tol = "
-                        f"{self.params.tol} in {self.params.max_iter} iterations (t = {t} s, last "
-                        f"‖ΔP‖/‖P‖ = {pi.history[-1].rel_change:.3g}); raise max_iter or tol, or "
-                        "excite more"
-                    )
-            self.K_new = np.array([pi.K.ravel() for pi in self._pis])
+            self.K_new = np.array([self._accepted_gain(i, pi, t) for i, pi in enumerate(self._pis)])
             self.T0 = t
             self.phase = Phase.BLENDING
+
+    def _accepted_gain(self, axis: int, pi: PolicyIteration, t: float) -> np.ndarray:
+        """The learned gain of ``axis``, or ``K0`` (known to stabilise) when learning failed.
+
+        Data that do not fit the model ``Ẋ = A X + B u`` (an inner loop that does not track, a
+        transient inside the learning window) can keep the data-driven iteration from converging
+        or make it converge to a gain that does not stabilise the nominal outer loop. The run goes
+        on with ``K0`` on that axis; the reason is kept in :attr:`messages` and
+        :attr:`learning_failed`.
+        """
+        ax = self.params.axes[axis]
+        K = pi.K.ravel()
+        if not pi.converged:
+            reason = (
+                f"policy iteration did not converge to tol = {self.params.tol} in "
+                f"{self.params.max_iter} iterations (last ‖ΔP‖/‖P‖ = "
+                f"{pi.history[-1].rel_change:.3g})"
+            )
+        else:
+            A, B = ax.matrices()
+            worst = float(np.max(np.linalg.eigvals(A - B @ K.reshape(1, 3)).real))
+            if worst < 0:
+                return K
+            reason = f"the learned gain {K.tolist()} does not stabilise the nominal model"
+        self.learning_failed[axis] = True
+        self.messages.append(
+            f"IOIC axis {axis} at t = {t} s: {reason}; keeping K0 = {ax.K0.tolist()} "
+            "(lengthen the learning window, excite more or improve inner-loop tracking)"
+        )
+        return ax.K0.copy()
 
     def _feedback(self, t: float, X: np.ndarray) -> np.ndarray:
         n = self.params.n_axes
@@ -340,6 +364,7 @@ class IoicController:
             "K_new": self.K_new.copy(),
             "gain": self.gain.copy(),
             "gain_rate": self.gain_rate.copy(),
+            "learning_failed": self.learning_failed.astype(float),
             "n_pi": len(self._pis),
         }
         s.update({f"exploration.{k}": v for k, v in self._exploration.get_state().items()})
@@ -362,6 +387,7 @@ class IoicController:
             self.t_prev = float(state["t_prev"])
             self.t_interval_start = float(state["t_interval_start"])
             self.T0 = float(state["T0"])
+            self.learning_failed = np.array(state["learning_failed"], dtype=float) != 0
             for key, shape in (
                 ("X_prev", (n, 3)),
                 ("u_prev", (n,)),

@@ -170,3 +170,16 @@ def test_unexcited_window_fails_the_rank_condition_with_axis_and_time():
     with pytest.raises(ValueError, match=r"axis 0, learning window ending t = 0.9.* s\).*rank"):
         for i in range(200):  # the sensor reads zero: nothing is excited
             ctrl.step(i * 0.01, np.zeros((2, 3)))
+
+
+def test_learning_that_does_not_converge_keeps_k0_and_says_why():
+    # Two iterations cannot reach tol = 1e-14 from K0: the run must go on with K0, not crash.
+    params = IoicParameters.default(tol=1e-14, max_iter=2)
+    ctrl = IoicController(params)
+    run(ctrl, 0.01, 520)
+    assert ctrl.phase == Phase.CONVERGED
+    assert ctrl.learning_failed.all()
+    np.testing.assert_array_equal(ctrl.learned_gain, np.array([ax.K0 for ax in params.axes]))
+    assert len(ctrl.messages) == 3
+    assert "axis 0" in ctrl.messages[0] and "did not converge" in ctrl.messages[0]
+    assert "keeping K0" in ctrl.messages[0]

@@ -1,0 +1,291 @@
+"""`make demo`: the three seeds joined in one experiment, written up under ``out/demo/``.
+
+1. Calibration (seed 000): simulated laser-tracker measurements of the "true" KR5
+   (``kr5_arc_true``, Tab. 2 errors), Levenberg–Marquardt on the DH error model, a calibrated
+   robot file (``robocosim simulate-measurements`` and ``robocosim calibrate``).
+2. Co-simulation (seed 002) of the five FMUs of ``configs/hri_kr5_*.toml``: the plant is always
+   the true KR5; the trajectory controller uses the nominal, the calibrated or the true kinematics.
+3. A Markdown report with plots: calibration before/after, Cartesian accuracy of each controller
+   model, tracking error, interaction force, learned impedance and the LQR check of the learned
+   gain (python-control).
+
+Run with ``python -m cosim.demo --out out/demo`` (after ``make fmus``). Exit 0 when every step
+worked, 1 when a run failed (the report still says how far it got), 2 for bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+Q0 = np.array([0.0, -1.0, 1.0, 0.0, 1.0, 0.0])  # the scenario's start posture [rad]
+LEARNING_END = 5.0  # learning (4 s) and blend (1 s) are over [s]
+
+
+@dataclass
+class Run:
+    """One co-simulation of the demo and what the report needs of it."""
+
+    label: str
+    config: Path
+    robot: str
+    result: object = None
+    out: Path | None = None
+    model_error: np.ndarray | None = None  # |x_true - fk_model(q)| per sample [m]
+
+
+def calibrate(out: Path, poses: int, sigma: float, seed: int) -> tuple[Path, Path]:
+    """Simulate measurements and calibrate; returns (calibrated robot file, report)."""
+    from cosim.cli import main as robocosim
+
+    cal = out / "calibration"
+    csv = cal / "measurements.csv"
+    args = ["simulate-measurements", "--robot", "kr5_arc_true", "--out", str(csv),
+            "--poses", str(poses), "--sigma", repr(sigma), "--seed", str(seed)]
+    if robocosim(args) != 0:
+        raise RuntimeError("simulate-measurements failed")
+    args = ["calibrate", "--robot", "kr5_arc", "--model", "dh", "--method", "lm",
+            "--measurements", str(csv), "--out", str(cal), "--holdout", "0.25",
+            "--seed", str(seed), "--sigma-position", repr(sigma)]
+    if robocosim(args) != 0:
+        raise RuntimeError("calibrate failed")
+    return cal / "kr5_arc_calibrated.toml", cal / "report.md"
+
+
+def tool_position(robot, q: np.ndarray) -> np.ndarray:
+    """Tool positions [m] of ``robot`` at the joint angles ``q`` (rows)."""
+    from plant.kinematics import position_function
+
+    fk = position_function(robot.n).map(q.shape[0])
+    return np.asarray(fk(q.T, robot.kinematic_parameters())).T
+
+
+def accuracy_table(robots: dict[str, object], true_robot, count: int, seed: int) -> list[str]:
+    """Position error of each model against the true robot on random poses in the ranges."""
+    q = true_robot.random_configurations(count, np.random.default_rng(seed), margin=0.1)
+    truth = tool_position(true_robot, q)
+    lines = ["| controller model | RMS error [mm] | max error [mm] |", "|---|---|---|"]
+    for label, robot in robots.items():
+        err = np.linalg.norm(tool_position(robot, q) - truth, axis=1) * 1e3
+        lines.append(f"| {label} | {np.sqrt(np.mean(err**2)):.3f} | {err.max():.3f} |")
+    return lines
+
+
+def co_simulate(run: Run, out: Path) -> None:
+    """Run one config through the master (x0 of the IOIC = the controller model's belief)."""
+    from cosim.master import run as run_system
+    from cosim.results import write_results
+    from cosim.validate import load_and_validate
+    from plant.catalog import load_robot
+
+    x0 = tool_position(load_robot(run.robot), Q0[None, :])[0]
+    sets = [f'ntsm.robot="{run.robot}"', f"ioic.x0={x0.tolist()}"]
+    system = load_and_validate(run.config, sets=sets)
+    t0 = time.perf_counter()
+    run.result = run_system(system)
+    run.out = out / run.label.split()[0]
+    write_results(run.result, system.config, run.out)
+    status = "ok" if run.result.ok else f"FAILED: {run.result.error}"
+    print(f"demo: {run.label}: {time.perf_counter() - t0:.1f} s wall, {status}")
+
+
+def vector(result, name: str, size: int) -> np.ndarray:
+    return np.stack([result.column(f"{name}[{i + 1}]") for i in range(size)], axis=1)
+
+
+def hri_rows(runs: list[Run]) -> list[str]:
+    lines = [
+        "| controller kinematics | model error RMS [mm] | task error RMS after learning [mm] "
+        "| peak force [N] | RMS force after learning [N] | joint error max [mrad] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in runs:
+        res = r.result
+        late = res.times >= LEARNING_END
+        task = np.linalg.norm(vector(res, "human.x_d", 3) - vector(res, "plant.x", 3), axis=1)
+        force = np.linalg.norm(vector(res, "human.f", 3), axis=1)
+        joint = np.abs(vector(res, "ntsm.e", 6)).max()
+        lines.append(
+            f"| {r.label} | {np.sqrt(np.mean(r.model_error**2)) * 1e3:.3f} "
+            f"| {np.sqrt(np.mean(task[late] ** 2)) * 1e3:.3f} | {force.max():.2f} "
+            f"| {np.sqrt(np.mean(force[late] ** 2)):.3f} | {joint * 1e3:.2f} |"
+        )
+    return lines
+
+
+def gain_rows(runs: list[Run]) -> list[str]:
+    """Learned impedance per axis and the LQR check of the learned gain (python-control)."""
+    from controllers.ioic import IoicParameters, gain_from_impedance
+    from controllers.lqr import learned_gain_report
+
+    axes = IoicParameters.default(3).axes
+    lines = [
+        "| controller kinematics | axis | M_d [kg] | B_d [N s/m] | K_d [N/m] "
+        "| optimal M_d / B_d / K_d | gain error vs LQR | cost ratio | closed loop stable |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in runs:
+        res = r.result
+        for i, ax in enumerate(axes):
+            M, B, K = (res.column(f"ioic.{n}[{i + 1}]")[-1] for n in ("M_d", "B_d", "K_d"))
+            A_, B_ = ax.matrices()
+            report = learned_gain_report(A_, B_, ax.Q, np.array([[ax.R]]),
+                                         gain_from_impedance(M, B, K))
+            K_opt = ax.optimal_gain()
+            opt = f"{1 / K_opt[2]:.3f} / {K_opt[1] / K_opt[2]:.2f} / {K_opt[0] / K_opt[2]:.1f}"
+            lines.append(
+                f"| {r.label} | {'xyz'[i]} | {M:.3f} | {B:.2f} | {K:.1f} | {opt} "
+                f"| {report.relative_error:.2%} | {report.cost_ratio:.4f} | {report.stable} |"
+            )
+    return lines
+
+
+def plots(runs: list[Run], out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figures = []
+    panels = (
+        ("tracking_error.png", "Task tracking error |x_d - x|", "mm",
+         lambda res: np.linalg.norm(vector(res, "human.x_d", 3) - vector(res, "plant.x", 3),
+                                    axis=1) * 1e3),
+        ("interaction_force.png", "Interaction force |f|", "N",
+         lambda res: np.linalg.norm(vector(res, "human.f", 3), axis=1)),
+        ("joint_error.png", "Joint tracking error max_i |e_i|", "mrad",
+         lambda res: np.abs(vector(res, "ntsm.e", 6)).max(axis=1) * 1e3),
+    )
+    for file, title, unit, signal in panels:
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        for r in runs:
+            ax.plot(r.result.times, signal(r.result), label=r.label, lw=1)
+        ax.axvspan(0, 4.0, color="0.92", label="learning window")
+        ax.set(title=title, xlabel="time [s]", ylabel=unit)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / file, dpi=110)
+        plt.close(fig)
+        figures.append(f"![{title}]({file})")
+    fig, axs = plt.subplots(1, 3, figsize=(11, 3.2))
+    for ax, name, unit in zip(axs, ("M_d", "B_d", "K_d"), ("kg", "N s/m", "N/m"), strict=True):
+        for r in runs:
+            ax.plot(r.result.times, r.result.column(f"ioic.{name}[1]"),
+                    label=r.label, lw=1)
+        ax.set(title=f"{name} (x axis)", xlabel="time [s]", ylabel=unit)
+    axs[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "impedance.png", dpi=110)
+    plt.close(fig)
+    figures.append("![Learned impedance](impedance.png)")
+    return figures
+
+
+def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Run],
+                 wall: float) -> Path:
+    done = [r for r in runs if r.result is not None and r.result.ok]
+    lines = [
+        "# robocosim demo: calibration feeding human–robot interaction control",
+        "",
+        "The plant is the true KUKA KR5 arc (`kr5_arc_true`: seed 000 Tab. 1 + Tab. 2 errors). "
+        "A human (K_h = 0.2 s, K_f = 1, K_c = 500 N/m per axis) guides the end effector along a "
+        "5 cm figure eight; the impedance controller learns its gain by data-driven policy "
+        "iteration during the first 4 s and blends it in over 1 s; the trajectory controller "
+        "(IK + NTSM, masses 10 % off) uses the kinematics named in each row. Five FMUs, "
+        "10 ms Jacobi co-simulation, 12 s.",
+        "",
+        "## 1. Calibration (seed 000)",
+        "",
+        f"Full report: [{cal_report.relative_to(out)}]({cal_report.relative_to(out)}).",
+        "",
+        "Cartesian accuracy of each controller model on 500 random poses inside the joint "
+        "ranges (independent of the calibration's own poses):",
+        "",
+        *accuracy,
+        "",
+        "![held-out errors before/after](calibration/errors.png)",
+        "",
+        "## 2. Human–robot interaction (seed 002)",
+        "",
+        "Model error is |x_true − fk_model(q)| along each run (what calibration buys); task error "
+        "is |x_d − x|, the human's intent minus the true tool position. The impedance controller "
+        "closes its loop on the measured tool position (`plant.x`) and the human closes the "
+        "task loop, so an absolute model error reaches the task only through the IK's Jacobian "
+        "and the joint reference; compare the rows rather than expecting the model error to "
+        "appear one to one.",
+        "",
+        *(hri_rows(done) if done else ["(no run finished)"]),
+        "",
+        "### Learned impedance and the LQR check",
+        "",
+        "Learned gain K = [K_d, B_d, 1] / M_d against python-control's `lqr` on the nominal "
+        "outer-loop model (A, B from the human model, Q = diag(100, 1, 0.1), R = 0.1).",
+        "",
+        *(gain_rows(done) if done else []),
+        "",
+        *(plots(done, out) if done else []),
+        "",
+        "## Runs",
+        "",
+    ]
+    for r in runs:
+        status = "not run" if r.result is None else ("ok" if r.result.ok else
+                                                     f"FAILED: {r.result.error}")
+        rtf = "" if r.result is None else \
+            f", real-time factor {r.result.summary.get('real_time_factor', float('nan')):.1f}"
+        lines.append(f"- {r.label}: `{r.config.relative_to(ROOT)}`, results in "
+                     f"`{r.out.relative_to(out) if r.out else '-'}`: {status}{rtf}")
+    lines += ["", f"Demo wall time: {wall:.0f} s."]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m cosim.demo",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--out", type=Path, default=ROOT / "out" / "demo")
+    parser.add_argument("--poses", type=int, default=60, help="calibration poses")
+    parser.add_argument("--sigma", type=float, default=2e-5, help="tracker noise per axis [m]")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args(argv)
+    from plant.catalog import load_robot
+
+    wall = time.perf_counter()
+    out = args.out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        robot_file, cal_report = calibrate(out, args.poses, args.sigma, args.seed)
+    except (RuntimeError, ValueError) as exc:
+        print(f"demo: calibration failed: {exc}", file=sys.stderr)
+        return 1
+    true_robot = load_robot("kr5_arc_true")
+    models = {"nominal": load_robot("kr5_arc"), "calibrated": load_robot(robot_file),
+              "true": true_robot}
+    accuracy = accuracy_table(models, true_robot, 500, args.seed + 1)
+    runs = [
+        Run("nominal (Tab. 1)", CONFIGS / "hri_kr5_nominal.toml", "kr5_arc"),
+        Run("calibrated (LM, DH)", CONFIGS / "hri_kr5_calibrated.toml", str(robot_file)),
+        Run("true (perfect calibration)", CONFIGS / "hri_kr5.toml", "kr5_arc_true"),
+    ]
+    failed = False
+    for run, model in zip(runs, models.values(), strict=True):
+        co_simulate(run, out)
+        q = vector(run.result, "plant.q", 6)
+        run.model_error = np.linalg.norm(
+            tool_position(model, q) - vector(run.result, "plant.x", 3), axis=1)
+        failed |= not run.result.ok
+    report = write_report(out, cal_report, accuracy, runs, time.perf_counter() - wall)
+    print(f"demo: report in {report}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
