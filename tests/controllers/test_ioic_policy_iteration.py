@@ -107,7 +107,7 @@ def test_step_wise_state_round_trip():
     assert len(a.history) == len(b.history)
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=12, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**31 - 1), n=st.integers(2, 4), m=st.integers(1, 2))
 def test_random_stabilisable_systems(seed, n, m):
     rng = np.random.default_rng(seed)
@@ -121,6 +121,10 @@ def test_random_stabilisable_systems(seed, n, m):
     need = n * (n + 1) // 2 + n * m
     v = rng.normal(0.0, 1.0, (3 * need * 4, m))
     dxx, Ixx, Ixu, _ = exact_zoh_rows(A, B, K0, v, 0.05, 4, rng.normal(size=n))
+    try:  # the theorem's precondition: data that excite every direction
+        check_rank(Ixx, Ixu)
+    except RankConditionError:
+        assume(False)
     pi = policy_iteration(dxx, Ixx, Ixu, Q, R, K0, tol=1e-12)
     kl = kleinman_iteration(A, B, Q, R, K0, tol=1e-12)
     for step, (K_k, P_k) in zip(pi.history, kl, strict=False):

@@ -23,7 +23,7 @@ from fmpy.validation import validate_fmu
 
 from fmus.native import build
 from fmus.native.models import MODELS
-from fmus.ports import ROBOT_PLANT, TRAJECTORY
+from fmus.ports import HUMAN, ROBOT_PLANT, TRAJECTORY
 from tests.fmus.fmu_helpers import Extracted
 
 pytestmark = pytest.mark.fmu
@@ -64,6 +64,13 @@ def ntsm_fmu():
     ex.cleanup()
 
 
+@pytest.fixture(scope="module")
+def human_native():
+    ex = Extracted(native_fmus()["Human"])
+    yield ex
+    ex.cleanup()
+
+
 def names(spec, port):
     return spec.port(port).scalar_names()
 
@@ -82,7 +89,11 @@ def test_model_description_has_the_ports_of_the_table(name):
     assert md.coSimulation.modelIdentifier == MODELS[name].identifier
     assert not md.coSimulation.needsExecutionTool
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
-    scalars = [(p, s, v) for p in spec.ports for s, v in zip(p.scalar_names(), p.start_values())]
+    scalars = [
+        (p, s, v)
+        for p in spec.ports
+        for s, v in zip(p.scalar_names(), p.start_values(), strict=True)
+    ]
     assert [v.name for v in md.modelVariables] == [s for _, s, _ in scalars]
     for vr, (var, (port, _, start)) in enumerate(zip(md.modelVariables, scalars, strict=True)):
         assert var.valueReference == vr
@@ -273,7 +284,13 @@ def test_trajectory_controller_equals_the_component(ntsm_fmu, mass_scale, switch
         want = np.concatenate([comp.outputs[p] for p in ("tau", "q_r", "e")])
         worst = max(worst, float(np.max(np.abs(got - want))))
         u = _ntsm_inputs(k)
-        inst.set({s: float(v) for p, arr in u.items() for s, v in zip(names(TRAJECTORY, p), arr)})
+        inst.set(
+            {
+                s: float(v)
+                for p, arr in u.items()
+                for s, v in zip(names(TRAJECTORY, p), arr, strict=True)
+            }
+        )
         for p, arr in u.items():
             comp.set_input(p, arr)
         assert inst.step(0.01 * k, 0.01) == "ok"
@@ -288,9 +305,23 @@ def test_native_equals_python_fmus(plant_fmu, ntsm_fmu, built_fmus):
     if not {"RobotPlant", "TrajectoryController"} <= set(built_fmus):
         pytest.skip("Python FMUs not built")
     pairs = [
-        (plant_fmu, Extracted(built_fmus["RobotPlant"]), ROBOT_PLANT, ("q", "qd", "x", "v", "R_ee")),
+        (
+            plant_fmu,
+            Extracted(built_fmus["RobotPlant"]),
+            ROBOT_PLANT,
+            ("q", "qd", "x", "v", "R_ee"),
+        ),
         (ntsm_fmu, Extracted(built_fmus["TrajectoryController"]), TRAJECTORY, ("tau", "q_r", "e")),
     ]
+    if "Human" in built_fmus:
+        pairs.append(
+            (
+                Extracted(native_fmus()["Human"]),
+                Extracted(built_fmus["Human"]),
+                HUMAN,
+                ("f", "x_d", "v_d", "a_d"),
+            )
+        )
     for native, python, spec, outs in pairs:
         a, b = native.instance("n"), python.instance("p")
         a.init(), b.init()
@@ -299,13 +330,52 @@ def test_native_equals_python_fmus(plant_fmu, ntsm_fmu, built_fmus):
             assert np.max(np.abs(np.subtract(a.get(out), b.get(out)))) <= TOL, (spec.name, k)
             if spec is ROBOT_PLANT:
                 u = _plant_inputs(k)
+            elif spec is HUMAN:
+                u = {"x[1]": 0.69, "x[2]": 0.01 * np.sin(k), "x[3]": 0.33}
             else:
-                u = {s: float(v) for p, arr in _ntsm_inputs(k).items() for s, v in
-                     zip(names(spec, p), arr)}
+                u = {
+                    s: float(v)
+                    for p, arr in _ntsm_inputs(k).items()
+                    for s, v in zip(names(spec, p), arr, strict=True)
+                }
             a.set(u), b.set(u)
             assert a.step(0.01 * k, 0.01) == "ok" and b.step(0.01 * k, 0.01) == "ok"
         a.free(), b.free()
         python.cleanup()
+
+
+# ------------------------------------------------------------------------ numbers: human
+@pytest.mark.parametrize("substeps, t0", [(4, 0.0), (3, 0.37), (1, 0.0)])
+def test_human_equals_the_component_step_by_step(human_native, substeps, t0):
+    from controllers.components import HumanComponent
+    from controllers.scenario import TaskTrajectory
+
+    center = np.array(HUMAN.port("center").start)
+    traj = TaskTrajectory(center=center, amplitude=0.05, period=8.0, ramp=1.0)
+    K_h, K_f, K_c = np.array([0.2, 0.3, 0.25]), np.array([1.0, 1.5, 0.8]), np.full(3, 500.0)
+    comp = HumanComponent(
+        K_h, K_f, K_c, traj, f0=np.array([0.5, 0.0, -1.0]), t0=t0, substeps=substeps
+    )
+    inst = human_native.instance("human")
+    params = {"substeps": substeps, "f0[1]": 0.5, "f0[3]": -1.0}
+    for port, arr in (("K_h", K_h), ("K_f", K_f), ("K_c", K_c)):
+        params.update(dict(zip(names(HUMAN, port), map(float, arr), strict=True)))
+    inst.init(params, t0=t0)
+    out = [s for p in ("f", "x_d", "v_d", "a_d") for s in names(HUMAN, p)]
+    worst = 0.0
+    for k in range(150):  # through the 1 s start ramp
+        t = t0 + 0.01 * k
+        got = np.array(inst.get(out))
+        want = np.concatenate([comp.outputs[p] for p in ("f", "x_d", "v_d", "a_d")])
+        worst = max(worst, float(np.max(np.abs(got - want))))
+        x = center + np.array([0.01, -0.02 * np.sin(t), 0.005 * t])
+        inst.set(dict(zip(names(HUMAN, "x"), map(float, x), strict=True)))
+        comp.set_input("x", x)
+        assert inst.step(t, 0.01) == "ok"
+        comp.do_step(t, 0.01)
+    assert worst <= TOL
+    assert np.max(np.abs(comp.outputs["f"])) > 1.0
+    inst.free()
 
 
 # ------------------------------------------------------------------------ FMI behaviour
@@ -334,8 +404,10 @@ def test_state_get_set_serialize_round_trip_is_bit_identical(plant_fmu):
     b.slave.setFMUstate(b.slave.deSerializeFMUstate(blob))
     assert _run(b, 10, start=10) == first
     # a foreign or truncated blob is an error with a message, not a crash
+    from fmpy.fmi1 import FMICallException
+
     for bad in (bytes(blob)[:40], b"not a state at all"):
-        with pytest.raises(Exception):
+        with pytest.raises(FMICallException):
             b.slave.deSerializeFMUstate(bad)
     assert any("not a state" in m or "truncated" in m for _, _, m in b.messages)
     a.slave.freeFMUstate(state)
@@ -375,6 +447,11 @@ def test_many_instances_are_independent(plant_fmu):
     assert together[0] != together[1]
 
 
+#: Callbacks stay alive for the whole session: fmpy's C logger proxy keeps a static pointer to
+#: the most recently registered Python logger (see tests/fmus/fmu_helpers.py).
+_KEEP_ALIVE: list = []
+
+
 class _Raw:
     """fmi2Instantiate through ctypes with any resource location (also NULL)."""
 
@@ -405,6 +482,7 @@ class _Raw:
             self.messages.append(message.decode())
 
         self.cb.logger = fmi2CallbackLoggerTYPE(logger)
+        _KEEP_ALIVE.append((self.cb, self.cb.logger))
         libc = ctypes.CDLL(None)
         self.cb.allocateMemory = ctypes.cast(libc.calloc, type(self.cb.allocateMemory))
         self.cb.freeMemory = ctypes.cast(libc.free, type(self.cb.freeMemory))
@@ -429,8 +507,17 @@ def raw(plant_fmu):
 
 @pytest.mark.parametrize(
     "form",
-    [None, "file:{p}", "file://{p}", "file://{p}/", "file:///{q}", "file:////{q}",
-     "file://localhost/{q}", "file:///{q}%20with%20space", "{p}"],
+    [
+        None,
+        "file:{p}",
+        "file://{p}",
+        "file://{p}/",
+        "file:///{q}",
+        "file:////{q}",
+        "file://localhost/{q}",
+        "file:///{q}%20with%20space",
+        "{p}",
+    ],
 )
 def test_every_resource_location_form_is_accepted(raw, form, tmp_path):
     p = str(tmp_path / "resources")
@@ -470,8 +557,11 @@ def test_calls_in_the_wrong_order_are_errors_with_a_message(plant_fmu):
     a.init()
     step_mode = [
         ("set an output", lambda: a.slave.setReal([plant_fmu.vr["q[1]"]], [1.0]), "is an output"),
-        ("set a fixed parameter", lambda: a.slave.setReal([plant_fmu.vr["q0[1]"]], [1.0]),
-         "fixed parameter"),
+        (
+            "set a fixed parameter",
+            lambda: a.slave.setReal([plant_fmu.vr["q0[1]"]], [1.0]),
+            "fixed parameter",
+        ),
         ("unknown value reference", lambda: a.slave.getReal([9999]), "unknown value reference"),
         ("wrong type", lambda: a.slave.getInteger([plant_fmu.vr["q[1]"]]), "a Real variable"),
         ("setup twice", lambda: a.slave.setupExperiment(startTime=0.0), "not allowed in step"),

@@ -1,5 +1,5 @@
 """configs/hri_kr5.toml through the master (cosim) with the native plant and NTSM mixed in: the
-same results as with the Python FMUs only, to 1e-12, at every communication point."""
+same results as with the Python FMUs only (plant native; plant, NTSM and human native), to 1e-12, at every communication point."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ def _config(tmp: Path, native: set[str], algorithm: str) -> Path:
     paths = native_fmus()
     for name, inst in data["instances"].items():
         fmu = (CONFIG.parent / inst["fmu"]).resolve()
-        model = {"plant": "RobotPlant", "ntsm": "TrajectoryController"}.get(name)
+        model = {"plant": "RobotPlant", "ntsm": "TrajectoryController", "human": "Human"}.get(name)
         if name in native:
             fmu = paths[model]
         if not fmu.is_file():
@@ -36,8 +36,16 @@ def _config(tmp: Path, native: set[str], algorithm: str) -> Path:
     data["simulation"]["algorithm"] = algorithm
     data.pop("plots", None)
     data["outputs"]["variables"] = [
-        "plant.q", "plant.qd", "plant.x", "plant.v", "human.f", "ioic.x_r", "ioic.a_r",
-        "ntsm.tau", "ntsm.q_r", "ntsm.e",
+        "plant.q",
+        "plant.qd",
+        "plant.x",
+        "plant.v",
+        "human.f",
+        "ioic.x_r",
+        "ioic.a_r",
+        "ntsm.tau",
+        "ntsm.q_r",
+        "ntsm.e",
     ]
     path = tmp / f"hri_{algorithm}_{'_'.join(sorted(native)) or 'python'}.toml"
     path.write_text(tomli_w.dumps(data))
@@ -48,7 +56,8 @@ def _config(tmp: Path, native: set[str], algorithm: str) -> Path:
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
 def test_mixed_native_and_python_equal_all_python(tmp_path, algorithm):
     results = {}
-    for native in (frozenset(), frozenset({"plant"}), frozenset({"plant", "ntsm"})):
+    mixes = (frozenset(), frozenset({"plant"}), frozenset({"plant", "ntsm", "human"}))
+    for native in mixes:
         system = load_and_validate(_config(tmp_path, set(native), algorithm), stop_time=STOP)
         r = run(system)
         assert r.ok, r.error
@@ -61,4 +70,3 @@ def test_mixed_native_and_python_equal_all_python(tmp_path, algorithm):
         assert r.names == base.names
         worst = float(np.max(np.abs(r.data - base.data)))
         assert worst <= 1e-12, (sorted(native), worst)
-        print(sorted(native), algorithm, "max |native - python| =", worst)

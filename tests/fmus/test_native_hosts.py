@@ -38,6 +38,9 @@ def _case(name: str, ex: Extracted) -> tuple[list[str], dict[str, float]]:
     if name == "RobotPlant":
         outs = ["q[1]", "q[2]", "qd[3]", "x[1]", "x[3]", "v[2]", "R_ee[5]"]
         inputs = _plant_inputs(3)
+    elif name == "Human":
+        outs = ["f[1]", "f[2]", "f[3]", "x_d[2]", "a_d[3]"]
+        inputs = {"x[1]": 0.69, "x[2]": 0.01, "x[3]": 0.33}
     else:
         outs = ["tau[1]", "tau[2]", "tau[6]", "q_r[2]", "e[3]"]
         u = _ntsm_inputs(5)
