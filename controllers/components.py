@@ -26,36 +26,46 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import cache
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
-from controllers.ioic import IoicController, IoicParameters
+from plant.compiled import BufferedCall
 from plant.human import human_force_rate_function
 from plant.integrators import rk4_step_function
 from plant.kinematics import jacobian_function, position_function
 from plant.plant_model import input_size, plant_step_function
 from plant.robot import Robot, n_kinematic_parameters
 
+if TYPE_CHECKING:  # controllers.ioic imports python-control (~1 s): only where it is needed
+    from controllers.ioic import IoicParameters
 
-class BufferedCall:
-    """Evaluate a CasADi function on preallocated numpy buffers (``Function.buffer``, ~1 µs).
+__all__ = [
+    "BufferedCall",
+    "Component",
+    "check_function",
+    "DisturbanceComponent",
+    "HumanComponent",
+    "ImpedanceComponent",
+    "PlantComponent",
+    "human_step_function",
+    "plant_output_function",
+]
 
-    Fill ``args[i]`` in place, call, read ``res[i]`` (flat float arrays, reused between calls).
-    """
 
-    def __init__(self, fn: ca.Function) -> None:
-        self.fn = fn
-        self._buf, self._eval = fn.buffer()
-        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
-        self.res = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
-        for i, a in enumerate(self.args):
-            self._buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            self._buf.set_res(i, memoryview(r))
-
-    def __call__(self) -> None:
-        self._eval()
+def check_function(fn: ca.Function, inputs: list[int], outputs: list[int], what: str) -> None:
+    """Raise ValueError naming ``what`` unless ``fn`` has inputs and outputs of these sizes
+    (a pre-built function handed to a component must be the one it would build itself)."""
+    got = (
+        [fn.nnz_in(i) for i in range(fn.n_in())],
+        [fn.nnz_out(i) for i in range(fn.n_out())],
+    )
+    if got != (list(inputs), list(outputs)):
+        raise ValueError(
+            f"{what}: pre-built function {fn.name()!r} has input/output sizes {got}, "
+            f"expected {(list(inputs), list(outputs))}"
+        )
 
 
 class Component:
@@ -139,19 +149,38 @@ def plant_output_function(n: int) -> ca.Function:
 
 class PlantComponent(Component):
     """RobotPlant: the (true) robot, ``x = [q; qd]``; inputs ``tau[n]`` N·m, ``f_ext[6]`` (world
-    wrench at the tool), ``tau_d[n]`` N·m; outputs ``q, qd, x[3], v[3]``. RK4, ``substeps``."""
+    wrench at the tool), ``tau_d[n]`` N·m; outputs ``q, qd, x[3], v[3]``. RK4, ``substeps``.
+
+    ``step_fn`` / ``output_fn``: optional pre-built (e.g. compiled, :mod:`plant.compiled`)
+    versions of ``plant_step_function(n, substeps)`` and :func:`plant_output_function`;
+    by default those are built here and interpreted.
+    """
 
     name = "plant"
 
-    def __init__(self, robot: Robot, q0, qd0=None, substeps: int = 4) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        q0,
+        qd0=None,
+        substeps: int = 4,
+        step_fn: ca.Function | None = None,
+        output_fn: ca.Function | None = None,
+    ) -> None:
         n = robot.n
         super().__init__({"tau": n, "f_ext": 6, "tau_d": n}, {"q": n, "qd": n, "x": 3, "v": 3})
         self.robot = robot
-        self._step = BufferedCall(plant_step_function(n, substeps))
-        self._out = BufferedCall(plant_output_function(n))
-        self._step.args[2][:] = robot.dynamic_parameters()
-        self._out.args[1][:] = robot.kinematic_parameters()
-        self._u = np.zeros(input_size(n))
+        p_dyn, p_kin = robot.dynamic_parameters(), robot.kinematic_parameters()
+        if step_fn is None:
+            step_fn = plant_step_function(n, substeps)
+        check_function(step_fn, [2 * n, input_size(n), p_dyn.size, 1], [2 * n], "plant step")
+        if output_fn is None:
+            output_fn = plant_output_function(n)
+        check_function(output_fn, [2 * n, p_kin.size], [3, 3], "plant output")
+        self._step = BufferedCall(step_fn)
+        self._out = BufferedCall(output_fn)
+        self._step.args[2][:] = p_dyn
+        self._out.args[1][:] = p_kin
         qd0 = np.zeros(n) if qd0 is None else qd0
         self.state = np.concatenate([np.asarray(q0, float).ravel(), np.asarray(qd0, float).ravel()])
         if self.state.size != 2 * n:
@@ -214,6 +243,7 @@ class HumanComponent(Component):
 
     ``trajectory(t) -> (x_d, v_d, a_d)`` (arrays of 3). Over a step the human uses its own
     ``x_d(t_k)`` and the input ``x(t_k)``, both held (as a Human FMU with ``x_d`` as a held input).
+    ``step_fn``: an optional pre-built version of ``human_step_function(substeps)``.
     """
 
     name = "human"
@@ -227,9 +257,13 @@ class HumanComponent(Component):
         f0=None,
         t0: float = 0.0,
         substeps: int = 4,
+        step_fn: ca.Function | None = None,
     ) -> None:
         super().__init__({"x": 3}, {"f": 3, "x_d": 3, "v_d": 3, "a_d": 3})
-        self._step = BufferedCall(human_step_function(substeps))
+        if step_fn is None:
+            step_fn = human_step_function(substeps)
+        check_function(step_fn, [3, 6, 9, 1], [3], "human step")
+        self._step = BufferedCall(step_fn)
         self._step.args[2][:] = np.concatenate(
             [np.broadcast_to(np.asarray(k, float), (3,)) for k in (K_h, K_f, K_c)]
         )
@@ -275,6 +309,8 @@ class ImpedanceComponent(Component):
     name = "ioic"
 
     def __init__(self, params: IoicParameters, x0) -> None:
+        from controllers.ioic import IoicController
+
         super().__init__(
             {k: 3 for k in ("x", "v", "f", "x_d", "v_d", "a_d")},
             {"x_r": 3, "v_r": 3, "a_r": 3, "M_d": 3, "B_d": 3, "K_d": 3, "phase": 1},

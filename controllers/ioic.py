@@ -251,24 +251,22 @@ class IoicController:
     def _start_iteration(self, t: float) -> None:
         p = self.params
         self._pis = []
-        for i, ax in enumerate(p.axes):
-            dxx, Ixx, Ixu = self._collector.rows(i)
+        for i in range(p.n_axes):
+            _, Ixx, Ixu = self._collector.rows(i)
             check_rank(
                 Ixx, Ixu, p.rank_rtol, where=f"IOIC axis {i}, learning window ending t = {t} s"
             )
-            self._pis.append(
-                PolicyIteration(
-                    dxx,
-                    Ixx,
-                    Ixu,
-                    ax.Q,
-                    np.array([[ax.R]]),
-                    ax.K0.reshape(1, 3),
-                    tol=p.tol,
-                    max_iter=p.max_iter,
-                )
-            )
+            self._pis.append(self._policy_iteration(i))
         self.phase = Phase.ITERATE
+
+    def _policy_iteration(self, axis: int) -> PolicyIteration:
+        """A fresh eq. 9 iteration on the collected data of ``axis``, starting from its K0."""
+        p = self.params
+        ax = p.axes[axis]
+        dxx, Ixx, Ixu = self._collector.rows(axis)
+        R = np.array([[ax.R]])
+        return PolicyIteration(dxx, Ixx, Ixu, ax.Q, R, ax.K0.reshape(1, 3), tol=p.tol,
+                               max_iter=p.max_iter)
 
     def _iterate(self, t: float) -> None:
         for _ in range(self.params.iterations_per_step):
@@ -404,19 +402,8 @@ class IoicController:
                 setattr(self, key, value)
             self._pis = []
             if int(state["n_pi"]):
-                p = self.params
-                for i, ax in enumerate(p.axes):
-                    dxx, Ixx, Ixu = self._collector.rows(i)
-                    pi = PolicyIteration(
-                        dxx,
-                        Ixx,
-                        Ixu,
-                        ax.Q,
-                        np.array([[ax.R]]),
-                        ax.K0.reshape(1, 3),
-                        tol=p.tol,
-                        max_iter=p.max_iter,
-                    )
+                for i in range(n):
+                    pi = self._policy_iteration(i)
                     pi.set_state(
                         {k.split(".", 1)[1]: v for k, v in state.items() if k.startswith(f"pi{i}.")}
                     )

@@ -72,34 +72,37 @@ def check_weights(Q: np.ndarray, R: np.ndarray) -> None:
         )
 
 
-def check_stabilisable(A: np.ndarray, B: np.ndarray) -> None:
-    """Raise ValueError unless (A, B) is stabilisable (PBH test on modes with Re λ >= 0)."""
+def _unreachable_unstable_mode(A: np.ndarray, B: np.ndarray) -> complex | None:
+    """PBH test: a mode of A with Re λ >= 0 that [A − λI, B] does not reach, or None."""
     n = A.shape[0]
     for lam in np.linalg.eigvals(A):
         if lam.real < -_STAB_TOL:
             continue
-        M = np.hstack([A - lam * np.eye(n), B])
-        s = np.linalg.svd(M, compute_uv=False)
+        s = np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)
         if s[-1] <= 1e-9 * max(1.0, s[0]):
-            raise ValueError(
-                f"(A, B) is not stabilisable: the mode λ = {lam:.4g} (Re λ >= 0) cannot be "
-                "moved by the input; add an actuator that reaches it (change B) or change A"
-            )
+            return lam
+    return None
+
+
+def check_stabilisable(A: np.ndarray, B: np.ndarray) -> None:
+    """Raise ValueError unless (A, B) is stabilisable (PBH test on modes with Re λ >= 0)."""
+    lam = _unreachable_unstable_mode(A, B)
+    if lam is not None:
+        raise ValueError(
+            f"(A, B) is not stabilisable: the mode λ = {lam:.4g} (Re λ >= 0) cannot be "
+            "moved by the input; add an actuator that reaches it (change B) or change A"
+        )
 
 
 def check_detectable(A: np.ndarray, Q: np.ndarray) -> None:
-    """Raise ValueError unless (Q, A) is detectable, so that the LQR solution is stabilising."""
-    n = A.shape[0]
-    for lam in np.linalg.eigvals(A):
-        if lam.real < -_STAB_TOL:
-            continue
-        M = np.vstack([A - lam * np.eye(n), Q])
-        s = np.linalg.svd(M, compute_uv=False)
-        if s[-1] <= 1e-9 * max(1.0, s[0]):
-            raise ValueError(
-                f"(Q, A) is not detectable: the mode λ = {lam:.4g} (Re λ >= 0) carries no cost; "
-                "give Q weight on that mode"
-            )
+    """Raise ValueError unless (Q, A) is detectable (the dual: (Aᵀ, Qᵀ) stabilisable), so that
+    the LQR solution is stabilising."""
+    lam = _unreachable_unstable_mode(A.T, Q.T)
+    if lam is not None:
+        raise ValueError(
+            f"(Q, A) is not detectable: the mode λ = {lam:.4g} (Re λ >= 0) carries no cost; "
+            "give Q weight on that mode"
+        )
 
 
 def check_stabilising_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, name: str = "K0") -> None:

@@ -10,13 +10,19 @@ step ``h`` with exactly the sample-and-hold semantics of a co-simulation master
   (before anyone steps), then all step;
 - ``"gauss-seidel"``: components step in the order ``human, ioic, ntsm, plant``, each reading the
   newest outputs (of those already stepped in this macro step);
-- the joint disturbance is a fifth component (``disturbance``, the JointDisturbance FMU), a signal
-  source whose output ``τ_d(t_k)`` the plant samples and holds; the human's force drives ``plant.f_ext[0:3]`` and ``ntsm.f_ext[0:3]``
-  (moments 0).
+- the joint disturbance is a fifth component (``disturbance``, the JointDisturbance FMU), a
+  signal source whose output ``τ_d(t_k)`` the plant samples and holds; the human's force drives
+  ``plant.f_ext[0:3]`` and ``ntsm.f_ext[0:3]`` (moments 0).
+
+The components evaluate the compiled CasADi functions of :mod:`plant.compiled` (the very
+libraries the FMU build ships, so the co-simulation and this reference run the same machine
+code); ``compiled=False`` runs them interpreted instead (the same numbers, measured bit for bit,
+only slower).
 
 Results: a dict of arrays, ``"time"`` (N+1,) and ``"<component>.<port>"`` (N+1, size) holding
-the outputs at every communication point ``t_0 .. t_N``, plus ``"ioic.gain"`` (N+1, 3, 3) the IOIC gain in use, and
-``"meta"`` (step, algorithm, wall time, learned and optimal gains when available).
+the outputs at every communication point ``t_0 .. t_N``, plus ``"ioic.gain"`` (N+1, 3, 3) the
+IOIC gain in use, and ``"meta"`` (step, algorithm, wall time of the loop and of building the
+components, learned and optimal gains when available).
 """
 
 from __future__ import annotations
@@ -31,9 +37,14 @@ from controllers.components import (
     HumanComponent,
     ImpedanceComponent,
     PlantComponent,
+    human_step_function,
+    plant_output_function,
 )
+from controllers.ntsm import ntsm_function
 from controllers.scenario import Scenario
-from controllers.trajectory import TrajectoryController
+from controllers.trajectory import TrajectoryController, trajectory_step_function
+from plant.compiled import compiled_all
+from plant.plant_model import plant_step_function
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
 #: Gauss-Seidel order (docs/architecture.md).
@@ -59,14 +70,48 @@ CONNECTIONS = (
 )
 
 
-def build_components(scenario: Scenario) -> dict[str, Component]:
-    """The four step-wise components of ``scenario``, in their initial state."""
+def scenario_functions(scenario: Scenario, compiled: bool = True) -> dict[str, object]:
+    """The CasADi functions the components of ``scenario`` evaluate, by constructor argument
+    (``plant_step``, ``plant_output``, ``human_step``, ``ntsm_step``, ``ntsm``); compiled
+    (:func:`plant.compiled.compiled_all`, missing ones compiled in parallel) if ``compiled``."""
+    n = scenario.plant_robot.n
+    fns = {
+        "plant_step": plant_step_function(n, scenario.plant_substeps),
+        "plant_output": plant_output_function(n),
+        "human_step": human_step_function(scenario.human_substeps),
+        "ntsm_step": trajectory_step_function(n, scenario.ik.substeps),
+        "ntsm": ntsm_function(n),
+    }
+    if compiled:
+        fns = dict(zip(fns, compiled_all(list(fns.values())), strict=True))
+    return fns
+
+
+def build_components(scenario: Scenario, compiled: bool = True) -> dict[str, Component]:
+    """The five step-wise components of ``scenario``, in their initial state (evaluating
+    compiled functions if ``compiled``, see the module docstring)."""
     sc = scenario
-    plant = PlantComponent(sc.plant_robot, sc.q0, substeps=sc.plant_substeps)
+    fns = scenario_functions(sc, compiled)
+    plant = PlantComponent(
+        sc.plant_robot,
+        sc.q0,
+        substeps=sc.plant_substeps,
+        step_fn=fns["plant_step"],
+        output_fn=fns["plant_output"],
+    )
     K_h, K_f, K_c = sc.human_constants
-    human = HumanComponent(K_h, K_f, K_c, sc.trajectory, substeps=sc.human_substeps)
+    human = HumanComponent(
+        K_h, K_f, K_c, sc.trajectory, substeps=sc.human_substeps, step_fn=fns["human_step"]
+    )
     ioic = ImpedanceComponent(sc.ioic, x0=plant.outputs["x"])
-    ntsm = TrajectoryController(sc.controller_robot, sc.ntsm, sc.ik, q0=sc.q0)
+    ntsm = TrajectoryController(
+        sc.controller_robot,
+        sc.ntsm,
+        sc.ik,
+        q0=sc.q0,
+        step_fn=fns["ntsm_step"],
+        ntsm_fn=fns["ntsm"],
+    )
     disturbance = DisturbanceComponent(sc.disturbance, sc.plant_robot.n)
     return {"disturbance": disturbance, "human": human, "ioic": ioic, "ntsm": ntsm, "plant": plant}
 
@@ -101,11 +146,12 @@ def run_monolithic(
     algorithm: str = "gauss-seidel",
     stop_time: float | None = None,
     order: tuple[str, ...] = ORDER,
+    compiled: bool = True,
 ) -> dict[str, np.ndarray]:
     """Simulate ``scenario`` to ``stop_time`` [s] (default: the scenario's) with ``algorithm``.
 
     ``order`` is the Gauss-Seidel stepping order (a permutation of :data:`ORDER`; Jacobi results
-    do not depend on it).
+    do not depend on it). ``compiled``: see :func:`build_components`.
 
     Returns the results dict of the module docstring. Raises ValueError for an unknown algorithm
     or a stop time that is not a positive multiple of the step (to 1e-9 relative).
@@ -119,7 +165,9 @@ def run_monolithic(
         raise ValueError(f"stop_time = {stop} s must be a positive multiple of the step {h} s")
     if sorted(order) != sorted(ORDER):
         raise ValueError(f"order {order!r}: expected a permutation of {ORDER}")
-    comps = build_components(scenario)
+    setup = _time.perf_counter()
+    comps = build_components(scenario, compiled)
+    setup = _time.perf_counter() - setup
     wires = wiring(comps)
     ordered = [comps[name] for name in order]
     record = {
@@ -157,6 +205,8 @@ def run_monolithic(
         "order": tuple(order),
         "n_steps": n_steps,
         "wall_time": wall,
+        "setup_time": setup,
+        "compiled": compiled,
         "real_time_factor": n_steps * h / wall,
         "optimal_gain": np.array([ax.optimal_gain() for ax in scenario.ioic.axes]),
         "learned_gain": learned,

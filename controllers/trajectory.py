@@ -22,7 +22,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from controllers.components import BufferedCall, Component
+from controllers.components import BufferedCall, Component, check_function
 from controllers.ik import IkParameters, ik_expressions, n_ik_parameters
 from controllers.ntsm import NtsmParameters, ntsm_function
 from plant.robot import Robot, n_dynamic_parameters, n_kinematic_parameters
@@ -78,13 +78,22 @@ class TrajectoryController(Component):
     """IK + NTSM for the controller's own ``robot`` model (see the module docstring).
 
     ``q0`` [rad] is the initial IK state (normally the plant's initial joint angles).
+    ``step_fn`` / ``ntsm_fn``: optional pre-built (e.g. compiled, :mod:`plant.compiled`)
+    versions of ``trajectory_step_function(n, ik.substeps)`` and
+    :func:`controllers.ntsm.ntsm_function` (initial command); by default built here.
     """
 
     name = "ntsm"
     _ORDER = ("q", "qd", "x_r", "v_r", "a_r", "f_ext")
 
     def __init__(
-        self, robot: Robot, ntsm: NtsmParameters, ik: IkParameters | None = None, q0=None
+        self,
+        robot: Robot,
+        ntsm: NtsmParameters,
+        ik: IkParameters | None = None,
+        q0=None,
+        step_fn: ca.Function | None = None,
+        ntsm_fn: ca.Function | None = None,
     ) -> None:
         n = robot.n
         if ntsm.n != n:
@@ -98,11 +107,18 @@ class TrajectoryController(Component):
         self.robot = robot
         self.ntsm_params = ntsm
         self.ik_params = ik or IkParameters()
-        self._call = BufferedCall(trajectory_step_function(n, self.ik_params.substeps))
+        p_dyn, p_ntsm = robot.dynamic_parameters(), pack_ntsm(ntsm)
+        p_ik = self.ik_params.packed(robot)
+        if step_fn is None:
+            step_fn = trajectory_step_function(n, self.ik_params.substeps)
+        sizes = [n, n, 3, 3, 3, 6, n, p_dyn.size, p_ntsm.size, p_ik.size, 1]
+        check_function(step_fn, sizes, [n, n, n, n, n], "ntsm step")
+        self._call = BufferedCall(step_fn)
+        self._ntsm_fn = ntsm_fn
         a = self._call.args
-        a[7][:] = robot.dynamic_parameters()
-        a[8][:] = pack_ntsm(ntsm)
-        a[9][:] = self.ik_params.packed(robot)
+        a[7][:] = p_dyn
+        a[8][:] = p_ntsm
+        a[9][:] = p_ik
         q0 = np.zeros(n) if q0 is None else np.asarray(q0, dtype=float).ravel()
         if q0.size != n:
             raise ValueError(f"ntsm: q0 has {q0.size} entries, expected {n}")
@@ -117,7 +133,7 @@ class TrajectoryController(Component):
     def _initial_outputs(self, q0: np.ndarray) -> None:
         """Command at rest in ``q0`` with the reference at rest there (tau = G₀(q0))."""
         n = self.robot.n
-        fn = ntsm_function(n)
+        fn = ntsm_function(n) if self._ntsm_fn is None else self._ntsm_fn
         out = fn(
             q0,
             np.zeros(n),

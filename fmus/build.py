@@ -126,8 +126,8 @@ def _stage(info: ShellInfo, stage: Path) -> list[Path]:
         project.append(stage / pkg)
     if info.functions:
         casadi_dir = stage / SUBDIR
-        for builder in info.functions.values():
-            write_function(builder(), casadi_dir)
+        for key, builder in info.functions.items():
+            write_function(builder(), casadi_dir, key)
         project.append(casadi_dir)
     req = stage / "requirements.txt"
     req.write_text("\n".join(REQUIREMENTS) + "\n")
@@ -244,10 +244,35 @@ def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bo
     return fmu, True
 
 
+def precompile(infos: list[ShellInfo]) -> None:
+    """Compile the shipped functions of ``infos`` missing from the :mod:`plant.compiled` cache,
+    in parallel (one compiler per CPU); no-op without a compiler."""
+    from plant import compiled
+
+    if compiled.library_suffix() is None or compiled.compiler() is None:
+        return
+    jobs = {}
+    for info in infos:
+        for builder in info.functions.values():
+            fn = builder()
+            path = compiled.library_path(fn)
+            if not path.is_file():
+                jobs[path] = fn
+    if jobs:
+        print(f"compiling {len(jobs)} CasADi functions: {', '.join(p.name for p in jobs)}")
+        compiled.compile_many([(fn, p) for p, fn in jobs.items()])
+
+
 def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> int:
     """Build every available FMU (or those in ``only``); prints one line each; returns 0/1."""
     found, skipped = available_shells()
     status = 0
+    stale = [
+        found[n]
+        for n in only or list(SHELLS)
+        if n in found and (force or stored_hash(out / f"{n}.fmu") != source_hash(found[n]))
+    ]
+    precompile(stale)
     for name in only or list(SHELLS):
         if name not in SHELLS:
             print(f"build-fmus: unknown FMU {name!r}; expected one of {sorted(SHELLS)}")

@@ -10,17 +10,36 @@ time. State: the component's state (``f``, the held input, the trajectory output
 
 from __future__ import annotations
 
+from functools import partial
+
+import casadi as ca
 import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 
 from fmus.component_shell import ComponentShell
+from fmus.functions import load_function
 from fmus.ports import HUMAN
 from fmus.shell import _guarded
 
 #: Packages of the project this FMU imports (bundled in its resources by the build).
 PACKAGES = ("plant", "controllers", "fmus")
-#: No pre-built functions: the human and trajectory functions build in milliseconds.
-FUNCTIONS: dict = {}
+#: Substeps whose human step is shipped pre-built (the HRI scenario at 1 ms and 10 ms).
+SHIPPED_SUBSTEPS = (1, 4)
+
+
+def human_step(substeps: int) -> ca.Function:
+    """``controllers.components.human_step_function(substeps)``."""
+    from controllers.components import human_step_function
+
+    return human_step_function(substeps)
+
+
+def _step_name(substeps: int) -> str:
+    return f"human_step_{substeps}"
+
+
+#: Functions shipped pre-built in the FMU's resources (file key -> builder).
+FUNCTIONS = {_step_name(k): partial(human_step, k) for k in SHIPPED_SUBSTEPS}
 
 
 class Human(ComponentShell):
@@ -31,6 +50,16 @@ class Human(ComponentShell):
 
     def setup(self) -> None:
         self._t0 = 0.0
+        self._steps: dict[int, ca.Function] = {}
+
+    def _step_function(self, substeps: int) -> ca.Function:
+        if substeps not in self._steps:
+            fn, how = load_function(
+                self.resources, _step_name(substeps), partial(human_step, substeps)
+            )
+            self._steps[substeps] = fn
+            self.log_info(f"human step ({substeps} substeps) {how}", "logParameters")
+        return self._steps[substeps]
 
     @_guarded
     def setup_experiment(self, start_time: float, *args) -> None:
@@ -67,4 +96,5 @@ class Human(ComponentShell):
             f0=v["f0"].copy(),
             t0=self._t0,
             substeps=int(v["substeps"][0]),
+            step_fn=self._step_function(int(v["substeps"][0])),
         )

@@ -1,15 +1,17 @@
-"""RobotPlant FMU: :func:`plant.plant_model.plant_step_function` and the tool outputs of
-:func:`controllers.components.plant_output_function`, from pre-built CasADi functions.
+"""RobotPlant FMU: :class:`controllers.components.PlantComponent` (the robot plant of
+:func:`plant.plant_model.plant_step_function`, tool outputs of
+:func:`controllers.components.plant_output_function`), the same object the monolithic
+simulation steps, with its functions loaded pre-built from the FMU's resources.
 
 Ports: :data:`fmus.ports.ROBOT_PLANT` (a 6-joint robot; docs/architecture.md, "The HRI
 scenario"). Parameters ``robot`` (catalog name or ``.toml`` path, :func:`plant.catalog.load_robot`),
 ``q0``, ``qd0``, ``substeps``. Inputs ``tau``, ``f_ext``, ``tau_d`` are held over the step; the
-step is ``plant_step_function(6, substeps)`` — the very function
-:class:`controllers.components.PlantComponent` calls, shipped pre-built for the default
-``substeps = 4`` (other values build it at initialisation, ~0.2 s). Outputs ``q``, ``qd``, the
-tool position ``x``, velocity ``v`` and orientation ``R_ee`` (row-major) are the values at the
-end of the step (no direct feedthrough). Internal state: ``[q; qd]`` (the outputs) and the
-robot's packed dynamic parameters ``p_dyn``.
+step is ``plant_step_function(6, substeps)``, shipped compiled for ``substeps`` 1 and 4 (the HRI
+scenario at 1 ms and 10 ms; other values build it at initialisation, ~0.2 s, and run it
+interpreted unless the user's :mod:`plant.compiled` cache has it). Outputs ``q``, ``qd``, the
+tool position ``x``, velocity ``v`` (the component's) and orientation ``R_ee`` (row-major, from
+:func:`plant.kinematics.fk_function`) are the values at the end of the step (no direct
+feedthrough). State: the component's (``[q; qd]`` and its ports).
 """
 
 from __future__ import annotations
@@ -21,13 +23,15 @@ import casadi as ca
 import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 
-from fmus.functions import BufferedFunction, load_function
+from fmus.component_shell import ComponentShell
+from fmus.functions import load_function
 from fmus.ports import PLANT_JOINTS, ROBOT_PLANT
-from fmus.shell import Shell
 
 #: Packages of the project this FMU imports (bundled in its resources by the build).
 PACKAGES = ("plant", "controllers", "fmus")
 DEFAULT_SUBSTEPS = 4
+#: Substeps whose plant step is shipped pre-built (10 ms and 1 ms HRI scenarios).
+SHIPPED_SUBSTEPS = (1, 4)
 
 
 def plant_step(substeps: int, n: int = PLANT_JOINTS) -> ca.Function:
@@ -60,9 +64,9 @@ def _step_name(substeps: int) -> str:
     return f"plant_step_{substeps}"
 
 
-#: Functions shipped pre-built in the FMU's resources (file name -> builder).
+#: Functions shipped pre-built in the FMU's resources (file key -> builder).
 FUNCTIONS = {
-    "plant_step_4": partial(plant_step, DEFAULT_SUBSTEPS),
+    **{_step_name(k): partial(plant_step, k) for k in SHIPPED_SUBSTEPS},
     "plant_output": plant_output,
     "plant_orientation": plant_orientation,
 }
@@ -84,21 +88,22 @@ def check_robot(name_or_path: str, n: int) -> tuple[Any, list[str]]:
     return robot, problems
 
 
-class RobotPlant(Shell):
-    """FMU shell of the rigid-body robot plant."""
+class RobotPlant(ComponentShell):
+    """FMU shell of the rigid-body robot plant (wraps PlantComponent 1:1, plus ``R_ee``)."""
 
     spec = ROBOT_PLANT
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
 
     def setup(self) -> None:
-        out, self.loaded_how = load_function(self.resources, "plant_output", plant_output)
-        rot, _ = load_function(self.resources, "plant_orientation", plant_orientation)
-        self._out = BufferedFunction(out)
-        self._rot = BufferedFunction(rot)
-        self._step: BufferedFunction | None = None
-        self._p_dyn = np.zeros(0)
+        from plant.compiled import BufferedCall
 
-    def check_parameters(self) -> list[str]:
+        self._out_fn, self.loaded_how = load_function(self.resources, "plant_output", plant_output)
+        rot, _ = load_function(self.resources, "plant_orientation", plant_orientation)
+        self._rot = BufferedCall(rot)
+        self._steps: dict[int, ca.Function] = {}
+        self._robot = None
+
+    def extra_checks(self) -> list[str]:
         v = self.values
         robot, problems = check_robot(v["robot"][0], PLANT_JOINTS)
         for name in ("q0", "qd0"):
@@ -108,7 +113,7 @@ class RobotPlant(Shell):
         if v["substeps"][0] < 1:
             problems.append(f"substeps = {int(v['substeps'][0])}, expected an integer >= 1")
         if not problems:
-            self._robot = robot
+            self._robot = (v["robot"][0], robot)
             if not robot.in_limits(v["q0"]):
                 self.log_info(
                     f"q0 = {v['q0'].tolist()} rad is outside the joint limits of {robot.name}",
@@ -116,57 +121,37 @@ class RobotPlant(Shell):
                 )
         return problems
 
-    def _load_step(self, substeps: int) -> None:
-        fn, how = load_function(self.resources, _step_name(substeps), partial(plant_step, substeps))
-        self._step = BufferedFunction(fn)
-        self._step_substeps = substeps
-        self.log_info(f"plant step ({substeps} substeps) {how}", "logParameters")
+    def _step_function(self, substeps: int) -> ca.Function:
+        if substeps not in self._steps:
+            fn, how = load_function(
+                self.resources, _step_name(substeps), partial(plant_step, substeps)
+            )
+            self._steps[substeps] = fn
+            self.log_info(f"plant step ({substeps} substeps) {how}", "logParameters")
+        return self._steps[substeps]
 
-    def initialize(self) -> None:
+    def make_component(self):
+        from controllers.components import PlantComponent
+
         v = self.values
+        if self._robot is None or self._robot[0] != v["robot"][0]:  # e.g. restoring a state
+            problems = self.extra_checks()
+            if problems:
+                raise ValueError("; ".join(problems))
         substeps = int(v["substeps"][0])
-        if self._step is None or self._step_substeps != substeps:
-            self._load_step(substeps)
-        self._p_dyn = self._robot.dynamic_parameters()
-        v["q"][:] = v["q0"]
-        v["qd"][:] = v["qd0"]
-        self._update_outputs()
+        return PlantComponent(
+            self._robot[1],
+            v["q0"].copy(),
+            v["qd0"].copy(),
+            substeps=substeps,
+            step_fn=self._step_function(substeps),
+            output_fn=self._out_fn,
+        )
 
-    def _update_outputs(self) -> None:
-        v = self.values
-        n_kin = self._out.inputs[1].size
-        self._out.inputs[0][:PLANT_JOINTS] = v["q"]
-        self._out.inputs[0][PLANT_JOINTS:] = v["qd"]
-        self._out.inputs[1][:] = self._p_dyn[:n_kin]
-        self._out()
-        v["x"][:] = self._out.outputs[0]
-        v["v"][:] = self._out.outputs[1]
-        self._rot.inputs[0][:] = v["q"]
-        self._rot.inputs[1][:] = self._p_dyn[:n_kin]
-        self._rot()
-        v["R_ee"][:] = self._rot.outputs[0]
-
-    def step(self, t: float, h: float) -> None:
-        v = self.values
-        b = self._step
-        n = PLANT_JOINTS
-        b.inputs[0][:n] = v["q"]
-        b.inputs[0][n:] = v["qd"]
-        b.inputs[1][:n] = v["tau"]
-        b.inputs[1][n : n + 6] = v["f_ext"]
-        b.inputs[1][n + 6 :] = v["tau_d"]
-        b.inputs[2][:] = self._p_dyn
-        b.inputs[3][0] = h
-        b()
-        v["q"][:] = b.outputs[0][:n]
-        v["qd"][:] = b.outputs[0][n:]
-        self._update_outputs()
-
-    def internal_state(self) -> dict[str, Any]:
-        return {"p_dyn": self._p_dyn.copy()}
-
-    def set_internal_state(self, state: dict[str, Any]) -> None:
-        self._p_dyn = np.array(state["p_dyn"], dtype=float)
-        substeps = int(self.values["substeps"][0])
-        if self._step is None or self._step_substeps != substeps:
-            self._load_step(substeps)
+    def _copy_outputs(self) -> None:
+        super()._copy_outputs()
+        r = self._rot
+        r.args[0][:] = self.component.state[:PLANT_JOINTS]
+        r.args[1][:] = self.component._out.args[1]
+        r()
+        self.values["R_ee"][:] = r.res[0]

@@ -5,15 +5,18 @@ A concrete shell sets ``spec`` (an :class:`fmus.ports.FmuSpec`) and implements:
 - ``setup()`` — load the pre-built CasADi functions (called from ``__init__``);
 - ``check_parameters() -> list[str]`` — one message per invalid parameter, each naming it;
 - ``initialize()`` — compute the internal state and the outputs from the parameters;
-- ``step(t, h)`` — advance one communication step, reading ``self.values`` inputs and writing
-  outputs; it must not commit anything it cannot roll back if the outputs come out non-finite
-  (the base restores the state captured before the step);
+- ``step(t, h)`` — advance one communication step, reading ``self.values`` inputs (finite: the
+  base checks them first) and writing outputs;
 - ``internal_state() -> dict`` / ``set_internal_state(dict)`` — everything that is not a
   registered variable (integrator state, buffers, counters, RNG state);
 - optionally ``feedthrough()`` — recompute direct-feedthrough outputs from the current inputs.
 
 Port values live in ``self.values[port_name]`` (numpy arrays, ``list[str]`` for strings); the
-FMI getters/setters read and write those arrays in place.
+FMI getters/setters read and write those arrays in place (``fmi2GetReal`` / ``fmi2SetReal`` by
+value reference straight into the arrays: the hot path of a co-simulation).
+
+Tunable parameters (variability ``tunable``) are re-checked at the next ``doStep`` after they
+change; ``fixed`` ones cannot change after initialisation (FMI 2.0), so they are not compared.
 
 Status mapping. pythonfmu 0.7's C wrapper turns a Python exception into ``fmi2Fatal`` and
 ``do_step`` returning ``False`` into ``fmi2Discard``; no path gives ``fmi2Error``. Worse, its
@@ -27,9 +30,16 @@ without the exception). So under the wrapper the shells never raise on purpose:
   ``doStep`` returns ``fmi2Discard`` repeating the message (``exitInitializationMode`` itself can
   only return ``fmi2OK`` without an exception). Used in-process (no wrapper) it raises
   :class:`FmuParameterError` instead;
-- a NaN/inf input, a model that rejects the step, or a non-finite result: a ``logStatusError``
+- a NaN/inf input: checked before the step, so nothing has changed; a ``logStatusError``
   message naming the variable and the time, ``doStep`` returns ``fmi2Discard`` and the instance
   keeps its state from before the step (it stays usable);
+- a model that rejects the step (``ValueError`` / ``ArithmeticError``) or a step that leaves an
+  output non-finite: a ``logStatusError`` message naming the output (or the reason) and the
+  time, ``doStep`` returns ``fmi2Discard``, and the instance refuses further steps (each
+  ``doStep`` discards, repeating the message) until an FMU state saved earlier is restored
+  (``fmi2SetFMUstate``) or it is reset. There is no automatic rollback: FMI 2.0 does not ask for
+  one after ``fmi2Discard``, and capturing the whole state before every step (deep copies of the
+  IOIC's learning buffers) cost more than the step itself;
 - an unexpected exception (a bug) is logged under ``logStatusFatal`` and re-raised (``fmi2Fatal``)
   after taking one extra reference on the three objects the wrapper releases twice
   (:func:`_guarded`), which avoids the immediate crash but not all of the corruption.
@@ -145,8 +155,16 @@ class Shell(Fmi2Slave):
         # pythonfmu's C wrapper passes a "logger" argument; direct (in-process) use does not.
         self._under_wrapper = "logger" in kwargs
         self._setup_error: str | None = None
+        #: Real value reference -> (array, index): outputs and inputs, and settable ones.
+        self._real_get: dict[int, tuple[Any, int]] = {}
+        self._real_set: dict[int, tuple[Any, int]] = {}
+        self._has_feedthrough = any(p.depends_on for p in self.spec.by_causality("output"))
+        self._tunable = [p for p in self.spec.ports if p.variability == "tunable"]
         for port in self.spec.ports:
             self._register_port(port)
+        self._real_inputs = [
+            (p, self.values[p.name]) for p in self.spec.by_causality("input") if p.type == "Real"
+        ]
         try:
             self.setup()
         except Exception as exc:  # never raise from a constructor (see module docstring)
@@ -172,7 +190,12 @@ class Shell(Fmi2Slave):
             }
             if port.initial is not None:
                 kwargs["initial"] = Fmi2Initial[port.initial]
-            self.register_variable(_VAR_CLASS[port.type](name, **kwargs), nested=False)
+            var = _VAR_CLASS[port.type](name, **kwargs)
+            self.register_variable(var, nested=False)
+            if port.type == "Real":
+                self._real_get[var.value_reference] = (store, i)
+                if not is_output and port.variability != "constant":
+                    self._real_set[var.value_reference] = (store, i)
 
     def _make_getter(self, port: Port, store: Any, i: int, is_output: bool):
         if not is_output:
@@ -275,16 +298,18 @@ class Shell(Fmi2Slave):
         self.log_info(f"initialized with {params}", "logParameters")
         self._mode = "step"
         self._dirty = False
-        self._param_snapshot = self._parameters_copy()
+        self._tunable_snapshot = self._tunables_copy()
 
     def _parameters_copy(self) -> list:
         return [copy.copy(self.values[p.name]) for p in self.spec.by_causality("parameter")]
 
+    def _tunables_copy(self) -> list:
+        return [copy.copy(self.values[p.name]) for p in self._tunable]
+
     def _inputs_finite(self, t: float | None = None) -> bool:
         ok = True
-        for port in self.spec.by_causality("input"):
-            arr = self.values[port.name]
-            if port.type == "Real" and not np.all(np.isfinite(arr)):
+        for port, arr in self._real_inputs:
+            if not math.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
                 bad = [
                     n for n, v in zip(port.scalar_names(), arr, strict=True) if not math.isfinite(v)
                 ]
@@ -293,49 +318,56 @@ class Shell(Fmi2Slave):
                 ok = False
         return ok
 
+    def _tunables_ok(self, t: float) -> bool:
+        """Re-check tunable parameters that changed since the last step (restore them if bad)."""
+        changed = self._tunables_copy()
+        if all(np.array_equal(a, b) for a, b in zip(changed, self._tunable_snapshot, strict=True)):
+            return True
+        problems = self.check_parameters()
+        if problems:
+            for p in problems:
+                self.log_error(f"invalid tunable parameter at t = {t:.9g} s: {p}")
+            for port, old in zip(self._tunable, self._tunable_snapshot, strict=True):
+                self.values[port.name][:] = old
+            return False
+        self._tunable_snapshot = changed
+        return True
+
+    def _reject(self, msg: str) -> bool:
+        """Log ``msg``, refuse further steps until a state is restored or the FMU is reset."""
+        self.log_error(msg)
+        self._setup_error = msg
+        self._mode = "failed"
+        return False
+
     @_guarded
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._mode != "step":
             why = f": {self._setup_error}" if self._setup_error else ""
             self.log_error(
-                f"doStep at t = {current_time:.9g} s rejected, the instance is not initialised{why}"
+                f"doStep at t = {current_time:.9g} s rejected, the instance is not initialised"
+                f" or a step failed{why}"
             )
             return False
         if not self._inputs_finite(current_time):
             return False
-        changed = self._parameters_copy()
-        if any(
-            not np.array_equal(a, b) for a, b in zip(changed, self._param_snapshot, strict=True)
-        ):
-            problems = self.check_parameters()
-            if problems:
-                for p in problems:
-                    self.log_error(f"invalid tunable parameter at t = {current_time:.9g} s: {p}")
-                for port, old in zip(
-                    self.spec.by_causality("parameter"), self._param_snapshot, strict=True
-                ):
-                    self.values[port.name][:] = old
-                return False
-            self._param_snapshot = changed
-        before = self._get_fmu_state()
+        if self._tunable and not self._tunables_ok(current_time):
+            return False
         try:
             self.step(current_time, step_size)
         except (ValueError, ArithmeticError) as exc:  # the model rejected the step
-            self.log_error(
+            return self._reject(
                 f"step from t = {current_time:.9g} s (h = {step_size:.9g} s) rejected: {exc}; "
-                "state rolled back"
+                "restore an earlier FMU state or reset the instance"
             )
-            self._set_fmu_state(before)
-            return False
         for port in self.spec.by_causality("output"):
             arr = self.values[port.name]
-            if port.type == "Real" and not np.all(np.isfinite(arr)):
-                self.log_error(
+            if port.type == "Real" and not math.isfinite(arr.sum()):
+                return self._reject(
                     f"output {port.name} became non-finite in the step from t = "
-                    f"{current_time:.9g} s (h = {step_size:.9g} s); state rolled back"
+                    f"{current_time:.9g} s (h = {step_size:.9g} s); restore an earlier FMU "
+                    "state or reset the instance"
                 )
-                self._set_fmu_state(before)
-                return False
         self._step_index += 1
         self._dirty = False
         return True
@@ -347,7 +379,13 @@ class Shell(Fmi2Slave):
 
     @_guarded
     def get_real(self, vrs: list[int]) -> list[float]:
-        return super().get_real(vrs)
+        if self._dirty and (self._mode != "step" or self._has_feedthrough):
+            return super().get_real(vrs)  # the registered getters refresh first
+        loc = self._real_get
+        try:
+            return [store.item(i) for store, i in map(loc.__getitem__, vrs)]
+        except KeyError:
+            return super().get_real(vrs)  # raises the TypeError naming the variable
 
     @_guarded
     def get_integer(self, vrs: list[int]) -> list[int]:
@@ -363,7 +401,14 @@ class Shell(Fmi2Slave):
 
     @_guarded
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        super().set_real(vrs, values)
+        loc = self._real_set
+        try:
+            for vr, value in zip(vrs, values, strict=True):
+                store, i = loc[vr]
+                store[i] = value
+        except (KeyError, ValueError):
+            super().set_real(vrs, values)  # raises the TypeError naming the variable
+        self._dirty = True
 
     @_guarded
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
@@ -386,7 +431,8 @@ class Shell(Fmi2Slave):
             "internal": copy.deepcopy(self.internal_state()),
             "mode": self._mode,
             "step_index": self._step_index,
-            "param_snapshot": copy.deepcopy(getattr(self, "_param_snapshot", None)),
+            "tunable_snapshot": copy.deepcopy(getattr(self, "_tunable_snapshot", [])),
+            "setup_error": self._setup_error,
         }
 
     @_guarded
@@ -407,7 +453,8 @@ class Shell(Fmi2Slave):
         self.set_internal_state(copy.deepcopy(state["internal"]))
         self._mode = state["mode"]
         self._step_index = state["step_index"]
-        self._param_snapshot = copy.deepcopy(state["param_snapshot"])
+        self._tunable_snapshot = copy.deepcopy(state.get("tunable_snapshot", []))
+        self._setup_error = state.get("setup_error")
         self._dirty = False
 
     @staticmethod

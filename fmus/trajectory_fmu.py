@@ -14,15 +14,44 @@ the sliding variable (``TrajectoryController.get_state``).
 
 from __future__ import annotations
 
+from functools import partial
+
+import casadi as ca
 from pythonfmu.default_experiment import DefaultExperiment
 
 from fmus.component_shell import ComponentShell
+from fmus.functions import load_function
 from fmus.ports import PLANT_JOINTS, TRAJECTORY
 
 #: Packages of the project this FMU imports (bundled in its resources by the build).
 PACKAGES = ("plant", "controllers", "fmus")
-#: Not pre-built: controllers.trajectory builds its step function itself (see docs/fmus/README.md).
-FUNCTIONS: dict = {}
+#: IK substeps whose step function is shipped pre-built (the port default).
+SHIPPED_IK_SUBSTEPS = (2,)
+
+
+def trajectory_step(ik_substeps: int, n: int = PLANT_JOINTS) -> ca.Function:
+    """``controllers.trajectory.trajectory_step_function(n, ik_substeps)``."""
+    from controllers.trajectory import trajectory_step_function
+
+    return trajectory_step_function(n, ik_substeps)
+
+
+def ntsm(n: int = PLANT_JOINTS) -> ca.Function:
+    """``controllers.ntsm.ntsm_function(n)`` (the initial command at rest)."""
+    from controllers.ntsm import ntsm_function
+
+    return ntsm_function(n)
+
+
+def _step_name(ik_substeps: int) -> str:
+    return f"trajectory_step_{ik_substeps}"
+
+
+#: Functions shipped pre-built in the FMU's resources (file key -> builder).
+FUNCTIONS = {
+    **{_step_name(k): partial(trajectory_step, k) for k in SHIPPED_IK_SUBSTEPS},
+    "ntsm": ntsm,
+}
 
 
 class TrajectoryController(ComponentShell):
@@ -30,6 +59,19 @@ class TrajectoryController(ComponentShell):
 
     spec = TRAJECTORY
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
+
+    def setup(self) -> None:
+        self._ntsm_fn, self.loaded_how = load_function(self.resources, "ntsm", ntsm)
+        self._steps: dict[int, ca.Function] = {}
+
+    def _step_function(self, ik_substeps: int) -> ca.Function:
+        if ik_substeps not in self._steps:
+            fn, how = load_function(
+                self.resources, _step_name(ik_substeps), partial(trajectory_step, ik_substeps)
+            )
+            self._steps[ik_substeps] = fn
+            self.log_info(f"trajectory step ({ik_substeps} IK substeps) {how}", "logParameters")
+        return self._steps[ik_substeps]
 
     def make_component(self):
         from controllers.ik import IkParameters
@@ -52,7 +94,7 @@ class TrajectoryController(ComponentShell):
                 robot = perturbed_dynamics(robot, scale)
             except ValueError as exc:
                 raise ValueError(f"mass_scale = {scale!r}: {exc}") from None
-        ntsm = NtsmParameters(
+        params = NtsmParameters(
             PLANT_JOINTS,
             lambda1=v["lambda1"].copy(),
             lambda2=v["lambda2"].copy(),
@@ -72,4 +114,11 @@ class TrajectoryController(ComponentShell):
             q_rest=v["ik_q_rest"].copy(),
             substeps=int(v["ik_substeps"][0]),
         )
-        return Controller(robot, ntsm, ik, q0=v["q0"].copy())
+        return Controller(
+            robot,
+            params,
+            ik,
+            q0=v["q0"].copy(),
+            step_fn=self._step_function(ik.substeps),
+            ntsm_fn=self._ntsm_fn,
+        )

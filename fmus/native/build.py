@@ -145,9 +145,8 @@ def current_hash(model: NativeModel, fmu: Path, cc: str | None = None) -> str | 
 
 def up_to_date(model: NativeModel, fmu: Path) -> bool:
     """True when ``fmu`` exists and was built from the current sources."""
-    return fmu.is_file() and stored_hash(fmu) is not None and current_hash(model, fmu) == (
-        stored_hash(fmu)
-    )
+    stored = stored_hash(fmu) if fmu.is_file() else None
+    return stored is not None and current_hash(model, fmu) == stored
 
 
 def guid_of(digest: str) -> str:
@@ -233,9 +232,7 @@ def compile_library(sources: Path, c_files: dict[str, bool], out_so: Path, cache
     # the big generated files first, so that the two cores stay busy
     order = sorted(c_files, key=lambda f: -(sources / f).stat().st_size)
     with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        jobs = [
-            pool.submit(_compile, cc, sources / f, c_files[f], cache, digest) for f in order
-        ]
+        jobs = [pool.submit(_compile, cc, sources / f, c_files[f], cache, digest) for f in order]
         objects = [job.result() for job in jobs]
     out_so.parent.mkdir(parents=True, exist_ok=True)
     cmd = [cc, "-shared", "-Wl,-z,defs", "-o", str(out_so), *map(str, objects), "-lm"]
@@ -286,7 +283,9 @@ def build_model(
         compile_library(sources, c_files, so, cache or out / ".native_cache")
         part = fmu.with_suffix(f".fmu.{os.getpid()}.tmp")
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", model_description(model.spec, model.identifier, guid))
+            z.writestr(
+                "modelDescription.xml", model_description(model.spec, model.identifier, guid)
+            )
             z.write(so, f"binaries/{PLATFORM}/{so.name}")
             for f in sorted(sources.iterdir()):
                 z.write(f, f"sources/{f.name}")

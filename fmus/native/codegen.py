@@ -2,8 +2,8 @@
 
 - :func:`generate_function` writes one CasADi function as ``<name>.c`` / ``<name>.h``
   (``Function.generate`` through :class:`casadi.CodeGenerator`). A function is renamed (e.g.
-  ``plant_step`` -> ``plant_step_4``) by re-wrapping its SX graph, which keeps the very same
-  operations (checked bit for bit by the tests).
+  ``plant_step`` -> ``plant_step_4``) by re-wrapping its SX graph with common subexpressions
+  merged, which keeps the very same operations (checked bit for bit by the tests).
 - :func:`robots_source` embeds the robot catalog (``plant/robots``): each 6-joint robot with
   dynamics as its packed ``robot.dynamic_parameters()`` and joint limits, written with
   round-trip-exact literals.
@@ -25,13 +25,18 @@ from fmus.native.tables import c_double, c_string
 
 
 def renamed(fn: ca.Function, name: str) -> ca.Function:
-    """``fn`` under another name (same SX operations, same input/output names)."""
-    if fn.name() == name:
-        return fn
+    """``fn`` as ``name`` with common subexpressions merged (:func:`casadi.cse`): the same
+    operations on the same operands, each computed once (about a quarter fewer instructions for
+    the plant step; bit-identical results, checked by the tests). Outputs are made dense."""
     if not fn.is_a("SXFunction"):
         raise TypeError(f"{fn.name()}: only SX functions are generated, got {fn.class_name()}")
+    for i in range(fn.n_in()):
+        if not fn.sparsity_in(i).is_dense():
+            raise ValueError(f"{fn.name()}: input {fn.name_in(i)} is sparse; C needs dense")
     args = fn.sx_in()
-    return ca.Function(name, args, fn.call(args), fn.name_in(), fn.name_out())
+    # dense outputs: the C caller reads every element (a structural zero is written as 0)
+    outs = [ca.densify(ca.cse(out)) for out in fn.call(args)]
+    return ca.Function(name, args, outs, fn.name_in(), fn.name_out())
 
 
 def generate_function(fn: ca.Function, name: str, folder: Path) -> dict[str, int]:

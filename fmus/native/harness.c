@@ -8,7 +8,8 @@
  * callbacks (NULL instance, no crash), a doStep before initialisation (fmi2Error), and that an
  * FMU state taken half way, serialised, deserialised and restored replays the second half bit
  * for bit; fmi2Reset followed by a new run gives the same result again. Prints
- * "RESULT v1 v2 ..." (instance 1, %.17g) and exits 0 when every check passed, 1 otherwise.
+ * "RESULT v1 v2 ..." (instance 1, %.17g) and "US_PER_STEP x" (wall time of instance b's second
+ * half of doSteps, inputs set every step) and exits 0 when every check passed, 1 otherwise.
  * Build: gcc -I<fmi2 headers> harness.c -ldl (tests add -fsanitize=address,undefined).
  */
 #include <dlfcn.h>
@@ -16,6 +17,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "fmi2Functions.h"
 
@@ -178,8 +180,13 @@ int main(int argc, char **argv) {
     check(bytes != NULL && f.serialize(a, saved, bytes, size) == fmi2OK, "serialize");
     check(f.deserialize(a, bytes, size, &restored) == fmi2OK, "deserialize");
     check(f.deserialize(a, bytes, size / 2, &restored) == fmi2Error, "truncated state rejected");
-    check(steps(&f, a, &r, half, r.steps) == 0 && steps(&f, b, &r, half, r.steps) == 0,
-          "second half");
+    check(steps(&f, a, &r, half, r.steps) == 0, "second half (a)");
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    check(steps(&f, b, &r, half, r.steps) == 0, "second half (b)");
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    double us = ((double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec)) /
+                1e3 / (r.steps - half > 0 ? r.steps - half : 1);
 
     double ya[MAX_VARS], yb[MAX_VARS], yc[MAX_VARS], yd[MAX_VARS];
     check(f.get_real(a, r.out, r.n_out, ya) == fmi2OK, "get a");
@@ -206,7 +213,7 @@ int main(int argc, char **argv) {
 
     printf("RESULT");
     for (size_t i = 0; i < r.n_out; i++) printf(" %.17g", ya[i]);
-    printf("\n");
+    printf("\nUS_PER_STEP %.3f\n", us);
     if (failures) {
         fprintf(stderr, "%d checks failed\n", failures);
         return 1;

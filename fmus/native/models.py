@@ -11,6 +11,9 @@ hand-written C model file and the extra tables that C file needs.
   and :func:`controllers.ntsm.ntsm_function` for the initial command; the packed NTSM and IK
   parameter vectors and the ``mass_scale`` perturbation are laid out as the Python code does
   (:func:`fmus.native.codegen.pack_table`, :func:`~fmus.native.codegen.scaled_indices`).
+- ``HumanNative`` (model ``Human``): :func:`controllers.components.human_step_function` (4 and
+  1 substeps, as the plant) and the task trajectory of :class:`controllers.scenario.TaskTrajectory`
+  (``controllers.scenario._trajectory_function``).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from fmus.native.codegen import (
     scaled_indices,
 )
 from fmus.native.tables import c_double, c_string, slots
-from fmus.ports import PLANT_JOINTS, ROBOT_PLANT, TRAJECTORY, FmuSpec
+from fmus.ports import HUMAN, PLANT_JOINTS, ROBOT_PLANT, TRAJECTORY, FmuSpec
 
 #: Plant step variants compiled (substeps); any other value loops the 1-substep function.
 PLANT_SUBSTEPS = (1, 4)
@@ -240,6 +243,27 @@ def _trajectory_source() -> str:
     )
 
 
+#: Human RK4 variants compiled (substeps); any other value loops the 1-substep function.
+HUMAN_SUBSTEPS = (1, 4)
+
+
+def _human_functions() -> dict[str, ca.Function]:
+    from controllers.components import human_step_function
+    from controllers.scenario import _trajectory_function
+
+    fns = {f"human_step_{k}": human_step_function(k) for k in HUMAN_SUBSTEPS}
+    fns["task_trajectory"] = _trajectory_function()
+    return fns
+
+
+def _human_header() -> str:
+    return "\n".join([_FN_TYPEDEF, _variants_header("human_step", HUMAN_SUBSTEPS)])
+
+
+def _human_source() -> str:
+    return _variants("human_step", HUMAN_SUBSTEPS)
+
+
 MODELS: dict[str, NativeModel] = {
     "RobotPlant": NativeModel(
         spec=ROBOT_PLANT,
@@ -256,5 +280,13 @@ MODELS: dict[str, NativeModel] = {
         functions=_trajectory_functions,
         extra_header=_trajectory_header,
         extra_source=_trajectory_source,
+    ),
+    "Human": NativeModel(
+        spec=HUMAN,
+        identifier="HumanNative",
+        source="human.c",
+        functions=_human_functions,
+        extra_header=_human_header,
+        extra_source=_human_source,
     ),
 }
