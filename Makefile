@@ -20,8 +20,9 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)  ## create .venv and install robocosim with its dev extra (re-runs only when pyproject.toml changes)
 
-fmus: setup  ## build the FMUs into build/fmus/
+fmus: setup  ## build the FMUs (Python and native C) into build/fmus/
 	$(PY) -m fmus.build --out $(FMU_DIR)
+	$(PY) -m fmus.native.build --out $(FMU_DIR)
 
 test: setup fmus  ## run the test suite (builds the FMUs first)
 	$(PY) -m pytest -q

@@ -24,6 +24,7 @@ integrator that turns its ``u_e`` into the robot's Cartesian reference:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from functools import cache
 from typing import TYPE_CHECKING
@@ -31,6 +32,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from controllers.ioic_model import impedance_functions
 from plant.compiled import BufferedCall
 from plant.human import human_force_rate_function
 from plant.integrators import rk4_step_function
@@ -74,7 +76,12 @@ class Component:
     name = "component"
 
     def __init__(self, inputs: dict[str, int], outputs: dict[str, int]) -> None:
-        self.inputs = {k: np.zeros(m) for k, m in inputs.items()}
+        # the inputs are views of one flat array, so one sum checks them all (_check_inputs)
+        self._inputs_flat = np.zeros(sum(inputs.values()))
+        self.inputs, k = {}, 0
+        for port, m in inputs.items():
+            self.inputs[port] = self._inputs_flat[k : k + m]
+            k += m
         self.outputs = {k: np.zeros(m) for k, m in outputs.items()}
 
     def set_input(self, port: str, value) -> None:
@@ -91,6 +98,9 @@ class Component:
         target[:] = value
 
     def _check_inputs(self, t: float) -> None:
+        """ValueError naming the first input port with a NaN or infinite value."""
+        if math.isfinite(self._inputs_flat.sum()):  # NaN and inf propagate into the sum
+            return
         for port, value in self.inputs.items():
             if not np.all(np.isfinite(value)):
                 raise ValueError(f"{self.name}.{port} at t = {t} s is not finite: {value}")
@@ -237,6 +247,41 @@ def human_step_function(substeps: int = 4) -> ca.Function:
     return rk4_step_function(ode, substeps, name="human_step")
 
 
+class _BufferedTaskTrajectory:
+    """A :class:`controllers.scenario.TaskTrajectory` evaluated through ``Function.buffer``: the
+    same CasADi function with the same arguments as ``TaskTrajectory.__call__`` (so the same
+    numbers), without its per-call numpy/DM conversions (~40 µs)."""
+
+    def __init__(self, trajectory) -> None:
+        from controllers.scenario import _trajectory_function
+
+        self._call = BufferedCall(_trajectory_function())
+        a = self._call.args
+        a[1][:] = trajectory.center
+        a[2][0] = trajectory.amplitude
+        a[3][0] = 2 * np.pi / trajectory.period  # as TaskTrajectory.__call__
+        a[4][0] = trajectory.ramp
+        fn = self._call.fn
+        # outputs may be structurally sparse (x_d's first entry is constant): scatter them
+        self._rows = [np.array(fn.sparsity_out(i).row(), dtype=int) for i in range(fn.n_out())]
+        self._dense = [np.zeros(fn.size1_out(i)) for i in range(fn.n_out())]
+
+    def __call__(self, t: float) -> list[np.ndarray]:
+        self._call.args[0][0] = t
+        self._call()
+        for dense, rows, res in zip(self._dense, self._rows, self._call.res, strict=True):
+            dense[rows] = res
+        return self._dense
+
+
+def _fast_trajectory(trajectory: Callable[[float], tuple]) -> Callable[[float], tuple]:
+    from controllers.scenario import TaskTrajectory
+
+    if type(trajectory) is TaskTrajectory:
+        return _BufferedTaskTrajectory(trajectory)
+    return trajectory
+
+
 class HumanComponent(Component):
     """Human: ``K_h ḟ + K_f f = K_c (x_d - x)`` per axis (:mod:`plant.human`); input ``x[3]`` m;
     outputs ``f[3]`` N and the task trajectory ``x_d, v_d, a_d`` it follows.
@@ -268,11 +313,12 @@ class HumanComponent(Component):
             [np.broadcast_to(np.asarray(k, float), (3,)) for k in (K_h, K_f, K_c)]
         )
         self.trajectory = trajectory
+        self._evaluate = _fast_trajectory(trajectory)
         self.outputs["f"][:] = 0.0 if f0 is None else f0
         self._set_trajectory(t0)
 
     def _set_trajectory(self, t: float) -> None:
-        x_d, v_d, a_d = self.trajectory(t)
+        x_d, v_d, a_d = self._evaluate(t)
         self.outputs["x_d"][:] = x_d
         self.outputs["v_d"][:] = v_d
         self.outputs["a_d"][:] = a_d
@@ -319,6 +365,7 @@ class ImpedanceComponent(Component):
             raise ValueError(f"ioic: the HRI scenario needs 3 task axes, got {params.n_axes}")
         self.ioic = IoicController(params)
         self._gain_seen: np.ndarray | None = None
+        self._inverse = BufferedCall(impedance_functions()[2])  # ioic.impedance()'s function
         self.outputs["x_r"][:] = x0
         self._update_impedance()
 
@@ -328,9 +375,14 @@ class ImpedanceComponent(Component):
             self.outputs["phase"][0] = float(self.ioic.phase)
             return  # impedance unchanged (learning and converged phases): skip the conversion
         self._gain_seen = np.array(gain, dtype=float)
-        M_d, B_d, K_d = self.ioic.impedance()
-        self.outputs["M_d"][:], self.outputs["B_d"][:], self.outputs["K_d"][:] = M_d, B_d, K_d
-        self.outputs["phase"][0] = float(self.ioic.phase)
+        if not (np.all(np.isfinite(gain)) and np.all(gain[:, 2] > 0)):
+            self.ioic.impedance()  # raises the ValueError that says what is wrong
+        o, inv = self.outputs, self._inverse
+        for axis in range(3):  # = ioic.impedance() (impedance_from_gain), on buffers
+            inv.args[0][:] = gain[axis]
+            inv()
+            o["M_d"][axis], o["B_d"][axis], o["K_d"][axis] = inv.res[0]
+        o["phase"][0] = float(self.ioic.phase)
 
     def do_step(self, t: float, h: float) -> None:
         self._check_inputs(t)

@@ -4,12 +4,11 @@ For each model of :data:`fmus.native.models.MODELS` the build
 
 1. generates C: the model's CasADi functions (:mod:`fmus.native.codegen`), the embedded robot
    catalog, the variable tables from the port table and the model's layout tables;
-2. compiles the hand-written sources (``fmi2_wrapper.c``, the model file, the generated tables)
-   with ``-Wall -Wextra -Werror`` and the CasADi-generated files without ``-Werror`` (CasADi's
-   output is not ours to fix; it has unused-parameter warnings), all with ``-O2
-   -ffp-contract=off -fPIC -fvisibility=hidden`` (no FMA contraction, so the rounding matches
-   CasADi's virtual machine; only the FMI functions are exported), and links
-   ``binaries/linux64/<modelIdentifier>.so``;
+2. compiles every source with ``-Wall -Wextra -Werror`` (the CasADi-generated files with
+   ``-Wno-unused-parameter`` added: CasADi's functions ignore their ``iw``/``w``/``mem``
+   arguments, its only warning), all with ``-O2 -ffp-contract=off -fPIC -fvisibility=hidden
+   -std=c99`` (no FMA contraction, so the rounding matches CasADi's virtual machine; only the
+   FMI functions are exported), and links ``binaries/linux64/<modelIdentifier>.so``;
 3. zips ``<out>/<modelIdentifier>.fmu`` with ``modelDescription.xml``, the binary, every C source
    in ``sources/`` and ``sources/buildDescription.xml``.
 
@@ -45,7 +44,8 @@ ROOT = HERE.parent.parent
 COMMON_SOURCES = ("rcs_fmu.h", "fmi2_wrapper.c")
 BASE_FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden", "-std=c99")
 STRICT_FLAGS = ("-Wall", "-Wextra", "-Werror", "-D_POSIX_C_SOURCE=200809L")
-CASADI_FLAGS = ("-Wno-unused-parameter", "-DCASADI_SYMBOL_EXPORT=")
+#: CasADi's generated functions ignore some of their arguments (iw, w, mem): the only warning.
+CASADI_FLAGS = ("-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter", "-DCASADI_SYMBOL_EXPORT=")
 HASH_FILE = "extra/org.robocosim.native/build_hash.txt"
 PLATFORM = "linux64"
 

@@ -342,6 +342,8 @@ def test_native_equals_python_fmus(plant_fmu, ntsm_fmu, built_fmus):
             assert a.step(0.01 * k, 0.01) == "ok" and b.step(0.01 * k, 0.01) == "ok"
         a.free(), b.free()
         python.cleanup()
+        if spec is HUMAN:
+            native.cleanup()
 
 
 # ------------------------------------------------------------------------ numbers: human

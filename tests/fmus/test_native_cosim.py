@@ -1,5 +1,6 @@
-"""configs/hri_kr5.toml through the master (cosim) with the native plant and NTSM mixed in: the
-same results as with the Python FMUs only (plant native; plant, NTSM and human native), to 1e-12, at every communication point."""
+"""configs/hri_kr5.toml through the master (cosim) with native FMUs mixed in (the plant; the
+plant, NTSM and human): the same results as with the Python FMUs only, to 1e-12, at every
+communication point."""
 
 from __future__ import annotations
 

@@ -1,0 +1,169 @@
+/* Human (native): the model behind fmus/human_fmu.py (controllers.components.HumanComponent
+ * following controllers.scenario.TaskTrajectory), on CasADi-generated C.
+ *
+ * Ports: fmus/ports.py HUMAN (slot macros in model_tables.h). Per task axis
+ * K_h df/dt + K_f f = K_c (x_d - x) (plant.human), RK4 with `substeps` substeps
+ * (human_step_4, else `substeps` calls of human_step_1 with h / substeps). Over a step the
+ * human uses its own x_d(t) and the input x(t), both held. Outputs f [N] and the task trajectory
+ * x_d [m], v_d [m/s], a_d [m/s2] (task_trajectory at t + h; at the start time initially).
+ * The trajectory runs on the absolute time; omega = 2 pi / period. No state besides the outputs.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "model_data.h"
+#include "model_tables.h"
+
+#define NA 3
+#ifndef M_PI
+#define M_PI 3.14159265358979323846 /* the double nearest pi, as numpy.pi */
+#endif
+
+/* w: f next, trajectory (x_d, v_d, a_d), human_step arguments, then CasADi work */
+#define W_F 0
+#define W_TRAJ (W_F + NA)
+#define W_U (W_TRAJ + 3 * NA)
+#define W_P (W_U + 2 * NA)
+#define W_FS (W_P + 3 * NA)
+#define W_CASADI (W_FS + NA)
+#define MAX2(a, b) ((a) > (b) ? (a) : (b))
+#define CASADI_W MAX2(MAX2(human_step_1_SZ_W, human_step_4_SZ_W), task_trajectory_SZ_W)
+#define CASADI_ARG MAX2(human_step_1_SZ_ARG, task_trajectory_SZ_ARG)
+#define CASADI_RES MAX2(human_step_1_SZ_RES, task_trajectory_SZ_RES)
+#define N_WORK (W_CASADI + CASADI_W)
+
+#if RCS_N_x != NA || RCS_N_f != NA || RCS_N_K_h != NA
+#error "Human ports are not 3 task axes"
+#endif
+
+static int check_parameters(rcs_instance *c) {
+    int bad = 0;
+    const double *r = c->reals;
+    for (int i = 0; i < NA; i++) {
+        double kh = r[RCS_R_K_h + i], kf = r[RCS_R_K_f + i], kc = r[RCS_R_K_c + i];
+        if (!isfinite(kh) || !(kh > 0)) {
+            rcs_log_error(c, "K_h[%d] = %g, expected a finite number > 0", i + 1, kh);
+            bad++;
+        }
+        if (!isfinite(kf) || !(kf > 0)) {
+            rcs_log_error(c, "K_f[%d] = %g, expected a finite number > 0", i + 1, kf);
+            bad++;
+        }
+        if (!isfinite(kc) || !(kc >= 0)) {
+            rcs_log_error(c, "K_c[%d] = %g, expected a finite number >= 0", i + 1, kc);
+            bad++;
+        }
+    }
+    bad += rcs_check_finite(c, "f0", RCS_R_f0, NA, "at initialization");
+    bad += rcs_check_finite(c, "center", RCS_R_center, 3, "at initialization");
+    if (!isfinite(r[RCS_R_amplitude])) {
+        rcs_log_error(c, "amplitude = %g, expected a finite number", r[RCS_R_amplitude]);
+        bad++;
+    }
+    if (!(r[RCS_R_period] > 0) || !isfinite(r[RCS_R_period])) {
+        rcs_log_error(c, "period = %g, expected a finite number > 0 s", r[RCS_R_period]);
+        bad++;
+    }
+    if (!(r[RCS_R_ramp] > 0) || !isfinite(r[RCS_R_ramp])) {
+        rcs_log_error(c, "ramp = %g, expected a finite number > 0 s", r[RCS_R_ramp]);
+        bad++;
+    }
+    if (c->integers[RCS_I_substeps] < 1) {
+        rcs_log_error(c, "substeps = %d, expected an integer >= 1", c->integers[RCS_I_substeps]);
+        bad++;
+    }
+    return bad;
+}
+
+/* x_d, v_d, a_d at time t into w + W_TRAJ. */
+static void trajectory(rcs_instance *c, double t) {
+    const double *r = c->reals;
+    double omega = 2 * M_PI / r[RCS_R_period];
+    const double *arg[CASADI_ARG];
+    double *res[CASADI_RES];
+    arg[0] = &t;
+    arg[1] = r + RCS_R_center;
+    arg[2] = r + RCS_R_amplitude;
+    arg[3] = &omega;
+    arg[4] = r + RCS_R_ramp;
+    res[0] = c->w + W_TRAJ;
+    res[1] = c->w + W_TRAJ + NA;
+    res[2] = c->w + W_TRAJ + 2 * NA;
+    task_trajectory(arg, res, NULL, c->w + W_CASADI, 0);
+}
+
+static void commit_trajectory(rcs_instance *c) {
+    memcpy(c->reals + RCS_R_x_d, c->w + W_TRAJ, NA * sizeof(double));
+    memcpy(c->reals + RCS_R_v_d, c->w + W_TRAJ + NA, NA * sizeof(double));
+    memcpy(c->reals + RCS_R_a_d, c->w + W_TRAJ + 2 * NA, NA * sizeof(double));
+}
+
+static int human_initialize(rcs_instance *c) {
+    if (check_parameters(c) != 0) {
+        return 1;
+    }
+    memcpy(c->reals + RCS_R_f, c->reals + RCS_R_f0, NA * sizeof(double));
+    trajectory(c, c->time); /* the start time of the experiment */
+    commit_trajectory(c);
+    return 0;
+}
+
+static rcs_casadi_fn step_variant(int substeps) {
+    for (int i = 0; i < RCS_N_HUMAN_STEP_VARIANTS; i++) {
+        if (rcs_human_step_variants[i] == substeps) {
+            return rcs_human_step_fns[i];
+        }
+    }
+    return NULL;
+}
+
+static int human_do_step(rcs_instance *c, double t, double h) {
+    char when[64];
+    snprintf(when, sizeof when, "at t = %.9g s", t);
+    if (rcs_check_finite(c, "x", RCS_R_x, NA, when)) {
+        return 1;
+    }
+    double *w = c->w, *r = c->reals;
+    memcpy(w + W_U, r + RCS_R_x_d, NA * sizeof(double)); /* u = [x_d(t); x(t)] */
+    memcpy(w + W_U + NA, r + RCS_R_x, NA * sizeof(double));
+    memcpy(w + W_P, r + RCS_R_K_h, NA * sizeof(double)); /* p = [K_h; K_f; K_c] */
+    memcpy(w + W_P + NA, r + RCS_R_K_f, NA * sizeof(double));
+    memcpy(w + W_P + 2 * NA, r + RCS_R_K_c, NA * sizeof(double));
+    memcpy(w + W_FS, r + RCS_R_f, NA * sizeof(double));
+    int substeps = c->integers[RCS_I_substeps];
+    rcs_casadi_fn direct = step_variant(substeps);
+    int calls = direct != NULL ? 1 : substeps;
+    rcs_casadi_fn fn = direct != NULL ? direct : step_variant(1);
+    double dt = direct != NULL ? h : h / substeps;
+    const double *arg[CASADI_ARG];
+    double *res[CASADI_RES];
+    arg[1] = w + W_U;
+    arg[2] = w + W_P;
+    arg[3] = &dt;
+    for (int k = 0; k < calls; k++) {
+        arg[0] = w + W_FS;
+        res[0] = w + W_F;
+        fn(arg, res, NULL, w + W_CASADI, 0);
+        if (k + 1 < calls) {
+            memcpy(w + W_FS, w + W_F, NA * sizeof(double));
+        }
+    }
+    trajectory(c, t + h);
+    for (int i = 0; i < 4 * NA; i++) {
+        if (!isfinite(w[W_F + i])) {
+            rcs_log_error(c, "output %d of 12 (f, x_d, v_d, a_d) is not finite after the step "
+                          "from t = %.9g s (h = %.9g s)", i + 1, t, h);
+            return 1;
+        }
+    }
+    memcpy(r + RCS_R_f, w + W_F, NA * sizeof(double));
+    commit_trajectory(c);
+    return 0;
+}
+
+const rcs_model rcs_this_model = {
+    RCS_MODEL_NAME, RCS_MODEL_IDENTIFIER, RCS_GUID, RCS_N_VARS, rcs_vars,
+    RCS_N_REAL, RCS_N_INTEGER, RCS_N_STRING, rcs_real_start, rcs_integer_start, rcs_string_start,
+    0, N_WORK, human_initialize, human_do_step,
+};
