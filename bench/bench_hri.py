@@ -8,12 +8,16 @@ functions of ``plant.compiled``) and the co-simulation of the five Python FMUs t
 master (``cosim.master.run``, fmpy). Each measurement runs in a fresh Python process, so each pays
 its own imports; the figures are
 
-- ``setup``: building the components (monolithic) / instantiating and initialising the FMUs,
-  imports included (co-simulation);
+- ``setup``: importing ``controllers.monolithic`` and building the components (monolithic) /
+  instantiating and initialising the FMUs (co-simulation); imports included on both sides (the
+  same python-control import, ~1 s, is in both);
 - ``loop``: the stepping loop alone;
 - ``total`` = setup + loop, and the real-time factors ``simulated / loop`` and
   ``simulated / total`` (the latter is what ``robocosim run`` prints);
-- the ratio co-simulation / monolithic of the loop and total wall times.
+- the ratio co-simulation / monolithic of the loop and total wall times;
+- ``cosim*``: the co-simulation again with python-control imported before the clock starts
+  (``controllers.lqr`` imports it at module level, ~1 s, and every FMU but RobotPlant pulls it
+  in through ``controllers.scenario`` -> ``controllers.ioic``): what the setup costs without it.
 
 Needs the FMUs built (``python -m fmus.build --out build/fmus``) and, for compiled functions, the
 per-user cache of ``plant.compiled`` (filled by that build).
@@ -22,6 +26,7 @@ per-user cache of ``plant.compiled`` (filled by that build).
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import subprocess
 import sys
@@ -42,11 +47,14 @@ def monolithic(step: float, stop: float) -> dict:
     t_import = time.perf_counter() - t0
     r = run_monolithic(default_scenario(step, stop), "jacobi", stop)
     m = r["meta"]
-    return {"setup": m["setup_time"], "loop": m["wall_time"], "imports": t_import}
+    return {"setup": t_import + m["setup_time"], "loop": m["wall_time"], "imports": t_import}
 
 
-def cosim(step: float, stop: float, fmus: Path) -> dict:
+def cosim(step: float, stop: float, fmus: Path, preimport: bool = False) -> dict:
     import tomllib
+
+    if preimport:
+        import control  # noqa: F401
 
     from cosim.config import config_from_dict
     from cosim.master import run
@@ -76,17 +84,34 @@ def cosim(step: float, stop: float, fmus: Path) -> dict:
     result = run(system, observers=[timer])
     if not result.ok:
         raise SystemExit(f"co-simulation failed: {result.error}")
-    return {"setup": timer.t_first - timer.t_start, "loop": timer.t_end - timer.t_first}
+    figures = {"setup": timer.t_first - timer.t_start, "loop": timer.t_end - timer.t_first}
+    # Free the run (FMU instances, fmpy slaves, callbacks) now, not in the interpreter's
+    # shutdown: left to it, 2 to 10 of 10 runs here aborted at exit ("corrupted double-linked
+    # list", after the figures were out); with this, none did.
+    del result, system, cfg, problems
+    gc.collect()
+    return figures
 
 
 def measure(kind: str, step: float, stop: float, fmus: Path) -> dict:
     """Run one measurement in a fresh process (``--one KIND``); returns its figures."""
     cmd = [sys.executable, __file__, "--one", kind, "--step", repr(step), "--stop", repr(stop)]
+    if kind == "cosim*":
+        cmd[3] = "cosim"
+        cmd.append("--preimport")
     proc = subprocess.run([*cmd, "--fmus", str(fmus)], capture_output=True, text=True, cwd=ROOT)
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
-    if proc.returncode != 0 or not lines:
+    if not lines:
         raise SystemExit(f"{kind} at {step} s failed:\n{proc.stdout}\n{proc.stderr[-3000:]}")
-    return json.loads(lines[-1][len("RESULT ") :])
+    figures = json.loads(lines[-1][len("RESULT ") :])
+    if proc.returncode != 0:  # the run finished (figures printed), the process exit did not
+        tail = proc.stderr.strip().splitlines()[-1:] or [""]
+        print(
+            f"  note: {kind} {step:g} s: the process ended with {proc.returncode} after the "
+            f"run: {tail[0]}"
+        )
+        figures["exit"] = proc.returncode
+    return figures
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -95,13 +120,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stop", type=float, default=12.0, help="simulated time [s]")
     parser.add_argument("--repeat", type=int, default=1, help="runs of each; the best is shown")
     parser.add_argument("--one", choices=("monolithic", "cosim"), help=argparse.SUPPRESS)
+    parser.add_argument("--preimport", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--step", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.one:
         figures = (
             monolithic(args.step, args.stop)
             if args.one == "monolithic"
-            else cosim(args.step, args.stop, args.fmus)
+            else cosim(args.step, args.stop, args.fmus, args.preimport)
         )
         print("RESULT", json.dumps(figures))
         return 0
@@ -121,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     print(header + f"{'RTF loop':>9} {'RTF total':>10}")
     for step in (0.01, 0.001):
         res = {}
-        for kind in ("monolithic", "cosim"):
+        for kind in ("monolithic", "cosim", "cosim*"):
             runs = [measure(kind, step, args.stop, args.fmus) for _ in range(args.repeat)]
             best = min(runs, key=lambda r: r["setup"] + r["loop"])
             best["total"] = best["setup"] + best["loop"]
@@ -131,11 +157,13 @@ def main(argv: list[str] | None = None) -> int:
                 f"{best['total']:8.3f} {args.stop / best['loop']:9.2f} "
                 f"{args.stop / best['total']:10.2f}"
             )
-        m, c = res["monolithic"], res["cosim"]
-        print(
-            f"{step * 1e3:4g}ms ratio cosim/monolithic: loop {c['loop'] / m['loop']:.2f}, "
-            f"total {c['total'] / m['total']:.2f}"
-        )
+        m = res["monolithic"]
+        for kind in ("cosim", "cosim*"):
+            c = res[kind]
+            print(
+                f"{step * 1e3:4g}ms ratio {kind}/monolithic: loop {c['loop'] / m['loop']:.2f}, "
+                f"total {c['total'] / m['total']:.2f}"
+            )
     return 0
 
 

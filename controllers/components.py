@@ -53,6 +53,7 @@ __all__ = [
     "PlantComponent",
     "human_step_function",
     "plant_output_function",
+    "task_trajectory_function",
 ]
 
 
@@ -70,19 +71,25 @@ def check_function(fn: ca.Function, inputs: list[int], outputs: list[int], what:
         )
 
 
+def _flat_ports(sizes: dict[str, int]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    flat = np.zeros(sum(sizes.values()))
+    ports, k = {}, 0
+    for port, m in sizes.items():
+        ports[port] = flat[k : k + m]
+        k += m
+    return flat, ports
+
+
 class Component:
     """Common plumbing: named input/output arrays, input checking, state of the ports."""
 
     name = "component"
 
     def __init__(self, inputs: dict[str, int], outputs: dict[str, int]) -> None:
-        # the inputs are views of one flat array, so one sum checks them all (_check_inputs)
-        self._inputs_flat = np.zeros(sum(inputs.values()))
-        self.inputs, k = {}, 0
-        for port, m in inputs.items():
-            self.inputs[port] = self._inputs_flat[k : k + m]
-            k += m
-        self.outputs = {k: np.zeros(m) for k, m in outputs.items()}
+        # the inputs (and the outputs) are views of one flat array, in the order given: one sum
+        # checks all inputs (_check_inputs), one copy moves them (FMU shells)
+        self._inputs_flat, self.inputs = _flat_ports(inputs)
+        self._outputs_flat, self.outputs = _flat_ports(outputs)
 
     def set_input(self, port: str, value) -> None:
         """Write the input ``port`` (ValueError naming the component, port and expected size)."""
@@ -198,22 +205,17 @@ class PlantComponent(Component):
         self._update_outputs()
 
     def _update_outputs(self) -> None:
-        n = self.robot.n
+        n2 = self.state.size
         self._out.args[0][:] = self.state
         self._out()
-        self.outputs["q"][:] = self.state[:n]
-        self.outputs["qd"][:] = self.state[n:]
-        self.outputs["x"][:] = self._out.res[0]
-        self.outputs["v"][:] = self._out.res[1]
+        self._outputs_flat[:n2] = self.state  # q, qd
+        self._outputs_flat[n2:] = self._out.res_flat  # x, v
 
     def do_step(self, t: float, h: float) -> None:
         self._check_inputs(t)
-        n = self.robot.n
         b = self._step
         b.args[0][:] = self.state
-        b.args[1][:n] = self.inputs["tau"]
-        b.args[1][n : n + 6] = self.inputs["f_ext"]
-        b.args[1][n + 6 :] = self.inputs["tau_d"]
+        b.args[1][:] = self._inputs_flat  # u = [tau; f_ext; tau_d], the inputs' order
         b.args[3][0] = h
         b()
         if not np.all(np.isfinite(b.res[0])):
@@ -252,10 +254,8 @@ class _BufferedTaskTrajectory:
     same CasADi function with the same arguments as ``TaskTrajectory.__call__`` (so the same
     numbers), without its per-call numpy/DM conversions (~40 µs)."""
 
-    def __init__(self, trajectory) -> None:
-        from controllers.scenario import _trajectory_function
-
-        self._call = BufferedCall(_trajectory_function())
+    def __init__(self, trajectory, fn: ca.Function) -> None:
+        self._call = BufferedCall(fn)
         a = self._call.args
         a[1][:] = trajectory.center
         a[2][0] = trajectory.amplitude
@@ -274,12 +274,25 @@ class _BufferedTaskTrajectory:
         return self._dense
 
 
-def _fast_trajectory(trajectory: Callable[[float], tuple]) -> Callable[[float], tuple]:
+def task_trajectory_function() -> ca.Function:
+    """The CasADi function a :class:`controllers.scenario.TaskTrajectory` evaluates,
+    ``task_trajectory(t, c, A, omega, T_ramp) -> (x_d, v_d, a_d)``."""
+    from controllers.scenario import task_function
+
+    return task_function()
+
+
+def _fast_trajectory(
+    trajectory: Callable[[float], tuple], fn: ca.Function | None
+) -> Callable[[float], tuple]:
     from controllers.scenario import TaskTrajectory
 
-    if type(trajectory) is TaskTrajectory:
-        return _BufferedTaskTrajectory(trajectory)
-    return trajectory
+    if type(trajectory) is not TaskTrajectory:
+        return trajectory
+    if fn is None:
+        fn = task_trajectory_function()
+    check_function(fn, [1, 3, 1, 1, 1], [3, 2, 2], "task trajectory")
+    return _BufferedTaskTrajectory(trajectory, fn)
 
 
 class HumanComponent(Component):
@@ -288,7 +301,10 @@ class HumanComponent(Component):
 
     ``trajectory(t) -> (x_d, v_d, a_d)`` (arrays of 3). Over a step the human uses its own
     ``x_d(t_k)`` and the input ``x(t_k)``, both held (as a Human FMU with ``x_d`` as a held input).
-    ``step_fn``: an optional pre-built version of ``human_step_function(substeps)``.
+    ``step_fn``: an optional pre-built version of ``human_step_function(substeps)``. A
+    :class:`controllers.scenario.TaskTrajectory` is evaluated on buffers through its own CasADi
+    function (:func:`task_trajectory_function`, or ``trajectory_fn``, a pre-built version of it):
+    the same numbers as calling it, without the conversions.
     """
 
     name = "human"
@@ -303,6 +319,7 @@ class HumanComponent(Component):
         t0: float = 0.0,
         substeps: int = 4,
         step_fn: ca.Function | None = None,
+        trajectory_fn: ca.Function | None = None,
     ) -> None:
         super().__init__({"x": 3}, {"f": 3, "x_d": 3, "v_d": 3, "a_d": 3})
         if step_fn is None:
@@ -313,7 +330,7 @@ class HumanComponent(Component):
             [np.broadcast_to(np.asarray(k, float), (3,)) for k in (K_h, K_f, K_c)]
         )
         self.trajectory = trajectory
-        self._evaluate = _fast_trajectory(trajectory)
+        self._evaluate = _fast_trajectory(trajectory, trajectory_fn)
         self.outputs["f"][:] = 0.0 if f0 is None else f0
         self._set_trajectory(t0)
 
@@ -387,7 +404,10 @@ class ImpedanceComponent(Component):
     def do_step(self, t: float, h: float) -> None:
         self._check_inputs(t)
         i = self.inputs
-        X = np.stack([i["x_d"] - i["x"], i["v_d"] - i["v"], i["f"]], axis=1)
+        X = np.empty((3, 3))
+        np.subtract(i["x_d"], i["x"], out=X[:, 0])
+        np.subtract(i["v_d"], i["v"], out=X[:, 1])
+        X[:, 2] = i["f"]
         u_e = self.ioic.step(t, X)
         o = self.outputs
         a_r = i["a_d"] - u_e

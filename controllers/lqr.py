@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 import scipy.linalg
 
@@ -131,6 +130,8 @@ def lqr_reference(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     check_weights(Q, R)
     check_stabilisable(A, B)
     check_detectable(A, Q)
+    import control  # here, not at module level: importing it costs ~1 s, FMUs need it rarely
+
     K, P, eigs = control.lqr(A, B, Q, R)
     P2, eigs2, K2 = control.care(A, B, Q, R)
     K, P, K2, P2 = (np.asarray(M, dtype=float) for M in (K, P, K2, P2))

@@ -39,6 +39,7 @@ from controllers.components import (
     PlantComponent,
     human_step_function,
     plant_output_function,
+    task_trajectory_function,
 )
 from controllers.ntsm import ntsm_function
 from controllers.scenario import Scenario
@@ -72,13 +73,15 @@ CONNECTIONS = (
 
 def scenario_functions(scenario: Scenario, compiled: bool = True) -> dict[str, object]:
     """The CasADi functions the components of ``scenario`` evaluate, by constructor argument
-    (``plant_step``, ``plant_output``, ``human_step``, ``ntsm_step``, ``ntsm``); compiled
+    (``plant_step``, ``plant_output``, ``human_step``, ``task_trajectory``, ``ntsm_step``,
+    ``ntsm``); compiled
     (:func:`plant.compiled.compiled_all`, missing ones compiled in parallel) if ``compiled``."""
     n = scenario.plant_robot.n
     fns = {
         "plant_step": plant_step_function(n, scenario.plant_substeps),
         "plant_output": plant_output_function(n),
         "human_step": human_step_function(scenario.human_substeps),
+        "task_trajectory": task_trajectory_function(),
         "ntsm_step": trajectory_step_function(n, scenario.ik.substeps),
         "ntsm": ntsm_function(n),
     }
@@ -101,7 +104,13 @@ def build_components(scenario: Scenario, compiled: bool = True) -> dict[str, Com
     )
     K_h, K_f, K_c = sc.human_constants
     human = HumanComponent(
-        K_h, K_f, K_c, sc.trajectory, substeps=sc.human_substeps, step_fn=fns["human_step"]
+        K_h,
+        K_f,
+        K_c,
+        sc.trajectory,
+        substeps=sc.human_substeps,
+        step_fn=fns["human_step"],
+        trajectory_fn=fns["task_trajectory"],
     )
     ioic = ImpedanceComponent(sc.ioic, x0=plant.outputs["x"])
     ntsm = TrajectoryController(

@@ -49,7 +49,7 @@ Q0_DEFAULT = (0.0, -1.0, 1.0, 0.0, 1.0, 0.0)
 
 
 @cache
-def _trajectory_function() -> ca.Function:
+def task_function() -> ca.Function:
     """``task(t, c(3), A, omega, T_ramp) -> (x_d, v_d, a_d)``; derivatives by CasADi."""
     t, c = ca.SX.sym("t"), ca.SX.sym("c", 3)
     A, omega, T_ramp = ca.SX.sym("A"), ca.SX.sym("omega"), ca.SX.sym("T_ramp")
@@ -87,7 +87,7 @@ class TaskTrajectory:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(x_d [m], v_d [m/s], a_d [m/s²])`` at time ``t`` [s]."""
-        out = _trajectory_function()(
+        out = task_function()(
             t, self.center, self.amplitude, 2 * np.pi / self.period, self.ramp
         )
         return tuple(np.asarray(o).ravel() for o in out)

@@ -100,10 +100,8 @@ class TrajectoryController(Component):
             raise ValueError(
                 f"ntsm: NTSM parameters are for {ntsm.n} joints, robot {robot.name!r} has {n}"
             )
-        super().__init__(
-            {"q": n, "qd": n, "x_r": 3, "v_r": 3, "a_r": 3, "f_ext": 6},
-            {"tau": n, "q_r": n, "e": n},
-        )
+        sizes = {"q": n, "qd": n, "x_r": 3, "v_r": 3, "a_r": 3, "f_ext": 6}
+        super().__init__({k: sizes[k] for k in self._ORDER}, {"tau": n, "q_r": n, "e": n})
         self.robot = robot
         self.ntsm_params = ntsm
         self.ik_params = ik or IkParameters()
@@ -151,14 +149,11 @@ class TrajectoryController(Component):
     def do_step(self, t: float, h: float) -> None:
         self._check_inputs(t)
         c = self._call
-        for i, port in enumerate(self._ORDER):
-            c.args[i][:] = self.inputs[port]
+        c.args_flat[: self._inputs_flat.size] = self._inputs_flat  # arguments 0-5: _ORDER
         c.args[6][:] = self.q_ik
         c.args[10][0] = h
         c()
-        self.outputs["tau"][:] = c.res[0]
-        self.outputs["q_r"][:] = c.res[1]
-        self.outputs["e"][:] = c.res[2]
+        self._outputs_flat[:] = c.res_flat[: self._outputs_flat.size]  # tau, q_r, e
         self.s = c.res[3].copy()
         self.q_ik = c.res[4].copy()
 

@@ -229,6 +229,7 @@ def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bo
     digest = source_hash(info)
     if not force and fmu.is_file() and stored_hash(fmu) == digest:
         return fmu, False
+    precompile([info])  # missing libraries compiled in parallel (staging copies them)
     with tempfile.TemporaryDirectory(prefix=f"rcs_{info.name}_") as tmp:
         stage = Path(tmp) / "stage"
         project = _stage(info, stage)

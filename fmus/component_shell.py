@@ -17,6 +17,38 @@ import numpy as np
 from fmus.shell import Shell
 
 
+def _copy_plan(dst: dict[str, Any], src: dict[str, Any]) -> list[tuple[Any, Any]]:
+    """``(destination view, source view)`` pairs copying every port of ``src`` that ``dst``
+    has (the component's ports), adjacent ports of both sides merged into one pair."""
+    names = [n for n in src if n in dst]
+    if not names:
+        return []
+
+    def base(a):
+        return a if a.base is None else a.base
+
+    def offset(a):
+        start = a.__array_interface__["data"][0] - base(a).__array_interface__["data"][0]
+        return start // a.itemsize
+
+    runs: list[list] = []  # [dst base, dst offset, src base, src offset, length]
+    for n in names:
+        d, s = dst[n], src[n]
+        run = [base(d), offset(d), base(s), offset(s), d.size]
+        if runs:
+            last = runs[-1]
+            if (
+                last[0] is run[0]
+                and last[2] is run[2]
+                and last[1] + last[4] == run[1]
+                and last[3] + last[4] == run[3]
+            ):
+                last[4] += run[4]
+                continue
+        runs.append(run)
+    return [(db[do : do + m], sb[so : so + m]) for db, do, sb, so, m in runs]
+
+
 class ComponentShell(Shell):
     """Base of the shells that wrap a ``controllers`` component 1:1 (same port names)."""
 
@@ -41,19 +73,25 @@ class ComponentShell(Shell):
         return []
 
     def initialize(self) -> None:
-        self.component = self._candidate
+        self._use(self._candidate)
         self._built_with = self._parameters_copy()
         self._copy_outputs()
 
+    def _use(self, component: Any) -> None:
+        """Make ``component`` the one stepped; plan the port copies (merged into one slice copy
+        per contiguous run: one copy each way when the port orders agree)."""
+        self.component = component
+        self._copy_in = _copy_plan(component.inputs, self.values)
+        self._copy_out = _copy_plan(self.values, component.outputs)
+
     def _copy_outputs(self) -> None:
-        for name, arr in self.component.outputs.items():
-            self.values[name][:] = arr
+        for dst, src in self._copy_out:
+            dst[:] = src
 
     def step(self, t: float, h: float) -> None:
-        c = self.component
-        for name, arr in c.inputs.items():
-            arr[:] = self.values[name]
-        c.do_step(t, h)
+        for dst, src in self._copy_in:
+            dst[:] = src
+        self.component.do_step(t, h)
         self._copy_outputs()
 
     def internal_state(self) -> dict[str, Any]:
@@ -71,6 +109,6 @@ class ComponentShell(Shell):
             or built is None
             or any(not np.array_equal(a, b) for a, b in zip(params, built, strict=True))
         ):
-            self.component = self.make_component()
+            self._use(self.make_component())
             self._built_with = params
         self.component.set_state(state)

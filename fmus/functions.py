@@ -95,5 +95,5 @@ def load_function(
             fn = fallback()
             _CACHE[name] = _compiled.compiled(fn, build=False)
         fn = _CACHE[name]
-        return fn, "cache" if fn.is_a("external") else "built"
+        return fn, "cache" if fn.class_name() == "External" else "built"
     raise FileNotFoundError(f"pre-built CasADi function {key!r} not found; tried {tried}")

@@ -38,8 +38,18 @@ def _step_name(substeps: int) -> str:
     return f"human_step_{substeps}"
 
 
+def task_trajectory() -> ca.Function:
+    """``controllers.components.task_trajectory_function()`` (the task trajectory x_d(t))."""
+    from controllers.components import task_trajectory_function
+
+    return task_trajectory_function()
+
+
 #: Functions shipped pre-built in the FMU's resources (file key -> builder).
-FUNCTIONS = {_step_name(k): partial(human_step, k) for k in SHIPPED_SUBSTEPS}
+FUNCTIONS = {
+    **{_step_name(k): partial(human_step, k) for k in SHIPPED_SUBSTEPS},
+    "task_trajectory": task_trajectory,
+}
 
 
 class Human(ComponentShell):
@@ -51,6 +61,7 @@ class Human(ComponentShell):
     def setup(self) -> None:
         self._t0 = 0.0
         self._steps: dict[int, ca.Function] = {}
+        self._trajectory_fn, _ = load_function(self.resources, "task_trajectory", task_trajectory)
 
     def _step_function(self, substeps: int) -> ca.Function:
         if substeps not in self._steps:
@@ -97,4 +108,5 @@ class Human(ComponentShell):
             t0=self._t0,
             substeps=int(v["substeps"][0]),
             step_fn=self._step_function(int(v["substeps"][0])),
+            trajectory_fn=self._trajectory_fn,
         )

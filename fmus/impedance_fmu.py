@@ -70,3 +70,9 @@ class ImpedanceController(ComponentShell):
             iterations_per_step=integer("iterations_per_step"),
         )
         return ImpedanceComponent(params, v["x0"].copy())
+
+    def step(self, t: float, h: float) -> None:
+        super().step(t, h)
+        messages = self.component.ioic.messages
+        while messages:  # e.g. learning failed on an axis and K0 is kept
+            self.log_warning(messages.pop(0))

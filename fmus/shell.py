@@ -123,14 +123,7 @@ def _guarded(method):
         try:
             return method(self, *args, **kwargs)
         except Exception as exc:
-            if not isinstance(exc, FmuParameterError):
-                self.log(
-                    f"{self.instance_name}: {method.__name__} failed: {exc!r}",
-                    Fmi2Status.fatal,
-                    "logStatusFatal",
-                )
-            if self._under_wrapper:
-                _wrapper_incref(type(self), self, self.log_queue)
+            self._guard_failure(method.__name__, exc)
             raise
 
     return guarded
@@ -160,10 +153,27 @@ class Shell(Fmi2Slave):
         self._real_set: dict[int, tuple[Any, int]] = {}
         self._has_feedthrough = any(p.depends_on for p in self.spec.by_causality("output"))
         self._tunable = [p for p in self.spec.ports if p.variability == "tunable"]
+        # Real inputs and Real outputs each live in one flat array (the port arrays are views):
+        # one sum checks them all for NaN/inf, and fmi2Get/SetReal of a list of value
+        # references is one numpy gather/scatter (index arrays cached per list).
+        self._flat: dict[str, np.ndarray] = {}
+        self._offset: dict[str, int] = {}
+        for causality in ("input", "output"):
+            ports = [p for p in self.spec.by_causality(causality) if p.type == "Real"]
+            self._flat[causality] = np.zeros(sum(p.length for p in ports))
+            k = 0
+            for p in ports:
+                self._offset[p.name] = k
+                k += p.length
+        self._flat_vr: dict[str, dict[int, int]] = {"input": {}, "output": {}}
+        self._index_cache: dict[str, dict[tuple, np.ndarray | None]] = {"input": {}, "output": {}}
         for port in self.spec.ports:
             self._register_port(port)
         self._real_inputs = [
             (p, self.values[p.name]) for p in self.spec.by_causality("input") if p.type == "Real"
+        ]
+        self._real_outputs = [
+            (p, self.values[p.name]) for p in self.spec.by_causality("output") if p.type == "Real"
         ]
         try:
             self.setup()
@@ -178,6 +188,11 @@ class Shell(Fmi2Slave):
         else:
             starts = [0 if v is None else v for v in port.start_values()]
             store = np.array(starts, dtype=_DTYPE[port.type])
+            if port.name in self._offset:  # a view of the flat input or output array
+                k = self._offset[port.name]
+                flat = self._flat[port.causality][k : k + store.size]
+                flat[:] = store
+                store = flat
         self.values[port.name] = store
         is_output = port.causality == "output"
         for i, name in enumerate(port.scalar_names()):
@@ -196,6 +211,8 @@ class Shell(Fmi2Slave):
                 self._real_get[var.value_reference] = (store, i)
                 if not is_output and port.variability != "constant":
                     self._real_set[var.value_reference] = (store, i)
+                if port.name in self._offset:
+                    self._flat_vr[port.causality][var.value_reference] = self._offset[port.name] + i
 
     def _make_getter(self, port: Port, store: Any, i: int, is_output: bool):
         if not is_output:
@@ -261,9 +278,23 @@ class Shell(Fmi2Slave):
         (fmpy's proxy calls ``vsnprintf`` on it), so a literal ``%`` is escaped as ``%%``."""
         super().log(msg.replace("%", "%%"), status, category)
 
+    def _guard_failure(self, name: str, exc: Exception) -> None:
+        """What :func:`_guarded` does with an exception before re-raising it: log it (fatal),
+        compensate the wrapper's double release."""
+        if not isinstance(exc, FmuParameterError):
+            self.log(
+                f"{self.instance_name}: {name} failed: {exc!r}", Fmi2Status.fatal, "logStatusFatal"
+            )
+        if self._under_wrapper:
+            _wrapper_incref(type(self), self, self.log_queue)
+
     def log_error(self, msg: str) -> None:
         """Log ``msg`` under ``logStatusError`` with the instance name."""
         self.log(f"{self.instance_name}: {msg}", Fmi2Status.error, "logStatusError")
+
+    def log_warning(self, msg: str) -> None:
+        """Log ``msg`` under ``logStatusWarning`` with the instance name (fmi2Warning)."""
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.warning, "logStatusWarning")
 
     def log_info(self, msg: str, category: str = "logAll") -> None:
         """Log an informational message under ``category``."""
@@ -307,9 +338,11 @@ class Shell(Fmi2Slave):
         return [copy.copy(self.values[p.name]) for p in self._tunable]
 
     def _inputs_finite(self, t: float | None = None) -> bool:
+        if math.isfinite(self._flat["input"].sum()):  # NaN and inf propagate into the sum
+            return True
         ok = True
         for port, arr in self._real_inputs:
-            if not math.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
+            if not np.all(np.isfinite(arr)):
                 bad = [
                     n for n, v in zip(port.scalar_names(), arr, strict=True) if not math.isfinite(v)
                 ]
@@ -360,9 +393,12 @@ class Shell(Fmi2Slave):
                 f"step from t = {current_time:.9g} s (h = {step_size:.9g} s) rejected: {exc}; "
                 "restore an earlier FMU state or reset the instance"
             )
-        for port in self.spec.by_causality("output"):
-            arr = self.values[port.name]
-            if port.type == "Real" and not math.isfinite(arr.sum()):
+        if math.isfinite(self._flat["output"].sum()):
+            self._step_index += 1
+            self._dirty = False
+            return True
+        for port, arr in self._real_outputs:
+            if not np.all(np.isfinite(arr)):
                 return self._reject(
                     f"output {port.name} became non-finite in the step from t = "
                     f"{current_time:.9g} s (h = {step_size:.9g} s); restore an earlier FMU "
@@ -377,15 +413,38 @@ class Shell(Fmi2Slave):
     def terminate(self) -> None:
         self._mode = "terminated"
 
-    @_guarded
-    def get_real(self, vrs: list[int]) -> list[float]:
-        if self._dirty and (self._mode != "step" or self._has_feedthrough):
-            return super().get_real(vrs)  # the registered getters refresh first
-        loc = self._real_get
+    def _flat_index(self, vrs: list[int], causality: str) -> np.ndarray | None:
+        """Indices of ``vrs`` in the flat ``causality`` array, or None if one is not there."""
+        cache = self._index_cache[causality]
+        key = tuple(vrs)
         try:
-            return [store.item(i) for store, i in map(loc.__getitem__, vrs)]
+            return cache[key]
         except KeyError:
-            return super().get_real(vrs)  # raises the TypeError naming the variable
+            pass
+        where = self._flat_vr[causality]
+        idx = (
+            np.array([where[vr] for vr in vrs], dtype=np.intp)
+            if all(vr in where for vr in vrs)
+            else None
+        )
+        if len(cache) < 256:
+            cache[key] = idx
+        return idx
+
+    def get_real(self, vrs: list[int]) -> list[float]:  # guarded inline (the hot path)
+        try:
+            if not (self._dirty and (self._mode != "step" or self._has_feedthrough)):
+                idx = self._flat_index(vrs, "output")
+                if idx is not None:
+                    return self._flat["output"].take(idx).tolist()
+                loc = self._real_get
+                if all(vr in loc for vr in vrs):
+                    return [store.item(i) for store, i in map(loc.__getitem__, vrs)]
+            # the registered getters refresh first; raises the TypeError naming a variable
+            return super().get_real(vrs)
+        except Exception as exc:
+            self._guard_failure("get_real", exc)
+            raise
 
     @_guarded
     def get_integer(self, vrs: list[int]) -> list[int]:
@@ -399,16 +458,23 @@ class Shell(Fmi2Slave):
     def get_string(self, vrs: list[int]) -> list[str]:
         return super().get_string(vrs)
 
-    @_guarded
-    def set_real(self, vrs: list[int], values: list[float]) -> None:
-        loc = self._real_set
+    def set_real(self, vrs: list[int], values: list[float]) -> None:  # guarded inline
         try:
-            for vr, value in zip(vrs, values, strict=True):
-                store, i = loc[vr]
-                store[i] = value
-        except (KeyError, ValueError):
-            super().set_real(vrs, values)  # raises the TypeError naming the variable
-        self._dirty = True
+            idx = self._flat_index(vrs, "input")
+            if idx is not None and len(values) == idx.size:
+                self._flat["input"][idx] = values
+            else:
+                loc = self._real_set
+                if all(vr in loc for vr in vrs) and len(values) == len(vrs):
+                    for vr, value in zip(vrs, values, strict=True):
+                        store, i = loc[vr]
+                        store[i] = value
+                else:
+                    super().set_real(vrs, values)  # raises the TypeError naming the variable
+            self._dirty = True
+        except Exception as exc:
+            self._guard_failure("set_real", exc)
+            raise
 
     @_guarded
     def set_integer(self, vrs: list[int], values: list[int]) -> None:

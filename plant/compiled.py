@@ -60,7 +60,12 @@ def cache_dir() -> Path:
     env = os.environ.get("ROBOCOSIM_CACHE")
     if env:
         return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    base = os.environ.get("XDG_CACHE_HOME")
+    if not base:
+        try:
+            base = Path.home() / ".cache"
+        except RuntimeError:  # no home directory: a per-user folder in the temporary directory
+            base = Path(tempfile.gettempdir()) / f"robocosim-{os.getuid()}"
     return Path(base) / "robocosim" / "casadi"
 
 
@@ -179,18 +184,25 @@ def cached_library(fn: ca.Function) -> Path:
 class BufferedCall:
     """Evaluate a CasADi function on preallocated numpy buffers (``Function.buffer``).
 
-    Fill ``args[i]`` in place, call, read ``res[i]`` (flat float64 arrays of the dense sizes,
-    reused between calls). About 0.3 µs of overhead per call. The buffer, its trigger and the
-    arrays live as long as this object (a trigger outliving its arrays would crash).
+    Fill ``args[i]`` in place, call, read ``res[i]`` (float64 arrays of the nonzero counts,
+    reused between calls). ``args`` are consecutive views of one array ``args_flat`` and ``res``
+    of ``res_flat`` (so consecutive arguments fill in one copy). About 0.3 µs of overhead per
+    call. The buffer, its trigger and the arrays live as long as this object (a trigger
+    outliving its arrays would crash).
     """
 
     def __init__(self, fn: ca.Function) -> None:
         import numpy as np
 
+        def views(sizes: list[int]) -> tuple[np.ndarray, list[np.ndarray]]:
+            flat = np.zeros(sum(sizes))
+            offsets = np.cumsum([0, *sizes])
+            return flat, [flat[a:b] for a, b in zip(offsets[:-1], offsets[1:], strict=True)]
+
         self.fn = fn
         self._buf, self._eval = fn.buffer()
-        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
-        self.res = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        self.args_flat, self.args = views([fn.nnz_in(i) for i in range(fn.n_in())])
+        self.res_flat, self.res = views([fn.nnz_out(i) for i in range(fn.n_out())])
         for i, a in enumerate(self.args):
             self._buf.set_arg(i, memoryview(a))
         for i, r in enumerate(self.res):

@@ -13,7 +13,7 @@ hand-written C model file and the extra tables that C file needs.
   (:func:`fmus.native.codegen.pack_table`, :func:`~fmus.native.codegen.scaled_indices`).
 - ``HumanNative`` (model ``Human``): :func:`controllers.components.human_step_function` (4 and
   1 substeps, as the plant) and the task trajectory of :class:`controllers.scenario.TaskTrajectory`
-  (``controllers.scenario._trajectory_function``).
+  (``controllers.scenario.task_function``).
 """
 
 from __future__ import annotations
@@ -249,10 +249,10 @@ HUMAN_SUBSTEPS = (1, 4)
 
 def _human_functions() -> dict[str, ca.Function]:
     from controllers.components import human_step_function
-    from controllers.scenario import _trajectory_function
+    from controllers.scenario import task_function
 
     fns = {f"human_step_{k}": human_step_function(k) for k in HUMAN_SUBSTEPS}
-    fns["task_trajectory"] = _trajectory_function()
+    fns["task_trajectory"] = task_function()
     return fns
 
 

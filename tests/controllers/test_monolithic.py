@@ -78,6 +78,18 @@ def test_state_save_restore_is_bit_identical(algorithm, k_save, k_end, phase):
     assert np.array_equal(first, second)
 
 
+def test_compiled_and_interpreted_functions_give_the_same_numbers():
+    """plant.compiled libraries against CasADi's virtual machine over the whole coupled loop
+    (plant, human, trajectory, IK + NTSM), to the last bit."""
+    sc = default_scenario(step=0.01)
+    fast = run_monolithic(sc, "jacobi", stop_time=0.3)
+    slow = run_monolithic(sc, "jacobi", stop_time=0.3, compiled=False)
+    assert fast["meta"]["compiled"] and not slow["meta"]["compiled"]
+    for key, value in slow.items():
+        if key != "meta":
+            assert np.array_equal(fast[key], value), key
+
+
 def test_bad_arguments_are_reported():
     sc = default_scenario(step=0.01)
     with pytest.raises(ValueError, match="algorithm"):
