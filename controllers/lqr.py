@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 _PSD_TOL = 1e-10  # relative tolerance on eigenvalues for PSD / PD checks
 _STAB_TOL = 1e-9  # eigenvalues with real part above -_STAB_TOL count as not stable
@@ -149,6 +148,8 @@ def lyapunov_cost(A, B, Q, R, K) -> np.ndarray:
     A, B, Q, R = _as_matrices(A, B, Q, R)
     K = np.atleast_2d(np.asarray(K, dtype=float))
     Ak = A - B @ K
+    import scipy.linalg  # lazily, like control: FMU instantiation should not pay for it
+
     P = scipy.linalg.solve_continuous_lyapunov(Ak.T, -(Q + K.T @ R @ K))
     return 0.5 * (P + P.T)
 
