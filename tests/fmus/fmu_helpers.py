@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import shutil
+import subprocess
+import sys
 import tempfile
+import textwrap
 from ctypes import byref
 from pathlib import Path
 
@@ -127,3 +131,49 @@ class Instance:
         with contextlib.suppress(FMICallException):
             self.slave.terminate()
         self.slave.freeInstance()
+
+
+_LIBCOSIM = textwrap.dedent(
+    """
+    import json, sys
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    fmu, inputs, outputs, steps, h_ns = json.loads(sys.argv[1])
+    ex = CosimExecution.from_step_size(step_size=h_ns)
+    idx = ex.add_local_slave(local_slave=CosimLocalSlave(fmu_path=fmu, instance_name="i"))
+    vr = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(observer=obs)
+    for name, value in inputs.items():
+        ex.real_initial_value(idx, vr[name], value)
+    assert ex.step(steps)
+    print("RESULT", json.dumps(obs.last_real_values(idx, [vr[n] for n in outputs])))
+    """
+)
+
+
+def run_libcosim(
+    fmu,
+    inputs: dict,
+    outputs: list[str],
+    steps: int,
+    h: float,
+    cwd,
+    env: dict[str, str] | None = None,
+) -> list[float]:
+    """Step ``fmu`` ``steps`` times by ``h`` [s] in libcosim (libcosimpy's C++ engine) in a
+    subprocess, with ``inputs`` as initial values; return the last values of ``outputs``."""
+    arg = json.dumps([str(fmu), inputs, outputs, steps, round(h * 1e9)])
+    proc = subprocess.run(
+        [sys.executable, "-c", _LIBCOSIM, arg],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
+    assert result, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return json.loads(result[-1][len("RESULT ") :])

@@ -5,15 +5,11 @@ its own double times and step sizes), and the Human's must match the closed form
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
-import textwrap
 
 import pytest
 
-from tests.fmus.fmu_helpers import Extracted
+from tests.fmus.fmu_helpers import Extracted, run_libcosim
 
 pytest.importorskip("libcosimpy")
 
@@ -35,43 +31,13 @@ CASES = {
     ),
 }
 
-_LIBCOSIM = textwrap.dedent(
-    """
-    import json, sys
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-    fmu, inputs, outputs, steps, h_ns = json.loads(sys.argv[1])
-    ex = CosimExecution.from_step_size(step_size=h_ns)
-    idx = ex.add_local_slave(local_slave=CosimLocalSlave(fmu_path=fmu, instance_name="i"))
-    vr = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
-    obs = CosimObserver.create_last_value()
-    ex.add_observer(observer=obs)
-    for name, value in inputs.items():
-        ex.real_initial_value(idx, vr[name], value)
-    assert ex.step(steps)
-    print("RESULT", json.dumps(obs.last_real_values(idx, [vr[n] for n in outputs])))
-    """
-)
-
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_libcosim_agrees_with_fmpy(built_fmus, name, tmp_path):
     if name not in built_fmus:
         pytest.skip(f"{name} not built")
     inputs, outputs = CASES[name]
-    arg = json.dumps([str(built_fmus[name]), inputs, outputs, STEPS, round(H * 1e9)])
-    proc = subprocess.run(
-        [sys.executable, "-c", _LIBCOSIM, arg],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    result = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
-    assert result, proc.stdout[-3000:] + proc.stderr[-3000:]
-    via_libcosim = json.loads(result[-1][len("RESULT ") :])
+    via_libcosim = run_libcosim(built_fmus[name], inputs, outputs, STEPS, H, tmp_path)
 
     ex = Extracted(built_fmus[name])
     inst = ex.instance()

@@ -5,12 +5,9 @@ engine (libcosim + FMI Library) in a subprocess with no libpython preloaded into
 from __future__ import annotations
 
 import concurrent.futures
-import json
 import os
 import shutil
 import subprocess
-import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +16,7 @@ from fmpy.model_description import read_build_description
 
 from fmus.native import build
 from fmus.native.models import MODELS
-from tests.fmus.fmu_helpers import Extracted
+from tests.fmus.fmu_helpers import Extracted, run_libcosim
 from tests.fmus.test_native import _ntsm_inputs, _plant_inputs, native_fmus
 
 pytestmark = pytest.mark.fmu
@@ -146,43 +143,12 @@ def test_harness_runs_clean_under_address_and_undefined_sanitizers(name, tmp_pat
     ex.cleanup()
 
 
-_LIBCOSIM = textwrap.dedent(
-    """
-    import json, sys
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-    fmu, inputs, outputs, steps, h_ns = json.loads(sys.argv[1])
-    ex = CosimExecution.from_step_size(step_size=h_ns)
-    idx = ex.add_local_slave(local_slave=CosimLocalSlave(fmu_path=fmu, instance_name="i"))
-    vr = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
-    obs = CosimObserver.create_last_value()
-    ex.add_observer(observer=obs)
-    for name, value in inputs.items():
-        ex.real_initial_value(idx, vr[name], value)
-    assert ex.step(steps)
-    print("RESULT", json.dumps(obs.last_real_values(idx, [vr[n] for n in outputs])))
-    """
-)
-
-
 @pytest.mark.parametrize("name", list(MODELS))
 def test_libcosim_loads_and_steps_the_native_fmu(name, tmp_path):
     pytest.importorskip("libcosimpy")
     ex = Extracted(native_fmus()[name])
     outs, inputs = _case(name, ex)
-    arg = json.dumps([str(native_fmus()[name]), inputs, outs, STEPS, round(H * 1e9)])
-    proc = subprocess.run(
-        [sys.executable, "-c", _LIBCOSIM, arg],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env=_clean_env(),
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")][-1]
-    got = json.loads(line[len("RESULT ") :])
+    got = run_libcosim(native_fmus()[name], inputs, outs, STEPS, H, tmp_path, env=_clean_env())
     # libcosim keeps time in integer nanoseconds and hands the FMU its own doubles
     assert np.max(np.abs(np.subtract(got, _fmpy_reference(ex, outs, inputs)))) <= 1e-12
     ex.cleanup()
