@@ -32,18 +32,21 @@ import time as _time
 import numpy as np
 
 from controllers.components import (
-    Component,
-    DisturbanceComponent,
-    HumanComponent,
     ImpedanceComponent,
-    PlantComponent,
-    human_step_function,
-    plant_output_function,
+    buffered_trajectory,
     task_trajectory_function,
 )
 from controllers.ntsm import ntsm_function
 from controllers.scenario import Scenario
 from controllers.trajectory import TrajectoryController, trajectory_step_function
+from plant.blocks import (
+    DisturbanceComponent,
+    HumanComponent,
+    PlantComponent,
+    SampleHoldBlock,
+    human_step_function,
+    plant_output_function,
+)
 from plant.compiled import compiled_all
 from plant.plant_model import plant_step_function
 
@@ -90,7 +93,7 @@ def scenario_functions(scenario: Scenario, compiled: bool = True) -> dict[str, o
     return fns
 
 
-def build_components(scenario: Scenario, compiled: bool = True) -> dict[str, Component]:
+def build_components(scenario: Scenario, compiled: bool = True) -> dict[str, SampleHoldBlock]:
     """The five step-wise components of ``scenario``, in their initial state (evaluating
     compiled functions if ``compiled``, see the module docstring)."""
     sc = scenario
@@ -107,10 +110,9 @@ def build_components(scenario: Scenario, compiled: bool = True) -> dict[str, Com
         K_h,
         K_f,
         K_c,
-        sc.trajectory,
+        buffered_trajectory(sc.trajectory, fns["task_trajectory"]),
         substeps=sc.human_substeps,
         step_fn=fns["human_step"],
-        trajectory_fn=fns["task_trajectory"],
     )
     ioic = ImpedanceComponent(sc.ioic, x0=plant.outputs["x"])
     ntsm = TrajectoryController(
@@ -125,7 +127,7 @@ def build_components(scenario: Scenario, compiled: bool = True) -> dict[str, Com
     return {"disturbance": disturbance, "human": human, "ioic": ioic, "ntsm": ntsm, "plant": plant}
 
 
-def wiring(components: dict[str, Component]) -> dict[str, list]:
+def wiring(components: dict[str, SampleHoldBlock]) -> dict[str, list]:
     """Per destination component, the (source array, destination array view) pairs."""
     wires: dict[str, list] = {name: [] for name in components}
     for src, out, dst, inp, sl in CONNECTIONS:
@@ -134,7 +136,7 @@ def wiring(components: dict[str, Component]) -> dict[str, list]:
 
 
 def macro_step(
-    ordered: list[Component], wires: dict[str, list], t: float, h: float, jacobi: bool
+    ordered: list[SampleHoldBlock], wires: dict[str, list], t: float, h: float, jacobi: bool
 ) -> None:
     """One communication step from ``t`` to ``t + h`` (inputs set here, then ``do_step``)."""
     if jacobi:

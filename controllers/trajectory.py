@@ -1,9 +1,11 @@
 """TrajectoryController: DLS inverse kinematics (:mod:`controllers.ik`) + NTSM law.
 
-The step-wise inner loop of the HRI scenario (component ``ntsm`` in ``docs/architecture.md``).
-Inputs ``q[n]`` rad, ``qd[n]`` rad/s, ``x_r[3]`` m, ``v_r[3]`` m/s, ``a_r[3]`` m/s², ``f_ext[6]``
-(world wrench at the tool: N, N·m); outputs ``tau[n]`` N·m, ``q_r[n]`` rad, ``e[n]`` rad
-(``e = q - q_r``). Internal state: the IK joint reference ``q_ik`` [rad].
+The step-wise inner loop of the HRI scenario (component ``ntsm`` in ``docs/architecture.md``), a
+block of :mod:`plant.blocks`' contract. Inputs :data:`controllers.signals.TRAJECTORY_INPUTS`
+(``q[n]`` rad, ``qd[n]`` rad/s, ``x_r[3]`` m, ``v_r[3]`` m/s, ``a_r[3]`` m/s², ``f_ext[6]`` the
+world wrench at the tool: N, N·m); outputs :data:`controllers.signals.TRAJECTORY_OUTPUTS`
+(``tau[n]`` N·m, ``q_r[n]`` rad, ``e[n]`` rad with ``e = q - q_r``). Internal state: the IK joint
+reference ``q_ik`` [rad].
 
 ``do_step(t, h)`` (sample and hold): from the inputs sampled at ``t`` and ``q_r = q_ik(t)``, the
 IK gives ``q̇_r, q̈_r`` and the NTSM law the command ``tau``; the IK state is integrated to
@@ -12,38 +14,168 @@ held over the step and published at its end). Initial outputs, from parameters o
 command at rest in the initial posture ``q0`` (``tau = G₀(q0)``), ``q_r = q0``, ``e = 0``.
 
 The whole step is one CasADi function (:func:`trajectory_step_function`), so it can be
-code-generated to C as it is.
+code-generated to C as it is. Its NTSM gains travel as one packed vector laid out by
+:data:`NTSM_LAYOUT` (the gain inputs of :func:`controllers.ntsm.ntsm_function`, in order):
+:func:`pack_ntsm` fills it, :func:`unpack_ntsm` slices it by name, and the native FMU's packing
+table is read from the same layout.
+
+Examples
+--------
+>>> from controllers.ntsm import NtsmParameters
+>>> from controllers.trajectory import NTSM_LAYOUT, ntsm_slices, pack_ntsm
+>>> [name for name, _ in NTSM_LAYOUT]
+['lambda1', 'lambda2', 'ratio', 'mu', 'eta', 'beta', 'delta', 'sat']
+>>> ntsm_slices(2)["eta"]
+slice(6, 8, None)
+>>> pack_ntsm(NtsmParameters(2, lambda1=5.0, eta=(2.0, 3.0))).tolist()
+[5.0, 5.0, 1.0, 1.0, 0.6, 0.01, 2.0, 3.0, 10.0, 10.0, 0.1, 0.1, 1.0]
 """
 
 from __future__ import annotations
 
 from functools import cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from controllers.components import BufferedCall, Component, check_function
 from controllers.ik import IkParameters, ik_expressions, n_ik_parameters
-from controllers.ntsm import NtsmParameters, ntsm_function
+from controllers.ntsm import NTSM_INPUTS, NtsmParameters, ntsm_function
+from controllers.signals import TRAJECTORY_INPUTS, TRAJECTORY_OUTPUTS
+from plant.blocks import SampleHoldBlock, check_function
+from plant.compiled import BufferedCall
 from plant.robot import Robot, n_dynamic_parameters, n_kinematic_parameters
+from plant.signals import JOINTS
+
+__all__ = [
+    "NTSM_LAYOUT",
+    "TrajectoryController",
+    "n_ntsm_parameters",
+    "ntsm_slices",
+    "pack_ntsm",
+    "trajectory_step_function",
+    "unpack_ntsm",
+]
+
+_SCALAR_GAINS = ("ratio", "mu", "sat")
+#: The packed NTSM gain vector: ``(name, size)`` per gain input of
+#: :func:`controllers.ntsm.ntsm_function` (its names, its order), ``size`` 1 or
+#: :data:`plant.signals.JOINTS`. ``sat`` is the switching code
+#: (:data:`controllers.ntsm.SWITCHING`).
+NTSM_LAYOUT: tuple[tuple[str, int | str], ...] = tuple(
+    (name, 1 if name in _SCALAR_GAINS else JOINTS)
+    for name in NTSM_INPUTS[NTSM_INPUTS.index("lambda1") :]
+)
+
+
+def ntsm_slices(n: int) -> dict[str, slice]:
+    """Where each gain sits in the packed NTSM vector for ``n`` joints.
+
+    Parameters
+    ----------
+    n : int
+        Joint count.
+
+    Returns
+    -------
+    slices : dict of str to slice
+        Gain name (:data:`NTSM_LAYOUT`) -> its slice of the packed vector, in order.
+    """
+    out, k = {}, 0
+    for name, size in NTSM_LAYOUT:
+        m = n if size == JOINTS else size
+        out[name] = slice(k, k + m)
+        k += m
+    return out
 
 
 def n_ntsm_parameters(n: int) -> int:
-    """Length of the packed NTSM gains ``[λ₁(n), λ₂(n), b/a, μ, η(n), β(n), δ(n), sat]``."""
-    return 5 * n + 3
+    """Length of the packed NTSM gains ``[λ₁(n), λ₂(n), b/a, μ, η(n), β(n), δ(n), sat]``.
+
+    Parameters
+    ----------
+    n : int
+        Joint count.
+
+    Returns
+    -------
+    length : int
+        ``5 n + 3`` (:data:`NTSM_LAYOUT`).
+    """
+    return list(ntsm_slices(n).values())[-1].stop
 
 
 def pack_ntsm(params: NtsmParameters) -> np.ndarray:
-    """Packed NTSM gains (see :func:`n_ntsm_parameters`)."""
-    return np.concatenate([np.atleast_1d(np.asarray(a, dtype=float)) for a in params.arguments()])
+    """The packed NTSM gains, laid out by :data:`NTSM_LAYOUT`.
+
+    Parameters
+    ----------
+    params : controllers.ntsm.NtsmParameters
+        The gains; :meth:`~controllers.ntsm.NtsmParameters.arguments` gives them in the order
+        of ``ntsm_function``'s gain inputs, which the layout names.
+
+    Returns
+    -------
+    packed : numpy.ndarray
+        ``n_ntsm_parameters(params.n)`` floats.
+
+    Raises
+    ------
+    ValueError
+        When a gain does not have the size the layout gives it.
+    """
+    gains = dict(zip((name for name, _ in NTSM_LAYOUT), params.arguments(), strict=True))
+    packed = np.empty(n_ntsm_parameters(params.n))
+    for name, sl in ntsm_slices(params.n).items():
+        value = np.atleast_1d(np.asarray(gains[name], dtype=float))
+        if value.size != sl.stop - sl.start:
+            raise ValueError(
+                f"NTSM gain {name}: {value.size} values, the layout has {sl.stop - sl.start}"
+            )
+        packed[sl] = value
+    return packed
+
+
+def unpack_ntsm(p_ntsm: Any, n: int) -> dict[str, Any]:
+    """The gains of a packed NTSM vector by name (the inverse of :func:`pack_ntsm`).
+
+    Parameters
+    ----------
+    p_ntsm : casadi.SX or numpy.ndarray
+        The packed vector (symbolic inside :func:`trajectory_step_function`).
+    n : int
+        Joint count.
+
+    Returns
+    -------
+    gains : dict
+        Gain name (:data:`NTSM_LAYOUT`) -> its slice of ``p_ntsm``, as keyword arguments of
+        :func:`controllers.ntsm.ntsm_function`.
+    """
+    return {name: p_ntsm[sl] for name, sl in ntsm_slices(n).items()}
 
 
 @cache
 def trajectory_step_function(n: int, ik_substeps: int = 2) -> ca.Function:
-    """``trajectory_step(q, qd, x_r, v_r, a_r, f_ext, q_ik, p_dyn, p_ntsm, p_ik, h)
-    -> (tau, q_r, e, s, q_ik_next)``; ``p_dyn`` the controller's own robot (its kinematic part is
-    the IK model), ``p_ntsm`` packed by :func:`pack_ntsm`, ``p_ik`` by
-    :meth:`controllers.ik.IkParameters.packed`."""
+    """One step of the trajectory controller (IK + NTSM) as one CasADi function.
+
+    Parameters
+    ----------
+    n : int
+        Joint count.
+    ik_substeps : int, optional
+        RK4 substeps of the IK state per step (default 2).
+
+    Returns
+    -------
+    trajectory_step : casadi.Function
+        ``trajectory_step(q, qd, x_r, v_r, a_r, f_ext, q_ik, p_dyn, p_ntsm, p_ik, h) -> (tau,
+        q_r, e, s, q_ik_next)``; ``p_dyn`` the controller's own robot (its kinematic part is the
+        IK model), ``p_ntsm`` packed by :func:`pack_ntsm`, ``p_ik`` by
+        :meth:`controllers.ik.IkParameters.packed`; the first six inputs are
+        :data:`controllers.signals.TRAJECTORY_INPUTS`, the first three outputs
+        :data:`~controllers.signals.TRAJECTORY_OUTPUTS`.
+    """
     sym = ca.SX.sym
     q, qd, q_ik = sym("q", n), sym("qd", n), sym("q_ik", n)
     x_r, v_r, a_r = sym("x_r", 3), sym("v_r", 3), sym("a_r", 3)
@@ -54,44 +186,56 @@ def trajectory_step_function(n: int, ik_substeps: int = 2) -> ca.Function:
     h = sym("h")
     p_kin = p_dyn[: n_kinematic_parameters(n)]
     q_r, qd_r, qdd_r, q_next = ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n, ik_substeps)
-    gains = [
-        p_ntsm[0:n],
-        p_ntsm[n : 2 * n],
-        p_ntsm[2 * n],
-        p_ntsm[2 * n + 1],
-        p_ntsm[2 * n + 2 : 3 * n + 2],
-        p_ntsm[3 * n + 2 : 4 * n + 2],
-        p_ntsm[4 * n + 2 : 5 * n + 2],
-        p_ntsm[5 * n + 2],
-    ]
-    tau, s, e, _, _ = ntsm_function(n)(q, qd, q_r, qd_r, qdd_r, f_ext, p_dyn, *gains)
+    law = ntsm_function(n)(
+        q=q, qd=qd, q_r=q_r, qd_r=qd_r, qdd_r=qdd_r, f_ext=f_ext, p_dyn=p_dyn,
+        **unpack_ntsm(p_ntsm, n),
+    )
     return ca.Function(
         "trajectory_step",
         [q, qd, x_r, v_r, a_r, f_ext, q_ik, p_dyn, p_ntsm, p_ik, h],
-        [tau, q_r, e, s, q_next],
+        [law["tau"], q_r, law["e"], law["s"], q_next],
         ["q", "qd", "x_r", "v_r", "a_r", "f_ext", "q_ik", "p_dyn", "p_ntsm", "p_ik", "h"],
         ["tau", "q_r", "e", "s", "q_ik_next"],
     )
 
 
-class TrajectoryController(Component):
+class TrajectoryController(SampleHoldBlock):
     """IK + NTSM for the controller's own ``robot`` model (see the module docstring).
 
-    ``q0`` [rad] is the initial IK state (normally the plant's initial joint angles).
-    ``step_fn`` / ``ntsm_fn``: optional pre-built (e.g. compiled, :mod:`plant.compiled`)
-    versions of ``trajectory_step_function(n, ik.substeps)`` and
-    :func:`controllers.ntsm.ntsm_function` (initial command); by default built here.
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The controller's robot model (dynamics for the NTSM law, kinematics for the IK).
+    ntsm : controllers.ntsm.NtsmParameters
+        The NTSM gains, for ``robot.n`` joints.
+    ik : controllers.ik.IkParameters, optional
+        The IK settings; default :class:`controllers.ik.IkParameters` ``()``.
+    q0 : array_like, optional
+        Initial IK state [rad] (normally the plant's initial joint angles); default zero.
+    step_fn : casadi.Function, optional
+        Pre-built (e.g. compiled, :mod:`plant.compiled`) ``trajectory_step_function(n,
+        ik.substeps)``; default: built here.
+    ntsm_fn : casadi.Function, optional
+        Pre-built :func:`controllers.ntsm.ntsm_function` ``(n)`` for the initial command;
+        default: built here.
+
+    Raises
+    ------
+    ValueError
+        When the gains are for another joint count, ``q0`` has the wrong size or lies outside
+        the joint limits, or a pre-built function has the wrong sizes.
     """
 
     name = "ntsm"
-    _ORDER = ("q", "qd", "x_r", "v_r", "a_r", "f_ext")
+    input_signals = TRAJECTORY_INPUTS
+    output_signals = TRAJECTORY_OUTPUTS
 
     def __init__(
         self,
         robot: Robot,
         ntsm: NtsmParameters,
         ik: IkParameters | None = None,
-        q0=None,
+        q0: Any = None,
         step_fn: ca.Function | None = None,
         ntsm_fn: ca.Function | None = None,
     ) -> None:
@@ -100,8 +244,7 @@ class TrajectoryController(Component):
             raise ValueError(
                 f"ntsm: NTSM parameters are for {ntsm.n} joints, robot {robot.name!r} has {n}"
             )
-        sizes = {"q": n, "qd": n, "x_r": 3, "v_r": 3, "a_r": 3, "f_ext": 6}
-        super().__init__({k: sizes[k] for k in self._ORDER}, {"tau": n, "q_r": n, "e": n})
+        super().__init__(n)
         self.robot = robot
         self.ntsm_params = ntsm
         self.ik_params = ik or IkParameters()
@@ -109,7 +252,7 @@ class TrajectoryController(Component):
         p_ik = self.ik_params.packed(robot)
         if step_fn is None:
             step_fn = trajectory_step_function(n, self.ik_params.substeps)
-        sizes = [n, n, 3, 3, 3, 6, n, p_dyn.size, p_ntsm.size, p_ik.size, 1]
+        sizes = [*(v.size for v in self.inputs.values()), n, p_dyn.size, p_ntsm.size, p_ik.size, 1]
         check_function(step_fn, sizes, [n, n, n, n, n], "ntsm step")
         self._call = BufferedCall(step_fn)
         self._ntsm_fn = ntsm_fn
@@ -147,9 +290,23 @@ class TrajectoryController(Component):
         self.outputs["e"][:] = 0.0
 
     def do_step(self, t: float, h: float) -> None:
+        """One IK + NTSM step from the inputs sampled at ``t``; the IK state goes to ``t + h``.
+
+        Parameters
+        ----------
+        t : float
+            Start of the step [s].
+        h : float
+            Step length [s].
+
+        Raises
+        ------
+        ValueError
+            When an input is not finite (naming it).
+        """
         self._check_inputs(t)
         c = self._call
-        c.args_flat[: self._inputs_flat.size] = self._inputs_flat  # arguments 0-5: _ORDER
+        c.args_flat[: self._inputs_flat.size] = self._inputs_flat  # arguments 0-5: the inputs
         c.args[6][:] = self.q_ik
         c.args[10][0] = h
         c()
@@ -158,9 +315,28 @@ class TrajectoryController(Component):
         self.q_ik = c.res[4].copy()
 
     def get_state(self) -> dict:
+        """The IK state, the sliding variable and the ports' values.
+
+        Returns
+        -------
+        state : dict
+            ``"q_ik"`` [rad], ``"s"`` [rad/s] and ``"in.<port>"`` / ``"out.<port>"`` arrays.
+        """
         return {"q_ik": self.q_ik.copy(), "s": self.s.copy(), **self._port_state()}
 
     def set_state(self, state: dict) -> None:
+        """Restore a :meth:`get_state` result.
+
+        Parameters
+        ----------
+        state : dict
+            A :meth:`get_state` result.
+
+        Raises
+        ------
+        ValueError
+            When an entry is missing.
+        """
         try:
             self.q_ik = np.asarray(state["q_ik"], dtype=float).copy()
             self.s = np.asarray(state["s"], dtype=float).copy()

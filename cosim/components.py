@@ -1,14 +1,23 @@
 """What the master needs to know about, and do with, one co-simulation component.
 
 :class:`ComponentInfo` is the static description (from an FMU's modelDescription.xml, or from a
-mock); :class:`Component` is a live instance with the FMI 2.0 co-simulation calls the master makes.
-Status codes are FMI's: 0 ok, 1 warning, 2 discard, 3 error, 4 fatal, 5 pending.
+mock); :class:`FmiInstance` is a live instance with the FMI 2.0 co-simulation calls the master
+makes (:class:`FmuComponent` an FMU through fmpy, :class:`cosim.mock.MockComponent` Python
+callables). Status codes are FMI's: 0 ok, 1 warning, 2 discard, 3 error, 4 fatal, 5 pending.
 
 The hot-path calls take ctypes arrays: ``get_real(vrs, n, values)`` / ``set_real(vrs, n, values)``
 (and the same for ``integer`` (also Enumeration), ``boolean`` (fmi2Boolean, a C int) and
 ``string`` (``char*`` arrays)) and ``do_step(t, h, no_set_prior)``; each returns the status.
 :class:`FmuComponent` binds them straight to the FMU's C functions (no per-call conversion), so
 the master's own cost stays small.
+
+Examples
+--------
+>>> from cosim.components import Port, status_name
+>>> status_name(2), status_name(9)
+('fmi2Discard', 'illegal status 9')
+>>> Port("q[1]", vr=0, type="Enumeration").kind
+'Integer'
 """
 
 from __future__ import annotations
@@ -40,12 +49,46 @@ FMI2_LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
 
 
 def status_name(status: int) -> str:
+    """The FMI name of a status code.
+
+    Parameters
+    ----------
+    status : int
+        An ``fmi2Status`` value (0 .. 5).
+
+    Returns
+    -------
+    name : str
+        ``"fmi2OK"`` .. ``"fmi2Pending"``, or ``"illegal status <n>"`` outside that range.
+    """
     return STATUS[status] if 0 <= status < len(STATUS) else f"illegal status {status}"
 
 
 @dataclass(frozen=True)
 class Port:
-    """One scalar variable: FMI name, value reference, type, causality, variability, unit."""
+    """One scalar variable of a component, as its model description declares it.
+
+    Parameters
+    ----------
+    name : str
+        FMI variable name (structured: ``q[1]``).
+    vr : int
+        Value reference.
+    type : str, optional
+        One of :data:`TYPES` (default ``"Real"``).
+    causality : str, optional
+        FMI causality (default ``"local"``).
+    variability : str, optional
+        FMI variability (default ``"continuous"``).
+    unit : str or None, optional
+        Unit name (the declared type's when the variable has none); None if not given.
+    start : object, optional
+        Start value as given (None if not given).
+    declared_type : str or None, optional
+        Name of its ``<TypeDefinitions>`` SimpleType, if any.
+    min, max : float or None, optional
+        Declared bounds (Real, Integer, Enumeration); None if not given.
+    """
 
     name: str
     vr: int
@@ -69,8 +112,31 @@ class Port:
 class ComponentInfo:
     """Static description of a component.
 
-    ``dependencies[output] = [inputs]`` lists the inputs an output depends on directly (direct
-    feedthrough); ``None`` means "not declared", which FMI 2.0 says means every input.
+    Parameters
+    ----------
+    model_name : str
+        FMI model name.
+    variables : dict of str to Port
+        Every variable by name.
+    dependencies : dict, optional
+        ``dependencies[output] = [inputs]``: the inputs an output depends on directly (direct
+        feedthrough); ``None`` means "not declared", which FMI 2.0 says means every input.
+    can_get_set_state : bool, optional
+        ``canGetAndSetFMUstate`` (default False).
+    guid : str, optional
+        The model's GUID.
+    model_identifier : str, optional
+        Co-simulation ``modelIdentifier`` (the binary's name).
+    variable_step : bool, optional
+        ``canHandleVariableCommunicationStepSize`` (default True).
+    only_one_per_process : bool, optional
+        ``canBeInstantiatedOnlyOncePerProcess`` (default False).
+    default_experiment : dict of str to float, optional
+        DefaultExperiment: ``startTime``, ``stopTime``, ``stepSize``, ``tolerance`` (those given).
+    enumerations : dict, optional
+        Enumeration types of ``<TypeDefinitions>``: name -> ``[(item name, value)]``.
+    units : dict, optional
+        ``<UnitDefinitions>``: unit name -> BaseUnit exponents and factor/offset (those given).
     """
 
     model_name: str
@@ -89,6 +155,18 @@ class ComponentInfo:
     units: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def ports(self, causality: str) -> list[Port]:
+        """The variables of one causality, in declaration order.
+
+        Parameters
+        ----------
+        causality : str
+            FMI causality (``"input"``, ``"output"``, ``"parameter"``, ...).
+
+        Returns
+        -------
+        ports : list of Port
+            The matching variables.
+        """
         return [v for v in self.variables.values() if v.causality == causality]
 
 
@@ -104,7 +182,18 @@ def _bound(v: Any, which: str) -> float | None:
 
 
 def info_from_model_description(md: Any) -> ComponentInfo:
-    """ComponentInfo from an ``fmpy.read_model_description`` result (FMI 2.0 co-simulation)."""
+    """The static description of an FMU from its model description.
+
+    Parameters
+    ----------
+    md : fmpy.model_description.ModelDescription
+        An ``fmpy.read_model_description`` result (FMI 2.0 co-simulation).
+
+    Returns
+    -------
+    info : ComponentInfo
+        Variables, direct dependencies, capabilities, default experiment, enumerations, units.
+    """
     variables: dict[str, Port] = {}
     for v in md.modelVariables:
         unit = v.unit
@@ -168,8 +257,16 @@ def info_from_model_description(md: Any) -> ComponentInfo:
     )
 
 
-class Component:
-    """A live component instance. Subclasses implement the FMI-shaped calls below."""
+class FmiInstance:
+    """A live component instance the master drives through the FMI 2.0 co-simulation calls.
+
+    Abstract: subclasses (:class:`FmuComponent`, :class:`cosim.mock.MockComponent`) implement
+    the lifecycle calls, each returning an FMI status, and bind the hot-path calls
+    ``do_step(t, h, no_set_prior)``, ``get_real(vrs, n, values)`` / ``set_real(...)`` and the same
+    for ``integer``, ``boolean`` and ``string`` (ctypes arrays, see the module docstring).
+    Attributes: ``name`` (instance name), ``info`` (:class:`ComponentInfo`), ``log_lines`` (the
+    instance's last log messages) and ``errors_logged`` (messages of status error or worse).
+    """
 
     name: str
     info: ComponentInfo
@@ -177,25 +274,82 @@ class Component:
 
     # lifecycle: each returns an FMI status
     def instantiate(self) -> int:
+        """``fmi2Instantiate``.
+
+        Returns
+        -------
+        status : int
+            FMI status (3, error, when the instance cannot be created).
+        """
         raise NotImplementedError
 
     def setup_experiment(self, start: float, stop: float) -> int:
+        """``fmi2SetupExperiment`` with a start and a stop time.
+
+        Parameters
+        ----------
+        start : float
+            Start time [s].
+        stop : float
+            Stop time [s].
+
+        Returns
+        -------
+        status : int
+            FMI status.
+        """
         raise NotImplementedError
 
     def enter_initialization_mode(self) -> int:
+        """``fmi2EnterInitializationMode``.
+
+        Returns
+        -------
+        status : int
+            FMI status.
+        """
         raise NotImplementedError
 
     def exit_initialization_mode(self) -> int:
+        """``fmi2ExitInitializationMode``.
+
+        Returns
+        -------
+        status : int
+            FMI status.
+        """
         raise NotImplementedError
 
     def terminate(self) -> int:
+        """``fmi2Terminate``.
+
+        Returns
+        -------
+        status : int
+            FMI status.
+        """
         raise NotImplementedError
 
     def free(self) -> None:
+        """``fmi2FreeInstance`` (once; later calls do nothing)."""
         raise NotImplementedError
 
     # typed set of a start value / parameter (not on the hot path)
     def set_value(self, port: Port, value: Any) -> int:
+        """Set one variable with the setter of its type (not on the hot path).
+
+        Parameters
+        ----------
+        port : Port
+            The variable.
+        value : object
+            The value, converted to the variable's type.
+
+        Returns
+        -------
+        status : int
+            FMI status.
+        """
         raise NotImplementedError
 
     # hot path: bound callables taking ctypes arrays
@@ -210,43 +364,126 @@ class Component:
     set_string: Callable[[Any, int, Any], int]
 
     def c_function(self, fname: str) -> tuple[Callable[..., int], Any] | None:
-        """``(f, handle)`` to call the FMI function ``fname`` as ``f(handle, ...)`` directly
-        (no bound-argument wrapper on the hot path), or None when there is no C function."""
+        """The FMI C function ``fname`` and the instance handle, to call it directly.
+
+        Parameters
+        ----------
+        fname : str
+            FMI function name (e.g. ``"fmi2DoStep"``).
+
+        Returns
+        -------
+        call : tuple or None
+            ``(f, handle)`` to call as ``f(handle, ...)`` (no bound-argument wrapper on the hot
+            path), or None when there is no C function (a mock, or not instantiated).
+        """
         return None
 
     def getter(self, kind: str) -> Callable[[Any, int, Any], int]:
-        """The bound ``fmi2Get<kind>`` (kind from :data:`KINDS`)."""
+        """The bound ``fmi2Get<kind>``.
+
+        Parameters
+        ----------
+        kind : str
+            One of :data:`KINDS`.
+
+        Returns
+        -------
+        get : callable
+            ``get(vrs, n, values) -> status``.
+        """
         return getattr(self, f"get_{kind.lower()}")
 
     def setter(self, kind: str) -> Callable[[Any, int, Any], int]:
+        """The bound ``fmi2Set<kind>``.
+
+        Parameters
+        ----------
+        kind : str
+            One of :data:`KINDS`.
+
+        Returns
+        -------
+        set : callable
+            ``set(vrs, n, values) -> status``.
+        """
         return getattr(self, f"set_{kind.lower()}")
 
     errors_logged: int = 0  # log messages of status fmi2Error or worse
 
     def terminated(self) -> bool:
-        """fmi2GetBooleanStatus(fmi2Terminated): the component asks to end the simulation."""
+        """``fmi2GetBooleanStatus(fmi2Terminated)``: whether the instance asks to end.
+
+        Returns
+        -------
+        terminated : bool
+            True when the component asks to end the simulation.
+        """
         return False
 
     def last_successful_time(self) -> float | None:
-        """fmi2GetRealStatus(fmi2LastSuccessfulTime), None when the component does not say."""
+        """``fmi2GetRealStatus(fmi2LastSuccessfulTime)``.
+
+        Returns
+        -------
+        time : float or None
+            The last time the instance reached [s], None when it does not say.
+        """
         return None
 
     # FMU state (only when info.can_get_set_state)
     def get_state(self) -> Any:
+        """``fmi2GetFMUstate`` (only when ``info.can_get_set_state``).
+
+        Returns
+        -------
+        state : object
+            An opaque state handle for :meth:`set_state` and :meth:`free_state`.
+        """
         raise NotImplementedError
 
     def set_state(self, state: Any) -> int:
+        """``fmi2SetFMUstate``.
+
+        Parameters
+        ----------
+        state : object
+            A :meth:`get_state` result.
+
+        Returns
+        -------
+        status : int
+            FMI status.
+        """
         raise NotImplementedError
 
     def free_state(self, state: Any) -> None:
+        """``fmi2FreeFMUstate``.
+
+        Parameters
+        ----------
+        state : object
+            A :meth:`get_state` result, not used afterwards.
+        """
         raise NotImplementedError
 
 
-class FmuComponent(Component):
+class FmuComponent(FmiInstance):
     """An FMI 2.0 co-simulation FMU instance through fmpy's ``FMU2Slave``.
 
-    The FMU's log messages are captured per instance in ``log_lines`` (and warnings and worse go
-    to the ``cosim`` logger). ``unzip_dir`` is the extracted FMU (shared between instances).
+    The FMU's log messages are captured per instance in ``log_lines`` (the last 200; warnings
+    and worse also go to the ``cosim`` logger).
+
+    Parameters
+    ----------
+    name : str
+        Instance name.
+    info : ComponentInfo
+        The FMU's static description (:func:`info_from_model_description`).
+    unzip_dir : str or pathlib.Path
+        The extracted FMU (shared between instances).
+    fmu_path : pathlib.Path
+        The ``.fmu`` file (for messages).
     """
 
     def __init__(self, name: str, info: ComponentInfo, unzip_dir: str | Path, fmu_path: Path):

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.components import KINDS, Component, FmuComponent, Port, status_name
+from cosim.components import KINDS, FmiInstance, FmuComponent, Port, status_name
 from cosim.problems import SimulationError
 from cosim.validate import System
 
@@ -118,10 +118,10 @@ class Terminated(Exception):  # noqa: N818 - a normal end, not an error
 class Execution:
     """Owns the components of a System and the FMI calls on them (not the stepping algorithm)."""
 
-    def __init__(self, system: System, components: dict[str, Component] | None = None):
+    def __init__(self, system: System, components: dict[str, FmiInstance] | None = None):
         self.system = system
         self.names = system.names
-        self.components: list[Component] = []
+        self.components: list[FmiInstance] = []
         self.failed: set[int] = set()
         self.fatal: set[int] = set()  # fmi2Fatal: no further FMI calls at all
         self.initialized = False
@@ -138,7 +138,7 @@ class Execution:
                     ) from e
         self._build_buffers()
 
-    def _fmu_component(self, r) -> Component:
+    def _fmu_component(self, r) -> FmiInstance:
         return FmuComponent(r.name, r.info, extracted(r.config.fmu), r.config.fmu)
 
     def _build_buffers(self) -> None:

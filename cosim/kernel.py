@@ -219,7 +219,7 @@ def enabled() -> bool:
 
 def c_functions(component: Any) -> tuple[int, dict[str, int]] | None:
     """(component handle, name -> address of each of :data:`FUNCTIONS`) of an instantiated
-    component with C functions (``Component.c_function``), or ``None`` (a mock)."""
+    component with C functions (``FmiInstance.c_function``), or ``None`` (a mock)."""
     found = {}
     handle = None
     for f in FUNCTIONS:

@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 
 from cosim import kernel
-from cosim.components import KINDS, Component
+from cosim.components import KINDS, FmiInstance
 from cosim.execution import SIZE, Execution, Terminated, convert
 from cosim.observers import Observer, Recorder, Summary
 from cosim.problems import SimulationError
@@ -104,7 +104,7 @@ class Master:
     def __init__(
         self,
         system: System,
-        components: dict[str, Component] | None = None,
+        components: dict[str, FmiInstance] | None = None,
         observers: list[Observer] | None = None,
     ):
         self.system = system
@@ -565,7 +565,7 @@ def _samples(o: Observer) -> bool:
 
 def run(
     system: System,
-    components: dict[str, Component] | None = None,
+    components: dict[str, FmiInstance] | None = None,
     observers: list[Observer] | None = None,
 ) -> RunResult:
     """Run ``system`` once (see :class:`Master`)."""

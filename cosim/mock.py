@@ -6,10 +6,18 @@ communication step (returning an FMI status or None for ok); ``compute(v)``, if 
 outputs direct functions of the inputs (evaluated whenever inputs are set: direct feedthrough).
 States can be saved and restored (a deep copy of ``v``), so algebraic loops can be iterated.
 
-Example, an adder whose output changes only in doStep (no direct feedthrough)::
+Examples
+--------
+An adder whose output changes only in doStep (no direct feedthrough):
 
-    add = MockComponent("Adder", inputs={"u": 0.0}, outputs={"y": 0.0},
-                        step=lambda t, h, v: v.update(y=v["u"] + 1.0))
+>>> from cosim.mock import MockComponent
+>>> add = MockComponent("Adder", inputs={"u": 0.0}, outputs={"y": 0.0},
+...                     step=lambda t, h, v: v.update(y=v["u"] + 1.0))
+>>> add.info.dependencies
+{'y': []}
+>>> add.v["u"] = 2.0
+>>> add.do_step(0.0, 0.1), add.v["y"]
+(0, 3.0)
 """
 
 from __future__ import annotations
@@ -18,11 +26,37 @@ import copy
 from collections.abc import Callable
 from typing import Any
 
-from cosim.components import Component, ComponentInfo, Port
+from cosim.components import ComponentInfo, FmiInstance, Port
 
 
-class MockComponent(Component):
-    """A component whose behaviour is given by Python callables (see the module docstring)."""
+class MockComponent(FmiInstance):
+    """A component whose behaviour is given by Python callables (see the module docstring).
+
+    Variables get value references in the order parameters, inputs, outputs, locals. Every
+    call the master makes is recorded in ``calls``; ``step_times`` records the step start times
+    when ``record_times`` is set.
+
+    Parameters
+    ----------
+    model_name : str
+        Model and instance name.
+    inputs, outputs, parameters, locals_ : dict of str to float, optional
+        Variable name -> start value, per causality; default none.
+    step : callable, optional
+        ``step(t, h, v)`` advances the values dict ``v`` over one communication step and
+        returns an FMI status (None for ok); default: nothing changes.
+    compute : callable, optional
+        ``compute(v)`` sets outputs from inputs whenever inputs are set (direct feedthrough:
+        the outputs' dependencies are then undeclared, i.e. every input).
+    units : dict of str to str, optional
+        Variable name -> unit.
+    can_get_set_state : bool, optional
+        Whether the master may save and restore states (default True).
+    types : dict of str to str, optional
+        Variable name -> FMI type when not Real (Integer, Boolean, String, Enumeration).
+    terminate_at : float, optional
+        Time [s] beyond which ``do_step`` returns fmi2Discard with the terminated flag set.
+    """
 
     def __init__(
         self,
@@ -182,7 +216,43 @@ def mock_system(
     parameters: dict[str, dict[str, Any]] | None = None,
     **simulation: Any,
 ):
-    """A validated System of mock components (no FMU files), for tests and examples."""
+    """A validated system of mock components (no FMU files), for tests and examples.
+
+    Parameters
+    ----------
+    components : dict of str to MockComponent
+        Instance name -> component.
+    connections : list of str
+        Connections in the config syntax (``"a.y -> b.u"``).
+    stop : float
+        Stop time [s].
+    step : float
+        Communication step [s].
+    start : float, optional
+        Start time [s] (default 0).
+    algorithm : str, optional
+        ``"jacobi"`` (default) or ``"gauss-seidel"``.
+    outputs : list of str, optional
+        Variables to record (default: the config's default).
+    interval : float, optional
+        Output interval [s].
+    decimation : dict of str to int, optional
+        Instance name -> steps per communication (multirate).
+    parameters : dict, optional
+        Instance name -> {parameter: value}.
+    **simulation
+        Further :class:`cosim.config.SimulationConfig` fields (``order``, ``tolerance``, ...).
+
+    Returns
+    -------
+    system : cosim.validate.System
+        The validated system, ready for :func:`cosim.master.run`.
+
+    Raises
+    ------
+    cosim.problems.ConfigError
+        When the system does not validate (unknown variable, bad connection, ...).
+    """
     from pathlib import Path
 
     from cosim.config import (

@@ -1,11 +1,29 @@
-"""Shell over a step-wise component of :mod:`controllers.components` (the HRI contract).
+"""Shell over a step-wise block (:class:`plant.blocks.SampleHoldBlock`, the HRI contract).
 
-The component (``inputs`` / ``outputs`` dicts of arrays, ``do_step(t, h)``, ``get_state()`` /
-``set_state()``) is the same object the monolithic reference simulation uses, so the FMU computes
-exactly the same numbers. The shell builds it from the parameters at initialisation
+The block (``inputs`` / ``outputs`` dicts of arrays, ``do_step(t, h)``, ``get_state()`` /
+``set_state()``: :mod:`plant.blocks`, ``controllers.components``, ``controllers.trajectory``)
+is the same object the monolithic reference simulation uses, so the FMU computes exactly the
+same numbers; the FMU's input and output ports carry the block's port names
+(:func:`fmus.ports.signal_ports`). The shell builds it from the parameters at initialisation
 (:meth:`ComponentShell.make_component`, whose ``ValueError`` messages name the parameter), copies
 inputs in before and outputs out after each step, and stores ``component.get_state()`` as its
 internal FMU state.
+
+Examples
+--------
+The copy plan merges adjacent ports into one slice copy:
+
+>>> import numpy as np
+>>> from fmus.component_shell import _copy_plan
+>>> src = np.arange(5.0)
+>>> dst = np.zeros(5)
+>>> plan = _copy_plan({"a": dst[:2], "b": dst[2:]}, {"a": src[:2], "b": src[2:]})
+>>> len(plan)
+1
+>>> for d, s in plan:
+...     d[:] = s
+>>> dst.tolist()
+[0.0, 1.0, 2.0, 3.0, 4.0]
 """
 
 from __future__ import annotations
@@ -50,16 +68,43 @@ def _copy_plan(dst: dict[str, Any], src: dict[str, Any]) -> list[tuple[Any, Any]
 
 
 class ComponentShell(Shell):
-    """Base of the shells that wrap a ``controllers`` component 1:1 (same port names)."""
+    """Base of the shells that wrap a step-wise block 1:1 (same port names).
+
+    A subclass sets ``spec`` and implements :meth:`make_component` (and, for parameters the
+    block does not check itself, :meth:`extra_checks`). pythonfmu constructs it.
+
+    Parameters
+    ----------
+    **kwargs
+        pythonfmu's instance arguments (instance name, resources, ...), passed to
+        :class:`fmus.shell.Shell`.
+    """
 
     component: Any = None
 
     def make_component(self) -> Any:  # pragma: no cover - abstract
-        """Build the component from ``self.values`` (ValueError naming a bad parameter)."""
+        """Build the block from ``self.values``.
+
+        Returns
+        -------
+        component : plant.blocks.SampleHoldBlock
+            The block in its initial state.
+
+        Raises
+        ------
+        ValueError
+            When a parameter is invalid (the message names it).
+        """
         raise NotImplementedError
 
     def extra_checks(self) -> list[str]:
-        """Checks of parameters the component does not validate itself."""
+        """Checks of parameters the block does not validate itself.
+
+        Returns
+        -------
+        problems : list of str
+            One message per invalid parameter (naming it and what is expected); empty if none.
+        """
         return []
 
     def check_parameters(self) -> list[str]:
@@ -89,6 +134,15 @@ class ComponentShell(Shell):
             dst[:] = src
 
     def step(self, t: float, h: float) -> None:
+        """Copy the inputs in, step the block from ``t`` to ``t + h``, copy the outputs out.
+
+        Parameters
+        ----------
+        t : float
+            Model time at the start of the step [s].
+        h : float
+            Communication step [s].
+        """
         for dst, src in self._copy_in:
             dst[:] = src
         self.component.do_step(t, h)

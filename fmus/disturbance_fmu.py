@@ -1,4 +1,4 @@
-"""JointDisturbance FMU: :class:`controllers.components.DisturbanceComponent` over a
+"""JointDisturbance FMU: :class:`plant.blocks.DisturbanceComponent` over a
 :class:`controllers.scenario.Disturbance` (a bounded sum of sinusoids per joint).
 
 Ports: :data:`fmus.ports.DISTURBANCE`. No inputs; the output ``tau_d`` [N·m] is the signal at
@@ -48,8 +48,8 @@ class JointDisturbance(ComponentShell):
         return problems
 
     def make_component(self):
-        from controllers.components import DisturbanceComponent
         from controllers.scenario import Disturbance
+        from plant.blocks import DisturbanceComponent
 
         v = self.values
         signal = Disturbance(

@@ -1,4 +1,4 @@
-"""Human FMU: :class:`controllers.components.HumanComponent` (the human arm of
+"""Human FMU: :class:`plant.blocks.HumanComponent` (the human arm of
 :mod:`plant.human`, RK4 via :mod:`plant.integrators`) following a
 :class:`controllers.scenario.TaskTrajectory`.
 
@@ -32,8 +32,8 @@ SHIPPED_SUBSTEPS = (1, 4)
 
 
 def human_step(substeps: int) -> ca.Function:
-    """``controllers.components.human_step_function(substeps)``."""
-    from controllers.components import human_step_function
+    """``plant.blocks.human_step_function(substeps)``."""
+    from plant.blocks import human_step_function
 
     return human_step_function(substeps)
 
@@ -94,8 +94,9 @@ class Human(ComponentShell):
         return problems
 
     def make_component(self):
-        from controllers.components import HumanComponent
+        from controllers.components import buffered_trajectory
         from controllers.scenario import TaskTrajectory
+        from plant.blocks import HumanComponent
 
         v = self.values
         trajectory = TaskTrajectory(
@@ -108,10 +109,9 @@ class Human(ComponentShell):
             v["K_h"].copy(),
             v["K_f"].copy(),
             v["K_c"].copy(),
-            trajectory,
+            buffered_trajectory(trajectory, self._trajectory_fn),
             f0=v["f0"].copy(),
             t0=self._t0,
             substeps=int(v["substeps"][0]),
             step_fn=self._step_function(int(v["substeps"][0])),
-            trajectory_fn=self._trajectory_fn,
         )

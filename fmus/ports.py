@@ -16,14 +16,50 @@ Conventions:
 - ``depends_on`` of an output lists the input ports that feed it *directly* within one
   communication point (direct feedthrough); ``()`` means the output only changes in ``doStep``.
   ``init_depends_on`` lists the parameters an output's initial value is computed from.
+
+The inputs and outputs of the FMUs that wrap a step-wise block are not written here: they are
+the block's own signal tables (:mod:`plant.signals`, :mod:`controllers.signals`: name, size,
+unit, description), turned into rows by :func:`signal_ports`, which adds only what is FMI's
+(causality, variability, start values, initial dependencies). This module declares the FMU
+parameters and the FMI-only extras (the plant's ``R_ee``).
+
+``SCENARIO_X0`` (the tool position at ``SCENARIO_Q0``) and the two specs that start from it
+(``HUMAN``, ``IMPEDANCE``, and ``SPECS``) are computed on first use, by forward kinematics of
+the scenario robot (:func:`scenario_x0`): importing this module costs no CasADi import.
+
+Examples
+--------
+>>> from fmus.ports import TRAJECTORY
+>>> [p.name for p in TRAJECTORY.by_causality("output")]
+['tau', 'q_r', 'e']
+>>> TRAJECTORY.port("f_ext").scalar_names()[:2]
+['f_ext[1]', 'f_ext[2]']
+>>> TRAJECTORY.port("f_ext").units()
+['N', 'N', 'N', 'N.m', 'N.m', 'N.m']
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cache
+from typing import Any
 
 from controllers import defaults
+from controllers.signals import (
+    IMPEDANCE_INPUTS,
+    IMPEDANCE_OUTPUTS,
+    TRAJECTORY_INPUTS,
+    TRAJECTORY_OUTPUTS,
+)
+from plant.signals import (
+    DISTURBANCE_OUTPUTS,
+    HUMAN_INPUTS,
+    HUMAN_OUTPUTS,
+    PLANT_INPUTS,
+    PLANT_OUTPUTS,
+    Signal,
+)
 
 #: FMI unit name -> SI base-unit exponents (kg, m, s, A, K, mol, cd, rad).
 UNITS: dict[str, dict[str, int]] = {
@@ -52,8 +88,42 @@ TYPES = ("Real", "Integer", "Boolean", "String")
 class Port:
     """One FMU port (a scalar, or a vector expanded to ``name[1]..name[size]``).
 
-    ``start`` is a float/int/bool/str for a scalar, or a tuple of ``size`` values for a vector
-    (a single value is repeated). Outputs have no start (``initial="calculated"``).
+    Parameters
+    ----------
+    name : str
+        Port name (the FMI name of a scalar, the base of a vector's structured names).
+    causality : str
+        One of :data:`CAUSALITIES`.
+    variability : str
+        One of :data:`VARIABILITIES`.
+    unit : str or tuple of str or None
+        FMI unit name (declared in :data:`UNITS`) of every element, one per element, or None.
+    start : object
+        A float/int/bool/str for a scalar, or a tuple of ``size`` values for a vector (a single
+        value is repeated). Outputs have no start (None; ``initial="calculated"``).
+    description : str
+        What the port is, with frame and convention.
+    size : int or None, optional
+        Vector length (>= 1); None (default) for a scalar.
+    type : str, optional
+        FMI type, one of :data:`TYPES` (default ``"Real"``).
+    initial : str or None, optional
+        FMI ``initial`` attribute (``"exact"`` for parameters); None leaves FMI's default.
+    depends_on : tuple of str, optional
+        Inputs that feed this output directly within one communication point; default none.
+    init_depends_on : tuple of str, optional
+        Parameters (or inputs) this output's initial value is computed from; default none.
+
+    Raises
+    ------
+    ValueError
+        When a causality, variability, type or unit is unknown, the unit or start tuple has the
+        wrong length, ``size < 1``, or an output has a start value.
+
+    Examples
+    --------
+    >>> Port("q", "output", "continuous", "rad", None, "Joint angles", size=2).scalar_names()
+    ['q[1]', 'q[2]']
     """
 
     name: str
@@ -93,23 +163,41 @@ class Port:
 
     @property
     def length(self) -> int:
-        """Number of FMI scalar variables of this port."""
+        """Number of FMI scalar variables of this port (1 for a scalar, else ``size``)."""
         return 1 if self.size is None else self.size
 
     def scalar_names(self) -> list[str]:
-        """The FMI variable names: ``[name]`` or ``[name[1], ..., name[size]]``."""
+        """The FMI variable names of this port.
+
+        Returns
+        -------
+        names : list of str
+            ``[name]`` or ``[name[1], ..., name[size]]``.
+        """
         if self.size is None:
             return [self.name]
         return [f"{self.name}[{i + 1}]" for i in range(self.size)]
 
     def units(self) -> list[str | None]:
-        """The unit of each scalar (a tuple ``unit`` gives one per element)."""
+        """The unit of each scalar (a tuple ``unit`` gives one per element).
+
+        Returns
+        -------
+        units : list of str or None
+            One FMI unit name (or None) per scalar variable.
+        """
         if isinstance(self.unit, tuple):
             return list(self.unit)
         return [self.unit] * self.length
 
     def start_values(self) -> list:
-        """The start value of each scalar (``None`` for outputs)."""
+        """The start value of each scalar.
+
+        Returns
+        -------
+        starts : list
+            One value per scalar variable (``None`` for outputs).
+        """
         if isinstance(self.start, tuple):
             return list(self.start)
         return [self.start] * self.length
@@ -117,7 +205,34 @@ class Port:
 
 @dataclass(frozen=True)
 class FmuSpec:
-    """The whole interface of one FMU: its model name, a description and its ports."""
+    """The whole interface of one FMU: its model name, a description and its ports.
+
+    Parameters
+    ----------
+    name : str
+        FMI model name.
+    description : str
+        The model's description (``modelDescription.xml`` and the doc page).
+    ports : tuple of Port
+        Every port, in value-reference order.
+    log_categories : dict of str to str, optional
+        FMI log category -> its description; default none.
+
+    Raises
+    ------
+    ValueError
+        When two ports share a name, or a ``depends_on`` / ``init_depends_on`` entry names no
+        input / parameter.
+
+    Examples
+    --------
+    >>> spec = FmuSpec("Gain", "y = 2 u", (
+    ...     Port("u", "input", "continuous", "1", 0.0, "Input"),
+    ...     Port("y", "output", "continuous", "1", None, "Output", depends_on=("u",)),
+    ... ))
+    >>> [p.name for p in spec.by_causality("output")]
+    ['y']
+    """
 
     name: str
     description: str
@@ -140,18 +255,51 @@ class FmuSpec:
                     )
 
     def port(self, name: str) -> Port:
-        """The port called ``name`` (KeyError naming the FMU if there is none)."""
+        """The port called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Port name.
+
+        Returns
+        -------
+        port : Port
+            The port.
+
+        Raises
+        ------
+        KeyError
+            When there is none (the message names the FMU).
+        """
         for p in self.ports:
             if p.name == name:
                 return p
         raise KeyError(f"FMU {self.name} has no port {name!r}")
 
     def by_causality(self, causality: str) -> list[Port]:
-        """Ports of one causality, in declaration order."""
+        """Ports of one causality, in declaration order.
+
+        Parameters
+        ----------
+        causality : str
+            One of :data:`CAUSALITIES`.
+
+        Returns
+        -------
+        ports : list of Port
+            The matching ports.
+        """
         return [p for p in self.ports if p.causality == causality]
 
     def scalar_names(self) -> list[str]:
-        """All FMI variable names in value-reference order."""
+        """All FMI variable names in value-reference order.
+
+        Returns
+        -------
+        names : list of str
+            Every port's :meth:`Port.scalar_names`, in port order.
+        """
         return [s for p in self.ports for s in p.scalar_names()]
 
 
@@ -159,162 +307,109 @@ def _vec(n: int, value: float) -> tuple[float, ...]:
     return tuple([float(value)] * n)
 
 
-# --------------------------------------------------------------------------------------------
-# Human (seed 002 eq. 2): K_h fdot + K_f f = K_c (x_d - x) per task axis, following the task
-# trajectory x_d(t) of controllers.scenario (docs/architecture.md, "The HRI scenario").
-# Defaults: controllers.defaults (the default scenario's).
-# --------------------------------------------------------------------------------------------
-HUMAN_AXES = defaults.N_AXES
-#: Tool position of kr5_arc_true at q0 = [0, -1, 1, 0, 1, 0] rad (the scenario's centre) [m].
-SCENARIO_X0 = (0.7046643914627151, -0.008091383038611849, 0.3276545929806066)
-SCENARIO_Q0 = defaults.Q0
+def _p(name, unit, start, description, size=None, type="Real"):
+    return Port(
+        name, "parameter", "fixed", unit, start, description, size=size, type=type, initial="exact"
+    )
 
-HUMAN = FmuSpec(
-    name="Human",
-    description=(
-        "Human arm of seed 002 (eq. 2) per task axis, K_h df/dt + K_f f = K_c (x_d - x), "
-        "following a figure-eight task trajectory x_d(t); RK4, inputs held over the step."
-    ),
-    ports=(
-        Port(
-            "K_h",
-            "parameter",
-            "fixed",
-            "s",
-            _vec(HUMAN_AXES, defaults.HUMAN["K_h"]),
-            "Human force time constant per axis (> 0)",
-            size=HUMAN_AXES,
-            initial="exact",
-        ),
-        Port(
-            "K_f",
-            "parameter",
-            "fixed",
-            "1",
-            _vec(HUMAN_AXES, defaults.HUMAN["K_f"]),
-            "Human force feedback gain per axis (> 0)",
-            size=HUMAN_AXES,
-            initial="exact",
-        ),
-        Port(
-            "K_c",
-            "parameter",
-            "fixed",
-            "N/m",
-            _vec(HUMAN_AXES, defaults.HUMAN["K_c"]),
-            "Human arm stiffness per axis (>= 0)",
-            size=HUMAN_AXES,
-            initial="exact",
-        ),
-        Port(
-            "f0",
-            "parameter",
-            "fixed",
-            "N",
-            _vec(HUMAN_AXES, 0.0),
-            "Initial human force per axis",
-            size=HUMAN_AXES,
-            initial="exact",
-        ),
-        Port(
-            "substeps",
-            "parameter",
-            "fixed",
-            None,
-            defaults.substeps_for_step(defaults.STEP),
-            "RK4 substeps per communication step (>= 1)",
-            type="Integer",
-            initial="exact",
-        ),
-        Port(
-            "center",
-            "parameter",
-            "fixed",
-            "m",
-            SCENARIO_X0,
-            "Centre c of the task trajectory (world)",
-            size=3,
-            initial="exact",
-        ),
-        Port(
-            "amplitude",
-            "parameter",
-            "fixed",
-            "m",
-            defaults.TRAJECTORY["amplitude"],
-            "Figure-eight amplitude A: x_d = c + w(t) [0, A sin wt, A/2 sin 2wt]",
-            initial="exact",
-        ),
-        Port(
-            "period",
-            "parameter",
-            "fixed",
-            "s",
-            defaults.TRAJECTORY["period"],
-            "Figure-eight period (> 0)",
-            initial="exact",
-        ),
-        Port(
-            "ramp",
-            "parameter",
-            "fixed",
-            "s",
-            defaults.TRAJECTORY["ramp"],
-            "Duration of the quintic start ramp w: 0 -> 1 (> 0)",
-            initial="exact",
-        ),
-        Port(
-            "x", "input", "continuous", "m", _vec(3, 0.0), "End-effector position (world)", size=3
-        ),
-        Port(
-            "f",
-            "output",
-            "continuous",
-            "N",
-            None,
-            "Force the human applies on the end effector (world)",
-            size=3,
-            init_depends_on=("f0",),
-        ),
-        Port(
-            "x_d",
-            "output",
-            "continuous",
-            "m",
-            None,
-            "Task trajectory position",
-            size=3,
-            init_depends_on=("center", "amplitude", "period", "ramp"),
-        ),
-        Port(
-            "v_d",
-            "output",
-            "continuous",
-            "m/s",
-            None,
-            "Task trajectory velocity",
-            size=3,
-            init_depends_on=("center", "amplitude", "period", "ramp"),
-        ),
-        Port(
-            "a_d",
-            "output",
-            "continuous",
-            "m/s2",
-            None,
-            "Task trajectory acceleration",
-            size=3,
-            init_depends_on=("center", "amplitude", "period", "ramp"),
-        ),
-    ),
-)
+
+def signal_ports(
+    signals: tuple[Signal, ...],
+    causality: str,
+    n: int,
+    init: dict[str, tuple[str, ...]] | None = None,
+    variability: dict[str, str] | None = None,
+) -> tuple[Port, ...]:
+    """The FMU ports of a block's signals (inputs start at 0, outputs are calculated).
+
+    A signal of size 1 becomes a scalar variable (its plain name), any other a vector port
+    ``name[1..size]``; name, unit and description are the signal's.
+
+    Parameters
+    ----------
+    signals : tuple of plant.signals.Signal
+        The block's inputs or outputs, in order.
+    causality : str
+        ``"input"`` or ``"output"``.
+    n : int
+        Joint count that sizes the per-joint signals (the FMU's fixed interface).
+    init : dict of str to tuple of str, optional
+        Output name -> the parameters its initial value is computed from; default none.
+    variability : dict of str to str, optional
+        Output name -> FMI variability when not ``"continuous"`` (e.g. ``"discrete"``).
+
+    Returns
+    -------
+    ports : tuple of Port
+        One row per signal, in order.
+
+    Raises
+    ------
+    ValueError
+        When ``causality`` is neither input nor output, or ``init`` / ``variability`` name a
+        signal that is not in ``signals``.
+
+    Examples
+    --------
+    >>> from plant.signals import HUMAN_INPUTS
+    >>> signal_ports(HUMAN_INPUTS, "input", 6)[0].start
+    (0.0, 0.0, 0.0)
+    """
+    if causality not in ("input", "output"):
+        raise ValueError(f"signal ports: causality {causality!r}, expected input or output")
+    init, variability = init or {}, variability or {}
+    names = [s.name for s in signals]
+    for key in (*init, *variability):
+        if key not in names:
+            raise ValueError(f"signal ports: {key!r} is none of the signals {names}")
+    ports = []
+    for s in signals:
+        m = s.length(n)
+        size = None if m == 1 else m
+        start = None if causality == "output" else (0.0 if size is None else _vec(m, 0.0))
+        ports.append(
+            Port(
+                s.name,
+                causality,
+                variability.get(s.name, "continuous"),
+                s.unit,
+                start,
+                s.description,
+                size=size,
+                init_depends_on=init.get(s.name, ()),
+            )
+        )
+    return tuple(ports)
+
 
 # --------------------------------------------------------------------------------------------
 # RobotPlant: M(q) qdd + C(q, qd) qd + G(q) = tau + J^T f_ext + tau_d (seed 002 eq. 11), RK4.
 # The port vectors are sized for a 6-joint robot (the FMI interface is fixed at build time).
 # --------------------------------------------------------------------------------------------
 PLANT_JOINTS = 6
-_WRENCH_UNITS = ("N", "N", "N", "N.m", "N.m", "N.m")
+SCENARIO_Q0 = defaults.Q0
+
+
+@cache
+def scenario_x0() -> tuple[float, float, float]:
+    """The tool position of the scenario's plant robot at the start posture.
+
+    Forward kinematics (:func:`plant.kinematics.position_function`) of
+    :data:`controllers.defaults.Q0` on :data:`controllers.defaults.PLANT_ROBOT`, as the scenario
+    (:func:`controllers.scenario.default_scenario`) centres its task trajectory; computed once.
+
+    Returns
+    -------
+    x0 : tuple of float
+        ``(x, y, z)`` [m] in the world frame (about 0.70 m in front of the base, 0.33 m up).
+    """
+    from plant.catalog import load_robot
+    from plant.kinematics import position_function
+
+    robot = load_robot(defaults.PLANT_ROBOT)
+    x0 = position_function(robot.n)(SCENARIO_Q0, robot.kinematic_parameters())
+    return tuple(float(v) for v in x0.full().ravel())
+
 
 ROBOT_PLANT = FmuSpec(
     name="RobotPlant",
@@ -323,113 +418,35 @@ ROBOT_PLANT = FmuSpec(
         "the tool point, base frame), tau_d; RK4 over each communication step, inputs held."
     ),
     ports=(
-        Port(
+        _p(
             "robot",
-            "parameter",
-            "fixed",
             None,
             defaults.PLANT_ROBOT,
             "Robot catalog name (plant/robots); RobotPlant.fmu also reads a robot .toml path",
             type="String",
-            initial="exact",
         ),
-        Port(
-            "q0",
-            "parameter",
-            "fixed",
-            "rad",
-            SCENARIO_Q0,
-            "Initial joint angles",
-            size=PLANT_JOINTS,
-            initial="exact",
-        ),
-        Port(
-            "qd0",
-            "parameter",
-            "fixed",
-            "rad/s",
-            _vec(PLANT_JOINTS, 0.0),
-            "Initial joint velocities",
-            size=PLANT_JOINTS,
-            initial="exact",
-        ),
-        Port(
+        _p("q0", "rad", SCENARIO_Q0, "Initial joint angles", size=PLANT_JOINTS),
+        _p("qd0", "rad/s", _vec(PLANT_JOINTS, 0.0), "Initial joint velocities", size=PLANT_JOINTS),
+        _p(
             "substeps",
-            "parameter",
-            "fixed",
             None,
             defaults.substeps_for_step(defaults.STEP),
             "RK4 substeps per communication step (>= 1)",
             type="Integer",
-            initial="exact",
         ),
-        Port(
-            "tau",
-            "input",
-            "continuous",
-            "N.m",
-            _vec(PLANT_JOINTS, 0.0),
-            "Joint torques commanded",
-            size=PLANT_JOINTS,
-        ),
-        Port(
-            "f_ext",
-            "input",
-            "continuous",
-            _WRENCH_UNITS,
-            _vec(6, 0.0),
-            "External wrench [fx, fy, fz, mx, my, mz] at the tool point, base frame",
-            size=6,
-        ),
-        Port(
-            "tau_d",
-            "input",
-            "continuous",
-            "N.m",
-            _vec(PLANT_JOINTS, 0.0),
-            "Joint disturbance torques",
-            size=PLANT_JOINTS,
-        ),
-        Port(
-            "q",
+        *signal_ports(PLANT_INPUTS, "input", PLANT_JOINTS),
+        *signal_ports(
+            PLANT_OUTPUTS,
             "output",
-            "continuous",
-            "rad",
-            None,
-            "Joint angles",
-            size=PLANT_JOINTS,
-            init_depends_on=("q0",),
+            PLANT_JOINTS,
+            init={
+                "q": ("q0",),
+                "qd": ("qd0",),
+                "x": ("robot", "q0"),
+                "v": ("robot", "q0", "qd0"),
+            },
         ),
-        Port(
-            "qd",
-            "output",
-            "continuous",
-            "rad/s",
-            None,
-            "Joint velocities",
-            size=PLANT_JOINTS,
-            init_depends_on=("qd0",),
-        ),
-        Port(
-            "x",
-            "output",
-            "continuous",
-            "m",
-            None,
-            "Tool-point position (world)",
-            size=3,
-            init_depends_on=("robot", "q0"),
-        ),
-        Port(
-            "v",
-            "output",
-            "continuous",
-            "m/s",
-            None,
-            "Tool-point linear velocity (world)",
-            size=3,
-            init_depends_on=("robot", "q0", "qd0"),
-        ),
+        # the FMU's own output (not the block's): the tool orientation
         Port(
             "R_ee",
             "output",
@@ -445,112 +462,133 @@ ROBOT_PLANT = FmuSpec(
 
 
 # --------------------------------------------------------------------------------------------
+# Human (seed 002 eq. 2): K_h fdot + K_f f = K_c (x_d - x) per task axis, following the task
+# trajectory x_d(t) of controllers.scenario (docs/architecture.md, "The HRI scenario").
+# Defaults: controllers.defaults (the default scenario's).
+# --------------------------------------------------------------------------------------------
+HUMAN_AXES = defaults.N_AXES
+_TRAJECTORY_PARAMETERS = ("center", "amplitude", "period", "ramp")
+
+
+def _human_spec() -> FmuSpec:
+    ax = HUMAN_AXES
+    return FmuSpec(
+        name="Human",
+        description=(
+            "Human arm of seed 002 (eq. 2) per task axis, K_h df/dt + K_f f = K_c (x_d - x), "
+            "following a figure-eight task trajectory x_d(t); RK4, inputs held over the step."
+        ),
+        ports=(
+            _p("K_h", "s", _vec(ax, defaults.HUMAN["K_h"]),
+               "Human force time constant per axis (> 0)", ax),
+            _p("K_f", "1", _vec(ax, defaults.HUMAN["K_f"]),
+               "Human force feedback gain per axis (> 0)", ax),
+            _p("K_c", "N/m", _vec(ax, defaults.HUMAN["K_c"]),
+               "Human arm stiffness per axis (>= 0)", ax),
+            _p("f0", "N", _vec(ax, 0.0), "Initial human force per axis", ax),
+            _p("substeps", None, defaults.substeps_for_step(defaults.STEP),
+               "RK4 substeps per communication step (>= 1)", type="Integer"),
+            _p("center", "m", scenario_x0(), "Centre c of the task trajectory (world)", 3),
+            _p("amplitude", "m", defaults.TRAJECTORY["amplitude"],
+               "Figure-eight amplitude A: x_d = c + w(t) [0, A sin wt, A/2 sin 2wt]"),
+            _p("period", "s", defaults.TRAJECTORY["period"], "Figure-eight period (> 0)"),
+            _p("ramp", "s", defaults.TRAJECTORY["ramp"],
+               "Duration of the quintic start ramp w: 0 -> 1 (> 0)"),
+            *signal_ports(HUMAN_INPUTS, "input", PLANT_JOINTS),
+            *signal_ports(
+                HUMAN_OUTPUTS,
+                "output",
+                PLANT_JOINTS,
+                init={
+                    "f": ("f0",),
+                    **{k: _TRAJECTORY_PARAMETERS for k in ("x_d", "v_d", "a_d")},
+                },
+            ),
+        ),
+    )
+
+
+# --------------------------------------------------------------------------------------------
 # ImpedanceController: IOIC outer loop (seed 002 eqs. 1-10) + reference integrator; nominal
 # human, cost, initial gain and exploration amplitude per task axis. Defaults: controllers.defaults.
 # --------------------------------------------------------------------------------------------
-def _p(name, unit, start, description, size=None, type="Real"):
-    return Port(
-        name, "parameter", "fixed", unit, start, description, size=size, type=type, initial="exact"
-    )
-
-
-def _in(name, unit, description, size):
-    return Port(name, "input", "continuous", unit, _vec(size, 0.0), description, size=size)
-
-
-def _out(name, unit, description, size=None, init=(), variability="continuous"):
-    return Port(
-        name, "output", variability, unit, None, description, size=size, init_depends_on=init
-    )
-
-
 _IOIC_INIT = ("K0", "x0")
 _AX = defaults.N_AXES
 _IO = defaults.IOIC
 _EX = defaults.EXPLORATION
-IMPEDANCE = FmuSpec(
-    name="ImpedanceController",
-    description=(
-        "Iterative optimal impedance controller (IOIC, seed 002 eqs. 1-10): learns the impedance "
-        "from data by policy iteration, blends it in softly, and integrates the Cartesian "
-        "reference a_r = a_d - u_e; nominal human, cost and initial gain per task axis."
-    ),
-    ports=(
-        _p("K_h", "s", _vec(_AX, defaults.HUMAN["K_h"]),
-           "Nominal human time constant per axis (checks K0, reports; > 0)", _AX),
-        _p("K_f", "1", _vec(_AX, defaults.HUMAN["K_f"]), "Nominal human force gain per axis",
-           _AX),
-        _p("K_c", "N/m", _vec(_AX, defaults.HUMAN["K_c"]),
-           "Nominal human arm stiffness per axis (> 0)", _AX),
-        _p("Q", "1", defaults.COST_Q_DIAG * _AX,
-           "Diagonal of the state weight Q on [e, de/dt, f], per axis (x, then y, then z)",
-           3 * _AX),
-        _p("R", "1", _vec(_AX, defaults.COST_R), "Input weight R on u_e per axis (> 0)", _AX),
-        _p(
-            "K0",
-            "1",
-            defaults.K0 * _AX,
-            "Initial stabilising gain [K_d/M_d, B_d/M_d, 1/M_d] per axis (x, then y, then z; "
-            "default 5 kg, 50 N.s/m, 200 N/m)",
-            3 * _AX,
+
+
+def _impedance_spec() -> FmuSpec:
+    return FmuSpec(
+        name="ImpedanceController",
+        description=(
+            "Iterative optimal impedance controller (IOIC, seed 002 eqs. 1-10): learns the "
+            "impedance from data by policy iteration, blends it in softly, and integrates the "
+            "Cartesian reference a_r = a_d - u_e; nominal human, cost and initial gain per task "
+            "axis."
         ),
-        _p("interval", "s", _IO["interval"], "Length of one learning interval"),
-        _p("n_intervals", None, _IO["n_intervals"], "Learning intervals (>= 9, the rank condition)",
-           type="Integer"),
-        _p("T_s", "s", _IO["T_s"], "Duration of the soft gain blend (eq. 10)"),
-        _p("tol", "1", _IO["tol"], "Relative stop criterion |dP| <= tol |P| of the iteration"),
-        _p("max_iter", None, _IO["max_iter"], "Maximum policy iterations", type="Integer"),
-        _p("iterations_per_step", None, _IO["iterations_per_step"],
-           "Policy iterations per communication step", type="Integer"),
-        _p("rank_rtol", "1", _IO["rank_rtol"],
-           "Relative singular-value tolerance of the rank check"),
-        _p("residual_tol", "1", _IO["residual_tol"],
-           "Largest relative Bellman residual of a converged iteration"),
-        _p("cond_warn", "1", _IO["cond_warn"], "Data condition number above which to warn"),
-        _p("exploration_amplitude", "m/s2", _vec(_AX, _EX["amplitude"]),
-           "Peak of the exploration signal v_e per axis", _AX),
-        _p("band_min", "rad/s", _EX["band"][0], "Lowest exploration frequency"),
-        _p("band_max", "rad/s", _EX["band"][1], "Highest exploration frequency"),
-        _p("n_tones", None, _EX["n_tones"], "Exploration sinusoids per axis", type="Integer"),
-        _p("seed", None, _EX["seed"], "Seed of the exploration frequencies and phases",
-           type="Integer"),
-        _p(
-            "x0",
-            "m",
-            SCENARIO_X0,
-            "Initial Cartesian reference (the robot's initial tool position)",
-            size=3,
+        ports=(
+            _p("K_h", "s", _vec(_AX, defaults.HUMAN["K_h"]),
+               "Nominal human time constant per axis (checks K0, reports; > 0)", _AX),
+            _p("K_f", "1", _vec(_AX, defaults.HUMAN["K_f"]), "Nominal human force gain per axis",
+               _AX),
+            _p("K_c", "N/m", _vec(_AX, defaults.HUMAN["K_c"]),
+               "Nominal human arm stiffness per axis (> 0)", _AX),
+            _p("Q", "1", defaults.COST_Q_DIAG * _AX,
+               "Diagonal of the state weight Q on [e, de/dt, f], per axis (x, then y, then z)",
+               3 * _AX),
+            _p("R", "1", _vec(_AX, defaults.COST_R), "Input weight R on u_e per axis (> 0)",
+               _AX),
+            _p(
+                "K0",
+                "1",
+                defaults.K0 * _AX,
+                "Initial stabilising gain [K_d/M_d, B_d/M_d, 1/M_d] per axis (x, then y, then "
+                "z; default 5 kg, 50 N.s/m, 200 N/m)",
+                3 * _AX,
+            ),
+            _p("interval", "s", _IO["interval"], "Length of one learning interval"),
+            _p("n_intervals", None, _IO["n_intervals"],
+               "Learning intervals (>= 9, the rank condition)", type="Integer"),
+            _p("T_s", "s", _IO["T_s"], "Duration of the soft gain blend (eq. 10)"),
+            _p("tol", "1", _IO["tol"], "Relative stop criterion |dP| <= tol |P| of the iteration"),
+            _p("max_iter", None, _IO["max_iter"], "Maximum policy iterations", type="Integer"),
+            _p("iterations_per_step", None, _IO["iterations_per_step"],
+               "Policy iterations per communication step", type="Integer"),
+            _p("rank_rtol", "1", _IO["rank_rtol"],
+               "Relative singular-value tolerance of the rank check"),
+            _p("residual_tol", "1", _IO["residual_tol"],
+               "Largest relative Bellman residual of a converged iteration"),
+            _p("cond_warn", "1", _IO["cond_warn"], "Data condition number above which to warn"),
+            _p("exploration_amplitude", "m/s2", _vec(_AX, _EX["amplitude"]),
+               "Peak of the exploration signal v_e per axis", _AX),
+            _p("band_min", "rad/s", _EX["band"][0], "Lowest exploration frequency"),
+            _p("band_max", "rad/s", _EX["band"][1], "Highest exploration frequency"),
+            _p("n_tones", None, _EX["n_tones"], "Exploration sinusoids per axis",
+               type="Integer"),
+            _p("seed", None, _EX["seed"], "Seed of the exploration frequencies and phases",
+               type="Integer"),
+            _p(
+                "x0",
+                "m",
+                scenario_x0(),
+                "Initial Cartesian reference (the robot's initial tool position)",
+                size=3,
+            ),
+            *signal_ports(IMPEDANCE_INPUTS, "input", PLANT_JOINTS),
+            *signal_ports(
+                IMPEDANCE_OUTPUTS,
+                "output",
+                PLANT_JOINTS,
+                init={
+                    **{k: ("x0",) for k in ("x_r", "v_r", "a_r")},
+                    **{k: _IOIC_INIT for k in ("M_d", "B_d", "K_d", "phase", "fallback")},
+                },
+                variability={"phase": "discrete", "fallback": "discrete"},
+            ),
         ),
-        _in("x", "m", "Tool position", 3),
-        _in("v", "m/s", "Tool velocity", 3),
-        _in("f", "N", "Human force", 3),
-        _in("x_d", "m", "Task trajectory position", 3),
-        _in("v_d", "m/s", "Task trajectory velocity", 3),
-        _in("a_d", "m/s2", "Task trajectory acceleration", 3),
-        _out("x_r", "m", "Cartesian reference position for the robot", 3, ("x0",)),
-        _out("v_r", "m/s", "Cartesian reference velocity", 3, ("x0",)),
-        _out("a_r", "m/s2", "Cartesian reference acceleration", 3, ("x0",)),
-        _out("M_d", "kg", "Impedance mass in use", 3, _IOIC_INIT),
-        _out("B_d", "N.s/m", "Impedance damping in use", 3, _IOIC_INIT),
-        _out("K_d", "N/m", "Impedance stiffness in use", 3, _IOIC_INIT),
-        _out(
-            "phase",
-            "1",
-            "IOIC phase: 0 learning, 1 iterating, 2 blending, 3 converged",
-            init=_IOIC_INIT,
-            variability="discrete",
-        ),
-        _out(
-            "fallback",
-            "1",
-            "1 on an axis where learning failed and the initial gain K0 is kept (reason in the "
-            "FMI log at warning level), else 0",
-            3,
-            init=_IOIC_INIT,
-            variability="discrete",
-        ),
-    ),
-)
+    )
+
 
 # --------------------------------------------------------------------------------------------
 # TrajectoryController: DLS resolved-rate IK + NTSM (seed 002 eqs. 11-26) on the controller's
@@ -597,23 +635,13 @@ TRAJECTORY = FmuSpec(
         _p("ik_margin", "rad", _IK["margin"], "IK joint-limit margin (>= 0)"),
         _p("ik_q_rest", "rad", SCENARIO_Q0, "IK rest posture", size=_J),
         _p("ik_substeps", None, _IK["substeps"], "IK RK4 substeps per step (>= 1)", type="Integer"),
-        _in("q", "rad", "Measured joint angles", _J),
-        _in("qd", "rad/s", "Measured joint velocities", _J),
-        _in("x_r", "m", "Cartesian reference position", 3),
-        _in("v_r", "m/s", "Cartesian reference velocity", 3),
-        _in("a_r", "m/s2", "Cartesian reference acceleration", 3),
-        Port(
-            "f_ext",
-            "input",
-            "continuous",
-            _WRENCH_UNITS,
-            _vec(6, 0.0),
-            "Measured external wrench at the tool (world)",
-            size=6,
+        *signal_ports(TRAJECTORY_INPUTS, "input", _J),
+        *signal_ports(
+            TRAJECTORY_OUTPUTS,
+            "output",
+            _J,
+            init={"tau": ("robot", "mass_scale", "q0"), "q_r": ("q0",), "e": ("q0",)},
         ),
-        _out("tau", "N.m", "Joint torque command", _J, ("robot", "mass_scale", "q0")),
-        _out("q_r", "rad", "Joint reference from the IK", _J, ("q0",)),
-        _out("e", "rad", "Joint tracking error q - q_r", _J, ("q0",)),
     ),
 )
 
@@ -636,12 +664,38 @@ DISTURBANCE = FmuSpec(
            "Angular frequencies omega_j of the tones", DISTURBANCE_TONES),
         _p("seed", None, defaults.DISTURBANCE["seed"], "Seed of the random phases phi_ij",
            type="Integer"),
-        _out("tau_d", "N.m", "Disturbance torque at the end of the step", PLANT_JOINTS,
-             ("amplitude", "omega", "seed")),
+        *signal_ports(
+            DISTURBANCE_OUTPUTS,
+            "output",
+            PLANT_JOINTS,
+            init={"tau_d": ("amplitude", "omega", "seed")},
+        ),
     ),
 )
 
-#: Every FMU spec by model name (the build adds the FMUs whose models are importable).
-SPECS: dict[str, FmuSpec] = {
-    s.name: s for s in (HUMAN, ROBOT_PLANT, IMPEDANCE, TRAJECTORY, DISTURBANCE)
+
+def _specs() -> dict[str, FmuSpec]:
+    lazy = [__getattr__(name) for name in ("HUMAN", "IMPEDANCE")]  # a module's own names skip it
+    return {s.name: s for s in (lazy[0], ROBOT_PLANT, lazy[1], TRAJECTORY, DISTURBANCE)}
+
+
+#: Names computed on first use (they need forward kinematics, hence CasADi): name -> builder.
+_LAZY = {
+    "SCENARIO_X0": scenario_x0,  # tool position of the scenario robot at SCENARIO_Q0 [m]
+    "HUMAN": _human_spec,
+    "IMPEDANCE": _impedance_spec,
+    "SPECS": _specs,  # every FMU spec by model name (the build adds those whose models import)
 }
+
+
+def __getattr__(name: str) -> Any:
+    """Build a name of ``_LAZY`` on first use and keep it as a module attribute."""
+    if name in globals():
+        return globals()[name]
+    try:
+        build = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = build()
+    globals()[name] = value
+    return value

@@ -1,6 +1,6 @@
-"""RobotPlant FMU: :class:`controllers.components.PlantComponent` (the robot plant of
+"""RobotPlant FMU: :class:`plant.blocks.PlantComponent` (the robot plant of
 :func:`plant.plant_model.plant_step_function`, tool outputs of
-:func:`controllers.components.plant_output_function`), the same object the monolithic
+:func:`plant.blocks.plant_output_function`), the same object the monolithic
 simulation steps, with its functions loaded pre-built from the FMU's resources.
 
 Ports: :data:`fmus.ports.ROBOT_PLANT` (a 6-joint robot; docs/architecture.md, "The HRI
@@ -46,8 +46,8 @@ def plant_step(substeps: int, n: int = PLANT_JOINTS) -> ca.Function:
 
 
 def plant_output(n: int = PLANT_JOINTS) -> ca.Function:
-    """``plant_output(x=[q; qd], p_kin) -> (x_tool, v_tool)`` of controllers.components."""
-    from controllers.components import plant_output_function
+    """``plant_output(x=[q; qd], p_kin) -> (x_tool, v_tool)`` of plant.blocks."""
+    from plant.blocks import plant_output_function
 
     return plant_output_function(n)
 
@@ -135,7 +135,7 @@ class RobotPlant(ComponentShell):
         return self._steps[substeps]
 
     def make_component(self):
-        from controllers.components import PlantComponent
+        from plant.blocks import PlantComponent
 
         v = self.values
         if self._robot is None or self._robot[0] != v["robot"][0]:  # e.g. restoring a state

@@ -4,14 +4,14 @@ hand-written C model file and the extra tables that C file needs.
 - ``RobotPlantNative`` (model ``RobotPlant``): :func:`plant.plant_model.plant_step_function`
   with 4 substeps (the default, as shipped in the Python FMU) and with 1 substep (called
   ``substeps`` times with ``h / substeps`` for any other value: the same operations as the
-  ``substeps``-step function), :func:`controllers.components.plant_output_function` and the
+  ``substeps``-step function), :func:`plant.blocks.plant_output_function` and the
   Python FMU's ``plant_orientation``.
 - ``TrajectoryControllerNative`` (model ``TrajectoryController``):
   :func:`controllers.trajectory.trajectory_step_function` for each supported ``ik_substeps``
   and :func:`controllers.ntsm.ntsm_function` for the initial command; the packed NTSM and IK
   parameter vectors and the ``mass_scale`` perturbation are laid out as the Python code does
   (:func:`fmus.native.codegen.pack_table`, :func:`~fmus.native.codegen.scaled_indices`).
-- ``HumanNative`` (model ``Human``): :func:`controllers.components.human_step_function` (4 and
+- ``HumanNative`` (model ``Human``): :func:`plant.blocks.human_step_function` (4 and
   1 substeps, as the plant) and the task trajectory of :class:`controllers.scenario.TaskTrajectory`
   (``controllers.scenario.task_function``).
 - ``JointDisturbanceNative`` (model ``JointDisturbance``): the expression of
@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from fmus.native.codegen import (
+    SRC_REAL,
     SRC_SWITCHING,
     embedded_robots,
     pack_table,
@@ -134,41 +135,29 @@ def _real_ports(spec: FmuSpec, names) -> dict[str, tuple[int, int]]:
     return out
 
 
-_NTSM_PORTS = ("lambda1", "lambda2", "ratio", "mu", "eta", "beta", "delta")
 _IK_PORTS = ("ik_damping", "ik_gain", "ik_k_null", "ik_k_limit", "ik_margin", "ik_q_rest")
 
 
 def ntsm_layout() -> tuple[list[tuple[int, int]], dict[str, float]]:
-    """Layout of ``pack_ntsm`` over the TrajectoryController ports, and the switching codes."""
-    from controllers.ntsm import SWITCHING, NtsmParameters
-    from controllers.trajectory import pack_ntsm
+    """Layout of ``pack_ntsm`` over the TrajectoryController ports, and the switching codes.
 
-    sat_marker = 7777.0
+    Read from :data:`controllers.trajectory.NTSM_LAYOUT`: each gain is the TrajectoryController
+    parameter of the same name, except ``sat``, the code of the ``switching`` string parameter.
+    """
+    from controllers.ntsm import SWITCHING
+    from controllers.trajectory import ntsm_slices
 
-    def pack(values, lo, hi):
-        # markers are > 0 and ratio's marker is replaced after construction (it must be < 1)
-        params = NtsmParameters(
-            PLANT_JOINTS,
-            lambda1=values["lambda1"],
-            lambda2=values["lambda2"],
-            ratio=0.75,
-            mu=float(values["mu"][0]),
-            eta=values["eta"],
-            beta=values["beta"],
-            delta=values["delta"],
-            switching="sat",
-        )
-        packed = pack_ntsm(params)
-        packed[packed == 0.75] = values["ratio"][0]
-        packed[packed == SWITCHING["sat"]] = sat_marker
-        return packed
-
-    table = pack_table(
-        pack,
-        _real_ports(TRAJECTORY, _NTSM_PORTS),
-        PLANT_JOINTS,
-        {sat_marker: (SRC_SWITCHING, 0)},
-    )
+    slices = ntsm_slices(PLANT_JOINTS)
+    place = _real_ports(TRAJECTORY, [name for name in slices if name != "sat"])
+    table: list[tuple[int, int]] = []
+    for name, sl in slices.items():
+        if name == "sat":
+            table.append((SRC_SWITCHING, 0))
+            continue
+        first, length = place[name]
+        if length != sl.stop - sl.start:
+            raise RuntimeError(f"NTSM gain {name}: port has {length} values, layout {sl}")
+        table += [(SRC_REAL, first + i) for i in range(length)]
     return table, dict(SWITCHING)
 
 
@@ -206,18 +195,20 @@ def mass_scaled_indices() -> list[int]:
 
 
 def ntsm_gain_offsets() -> list[int]:
-    """Offsets in the packed NTSM vector of the gain inputs of ``ntsm_function`` (7 ..)."""
+    """Offsets in the packed NTSM vector of the gain inputs of ``ntsm_function`` (7 ..).
+
+    From :func:`controllers.trajectory.ntsm_slices`, checked against the sizes of the inputs
+    of ``ntsm_function`` of the same names.
+    """
     from controllers.ntsm import ntsm_function
-    from controllers.trajectory import n_ntsm_parameters
+    from controllers.trajectory import ntsm_slices
 
     fn = ntsm_function(PLANT_JOINTS)
-    offsets, k = [], 0
-    for i in range(7, fn.n_in()):
-        offsets.append(k)
-        k += fn.nnz_in(i)
-    if k != n_ntsm_parameters(PLANT_JOINTS):
-        raise RuntimeError(f"ntsm gains total {k}, packed NTSM vector has a different length")
-    return offsets
+    slices = ntsm_slices(PLANT_JOINTS)
+    for name, sl in slices.items():
+        if fn.nnz_in(fn.index_in(name)) != sl.stop - sl.start:
+            raise RuntimeError(f"ntsm input {name}: size differs from the packed layout {sl}")
+    return [sl.start for sl in slices.values()]
 
 
 def _trajectory_header() -> str:
@@ -269,8 +260,8 @@ HUMAN_SUBSTEPS = (1, 4)
 
 
 def _human_functions() -> dict[str, ca.Function]:
-    from controllers.components import human_step_function
     from controllers.scenario import task_function
+    from plant.blocks import human_step_function
 
     fns = {f"human_step_{k}": human_step_function(k) for k in HUMAN_SUBSTEPS}
     fns["task_trajectory"] = task_function()
