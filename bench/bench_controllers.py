@@ -16,12 +16,12 @@ import time
 
 import numpy as np
 
-from controllers.components import BufferedCall
 from controllers.ik import ik_function
 from controllers.ioic import IoicController, IoicParameters
 from controllers.monolithic import build_components, run_monolithic
 from controllers.ntsm import ntsm_function
 from controllers.scenario import default_scenario
+from plant.compiled import BufferedCall
 
 
 def per_call(fn, repeat: int, rounds: int = 5) -> float:

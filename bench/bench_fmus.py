@@ -5,7 +5,7 @@
 For each built FMU: µs per ``doStep`` through fmpy's FMU2Slave (inputs set once, outputs not
 read), and per macro step as a master does it (``fmi2SetReal`` of every input, ``doStep``,
 ``fmi2GetReal`` of every output), against the same step called directly on the object the shell
-wraps (the ``controllers.components`` component with the same compiled functions), and their
+wraps (the ``plant.blocks`` / ``controllers`` block with the same compiled functions), and their
 ratio; then the time to instantiate + initialise an instance (the first in this process, which
 imports the shell and loads its functions, and the mean of the next five). Each FMU runs in its
 own process (``--one NAME``) so that first-instance times are honest; a second line per FMU
@@ -40,12 +40,14 @@ def direct_component(name: str):
     sc = default_scenario()
     fns = scenario_functions(sc)
     if name == "Human":
-        from controllers.components import HumanComponent
+        from controllers.components import buffered_trajectory
+        from plant.blocks import HumanComponent
 
         K_h, K_f, K_c = sc.human_constants
-        return HumanComponent(K_h, K_f, K_c, sc.trajectory, substeps=4, step_fn=fns["human_step"])
+        traj = buffered_trajectory(sc.trajectory, fns["task_trajectory"])
+        return HumanComponent(K_h, K_f, K_c, traj, substeps=4, step_fn=fns["human_step"])
     if name == "RobotPlant":
-        from controllers.components import PlantComponent
+        from plant.blocks import PlantComponent
 
         return PlantComponent(
             sc.plant_robot,
@@ -59,7 +61,7 @@ def direct_component(name: str):
 
         return ImpedanceComponent(sc.ioic, np.array(sc.trajectory.center))
     if name == "JointDisturbance":
-        from controllers.components import DisturbanceComponent
+        from plant.blocks import DisturbanceComponent
 
         return DisturbanceComponent(sc.disturbance, sc.plant_robot.n)
     from controllers.trajectory import TrajectoryController

@@ -1,7 +1,10 @@
 """Monolithic reference simulation of the HRI scenario: the five components, no FMUs.
 
-True plant + human + IOIC (impedance controller) + IK/NTSM (trajectory controller) of
-:mod:`controllers.components` / :mod:`controllers.trajectory`, coupled at a fixed communication
+True plant + human + IOIC (impedance controller) + IK/NTSM (trajectory controller), the blocks
+of :mod:`plant.blocks`, :mod:`controllers.components` and :mod:`controllers.trajectory`, wired
+as :data:`CONNECTIONS` says (the one declaration of the HRI wiring: the committed configs
+``configs/hri_kr5*.toml`` carry it as written by :mod:`cosim.hri_configs`), coupled at a fixed
+communication
 step ``h`` with exactly the sample-and-hold semantics of a co-simulation master
 (``docs/architecture.md``):
 
@@ -23,6 +26,16 @@ Results: a dict of arrays, ``"time"`` (N+1,) and ``"<component>.<port>"`` (N+1, 
 the outputs at every communication point ``t_0 .. t_N``, plus ``"ioic.gain"`` (N+1, 3, 3) the
 IOIC gain in use, and ``"meta"`` (step, algorithm, wall time of the loop and of building the
 components, learned and optimal gains when available).
+
+Examples
+--------
+Every input of the HRI blocks is fed by exactly one connection, scalar by scalar:
+
+>>> from collections import Counter
+>>> from controllers.monolithic import CONNECTIONS
+>>> fed = Counter((dst, inp) for _, _, dst, inp, _ in CONNECTIONS)
+>>> fed[("plant", "f_ext")], fed[("ntsm", "tau")], len(CONNECTIONS)
+(1, 0, 16)
 """
 
 from __future__ import annotations
@@ -53,7 +66,9 @@ from plant.plant_model import plant_step_function
 ALGORITHMS = ("jacobi", "gauss-seidel")
 #: Gauss-Seidel order (docs/architecture.md).
 ORDER = ("disturbance", "human", "ioic", "ntsm", "plant")
-#: (source component, output, destination component, input, destination slice).
+#: The HRI wiring: (source block, output, destination block, input, destination slice),
+#: the slice 0-based over the destination input (``slice(None)``: all of it). Unconnected
+#: inputs stay 0 (the moments of ``f_ext``).
 CONNECTIONS = (
     ("plant", "x", "human", "x", slice(None)),
     ("plant", "x", "ioic", "x", slice(None)),
@@ -75,10 +90,22 @@ CONNECTIONS = (
 
 
 def scenario_functions(scenario: Scenario, compiled: bool = True) -> dict[str, object]:
-    """The CasADi functions the components of ``scenario`` evaluate, by constructor argument
-    (``plant_step``, ``plant_output``, ``human_step``, ``task_trajectory``, ``ntsm_step``,
-    ``ntsm``); compiled
-    (:func:`plant.compiled.compiled_all`, missing ones compiled in parallel) if ``compiled``."""
+    """The CasADi functions the blocks of ``scenario`` evaluate.
+
+    Parameters
+    ----------
+    scenario : controllers.scenario.Scenario
+        The HRI scenario (robots, substeps, IK settings).
+    compiled : bool, optional
+        Compile them (:func:`plant.compiled.compiled_all`, missing ones compiled in parallel);
+        default True. False returns them interpreted.
+
+    Returns
+    -------
+    functions : dict of str to casadi.Function
+        By constructor argument: ``plant_step``, ``plant_output``, ``human_step``,
+        ``task_trajectory``, ``ntsm_step``, ``ntsm``.
+    """
     n = scenario.plant_robot.n
     fns = {
         "plant_step": plant_step_function(n, scenario.plant_substeps),
@@ -94,8 +121,20 @@ def scenario_functions(scenario: Scenario, compiled: bool = True) -> dict[str, o
 
 
 def build_components(scenario: Scenario, compiled: bool = True) -> dict[str, SampleHoldBlock]:
-    """The five step-wise components of ``scenario``, in their initial state (evaluating
-    compiled functions if ``compiled``, see the module docstring)."""
+    """The five step-wise blocks of ``scenario``, in their initial state.
+
+    Parameters
+    ----------
+    scenario : controllers.scenario.Scenario
+        The HRI scenario.
+    compiled : bool, optional
+        Evaluate compiled functions (default True; see the module docstring).
+
+    Returns
+    -------
+    components : dict of str to plant.blocks.SampleHoldBlock
+        ``disturbance``, ``human``, ``ioic``, ``ntsm``, ``plant``.
+    """
     sc = scenario
     fns = scenario_functions(sc, compiled)
     plant = PlantComponent(
@@ -128,7 +167,18 @@ def build_components(scenario: Scenario, compiled: bool = True) -> dict[str, Sam
 
 
 def wiring(components: dict[str, SampleHoldBlock]) -> dict[str, list]:
-    """Per destination component, the (source array, destination array view) pairs."""
+    """The copies :data:`CONNECTIONS` makes, grouped by destination block.
+
+    Parameters
+    ----------
+    components : dict of str to plant.blocks.SampleHoldBlock
+        The blocks by name (:func:`build_components`).
+
+    Returns
+    -------
+    wires : dict of str to list
+        Destination block name -> ``(source output array, destination input view)`` pairs.
+    """
     wires: dict[str, list] = {name: [] for name in components}
     for src, out, dst, inp, sl in CONNECTIONS:
         wires[dst].append((components[src].outputs[out], components[dst].inputs[inp][sl]))
@@ -138,7 +188,22 @@ def wiring(components: dict[str, SampleHoldBlock]) -> dict[str, list]:
 def macro_step(
     ordered: list[SampleHoldBlock], wires: dict[str, list], t: float, h: float, jacobi: bool
 ) -> None:
-    """One communication step from ``t`` to ``t + h`` (inputs set here, then ``do_step``)."""
+    """One communication step from ``t`` to ``t + h`` (inputs set here, then ``do_step``).
+
+    Parameters
+    ----------
+    ordered : list of plant.blocks.SampleHoldBlock
+        The blocks in stepping order.
+    wires : dict of str to list
+        :func:`wiring` of the same blocks.
+    t : float
+        Start of the step [s].
+    h : float
+        Step length [s].
+    jacobi : bool
+        True: every block reads the outputs of ``t`` before any steps; False: Gauss-Seidel in
+        the order given.
+    """
     if jacobi:
         for comp in ordered:
             for src, dst in wires[comp.name]:
@@ -159,13 +224,32 @@ def run_monolithic(
     order: tuple[str, ...] = ORDER,
     compiled: bool = True,
 ) -> dict[str, np.ndarray]:
-    """Simulate ``scenario`` to ``stop_time`` [s] (default: the scenario's) with ``algorithm``.
+    """Simulate ``scenario`` with ``algorithm``.
 
-    ``order`` is the Gauss-Seidel stepping order (a permutation of :data:`ORDER`; Jacobi results
-    do not depend on it). ``compiled``: see :func:`build_components`.
+    Parameters
+    ----------
+    scenario : controllers.scenario.Scenario
+        The HRI scenario (its ``step`` is the communication step).
+    algorithm : str, optional
+        ``"gauss-seidel"`` (default) or ``"jacobi"``.
+    stop_time : float, optional
+        End time [s]; default the scenario's.
+    order : tuple of str, optional
+        The Gauss-Seidel stepping order, a permutation of :data:`ORDER` (Jacobi results do not
+        depend on it).
+    compiled : bool, optional
+        See :func:`build_components` (default True).
 
-    Returns the results dict of the module docstring. Raises ValueError for an unknown algorithm
-    or a stop time that is not a positive multiple of the step (to 1e-9 relative).
+    Returns
+    -------
+    results : dict
+        The results dict of the module docstring.
+
+    Raises
+    ------
+    ValueError
+        For an unknown algorithm or order, or a stop time that is not a positive multiple of
+        the step (to 1e-9 relative).
     """
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm {algorithm!r}: expected one of {ALGORITHMS}")

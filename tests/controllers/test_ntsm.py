@@ -15,9 +15,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from controllers.components import BufferedCall
 from controllers.ntsm import NtsmParameters, ntsm_function, ntsm_torque, phi_function
 from plant.catalog import load_robot
+from plant.compiled import BufferedCall
 from plant.dynamics import dynamics_functions
 from plant.plant_model import plant_step_function
 

@@ -12,16 +12,16 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from controllers.components import (
+from controllers.components import buffered_trajectory, task_trajectory_function
+from controllers.scenario import default_scenario
+from fmus.human_fmu import Human
+from plant import compiled
+from plant.blocks import (
     HumanComponent,
     PlantComponent,
     human_step_function,
     plant_output_function,
-    task_trajectory_function,
 )
-from controllers.scenario import default_scenario
-from fmus.human_fmu import Human
-from plant import compiled
 from plant.catalog import load_robot
 from tests.fmus.fmu_helpers import Extracted
 
@@ -183,11 +183,12 @@ def test_built_fmus_run_the_shipped_compiled_functions(built_fmus, name, params,
 
 
 def test_human_trajectory_on_buffers_equals_calling_the_trajectory():
-    """HumanComponent evaluates a TaskTrajectory through its CasADi function on buffers (with
-    the structurally zero entries scattered back): the same numbers as TaskTrajectory(t)."""
+    """buffered_trajectory evaluates a TaskTrajectory through its CasADi function on buffers
+    (with the structurally zero entries scattered back): a HumanComponent following it sees the
+    same numbers as TaskTrajectory(t)."""
     traj = default_scenario().trajectory
     for fn in (None, compiled.compiled(task_trajectory_function(), build=False)):
-        comp = HumanComponent(1.0, 1.0, 1.0, traj, trajectory_fn=fn)
+        comp = HumanComponent(1.0, 1.0, 1.0, buffered_trajectory(traj, fn))
         for k in range(150):  # through the ramp (1 s) and beyond
             comp.do_step(k * 0.01, 0.01)
             expected = traj(k * 0.01 + 0.01)  # the time do_step evaluates, t + h

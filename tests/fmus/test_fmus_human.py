@@ -1,7 +1,7 @@
 """Human FMU: the Python class in-process, then the built FMU through fmpy's FMU2Slave.
 
 Independent truths: the component the monolithic simulation uses
-(controllers.components.HumanComponent, called directly), the closed form of the linear human
+(plant.blocks.HumanComponent, called directly), the closed form of the linear human
 ODE under constant error, and bit-identical replays of saved states.
 """
 
@@ -12,11 +12,11 @@ import math
 import numpy as np
 import pytest
 
-from controllers.components import HumanComponent
 from controllers.scenario import TaskTrajectory
 from fmus.human_fmu import Human
 from fmus.ports import HUMAN, SCENARIO_X0
 from fmus.shell import FmuParameterError
+from plant.blocks import HumanComponent
 
 H = 0.01
 K = {"K_h": [0.1, 0.2, 0.05], "K_f": [1.0, 2.0, 0.5], "K_c": [500.0, 300.0, 800.0]}

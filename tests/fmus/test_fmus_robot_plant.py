@@ -1,7 +1,7 @@
 """RobotPlant FMU, in-process and built (fmpy FMU2Slave).
 
 Independent truths: the component the monolithic simulation uses
-(controllers.components.PlantComponent) and plant.kinematics.fk_function called directly; static
+(plant.blocks.PlantComponent) and plant.kinematics.fk_function called directly; static
 equilibrium under tau = G(q) - J^T f_ext (computed with plant.dynamics / plant.kinematics, so a
 scrambled port order fails); bit-identical replays of saved states.
 """
@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from controllers.components import PlantComponent
 from fmus.robot_plant_fmu import RobotPlant
+from plant.blocks import PlantComponent
 from plant.catalog import ROBOTS_DIR, load_robot
 from plant.dynamics import dynamics_functions
 from plant.kinematics import fk_function, jacobian_function

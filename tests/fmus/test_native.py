@@ -187,8 +187,8 @@ def _plant_inputs(k: int) -> dict[str, float]:
     "robot, substeps", [("kr5_arc_true", 4), ("kr5_arc_true", 3), ("puma560", 1)]
 )
 def test_plant_equals_the_component_step_by_step(plant_fmu, robot, substeps):
-    from controllers.components import PlantComponent
     from fmus.robot_plant_fmu import plant_orientation
+    from plant.blocks import PlantComponent
     from plant.catalog import load_robot
 
     r = load_robot(robot)
@@ -349,8 +349,8 @@ def test_native_equals_python_fmus(plant_fmu, ntsm_fmu, built_fmus):
 # ------------------------------------------------------------------------ numbers: human
 @pytest.mark.parametrize("substeps, t0", [(4, 0.0), (3, 0.37), (1, 0.0)])
 def test_human_equals_the_component_step_by_step(human_native, substeps, t0):
-    from controllers.components import HumanComponent
     from controllers.scenario import TaskTrajectory
+    from plant.blocks import HumanComponent
 
     center = np.array(HUMAN.port("center").start)
     traj = TaskTrajectory(center=center, amplitude=0.05, period=8.0, ramp=1.0)
