@@ -35,10 +35,6 @@ autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 napoleon_numpy_docstring = True
 napoleon_google_docstring = False
-# A short name defined in two packages (``Component`` in controllers.components and in
-# cosim.components) makes a type hint ambiguous; Sphinx links the first. Every other warning
-# fails the build (``-W``).
-suppress_warnings = ["ref.python"]
 html_theme = "alabaster"
 html_title = "robocosim"
 
