@@ -15,7 +15,7 @@ STAMP := $(VENV)/.setup-stamp
 FMU_DIR := build/fmus
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test demo fmus docs bench lint format clean
+.PHONY: help setup test demo fmus docs bench lint format clean configs
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | column -t -s "$$(printf '\t')"
@@ -39,6 +39,9 @@ test: setup fmus  ## run the test suite (builds the FMUs first)
 
 demo: setup fmus  ## calibrate, co-simulate and write the report under out/demo/
 	$(PY) -m cosim.demo --out out/demo
+
+configs: setup  ## rewrite the connections of configs/hri_kr5*.toml from controllers.monolithic.CONNECTIONS
+	$(PY) -m cosim.hri_configs
 
 docs: setup  ## build the HTML API reference and docs into build/docs/html (warnings are errors)
 	$(PY) -m sphinx -W --keep-going -q -b html docs build/docs/html
