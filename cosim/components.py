@@ -340,7 +340,7 @@ class FmiInstance:
 
         Parameters
         ----------
-        port : Port
+        port : cosim.components.Port
             The variable.
         value : object
             The value, converted to the variable's type.

@@ -159,8 +159,8 @@ def main(argv: list[str] | None = None) -> int:
     Returns
     -------
     code : int
-        0 when every config is (or now is) up to date, 1 when ``--check`` found a stale one,
-        2 for a config without a connections block.
+        0 when every config is up to date (written, or found so by ``--check``), 1 when
+        ``--check`` found a stale one, 2 for a config without a connections block.
     """
     parser = argparse.ArgumentParser(
         prog="python -m cosim.hri_configs", description=__doc__.split("\n")[0]

@@ -403,6 +403,11 @@ def scenario_x0() -> tuple[float, float, float]:
     x0 : tuple of float
         ``(x, y, z)`` [m] in the world frame (about 0.70 m in front of the base, 0.33 m up).
     """
+    from fmus.lifetime import forget_stale_modules
+
+    # In an FMU host this may run from modules an earlier FMU imported from its (deleted)
+    # resources folder: take plant and its robot catalog from the live FMU's (fmus.lifetime).
+    forget_stale_modules()
     from plant.catalog import load_robot
     from plant.kinematics import position_function
 

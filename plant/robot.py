@@ -27,7 +27,7 @@ import numpy as np
 
 #: Entries of one joint in the packed kinematic parameter vector, in order.
 JOINT_PARAMETER_NAMES = ("theta_offset", "d", "a", "alpha", "beta")
-#: Entries of a frame (base or tool) in the packed vectors (rpy: R = Rz(yaw) Ry(pitch) Rx(roll)).
+#: Entries of a frame (base or tool) in the packed vectors (rpy, R = Rz(yaw) Ry(pitch) Rx(roll)).
 FRAME_PARAMETER_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
 
 

@@ -51,7 +51,7 @@ def test_layout_is_the_gain_inputs_of_ntsm_function_with_their_sizes():
 def test_each_gain_unpacks_under_its_name(switching):
     p = _params(switching)
     gains = unpack_ntsm(pack_ntsm(p), N)
-    for name, value in GAINS.items():
+    for name in GAINS:
         np.testing.assert_array_equal(gains[name], np.atleast_1d(getattr(p, name)), name)
     assert gains["sat"].tolist() == [SWITCHING[switching]]
 

@@ -27,7 +27,7 @@ def test_scenario_x0_is_the_tool_position_at_q0_by_poe_kinematics():
     T = np.array(poe_fk_function(robot.n)(defaults.Q0, twists.ravel(), home.flatten(order="F")))
     np.testing.assert_allclose(ports.SCENARIO_X0, T[:3, 3], rtol=0, atol=1e-12)
     # the scenario centres its trajectory there, and both FMUs start from it
-    assert ports.SCENARIO_X0 == tuple(default_scenario().trajectory.center)
+    assert tuple(default_scenario().trajectory.center) == ports.SCENARIO_X0
     assert ports.HUMAN.port("center").start == ports.SCENARIO_X0
     assert ports.IMPEDANCE.port("x0").start == ports.SCENARIO_X0
     # the value the FMUs have always been built with (bit for bit)
