@@ -43,7 +43,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cache
-from typing import Any
 
 from controllers import defaults
 from controllers.signals import (
@@ -693,7 +692,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
     """Build a name of ``_LAZY`` on first use and keep it as a module attribute."""
     if name in globals():
         return globals()[name]
