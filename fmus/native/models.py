@@ -8,8 +8,9 @@ hand-written C model file and the extra tables that C file needs.
   Python FMU's ``plant_orientation``.
 - ``TrajectoryControllerNative`` (model ``TrajectoryController``):
   :func:`controllers.trajectory.trajectory_step_function` for each supported ``ik_substeps``
-  and :func:`controllers.ntsm.ntsm_function` for the initial command; the packed NTSM and IK
-  parameter vectors and the ``mass_scale`` perturbation are laid out as the Python code does
+  and :func:`controllers.ntsm.ntsm_function` for the initial command; the packed NTSM vector
+  is laid out by :data:`controllers.trajectory.NTSM_LAYOUT`, the IK vector and the
+  ``mass_scale`` perturbation as the Python code does
   (:func:`fmus.native.codegen.pack_table`, :func:`~fmus.native.codegen.scaled_indices`).
 - ``HumanNative`` (model ``Human``): :func:`plant.blocks.human_step_function` (4 and
   1 substeps, as the plant) and the task trajectory of :class:`controllers.scenario.TaskTrajectory`
