@@ -11,6 +11,24 @@ hold:
 The outcome is printed, written as JUnit XML to ``OUT/checks.xml`` (and to ``--junit FILE``),
 and sets the exit code: 0 every check holds, 1 any fails. A check whose signal is not recorded
 or whose reference cannot be read is reported as a failure with the reason.
+
+Examples
+--------
+Two bound checks on a recorded ramp ``y = t`` (plain namespaces stand in for the loaded
+config and the run's result):
+
+>>> from types import SimpleNamespace as NS
+>>> import numpy as np
+>>> from cosim.checks import evaluate
+>>> t = np.linspace(0.0, 1.0, 11)
+>>> result = NS(names=["y"], times=t, data=t[:, None], text={}, column=lambda n: t)
+>>> check = dict(signal="y", reference=None, rtol=0.0, atol=0.0, tolerance=1e-9, rms=None)
+>>> config = NS(checks=[NS(key="checks[0]", max_abs=1.0, final=1.0, **check),
+...                     NS(key="checks[1]", max_abs=0.5, final=None, **check)])
+>>> for o in evaluate(config, result):
+...     print(o.ok, o.message)
+True checks[0] y: holds
+False checks[1] y: max |y| = 1.0 at t = 1 s exceeds max_abs 0.5
 """
 
 from __future__ import annotations
@@ -25,7 +43,21 @@ from cosim.compare import CompareInputError, Outcome, Signals, compare_signal, l
 
 
 def evaluate(config: Any, result: Any) -> list[Outcome]:
-    """One Outcome per ``[[checks]]`` entry (named ``key: signal``)."""
+    """One Outcome per ``[[checks]]`` entry (named ``key: signal``).
+
+    Parameters
+    ----------
+    config : Config
+        The loaded config; its ``checks`` are evaluated in order.
+    result : RunResult
+        The run's recorded signals (``names``, ``times`` [s], ``data``, ``text``, ``column``).
+
+    Returns
+    -------
+    outcomes : list of Outcome
+        One per check, ``ok`` when every given bound (and the reference comparison) holds; the
+        message says which bound failed, with the value and the time [s].
+    """
     res = Signals(Path("results"), list(result.names), result.times, result.data, result.text)
     outcomes = []
     for c in config.checks:
@@ -67,7 +99,27 @@ def evaluate(config: Any, result: Any) -> list[Outcome]:
 
 
 def run_checks(config: Any, result: Any, out_dir: Path, junit: str | None = None) -> int:
-    """Evaluate, print, write JUnit XML; the exit code (0 all hold, 1 any fails)."""
+    """Evaluate, print, write JUnit XML; the exit code (0 all hold, 1 any fails).
+
+    Passing checks print to stdout as ``ok      <message>``, failing ones to stderr as
+    ``FAILED  <message>``, then a ``checks: N of M hold`` line.
+
+    Parameters
+    ----------
+    config : Config
+        The loaded config with its ``checks``.
+    result : RunResult
+        The run's recorded signals.
+    out_dir : Path
+        The run's output folder; ``checks.xml`` (JUnit XML) is written there.
+    junit : str, optional
+        A further path for the JUnit XML (``--junit FILE``); None writes only ``checks.xml``.
+
+    Returns
+    -------
+    code : int
+        0 when every check holds, 1 when any fails.
+    """
     outcomes = evaluate(config, result)
     write_junit(Path(out_dir) / "checks.xml", "robocosim.checks", outcomes)
     if junit:

@@ -2,6 +2,22 @@
 
 FMI 2.0 structured naming writes vector elements as ``q[1]``, ``q[2]``, ... A config may name the
 whole vector (``q``), a range (``q[2..4]``) or one element (``q[3]``).
+
+Examples
+--------
+A component with a 3-vector output ``q`` and a scalar ``tau`` (a mock, no FMU file):
+
+>>> from cosim.mock import MockComponent
+>>> from cosim.names import compress_names, resolve
+>>> info = MockComponent("Plant", outputs={"q[1]": 0, "q[2]": 0, "q[3]": 0, "tau": 0}).info
+>>> [p.name for p in resolve(info, "q")]
+['q[1]', 'q[2]', 'q[3]']
+>>> [p.name for p in resolve(info, "q[2..3]")]
+['q[2]', 'q[3]']
+>>> resolve(info, "q[4]") is None
+True
+>>> compress_names(["q[1]", "q[2]", "q[3]", "tau"])
+'q[1..3], tau'
 """
 
 from __future__ import annotations
@@ -15,7 +31,21 @@ _INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
 
 
 def vector_elements(info: ComponentInfo, base: str) -> list[Port]:
-    """``base[1]..base[n]`` of an FMU (structured naming), in index order; [] if none."""
+    """``base[1]..base[n]`` of an FMU (structured naming), in index order; [] if none.
+
+    Parameters
+    ----------
+    info : ComponentInfo
+        The FMU's (or mock's) static description.
+    base : str
+        The vector's base name (``"q"`` for ``q[1]..q[n]``).
+
+    Returns
+    -------
+    elements : list of Port
+        The elements ``base[1]..base[n]`` in index order; ``[]`` when there are none or the
+        indices are not exactly ``1..n`` (a gap or a 0-based vector is not a vector here).
+    """
     found: dict[int, Port] = {}
     for name, port in info.variables.items():
         m = _INDEXED.match(name)
@@ -28,6 +58,22 @@ def vector_elements(info: ComponentInfo, base: str) -> list[Port]:
 
 
 def no_variable(info: ComponentInfo, var: str) -> str:
+    """The message for a variable name the FMU does not have, with a hint.
+
+    Parameters
+    ----------
+    info : ComponentInfo
+        The FMU's static description.
+    var : str
+        The name as written in the config (scalar, element ``q[7]`` or range ``q[2..9]``).
+
+    Returns
+    -------
+    message : str
+        ``"FMU <model> has no variable '<var>'"`` followed by the vector's extent
+        (``" (it has q[1]..q[6])"``) when the base name is a vector, else a
+        ``" (did you mean ...?)"`` hint when a name is close.
+    """
     msg = f"FMU {info.model_name} has no variable '{var}'"
     m = _RANGE.match(var) or _INDEXED.match(var)
     base = m.group(1) if m else var
@@ -42,7 +88,22 @@ _RANGE = re.compile(r"^(.*)\[(\d+)\.\.(\d+)\]$")
 
 def resolve(info: ComponentInfo, var: str) -> list[Port] | None:
     """A scalar variable, the elements of a vector written by its base name (``q``), or a
-    range of them (``f_ext[1..3]``)."""
+    range of them (``f_ext[1..3]``).
+
+    Parameters
+    ----------
+    info : ComponentInfo
+        The FMU's static description.
+    var : str
+        A variable name (``"tau"``, ``"q[3]"``), a vector's base name (``"q"``) or a
+        1-based inclusive range (``"f_ext[1..3]"``).
+
+    Returns
+    -------
+    ports : list of Port or None
+        The variables named, in index order; ``None`` when the name matches nothing or the
+        range is out of ``1..n``.
+    """
     if var in info.variables:
         return [info.variables[var]]
     m = _RANGE.match(var)
@@ -56,7 +117,19 @@ def resolve(info: ComponentInfo, var: str) -> list[Port] | None:
 
 
 def compress_names(names: list[str]) -> str:
-    """``['u[1]', 'u[2]', 'u[3]', 'v']`` -> ``"u[1..3], v"`` (runs of structured indices)."""
+    """``['u[1]', 'u[2]', 'u[3]', 'v']`` -> ``"u[1..3], v"`` (runs of structured indices).
+
+    Parameters
+    ----------
+    names : list of str
+        Variable names, in the order to print them.
+
+    Returns
+    -------
+    text : str
+        The names joined by ``", "``, each run of consecutive indices of one base written
+        as ``base[a..b]``.
+    """
     parts: list[str] = []
     run: tuple[str, int, int] | None = None
     for name in names + [""]:
@@ -77,4 +150,16 @@ def compress_names(names: list[str]) -> str:
 
 
 def article(causality: str) -> str:
+    """The causality with its indefinite article, for messages.
+
+    Parameters
+    ----------
+    causality : str
+        An FMI causality (``"input"``, ``"parameter"``, ...).
+
+    Returns
+    -------
+    phrase : str
+        ``"an input"``, ``"a parameter"``, ...
+    """
     return f"an {causality}" if causality[0] in "aeiouAEIOU" else f"a {causality}"

@@ -50,7 +50,22 @@ def _binary_problem(path: Any, model_identifier: str) -> str | None:
 
 
 def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
-    """Try every instance as described in the module docstring; problems go to ``p``."""
+    """Try every instance as described in the module docstring; problems go to ``p``.
+
+    Instances whose FMU could not be read (``info is None``) or is missing are skipped: those
+    were reported by the validation that made ``insts``.
+
+    Parameters
+    ----------
+    cfg : Config
+        The loaded config (its ``simulation`` start and stop [s] go to fmi2SetupExperiment).
+    insts : list
+        The resolved instances (:class:`cosim.validate.ResolvedInstance`), each with its
+        config, static info and the ``(port, value, key)`` settings to apply.
+    p : Problems
+        The collector every refusal is added to, as an error keyed ``instances.<name>.fmu``
+        (or the setting's own key when a value is refused).
+    """
     from cosim.execution import extracted
 
     sim = cfg.simulation

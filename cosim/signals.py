@@ -9,6 +9,18 @@ normal exit runs the ``atexit`` handlers that remove the extracted FMUs and SSPs
 
 A second signal of either kind ends the process at once with the default action (temporary
 folders may then stay behind; the next run removes those of dead processes).
+
+Examples
+--------
+>>> from cosim.signals import RunInterruptedError, stop_on_signals
+>>> import signal
+>>> with stop_on_signals() as stop:
+...     stop.signum = signal.SIGINT  # what the handler does on the first Ctrl-C
+...     try:
+...         stop.check(k=42, t=0.042)
+...     except RunInterruptedError as e:
+...         print(e, "->", stop.exit_code)
+interrupted by SIGINT at t = 0.042 s (macro step 42) -> 130
 """
 
 from __future__ import annotations
@@ -25,7 +37,17 @@ HANDLED = (signal.SIGINT, signal.SIGTERM)
 
 
 class RunInterruptedError(SimulationError):
-    """The run was stopped by a signal at macro step ``k`` (time ``t`` in s)."""
+    """The run was stopped by a signal at macro step ``k`` (time ``t`` in s).
+
+    Parameters
+    ----------
+    signum : int
+        The signal that asked for the stop (``signal.SIGINT``, ``signal.SIGTERM``).
+    k : int
+        The macro step that was not started (0-based).
+    t : float
+        Its communication time [s], the time the results reach.
+    """
 
     def __init__(self, signum: int, k: int, t: float):
         self.signum, self.k, self.t = signum, k, t
@@ -41,7 +63,20 @@ class StopRequest:
         self.signum = 0
 
     def check(self, k: int, t: float) -> None:
-        """Raise :class:`RunInterruptedError` if a stop was requested (before macro step k)."""
+        """Raise :class:`RunInterruptedError` if a stop was requested (before macro step k).
+
+        Parameters
+        ----------
+        k : int
+            The macro step about to start (0-based).
+        t : float
+            Its communication time [s].
+
+        Raises
+        ------
+        RunInterruptedError
+            When a signal has been received since :func:`stop_on_signals` was entered.
+        """
         if self.signum:
             raise RunInterruptedError(self.signum, k, t)
 
@@ -52,6 +87,7 @@ class StopRequest:
 
     @property
     def name(self) -> str:
+        """The signal's name (``"SIGINT"``, ``"SIGTERM"``), "" if none was received."""
         return signal.Signals(self.signum).name if self.signum else ""
 
 
@@ -71,7 +107,16 @@ def _handler(signum: int, frame: object) -> None:
 
 @contextlib.contextmanager
 def stop_on_signals() -> Iterator[StopRequest]:
-    """Within the block, SIGINT and SIGTERM request a stop instead of ending the process."""
+    """Within the block, SIGINT and SIGTERM request a stop instead of ending the process.
+
+    Outside the main thread (where handlers cannot be set) the handlers are left alone and
+    :data:`STOP` is only reset. The previous handlers are restored on leaving the block.
+
+    Yields
+    ------
+    stop : StopRequest
+        :data:`STOP`, reset to "no stop requested".
+    """
     STOP.signum = 0
     if threading.current_thread() is not threading.main_thread():
         yield STOP  # handlers can only be set in the main thread: leave them alone
