@@ -46,6 +46,33 @@ Schema (all times in seconds; see docs/config.md for the long version)::
 
 :func:`load_config` checks keys and value types and reports every problem at once
 (:class:`cosim.problems.ConfigError`); checks against the FMUs are in :mod:`cosim.validate`.
+
+Examples
+--------
+Parsing checks only the file itself (no FMU is opened); every mistake is listed:
+
+>>> import tomllib
+>>> from pathlib import Path
+>>> from cosim.config import config_from_dict
+>>> text = '''
+... connections = ["plant.q -> ntsm.q"]
+... [simulation]
+... stop = 2.0
+... step = 0.01
+... algoritm = "gauss-seidel"
+... [instances.plant]
+... fmu = "RobotPlant.fmu"
+... decimation = 0
+... '''
+>>> cfg, problems = config_from_dict(tomllib.loads(text), Path("/cfg/hri.toml"))
+>>> cfg.simulation.stop, cfg.simulation.step, cfg.simulation.algorithm
+(2.0, 0.01, 'jacobi')
+>>> cfg.instances["plant"].fmu.as_posix(), cfg.connections[0].source
+('/cfg/RobotPlant.fmu', 'plant.q')
+>>> for problem in problems.errors:
+...     print(problem)
+hri.toml: simulation.algoritm: unknown key (did you mean 'algorithm'?); expected one of (...)
+hri.toml: instances.plant.decimation: expected an integer >= 1, got 0
 """
 
 from __future__ import annotations
@@ -90,7 +117,29 @@ PLOT_KEYS = ("file", "y", "title", "ylabel")
 
 @dataclass
 class InstanceConfig:
-    """One FMU instance. ``fmu`` is absolute (resolved against the config's folder)."""
+    """One FMU instance (``[instances.NAME]``).
+
+    Parameters
+    ----------
+    name : str
+        The instance name, a Python identifier (``"plant"``).
+    fmu : Path
+        The FMU file, absolute (resolved against the config's folder).
+    parameters : dict of str to Value
+        Values set before initialisation (parameters and start values), by variable name; a
+        list sets the structured names ``name[1]..name[n]``. Default: none.
+    decimation : int, default 1
+        The instance steps every ``decimation``-th macro step with a step of
+        ``decimation * h`` (multi-rate).
+    feedthrough : bool, optional
+        Overrides the FMU's declared output dependencies: True makes every output depend on
+        every input, False on none; None (default) keeps what the FMU declares.
+    key : str, default ""
+        Where the instance is in the config (``"instances.plant"``), for messages.
+    parameter_keys : dict of str to str
+        For values that did not come from the file (``--set``), where they came from, so
+        messages name the option rather than a key.
+    """
 
     name: str
     fmu: Path
@@ -104,7 +153,18 @@ class InstanceConfig:
 @dataclass
 class ConnectionConfig:
     """``source -> target`` as written (``inst.var``; vectors expanded by validation).
-    ``convert`` allows a connection between different FMI types (see docs/config.md)."""
+
+    Parameters
+    ----------
+    source : str
+        The output, ``"instance.variable"`` (a vector's base name or a range allowed).
+    target : str
+        The input, ``"instance.variable"``.
+    key : str, default ""
+        Where it is in the config (``"connections[3]"`` or ``"connection[0]"``).
+    convert : bool, default False
+        Allows a connection between different FMI types (see docs/config.md).
+    """
 
     source: str
     target: str
@@ -114,8 +174,18 @@ class ConnectionConfig:
 
 @dataclass
 class InputFileConfig:
-    """``[[inputs]]``: a CSV of input signals (time + ``inst.var [unit]`` columns), resolved
-    against the config's folder. ``interpolation`` is "hold" or "linear" (Real only)."""
+    """``[[inputs]]``: a CSV of input signals (time + ``inst.var [unit]`` columns).
+
+    Parameters
+    ----------
+    file : Path
+        The CSV file, resolved against the config's folder.
+    interpolation : str, default "hold"
+        ``"hold"`` (sample-and-hold: the last row at or before t) or ``"linear"`` (Real
+        inputs only).
+    key : str, default ""
+        Where it is in the config (``"inputs[0]"``).
+    """
 
     file: Path
     interpolation: str = "hold"
@@ -124,7 +194,33 @@ class InputFileConfig:
 
 @dataclass
 class CheckConfig:
-    """``[[checks]]``: one signal checked after a run, against a reference file or bounds."""
+    """``[[checks]]``: one signal checked after a run, against a reference file or bounds.
+
+    At least one of ``reference``, ``max_abs``, ``final`` and ``rms`` is given; every one given
+    must hold (see :mod:`cosim.checks`). Bounds are in the signal's own unit.
+
+    Parameters
+    ----------
+    signal : str
+        The recorded signal, ``"instance.variable"``.
+    reference : Path, optional
+        A results file to compare with (as ``robocosim compare``), resolved against the
+        config's folder; None for none.
+    rtol : float, default 1e-6
+        Relative tolerance of the reference comparison.
+    atol : float, default 1e-12
+        Absolute tolerance of the reference comparison.
+    max_abs : float, optional
+        Bound on ``max |y|`` over the run.
+    final : float, optional
+        Expected value at the end time.
+    rms : float, optional
+        Bound on ``sqrt(mean(y^2))`` over the recorded samples.
+    tolerance : float, default 1e-9
+        For ``final``: ``|y(t_end) - final| <= tolerance``.
+    key : str, default ""
+        Where it is in the config (``"checks[0]"``).
+    """
 
     signal: str
     reference: Path | None = None
@@ -139,6 +235,28 @@ class CheckConfig:
 
 @dataclass
 class SimulationConfig:
+    """``[simulation]``: the time grid and the master algorithm.
+
+    Parameters
+    ----------
+    start : float, default 0.0
+        Start time [s].
+    stop : float, default 1.0
+        Stop time [s], after ``start``.
+    step : float, default 1e-3
+        Macro (communication) step h [s]; a last partial step ends at ``stop``.
+    algorithm : str, default "jacobi"
+        ``"jacobi"`` or ``"gauss-seidel"``.
+    order : list of str, optional
+        The Gauss-Seidel order of the instances; None (default) takes it from the graph.
+    loop_tolerance : float, default 1e-10
+        Algebraic loops converge when every ``|change| <= tol * (1 + |value|)``.
+    loop_max_iterations : int, default 100
+        Iterations allowed per algebraic loop and macro step.
+    from_fmu : set of str
+        The fields the config left out, to be taken from the FMUs' DefaultExperiment during
+        validation (of ``"start"``, ``"stop"``, ``"step"``).
+    """
     start: float = 0.0
     stop: float = 1.0
     step: float = 1e-3
@@ -152,6 +270,18 @@ class SimulationConfig:
 
 @dataclass
 class OutputConfig:
+    """``[outputs]``: what is recorded, how often, and where.
+
+    Parameters
+    ----------
+    variables : list of str, optional
+        The recorded signals, ``"instance.variable"``; None (default) records every connected
+        output.
+    interval : float, optional
+        Recording interval [s], a multiple of the step; None (default) records every step.
+    file : str, default "results.csv"
+        The CSV file, relative to the output directory (a ``.npz`` is written beside it).
+    """
     variables: list[str] | None = None
     interval: float | None = None
     file: str = "results.csv"
@@ -159,6 +289,21 @@ class OutputConfig:
 
 @dataclass
 class PlotConfig:
+    """``[[plots]]``: one PNG of recorded signals against time.
+
+    Parameters
+    ----------
+    file : str
+        The PNG file, relative to the output directory.
+    y : list of str
+        The signals plotted, ``"instance.variable"`` (vector base names allowed).
+    title : str, default ""
+        The plot's title.
+    ylabel : str, default ""
+        The y axis label (the unit, e.g. ``"rad"``).
+    key : str, default ""
+        Where it is in the config (``"plots[0]"``).
+    """
     file: str
     y: list[str]
     title: str = ""
@@ -168,7 +313,27 @@ class PlotConfig:
 
 @dataclass
 class Config:
-    """A whole co-simulation. ``path`` is the file it came from (named in every message)."""
+    """A whole co-simulation, as read from one file.
+
+    Parameters
+    ----------
+    path : Path
+        The file it came from (named in every message).
+    instances : dict of str to InstanceConfig
+        The FMU instances by name, in file order.
+    connections : list of ConnectionConfig
+        The connections as written (``connections`` list first, then ``[[connection]]``).
+    simulation : SimulationConfig
+        Time grid and algorithm.
+    outputs : OutputConfig
+        What is recorded (default: every connected output, every step).
+    plots : list of PlotConfig
+        The ``[[plots]]`` (default none).
+    inputs : list of InputFileConfig
+        The ``[[inputs]]`` CSV files (default none).
+    checks : list of CheckConfig
+        The ``[[checks]]`` (default none).
+    """
 
     path: Path
     instances: dict[str, InstanceConfig]
@@ -181,6 +346,7 @@ class Config:
 
     @property
     def label(self) -> str:
+        """The config file's name (``"hri.toml"``), as messages name it."""
         return self.path.name
 
 
@@ -514,7 +680,24 @@ def _parse_plots(p: Problems, raw: Any) -> list[PlotConfig]:
 
 
 def config_from_dict(data: Any, path: Path) -> tuple[Config, Problems]:
-    """Build a Config from parsed TOML data; returns it with every problem found."""
+    """Build a Config from parsed TOML data; returns it with every problem found.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML document (``tomllib.loads``) or an equivalent dict (SSP import).
+    path : Path
+        The file the data came from: relative paths (FMUs, inputs, references) are resolved
+        against its folder, and messages name it.
+
+    Returns
+    -------
+    config : Config
+        The config, with defaults where a value was missing or wrong.
+    problems : Problems
+        Every problem found (unknown keys, wrong types, out-of-range values); the caller
+        decides when to raise.
+    """
     p = Problems(path.name)
     if not isinstance(data, dict):
         p.error("", "expected a TOML document")
@@ -535,6 +718,18 @@ def load_config(path: str | Path) -> tuple[Config, Problems]:
     """Read a TOML config. Returns (config, problems); the caller decides when to raise.
 
     Use :func:`cosim.validate.load_and_validate` to get a checked, runnable system.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    config : Config
+        The config (empty when the file cannot be read or is not TOML).
+    problems : Problems
+        Every problem found, including "cannot read the file" and "not valid TOML".
     """
     path = Path(path)
     p = Problems(path.name)
@@ -552,7 +747,23 @@ def load_config(path: str | Path) -> tuple[Config, Problems]:
 
 
 def parse_value(text: str) -> Value:
-    """A ``--set`` value: a TOML literal (number, true/false, [list], "string") or a bare string."""
+    """A ``--set`` value: a TOML literal (number, true/false, [list], "string") or a bare string.
+
+    Parameters
+    ----------
+    text : str
+        The text after ``=`` in ``--set inst.var=value``.
+
+    Returns
+    -------
+    value : float, int, bool, str or list
+        The TOML value, or ``text`` itself when it is not a TOML literal.
+
+    Examples
+    --------
+    >>> parse_value("[0.0, 1.5]"), parse_value("true"), parse_value("kr5")
+    ([0.0, 1.5], True, 'kr5')
+    """
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -567,7 +778,25 @@ def apply_overrides(
     step: float | None = None,
     sets: list[str] | None = None,
 ) -> None:
-    """Apply command-line overrides (``--stop-time``, ``--step``, ``--set inst.var=value``)."""
+    """Apply command-line overrides (``--stop-time``, ``--step``, ``--set inst.var=value``).
+
+    ``cfg`` is changed in place; a given stop time or step no longer comes from the FMUs'
+    DefaultExperiment. Bad values are collected in ``p`` under the option's name.
+
+    Parameters
+    ----------
+    cfg : Config
+        The config to change.
+    p : Problems
+        The collector for bad overrides.
+    stop_time : float, optional
+        New stop time [s], after the start time.
+    step : float, optional
+        New macro step [s], positive.
+    sets : list of str, optional
+        ``"inst.var=value"`` assignments (value as :func:`parse_value` reads it), added to
+        the instance's parameters.
+    """
     if stop_time is not None:
         if not _finite(stop_time) or stop_time <= cfg.simulation.start:
             p.error("--stop-time", f"expected a time after start {cfg.simulation.start} s")

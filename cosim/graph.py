@@ -13,6 +13,29 @@ input, as FMI 2.0 says; an instance's ``feedthrough = false`` in the config remo
 - The **Gauss-Seidel order** is a topological order over all connections; in a feedback loop
   (a cycle through outputs without feedthrough) instances keep their declaration order, unless
   ``simulation.order`` says otherwise.
+
+Examples
+--------
+A chain ``a -> b -> c`` declared backwards, no feedthrough: the Gauss-Seidel order follows
+the connections, not the declaration.
+
+>>> from cosim.graph import Edge, build_graph
+>>> chain = build_graph(
+...     ["c", "b", "a"], [["y"], ["y"], ["y"]], [{"y": []}, {"y": []}, {"y": []}],
+...     [Edge(2, "y", 1, "u"), Edge(1, "y", 0, "u")])
+>>> chain.gs_units, chain.loops
+([[2], [1], [0]], [])
+
+Two instances whose outputs both depend on their inputs (undeclared dependencies mean all
+inputs), fed back into each other: an algebraic loop, one loop group.
+
+>>> names = ["a", "b"]
+>>> g = build_graph(names, [["y"], ["y"]], [{"y": None}, {"y": None}],
+...                 [Edge(0, "y", 1, "u"), Edge(1, "y", 0, "u")])
+>>> g.loops[0].describe(names)
+'a.y -> b.u -> b.y -> a.u -> a.y'
+>>> g.units, g.gs_units
+([[0, 1]], [[0, 1]])
 """
 
 from __future__ import annotations
@@ -26,7 +49,19 @@ PortNode = tuple[int, str]
 
 @dataclass(frozen=True)
 class Edge:
-    """A scalar connection from instance ``src`` output ``y`` to instance ``dst`` input ``u``."""
+    """A scalar connection from instance ``src`` output ``y`` to instance ``dst`` input ``u``.
+
+    Parameters
+    ----------
+    src : int
+        Index of the source instance (declaration order).
+    y : str
+        The source's output variable (scalar FMI name, ``"q[1]"``).
+    dst : int
+        Index of the target instance.
+    u : str
+        The target's input variable.
+    """
 
     src: int
     y: str
@@ -36,12 +71,33 @@ class Edge:
 
 @dataclass
 class Loop:
-    """An algebraic loop: ``cycle`` is one closed path of ports, ``instances`` the members."""
+    """An algebraic loop: ``cycle`` is one closed path of ports, ``instances`` the members.
+
+    Parameters
+    ----------
+    cycle : list of (int, str)
+        One shortest closed path through the loop's ports ``(instance index, variable)``,
+        starting at the loop's lowest port; the last port leads back to the first.
+    instances : list of int
+        The indices of the instances the loop passes through, ascending.
+    """
 
     cycle: list[PortNode]
     instances: list[int]
 
     def describe(self, names: Sequence[str]) -> str:
+        """The cycle as ``"a.y -> b.u -> b.y -> a.u -> a.y"`` (closed: ends where it starts).
+
+        Parameters
+        ----------
+        names : sequence of str
+            Instance names by index.
+
+        Returns
+        -------
+        text : str
+            The ports of :attr:`cycle` joined by ``" -> "``, the first port repeated at the end.
+        """
         path = [f"{names[i]}.{v}" for i, v in self.cycle] + [
             f"{names[self.cycle[0][0]]}.{self.cycle[0][1]}"
         ]
@@ -50,6 +106,30 @@ class Loop:
 
 @dataclass
 class SystemGraph:
+    """The analysed graph of a system (see the module docstring); made by :func:`build_graph`.
+
+    Instances are referred to by their index in ``names`` (declaration order).
+
+    Parameters
+    ----------
+    names : list of str
+        Instance names by index.
+    feedthrough : list of dict of str to list of str
+        Per instance: output -> the connected (or externally driven) inputs it depends on
+        directly; an empty list means no direct feedthrough.
+    loops : list of Loop
+        The algebraic loops (default none).
+    units : list of list of int
+        The instances grouped into singles and loop groups (instances sharing a loop), sorted
+        by their lowest index.
+    exchange_order : list of int
+        The order in which to set inputs and read outputs at a communication point.
+    exchange_passes : int, default 1
+        How many passes of the exchange in that order make every value consistent: 1 without
+        feedthrough cycles between instances, plus one per feedthrough output inside them.
+    gs_units : list of list of int
+        The units in Gauss-Seidel order.
+    """
     names: list[str]
     feedthrough: list[dict[str, list[str]]]  # per instance: output -> connected inputs it reads
     loops: list[Loop] = field(default_factory=list)
@@ -59,11 +139,41 @@ class SystemGraph:
     gs_units: list[list[int]] = field(default_factory=list)
 
     def has_feedthrough(self, i: int) -> bool:
+        """Whether any output of instance ``i`` depends directly on a connected input.
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+
+        Returns
+        -------
+        feedthrough : bool
+            True when at least one of its outputs has direct feedthrough.
+        """
         return any(self.feedthrough[i].values())
 
 
 def strongly_connected(n: int, succ: list[list[int]]) -> list[list[int]]:
-    """Tarjan's SCCs (iterative); components come out in reverse topological order."""
+    """Tarjan's SCCs (iterative); components come out in reverse topological order.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes, ``0..n-1``.
+    succ : list of list of int
+        ``succ[v]`` are the successors of node ``v``.
+
+    Returns
+    -------
+    components : list of list of int
+        The strongly connected components (a single node is one), sinks first.
+
+    Examples
+    --------
+    >>> strongly_connected(3, [[1], [0], []])  # 0 <-> 1, and 2 alone
+    [[1, 0], [2]]
+    """
     index = [-1] * n
     low = [0] * n
     on = [False] * n
@@ -115,6 +225,20 @@ def topological_units(
 
     Cycles between units are broken by declaration order: among the units that are ready (or,
     when none is, among all remaining), the one with the lowest node index goes first.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes (kept for the call's symmetry with :func:`strongly_connected`).
+    edges : set of (int, int)
+        Directed edges ``(a, b)`` between nodes; edges inside one unit are ignored.
+    units : list of list of int
+        Disjoint groups of nodes covering every node an edge names.
+
+    Returns
+    -------
+    order : list of list of int
+        The units (each sorted) in topological order.
     """
     unit_of = {i: k for k, unit in enumerate(units) for i in unit}
     usucc: list[set[int]] = [set() for _ in units]
@@ -171,6 +295,30 @@ def build_graph(
     ``dependencies[i][y]`` are the inputs output ``y`` of instance ``i`` depends on (None = all).
     ``external_inputs[i]`` are inputs driven from outside the system (input files): no edges,
     but an output that depends on them has direct feedthrough all the same.
+
+    Parameters
+    ----------
+    names : list of str
+        Instance names, in declaration order (their index is how everything else refers to
+        them).
+    outputs : list of list of str
+        Per instance, its output variables (scalar names).
+    dependencies : list of dict of str to (list of str or None)
+        Per instance, output -> the inputs it depends on directly (``[]``: none; ``None``: not
+        declared, which FMI 2.0 says means every input).
+    edges : list of Edge
+        The scalar connections.
+    feedthrough_override : list of (bool or None), optional
+        Per instance, the config's ``feedthrough``: False removes every dependency, True makes
+        every output depend on every connected input, None keeps the declared ones. Default:
+        None for all.
+    external_inputs : list of set of str, optional
+        Per instance, the inputs driven from input files. Default: none.
+
+    Returns
+    -------
+    graph : SystemGraph
+        Loops, units, exchange order and passes, Gauss-Seidel order.
     """
     n = len(names)
     override = feedthrough_override or [None] * n
@@ -250,6 +398,19 @@ def build_graph(
 
 
 def order_units(units: list[list[int]], order: list[int]) -> list[list[int]]:
-    """Units sorted by the position of their first member in a user-given instance order."""
+    """Units sorted by the position of their first member in a user-given instance order.
+
+    Parameters
+    ----------
+    units : list of list of int
+        Singles and loop groups of instance indices.
+    order : list of int
+        Every instance index, in the order the user gave (``simulation.order``).
+
+    Returns
+    -------
+    ordered : list of list of int
+        ``units`` sorted by the earliest position of any of their members in ``order``.
+    """
     pos = {i: k for k, i in enumerate(order)}
     return sorted(units, key=lambda u: min(pos[i] for i in u))
