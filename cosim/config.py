@@ -26,7 +26,7 @@ Schema (all times in seconds; see docs/config.md for the long version)::
     # or, anywhere in the file:  [[connection]]  from = "plant.q"  to = "ntsm.q"
 
     [outputs]
-    variables = ["plant.q", "human.f[1]"]   # default: every connected output
+    variables = ["plant.q", "human.f[1]"]   # default: every output of every instance
     interval = 0.01             # s, a multiple of the step (default: every step)
     file = "results.csv"        # relative to the output directory; a .npz is written beside it
 
@@ -275,8 +275,9 @@ class OutputConfig:
     Parameters
     ----------
     variables : list of str, optional
-        The recorded signals, ``"instance.variable"``; None (default) records every connected
-        output.
+        The recorded signals, ``"instance.variable"`` (any type; vector names expand); None
+        (default) records every output of every instance. Plotted and checked signals are
+        recorded as well.
     interval : float, optional
         Recording interval [s], a multiple of the step; None (default) records every step.
     file : str, default "results.csv"
@@ -326,7 +327,7 @@ class Config:
     simulation : SimulationConfig
         Time grid and algorithm.
     outputs : OutputConfig
-        What is recorded (default: every connected output, every step).
+        What is recorded (default: every output of every instance, every step).
     plots : list of PlotConfig
         The ``[[plots]]`` (default none).
     inputs : list of InputFileConfig

@@ -10,6 +10,35 @@ different numeric types need ``convert = true`` on the connection.
 
 ``validate(config)`` reads the FMUs (``fmpy.read_model_description``); tests pass ``infos`` (for
 example from :class:`cosim.mock.MockComponent`) to validate systems that need no FMU file.
+
+Examples
+--------
+Two mock components (:func:`cosim.mock.mock_system` builds the config and calls
+:func:`validate` with their infos): a vector connection expands to its elements, and
+1 s at a 0.25 s step recorded every 0.5 s is 4 macro steps, recorded every 2nd.
+
+>>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.problems import ConfigError
+>>> def parts():
+...     return {"src": MockComponent("Source", outputs={"y[1]": 0.0, "y[2]": 0.0}),
+...             "sink": MockComponent("Sink", inputs={"u[1]": 0.0, "u[2]": 0.0})}
+>>> system = mock_system(parts(), ["src.y -> sink.u"], stop=1.0, step=0.25, interval=0.5)
+>>> [(lk.src_port.name, lk.dst_port.name) for lk in system.links]
+[('y[1]', 'u[1]'), ('y[2]', 'u[2]')]
+>>> system.n_steps, system.output_every
+(4, 2)
+
+Every mistake is reported at once, with the key it is at:
+
+>>> try:
+...     mock_system(parts(), ["src.y -> sink.v", "sink.u[1] -> src.y[1]"], stop=1.0, step=0.25)
+... except ConfigError as e:
+...     print(e)
+3 error(s) in the config:
+  mock.toml: connections[0]: 'sink.v': FMU Sink has no variable 'v'
+  mock.toml: connections[1]: 'sink.u[1]' is an input, expected an output (connections go ...)
+  mock.toml: connections[1]: 'src.y[1]' is an output, expected an input (connections go ...)
+  warning: mock.toml: instances.sink: inputs u[1..2] are not connected (...)
 """
 
 from __future__ import annotations
@@ -31,6 +60,21 @@ SETTABLE = ("parameter", "input")
 
 @dataclass
 class ResolvedInstance:
+    """One instance of the config with its FMU's static description and checked settings.
+
+    Parameters
+    ----------
+    name : str
+        The instance name.
+    config : InstanceConfig
+        Its entry in the config.
+    info : ComponentInfo
+        Its FMU's (or mock's) static description; None when the FMU could not be read (the
+        problem is reported).
+    settings : list of (Port, value, str)
+        The values to set before initialisation, resolved to scalar ports and checked
+        against their types and bounds, each with the config key it came from.
+    """
     name: str
     config: InstanceConfig
     info: ComponentInfo
@@ -38,12 +82,28 @@ class ResolvedInstance:
 
     @property
     def decimation(self) -> int:
+        """The instance's decimation k: it steps every k-th macro step with step k*h."""
         return self.config.decimation
 
 
 @dataclass(frozen=True)
 class Link:
-    """A scalar connection: ``src``'s output port to ``dst``'s input port."""
+    """A scalar connection: ``src``'s output port to ``dst``'s input port.
+
+    Parameters
+    ----------
+    key : str
+        The config key of the connection it came from (``"connections[0]"``); a vector
+        connection gives one Link per element, all with the same key.
+    src : int
+        Index of the source instance.
+    src_port : Port
+        The source's output.
+    dst : int
+        Index of the target instance.
+    dst_port : Port
+        The target's input.
+    """
 
     key: str
     src: int
@@ -54,7 +114,31 @@ class Link:
 
 @dataclass
 class System:
-    """A validated, resolved co-simulation, ready for :mod:`cosim.master`."""
+    """A validated, resolved co-simulation, ready for :mod:`cosim.master`.
+
+    Parameters
+    ----------
+    config : Config
+        The config it came from (with fields filled from the FMUs' DefaultExperiment).
+    instances : list of ResolvedInstance
+        The instances in declaration order (their index is how links and the graph refer to
+        them).
+    links : list of Link
+        The scalar connections.
+    recorded : list of (int, Port)
+        The recorded variables ``(instance index, port)``, in recording (column) order.
+    graph : SystemGraph
+        Feedthrough, loops, exchange and Gauss-Seidel orders.
+    n_steps : int
+        Number of macro steps from start to stop (the last one shortened to end at stop
+        when the step does not divide the span).
+    output_every : int
+        A sample is recorded every ``output_every`` macro steps (and at stop).
+    warnings : list of Problem
+        The warnings found (loading and validation).
+    inputs : InputSignals, optional
+        The ``[[inputs]]`` signals (:class:`cosim.inputs.InputSignals`); None without them.
+    """
 
     config: Config
     instances: list[ResolvedInstance]
@@ -68,6 +152,7 @@ class System:
 
     @property
     def names(self) -> list[str]:
+        """The instance names, by index."""
         return [r.name for r in self.instances]
 
 
@@ -433,6 +518,29 @@ def validate(
     ComponentInfo and replaces reading the FMU files (for mocks). ``probe`` also loads each
     FMU's binary, instantiates it and sets its parameters, without simulating
     (:mod:`cosim.probe`), so that a missing binary or a refused value is found here.
+
+    Parameters
+    ----------
+    cfg : Config
+        The loaded config; [simulation] fields it left out are filled in from the FMUs'
+        DefaultExperiment (with a warning).
+    problems : Problems, optional
+        What loading already found; a new collector when None.
+    infos : dict of str to ComponentInfo, optional
+        Static descriptions by instance name, used instead of reading those FMU files.
+    probe : bool, default False
+        Also load, instantiate and initialise every FMU (only when no error was found
+        before).
+
+    Returns
+    -------
+    system : System
+        The resolved system, its warnings in ``system.warnings``.
+
+    Raises
+    ------
+    ConfigError
+        When any error was found (loading's included), listing every problem.
     """
     p = problems or Problems(cfg.label)
     cache: dict[Path, ComponentInfo] = {}
@@ -513,7 +621,28 @@ def validate(
 
 def load_and_validate(path: str | Path, probe: bool = False, **overrides: Any) -> System:
     """Load a TOML (or .ssd/.ssp) config, apply CLI-style overrides, validate it (``probe``:
-    see :func:`validate`)."""
+    see :func:`validate`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The config: ``.toml``, or an SSP system description ``.ssd`` / archive ``.ssp``.
+    probe : bool, default False
+        Also load and initialise every FMU's binary (``robocosim validate``).
+    **overrides
+        ``stop_time`` [s], ``step`` [s] and ``sets`` (``["inst.var=value"]``), as
+        :func:`cosim.config.apply_overrides` takes them.
+
+    Returns
+    -------
+    system : System
+        The validated system.
+
+    Raises
+    ------
+    ConfigError
+        When the file cannot be read or any error is found, listing every problem.
+    """
     from cosim.config import apply_overrides
 
     path = Path(path)
