@@ -46,6 +46,37 @@ then repeat {restore, set inputs, step, read outputs} in Gauss-Seidel order unti
 outputs change by at most ``loop_tolerance * (1 + |value|)``. All members of a group share one
 decimation; a group publishes its outputs as soon as it has stepped. Every iteration counts as
 one FMU step in the summary.
+
+Examples
+--------
+An integrator ``x' = u`` (explicit Euler inside its doStep) fed the constant ``u = 2`` from a
+source: every step adds ``h * 2``, so ``x(t) = 2 t`` exactly on the grid. Mock components
+(:mod:`cosim.mock`) stand in for FMUs.
+
+>>> import numpy as np
+>>> from cosim.master import Master
+>>> from cosim.mock import MockComponent, mock_system
+>>> parts = {
+...     "src": MockComponent("Const", outputs={"y": 2.0}),
+...     "int": MockComponent("Integrator", inputs={"u": 0.0}, outputs={"x": 0.0},
+...                          step=lambda t, h, v: v.update(x=v["x"] + h * v["u"])),
+... }
+>>> system = mock_system(parts, ["src.y -> int.u"], stop=1.0, step=0.1, outputs=["int.x"])
+>>> master = Master(system, parts)
+>>> master.schedule("jacobi")
+[('step', 0, 0), ('step', 1, 0), ('get', 0, 1), ('set', 1, 1)]
+>>> master.schedule("gauss-seidel")
+[('step', 0, 0), ('get', 0, 1), ('set', 1, 0), ('step', 1, 0)]
+>>> result = master.run()
+>>> result.ok, result.summary["macro_steps"]
+(True, 10)
+>>> np.round(result.column("int.x"), 6)
+array([0. , 0.2, 0.4, 0.6, 0.8, 1. , 1.2, 1.4, 1.6, 1.8, 2. ])
+>>> bool(np.allclose(result.column("int.x"), 2.0 * result.times))
+True
+>>> print(*parts["int"].calls, sep=", ")  # the FMI calls around the steps (doStep not logged)
+instantiate, setupExperiment, enterInitializationMode, exitInitializationMode, terminate,
+freeInstance
 """
 
 from __future__ import annotations
@@ -77,6 +108,32 @@ class RunResult:
     ``data`` holds every column as float64 (Integer, Enumeration and Boolean values exactly;
     String columns are NaN there and their text is in ``text[column]``); ``types`` gives each
     column's FMI type. ``terminated`` names the instance that ended the run early, and when.
+
+    Parameters
+    ----------
+    names : list of str
+        Column names, ``"instance.variable"``, in recording order.
+    units : list of str
+        Each column's unit as the FMU declares it ("" when none).
+    times : numpy.ndarray
+        Sample times [s], shape (n,): the start, every output point, and the time the run
+        reached.
+    data : numpy.ndarray
+        Samples, shape (n, len(names)), float64.
+    summary : dict
+        The run summary (:class:`cosim.observers.Summary`): status, error, times [s], macro
+        and FMU steps, loop iterations, wall time [s], real-time factor.
+    error : SimulationError, optional
+        Why the run failed; None when it succeeded.
+    warnings : list of str
+        The system's validation warnings, as printed.
+    types : list of str
+        Each column's FMI type (Real, Integer, Boolean, String, Enumeration).
+    text : dict of int to list of str
+        The values of String columns by column index, one per sample.
+    terminated : dict, optional
+        ``{"instance", "time", "macro_step"}`` when an instance ended the run early
+        (fmi2Discard with fmi2Terminated); None otherwise.
     """
 
     names: list[str]
@@ -92,14 +149,44 @@ class RunResult:
 
     @property
     def ok(self) -> bool:
+        """True when the run did not fail (an early, requested termination is ok)."""
         return self.error is None
 
     def column(self, name: str) -> np.ndarray:
+        """The samples of one recorded variable.
+
+        Parameters
+        ----------
+        name : str
+            The column, ``"instance.variable"``.
+
+        Returns
+        -------
+        values : numpy.ndarray
+            Shape (n,), one value per entry of :attr:`times` (NaN for a String column).
+
+        Raises
+        ------
+        ValueError
+            When ``name`` is not recorded.
+        """
         return self.data[:, self.names.index(name)]
 
 
 class Master:
-    """Runs a validated System. ``components`` replaces FMUs by instance name (mocks)."""
+    """Runs a validated System. ``components`` replaces FMUs by instance name (mocks).
+
+    Parameters
+    ----------
+    system : System
+        The validated system (:func:`cosim.validate.validate`).
+    components : dict of str to Component, optional
+        Components by instance name used instead of loading their FMUs (for example
+        :class:`cosim.mock.MockComponent`); the others are loaded from their FMU files.
+    observers : list of Observer, optional
+        Further observers (progress, live output), called after the master's own recorder
+        and summary.
+    """
 
     def __init__(
         self,
@@ -126,7 +213,20 @@ class Master:
 
     # ---- the schedule: one loop, two orderings ---------------------------------------------
     def schedule(self, algorithm: str) -> list[Action]:
-        """The actions of one macro step (see the module docstring)."""
+        """The actions of one macro step (see the module docstring).
+
+        Actions that would set no input or read no output are left out.
+
+        Parameters
+        ----------
+        algorithm : str
+            ``"jacobi"`` or ``"gauss-seidel"``.
+
+        Returns
+        -------
+        actions : list of (str, int, int)
+            ``(kind, index, phase)`` tuples, in the order they run.
+        """
         g = self.system.graph
         acts: list[Action] = []
         self.groups = [u for u in g.units if len(u) > 1]
@@ -251,7 +351,21 @@ class Master:
         """Turn the actions into one Python function ``loop(k0, k1, hk)`` that runs macro
         steps ``k0..k1-1`` of size ``hk`` (then records), with every value reference, array
         and C function bound as a local constant: no per-step lookups. An exception leaving
-        it carries the failing macro step in ``macro_step``."""
+        it carries the failing macro step in ``macro_step``.
+
+        The generated source is kept in :attr:`source`.
+
+        Parameters
+        ----------
+        actions : list of (str, int, int)
+            The schedule (:meth:`schedule`).
+
+        Returns
+        -------
+        loop : callable
+            ``loop(k0, k1, hk)``: runs macro steps ``k0 <= k < k1`` with step ``hk`` [s] for
+            the non-decimated instances (decimated ones compute their own).
+        """
         ex, N, h = self.execution, self.N, self.h
         sim = self.system.config.simulation
         every = self.system.output_every
@@ -459,7 +573,18 @@ class Master:
         """Initialise, step to the stop time, finish. Never raises for a failed run: the
         error (any exception, wrapped in SimulationError) is in ``RunResult.error`` and the
         samples recorded before it are kept. An instance asking to terminate ends the run
-        normally at its last successful time (``RunResult.terminated``)."""
+        normally at its last successful time (``RunResult.terminated``).
+
+        Blocks of macro steps run in C (:mod:`cosim.kernel`) when the system allows it, else
+        in the compiled Python loop; :attr:`stepping` says which ran. A stop requested by a
+        signal (:mod:`cosim.signals`) ends the run at the next macro-step boundary as a
+        failure (``RunInterruptedError``).
+
+        Returns
+        -------
+        result : RunResult
+            The recorded samples, the summary, and the error if the run failed.
+        """
         sim = self.system.config.simulation
         start, stop, h, N = sim.start, sim.stop, self.h, self.N
         ex, obs = self.execution, self.observers
@@ -568,5 +693,20 @@ def run(
     components: dict[str, Component] | None = None,
     observers: list[Observer] | None = None,
 ) -> RunResult:
-    """Run ``system`` once (see :class:`Master`)."""
+    """Run ``system`` once (see :class:`Master`).
+
+    Parameters
+    ----------
+    system : System
+        The validated system.
+    components : dict of str to Component, optional
+        Components by instance name used instead of their FMUs (mocks).
+    observers : list of Observer, optional
+        Further observers of the run.
+
+    Returns
+    -------
+    result : RunResult
+        What the run produced (it never raises for a failed run).
+    """
     return Master(system, components, observers).run()
