@@ -21,6 +21,27 @@ the FMI function, the time and the FMU's last log lines; warnings are logged. Th
 fmi2Discard from doStep with ``fmi2Terminated`` true: the FMU asks to end the simulation, which
 raises :class:`Terminated` (a normal end, not a failure), unless the FMU has logged a message of
 status fmi2Error or worse (then it stopped on a failure, and the run fails).
+
+Examples
+--------
+A constant source feeding an integrator (mocks, no FMU): after :meth:`Execution.start` the
+source's output has been propagated to the integrator's input, before any step.
+
+>>> from cosim.execution import Execution
+>>> from cosim.mock import MockComponent, mock_system
+>>> parts = {"src": MockComponent("Const", outputs={"y": 2.0}),
+...          "int": MockComponent("Integrator", inputs={"u": 0.0}, outputs={"x": 0.0})}
+>>> system = mock_system(parts, ["src.y -> int.u"], stop=1.0, step=0.1)
+>>> ex = Execution(system, parts)
+>>> ex.pos  # (instance, variable) -> (kind, slot) in the buffers
+{(0, 'y'): ('Real', 0), (1, 'x'): ('Real', 1)}
+>>> ex.start()
+>>> parts["int"].v["u"], ex.buf["Real"].tolist()
+(2.0, [2.0, 0.0])
+>>> ex.stop()
+>>> print(*parts["int"].calls, sep=" -> ")
+instantiate -> setupExperiment -> enterInitializationMode -> exitInitializationMode ->
+terminate -> freeInstance
 """
 
 from __future__ import annotations
@@ -53,6 +74,21 @@ def extracted(fmu: Path) -> str:
     host interpreter, so a later run in the same process still uses the first extraction. The
     archive is checked against the limits of :mod:`cosim.archive` before anything is extracted
     (:class:`cosim.archive.ArchiveError` otherwise).
+
+    Parameters
+    ----------
+    fmu : Path
+        The ``.fmu`` file.
+
+    Returns
+    -------
+    folder : str
+        The folder it was extracted into (inside a temporary folder of this process).
+
+    Raises
+    ------
+    ArchiveError
+        When the archive breaks a limit of :mod:`cosim.archive` or is not a valid zip.
     """
     from cosim.archive import extract, temp_folder
 
@@ -80,7 +116,26 @@ def _view(buf: np.ndarray, lo: int, hi: int, kind: str):
 def convert(value: Any, to: str) -> Any:
     """A value converted for a connection with ``convert = true`` into an FMI type ``to``:
     to Integer/Enumeration rounds to the nearest integer (halves away from zero), to Boolean
-    is ``value != 0``, to Real is exact."""
+    is ``value != 0``, to Real is exact.
+
+    Parameters
+    ----------
+    value : float or int
+        The source output's value.
+    to : str
+        The target input's FMI type: ``"Real"``, ``"Integer"``, ``"Enumeration"`` or
+        ``"Boolean"``.
+
+    Returns
+    -------
+    converted : float or int
+        A float for Real, else an int (a Boolean as 1 or 0, as fmi2Boolean).
+
+    Examples
+    --------
+    >>> convert(2.5, "Integer"), convert(-2.5, "Integer"), convert(0.2, "Boolean")
+    (3, -3, 1)
+    """
     if to == "Real":
         return float(value)
     if to == "Boolean":
@@ -96,6 +151,22 @@ class Slots:
     ``view`` is the ctypes array the FMI call fills or reads (for String a separate
     ``char*`` array: strings are copied into the buffer as Python bytes). For inputs, ``src``
     lists where each value comes from: ``(kind, slot, conversion type or None)``.
+
+    Parameters
+    ----------
+    vr : ctypes array of c_uint
+        The value references of the variables, in slot order.
+    n : int
+        Number of variables.
+    lo : int
+        Index of the first slot in the kind's buffer.
+    view : ctypes array or None
+        The array the FMI call fills or reads; None when ``n`` is 0.
+    ports : list of Port
+        The variables, in slot order.
+    src : list of (str, int, str or None)
+        For inputs, each value's source: (kind of the source buffer, its slot, the FMI type
+        to convert to or None). Default: empty (outputs).
     """
 
     vr: Any
@@ -108,7 +179,20 @@ class Slots:
 
 class Terminated(Exception):  # noqa: N818 - a normal end, not an error
     """Instance ``index`` (``name``) asked to end the simulation in the step from ``t``
-    (fmi2Discard with fmi2Terminated = true); ``end`` is its last successful time."""
+    (fmi2Discard with fmi2Terminated = true); ``end`` is its last successful time.
+
+    Parameters
+    ----------
+    index : int
+        The instance's index.
+    name : str
+        The instance's name.
+    t : float
+        Start of the step it refused [s].
+    end : float
+        Its last successful time [s] (fmi2LastSuccessfulTime when it lies inside the step,
+        else ``t``): where the run ends.
+    """
 
     def __init__(self, index: int, name: str, t: float, end: float):
         super().__init__(f"instance '{name}' asked to terminate at t = {end:.12g} s")
@@ -116,7 +200,24 @@ class Terminated(Exception):  # noqa: N818 - a normal end, not an error
 
 
 class Execution:
-    """Owns the components of a System and the FMI calls on them (not the stepping algorithm)."""
+    """Owns the components of a System and the FMI calls on them (not the stepping algorithm).
+
+    Creating it loads every FMU not given in ``components`` (extracted once per process) and
+    lays out the buffers; no FMI function is called until :meth:`start`.
+
+    Parameters
+    ----------
+    system : System
+        The validated system.
+    components : dict of str to Component, optional
+        Components by instance name used instead of loading their FMUs (mocks).
+
+    Raises
+    ------
+    SimulationError
+        When an FMU cannot be loaded (no binary for this platform, bad archive, ...); the
+        instances loaded so far are freed.
+    """
 
     def __init__(self, system: System, components: dict[str, Component] | None = None):
         self.system = system
@@ -239,7 +340,29 @@ class Execution:
 
     # ---- status handling -------------------------------------------------------------------
     def fail(self, status: int, i: int, call: str, t: float, h: float | None = None) -> None:
-        """Handle a non-OK status from instance ``i``: log a warning, raise on worse."""
+        """Handle a non-OK status from instance ``i``: log a warning, raise on worse.
+
+        Parameters
+        ----------
+        status : int
+            The FMI status returned (1 warning, 2 discard, 3 error, 4 fatal, 5 pending).
+        i : int
+            The instance's index.
+        call : str
+            The FMI function (``"fmi2DoStep"``), named in the message.
+        t : float
+            The communication time of the call [s].
+        h : float, optional
+            The step size of a doStep [s], named in the message.
+
+        Raises
+        ------
+        Terminated
+            For fmi2Discard from doStep when the FMU asks to terminate and logged no error.
+        SimulationError
+            For any status above fmi2Warning otherwise, with the FMU's last log lines; the
+            instance is not terminated afterwards (and, after fmi2Fatal, not freed either).
+        """
         comp = self.components[i]
         # a termination request is a normal end, unless the FMU logged an error: then it is
         # the FMU's way of stopping on a failure (pythonfmu's do_step returning False)
@@ -269,6 +392,21 @@ class Execution:
 
     # ---- value exchange (the slow, general path; the master compiles its own) ---------------
     def set_inputs(self, i: int, t: float) -> None:
+        """Set every driven input of instance ``i`` from its source slots (converting where
+        the connection says so).
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        t : float
+            The communication time [s], for messages.
+
+        Raises
+        ------
+        SimulationError
+            When an fmi2Set call returns a status above fmi2Warning.
+        """
         comp = self.components[i]
         for kind in KINDS:
             sl = self.inp[kind][i]
@@ -284,11 +422,44 @@ class Execution:
                 self.fail(st, i, f"fmi2Set{kind}", t)
 
     def get_outputs(self, i: int, t: float, table: str = "out") -> None:
+        """Read instance ``i``'s slots of every kind from the FMU.
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        t : float
+            The communication time [s], for messages.
+        table : str, default "out"
+            ``"out"`` (published: connected outputs) or ``"samp"`` (sampled for recording).
+
+        Raises
+        ------
+        SimulationError
+            When an fmi2Get call returns a status above fmi2Warning.
+        """
         for kind in KINDS:
             self.get_outputs_of(i, kind, t, table)
 
     def get_outputs_of(self, i: int, kind: str, t: float, table: str = "samp") -> None:
-        """Read instance i's slots of one kind (``table`` "out" or "samp") from the FMU."""
+        """Read instance i's slots of one kind (``table`` "out" or "samp") from the FMU.
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        kind : str
+            ``"Real"``, ``"Integer"``, ``"Boolean"`` or ``"String"``.
+        t : float
+            The communication time [s], for messages.
+        table : str, default "samp"
+            ``"out"`` (published slots) or ``"samp"`` (sampled slots).
+
+        Raises
+        ------
+        SimulationError
+            When the fmi2Get call returns a status above fmi2Warning.
+        """
         sl = getattr(self, table)[kind][i]
         if not sl.n:
             return
@@ -301,11 +472,38 @@ class Execution:
                 buf[sl.lo + j] = sl.view[j] or b""
 
     def numeric_state(self) -> np.ndarray:
-        """Every numeric published value as one float array (for fixed-point tests)."""
+        """Every numeric value of the buffers as one float array (for fixed-point tests).
+
+        Returns
+        -------
+        values : numpy.ndarray
+            The Real, Integer and Boolean buffers concatenated, as float64 (a copy).
+        """
         return np.concatenate([self.buf[k].astype(float) for k in ("Real", "Integer", "Boolean")])
 
     def propagate(self, t: float, passes: int, tol: float, what: str) -> None:
-        """Set inputs and read outputs in exchange order until nothing changes (fixed point)."""
+        """Set inputs and read outputs in exchange order until nothing changes (fixed point).
+
+        Every numeric value of the buffers must change by at most ``tol * (1 + |value|)`` from
+        one pass to the next, and no String may change.
+
+        Parameters
+        ----------
+        t : float
+            The communication time [s].
+        passes : int
+            The most passes tried.
+        tol : float
+            Relative tolerance of the fixed point.
+        what : str
+            The phase, named in the error (``"initialization mode"``).
+
+        Raises
+        ------
+        SimulationError
+            When no fixed point is reached in ``passes`` passes (naming any algebraic loop),
+            or an FMI call fails.
+        """
         order = self.system.graph.exchange_order
         for i in order:
             self.get_outputs(i, t)
