@@ -20,6 +20,38 @@ folders of processes that were killed (``kill -9``) are removed by the next run 
 The limits are set per process by environment variables holding a byte count with an optional
 ``K``/``M``/``G`` suffix (powers of 1024) or, for the ratio, a number:
 ``ROBOCOSIM_ZIP_MAX_MEMBER``, ``ROBOCOSIM_ZIP_MAX_TOTAL``, ``ROBOCOSIM_ZIP_MAX_RATIO``.
+
+Examples
+--------
+Tiny archives built in a temporary folder: 2 MiB of zeros deflate about 1000-fold, which the
+default ratio limit refuses; a ``..`` member is refused before anything is written; an FMU's
+FMI version is read before any parser sees the rest.
+
+>>> import tempfile, zipfile
+>>> from pathlib import Path
+>>> from cosim.archive import ArchiveError, Limits, MiB, extract, fmu_problem, problems
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     bomb = Path(tmp, "bomb.zip")
+...     with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as z:
+...         z.writestr("zeros.bin", bytes(2 * MiB))
+...     print(problems(bomb))
+...     print(problems(bomb, Limits(max_ratio=5000.0)))
+...     escape = Path(tmp, "escape.zip")
+...     with zipfile.ZipFile(escape, "w") as z:
+...         z.writestr("../outside.txt", "x")
+...     try:
+...         extract(escape, Path(tmp, "out"))
+...     except ArchiveError as e:
+...         print(e, "| extracted:", Path(tmp, "out").exists())
+...     fmu3 = Path(tmp, "Model.fmu")
+...     with zipfile.ZipFile(fmu3, "w") as z:
+...         z.writestr("modelDescription.xml", '<fmiModelDescription fmiVersion="3.0"/>')
+...     print(fmu_problem(fmu3))
+["member 'zeros.bin' expands ...-fold (2 MiB from ... bytes); at most 200-fold (...)"]
+[]
+escape.zip: refused: member '../outside.txt' has a '..' component; members must stay inside
+the archive | extracted: False
+Model.fmu: FMI 3.0 is not supported; robocosim runs FMI 2.0 co-simulation FMUs
 """
 
 from __future__ import annotations
@@ -52,7 +84,19 @@ class ArchiveError(Exception):
 
 @dataclass(frozen=True)
 class Limits:
-    """Limits on one archive (bytes, and a dimensionless ratio)."""
+    """Limits on one archive (bytes, and a dimensionless ratio).
+
+    Parameters
+    ----------
+    max_member : int, default 512 MiB
+        Largest uncompressed size of one member [bytes].
+    max_total : int, default 2 GiB
+        Largest uncompressed size of all members together [bytes].
+    max_ratio : float, default 200
+        Largest compression ratio (uncompressed / compressed size) of a member [-].
+    ratio_floor : int, default 1 MiB
+        Members up to this uncompressed size [bytes] are exempt from ``max_ratio``.
+    """
 
     max_member: int = 512 * MiB
     max_total: int = 2048 * MiB
@@ -71,7 +115,31 @@ def _parse_size(name: str, text: str) -> int:
 
 
 def limits_from_env(env: dict[str, str] | None = None) -> Limits:
-    """The limits with any ``ROBOCOSIM_ZIP_*`` environment variable applied."""
+    """The limits with any ``ROBOCOSIM_ZIP_*`` environment variable applied.
+
+    Parameters
+    ----------
+    env : dict of str to str, optional
+        The environment to read; None (default) reads ``os.environ``. Unset or blank
+        variables keep the default.
+
+    Returns
+    -------
+    limits : Limits
+        :data:`DEFAULT_LIMITS` with the variables given applied.
+
+    Raises
+    ------
+    ArchiveError
+        When a size is not a byte count (``1000``, ``64M``, ``2G``) or the ratio is not a
+        number >= 1; the message names the variable.
+
+    Examples
+    --------
+    >>> lim = limits_from_env({"ROBOCOSIM_ZIP_MAX_MEMBER": "64M", "ROBOCOSIM_ZIP_MAX_RATIO": "50"})
+    >>> lim.max_member == 64 * 1024**2, lim.max_ratio, lim.max_total == DEFAULT_LIMITS.max_total
+    (True, 50.0, True)
+    """
     env = os.environ if env is None else env
     kw: dict[str, float | int] = {}
     for field, var in ENV.items():
@@ -111,6 +179,24 @@ def problems(path: str | Path, limits: Limits | None = None) -> list[str]:
     """Every reason to refuse the archive ``path`` (empty when it is safe to extract).
 
     Raises :class:`ArchiveError` when the file is not a readable zip archive.
+
+    Parameters
+    ----------
+    path : str or Path
+        The archive.
+    limits : Limits, optional
+        The limits; None (default) takes :func:`limits_from_env`.
+
+    Returns
+    -------
+    reasons : list of str
+        One message per member (and for the total) that breaks a limit, naming the member,
+        its size and the limit with its environment variable.
+
+    Raises
+    ------
+    ArchiveError
+        When the file cannot be read as a zip archive.
     """
     path = Path(path)
     lim = limits or limits_from_env()
@@ -147,7 +233,21 @@ def problems(path: str | Path, limits: Limits | None = None) -> list[str]:
 
 
 def check(path: str | Path, limits: Limits | None = None) -> None:
-    """Raise :class:`ArchiveError` naming the archive and every member that breaks a limit."""
+    """Raise :class:`ArchiveError` naming the archive and every member that breaks a limit.
+
+    Parameters
+    ----------
+    path : str or Path
+        The archive.
+    limits : Limits, optional
+        The limits; None (default) takes :func:`limits_from_env`.
+
+    Raises
+    ------
+    ArchiveError
+        When the file is not a readable zip archive or :func:`problems` finds any reason;
+        the message is ``"<file>: refused: "`` and every reason.
+    """
     found = problems(path, limits)
     if found:
         raise ArchiveError(f"{Path(path).name}: refused: " + "; ".join(found))
@@ -159,6 +259,28 @@ def extract(path: str | Path, target: str | Path, limits: Limits | None = None) 
     Nothing is written when the check fails. A member whose data exceed its declared size or
     the limits while being written stops the extraction (:class:`ArchiveError`) and the partly
     extracted ``target`` is removed.
+
+    File modes stored in the archive are kept (always readable and writable by the owner).
+
+    Parameters
+    ----------
+    path : str or Path
+        The archive.
+    target : str or Path
+        The folder to extract into (created if missing).
+    limits : Limits, optional
+        The limits; None (default) takes :func:`limits_from_env`.
+
+    Returns
+    -------
+    target : Path
+        The folder extracted into.
+
+    Raises
+    ------
+    ArchiveError
+        When the check fails, a member's data exceed its header or the limits, or the
+        archive cannot be read while extracting.
     """
     path, target = Path(path), Path(target)
     lim = limits or limits_from_env()
@@ -200,7 +322,28 @@ def extract(path: str | Path, target: str | Path, limits: Limits | None = None) 
 
 
 def read_member(path: str | Path, name: str, limits: Limits | None = None) -> bytes | None:
-    """The bytes of member ``name`` of a checked archive, or None when it has no such member."""
+    """The bytes of member ``name`` of a checked archive, or None when it has no such member.
+
+    Parameters
+    ----------
+    path : str or Path
+        The archive.
+    name : str
+        The member's name inside the archive (``"modelDescription.xml"``).
+    limits : Limits, optional
+        The limits the archive is checked against; None (default) takes
+        :func:`limits_from_env`.
+
+    Returns
+    -------
+    data : bytes or None
+        The member's uncompressed bytes, None when the archive has no member ``name``.
+
+    Raises
+    ------
+    ArchiveError
+        When the archive is unreadable or breaks a limit.
+    """
     check(path, limits)
     with zipfile.ZipFile(path) as z:
         try:
@@ -212,7 +355,18 @@ def read_member(path: str | Path, name: str, limits: Limits | None = None) -> by
 def fmu_problem(path: str | Path) -> str | None:
     """Why the file at ``path`` cannot be used as an FMU, checked before any XML parser or
     fmpy reads it: the archive limits, a missing modelDescription.xml, an FMI version other
-    than 2.0. None when it can be read."""
+    than 2.0. None when it can be read.
+
+    Parameters
+    ----------
+    path : str or Path
+        The FMU file.
+
+    Returns
+    -------
+    reason : str or None
+        The message naming the file, or None when the FMU can be read.
+    """
     import xml.etree.ElementTree as ET
 
     path = Path(path)
@@ -244,7 +398,18 @@ def _host() -> str:
 
 def remove_stale_temp_folders(tmp: str | Path | None = None) -> list[Path]:
     """Remove the extraction folders that processes of this host left when they were killed
-    (``robocosim-KIND_PID_HOST_*`` with a dead PID); returns what was removed."""
+    (``robocosim-KIND_PID_HOST_*`` with a dead PID); returns what was removed.
+
+    Parameters
+    ----------
+    tmp : str or Path, optional
+        The folder to look in; None (default) is the system's temporary folder.
+
+    Returns
+    -------
+    removed : list of Path
+        The folders removed (none when the folder cannot be listed).
+    """
     root = Path(tmp or tempfile.gettempdir())
     host = _host()
     removed = []
@@ -267,6 +432,16 @@ def temp_folder(kind: str) -> Path:
     resource location.
 
     The first call in a process also removes the folders killed processes left behind.
+
+    Parameters
+    ----------
+    kind : str
+        What the folder holds, lower-case letters (``"fmus"``, ``"ssp"``).
+
+    Returns
+    -------
+    folder : Path
+        The new, empty folder.
     """
     if not _swept:
         _swept.append(True)
