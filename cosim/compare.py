@@ -1,4 +1,4 @@
-"""Compare two results files signal by signal: ``robocosim compare RESULTS REFERENCE``.
+r"""Compare two results files signal by signal: ``robocosim compare RESULTS REFERENCE``.
 
 Files: our results CSV or NPZ (:mod:`cosim.results`), or any CSV whose first column is the time
 (``time``, ``Time`` or ``time [s]``: fmpy's ``write_csv``, other tools' exports); Boolean cells
@@ -18,6 +18,30 @@ String columns must be equal at every compared point.
 Exit codes: 0 every selected signal agrees, 1 any differs (each named with its worst time and
 both values), 2 bad input (unreadable file, no time column, a pattern that selects nothing).
 ``--junit FILE`` writes one JUnit test case per signal (a CI system shows them as tests).
+
+Examples
+--------
+Two tiny CSVs in a temporary folder. The results are sampled at 0.4 s, the reference at 0.5 s:
+at t = 1 s the results are interpolated between (0.8, 0.8) and (1.2, 1.2001), which gives
+0.8 + 0.4001 / 2 = 1.00005, 5e-5 from the reference's 1.0.
+
+>>> import tempfile
+>>> from pathlib import Path
+>>> from cosim.compare import compare_files
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     ref = Path(tmp, "ref.csv")
+...     _ = ref.write_text("time,q [rad],mode\n0,0,idle\n0.5,0.5,run\n1,1,run\n")
+...     res = Path(tmp, "res.csv")
+...     _ = res.write_text("time [s],q [rad],mode\n0,0,idle\n0.4,0.4,run\n0.8,0.8,run\n"
+...                        "1.2,1.2001,run\n")
+...     for rtol in (1e-6, 1e-4):
+...         for o in compare_files(res, ref, rtol=rtol):
+...             print(o.ok, o.message)
+False q: differs most at t = 1 s: 1.00005 vs reference 1.0 (|difference| 5e-05 > atol 1e-12 +
+rtol 1e-06 * |reference|; 1 of 3 points differ)
+True mode: equal at 3 points
+True q: agrees at 3 points
+True mode: equal at 3 points
 """
 
 from __future__ import annotations
@@ -34,12 +58,26 @@ import numpy as np
 
 
 class CompareInputError(Exception):
-    """A file cannot be compared (exit 2)."""
+    """A file cannot be compared (exit 2): unreadable, no time column, no matching signal."""
 
 
 @dataclass
 class Signals:
-    """A results file: times (s), one column per name; String columns in ``text``."""
+    """A results file: times (s), one column per name; String columns in ``text``.
+
+    Parameters
+    ----------
+    path : Path
+        The file read (named in messages).
+    names : list of str
+        Signal names, without units.
+    times : numpy.ndarray
+        Sample times [s], shape (n,), non-decreasing.
+    data : numpy.ndarray
+        Values, shape (n, len(names)), float64 (NaN in String columns).
+    text : dict of int to list of str
+        The String columns' cells by column index (default none).
+    """
 
     path: Path
     names: list[str]
@@ -48,12 +86,46 @@ class Signals:
     text: dict[int, list[str]] = field(default_factory=dict)
 
     def index(self, name: str) -> int:
+        """The column index of signal ``name``.
+
+        Parameters
+        ----------
+        name : str
+            The signal's name.
+
+        Returns
+        -------
+        column : int
+            Its index in :attr:`names` and the columns of :attr:`data`.
+
+        Raises
+        ------
+        ValueError
+            When the file has no such signal.
+        """
         return self.names.index(name)
 
 
 @dataclass
 class Outcome:
-    """One signal's comparison: ``ok``, and when not, the message naming the worst point."""
+    """One signal's comparison: ``ok``, and when not, the message naming the worst point.
+
+    Parameters
+    ----------
+    signal : str
+        The signal's name (a check's ``key signal`` for :mod:`cosim.checks`).
+    ok : bool
+        Whether it agrees.
+    message : str
+        One line, starting with the signal's name: agreement, or the worst point with both
+        values and the tolerance.
+    worst_time : float, optional
+        The time of the worst point [s]; None when it agrees or has no single worst point.
+    value : float or str, optional
+        The result's value there.
+    reference : float or str, optional
+        The reference's value there.
+    """
 
     signal: str
     ok: bool
@@ -64,7 +136,23 @@ class Outcome:
 
 
 def load(path: str | Path) -> Signals:
-    """Read a results CSV or NPZ (see the module docstring); CompareInputError if it cannot."""
+    """Read a results CSV or NPZ (see the module docstring); CompareInputError if it cannot.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.npz`` written by :mod:`cosim.results`, or a CSV whose first column is the time.
+
+    Returns
+    -------
+    signals : Signals
+        The file's signals; ``true``/``false`` text columns become Booleans 1.0/0.0.
+
+    Raises
+    ------
+    CompareInputError
+        When the file is missing or unreadable, or a CSV's first column is not the time.
+    """
     path = Path(path)
     if not path.is_file():
         raise CompareInputError(f"{path}: no such file")
@@ -135,7 +223,36 @@ def compare_signal(
     atol: float = 1e-12,
     tube: bool = False,
 ) -> Outcome:
-    """Compare one signal of ``res`` against ``ref`` (see the module docstring)."""
+    """Compare one signal of ``res`` against ``ref`` (see the module docstring).
+
+    Parameters
+    ----------
+    res : Signals
+        The results.
+    ref : Signals
+        The reference; its time points inside the common span are compared.
+    name : str
+        The signal, present in ``ref``.
+    rtol : float, default 1e-6
+        Relative tolerance [-].
+    atol : float, default 1e-12
+        Absolute tolerance, in the signal's own unit.
+    tube : bool, default False
+        Compare with the FMI cross-check's tube (``fmpy.util.validate_signal``) instead of
+        ``rtol``/``atol``.
+
+    Returns
+    -------
+    outcome : Outcome
+        ``ok`` when every compared point agrees; else the worst point. A signal missing in
+        ``res``, results that do not cover the reference's span, or text against numbers
+        do not agree.
+
+    Raises
+    ------
+    ValueError
+        When ``ref`` has no signal ``name``.
+    """
     if name not in res.names:
         return Outcome(name, False, f"{name}: missing in {res.path.name}")
     i, j = res.index(name), ref.index(name)
@@ -195,7 +312,26 @@ def compare_signal(
 
 
 def select(ref: Signals, patterns: list[str] | None) -> list[str]:
-    """The reference's signals matching any pattern (``fnmatch``; all when none)."""
+    """The reference's signals matching any pattern (``fnmatch``; all when none).
+
+    Parameters
+    ----------
+    ref : Signals
+        The reference file.
+    patterns : list of str or None
+        Glob patterns (``"plant.q[[]*"`` matches brackets literally) or exact names; None or
+        empty selects every signal.
+
+    Returns
+    -------
+    names : list of str
+        The matching names, in pattern order, each once.
+
+    Raises
+    ------
+    CompareInputError
+        When a pattern matches nothing.
+    """
     if not patterns:
         return list(ref.names)
     chosen = []
@@ -208,7 +344,22 @@ def select(ref: Signals, patterns: list[str] | None) -> list[str]:
 
 
 def write_junit(path: str | Path, suite: str, outcomes: list[Outcome]) -> Path:
-    """A JUnit XML report: one test case per outcome, failures carrying their message."""
+    """A JUnit XML report: one test case per outcome, failures carrying their message.
+
+    Parameters
+    ----------
+    path : str or Path
+        The XML file (its folder is created).
+    suite : str
+        The test suite's name and every case's class name (``"robocosim.compare"``).
+    outcomes : list of Outcome
+        One test case each, named by the outcome's signal.
+
+    Returns
+    -------
+    path : Path
+        The file written.
+    """
     path = Path(path)
     root = ET.Element(
         "testsuite",
@@ -235,12 +386,60 @@ def compare_files(
     signals: list[str] | None = None,
     tube: bool = False,
 ) -> list[Outcome]:
-    """Compare every selected signal of two files (CompareInputError for bad input)."""
+    """Compare every selected signal of two files (CompareInputError for bad input).
+
+    Parameters
+    ----------
+    results : str or Path
+        The results file (CSV or NPZ).
+    reference : str or Path
+        The reference file (CSV or NPZ).
+    rtol : float, default 1e-6
+        Relative tolerance [-].
+    atol : float, default 1e-12
+        Absolute tolerance, in each signal's own unit.
+    signals : list of str, optional
+        Glob patterns selecting the reference's signals (:func:`select`); None for all.
+    tube : bool, default False
+        Use the FMI cross-check's tube instead of ``rtol``/``atol``.
+
+    Returns
+    -------
+    outcomes : list of Outcome
+        One per selected signal.
+
+    Raises
+    ------
+    CompareInputError
+        When a file cannot be read or a pattern selects nothing.
+    """
     res, ref = load(results), load(reference)
     return [compare_signal(res, ref, n, rtol, atol, tube) for n in select(ref, signals)]
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    """``robocosim compare``: compare, print the differences, write ``--junit``.
+
+    Each differing signal is printed to stderr as ``DIFFERS <message>``, then one line
+    ``RESULTS vs REFERENCE: N of M signal(s) agree``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``results``, ``reference``, ``rtol``, ``atol``,
+        ``signals``, ``junit``, ``tube``).
+
+    Returns
+    -------
+    code : int
+        0 when every selected signal agrees, 1 when any differs.
+
+    Raises
+    ------
+    UserError
+        For bad input (a negative tolerance, an unreadable file, a pattern that selects
+        nothing): the command line exits with 2.
+    """
     from cosim.cli import UserError
 
     for name in ("rtol", "atol"):
@@ -266,7 +465,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    """Add ``compare`` to the ``robocosim`` subcommands."""
+    """Add ``compare`` to the ``robocosim`` subcommands.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers of the ``robocosim`` parser.
+    """
     p = sub.add_parser(
         "compare",
         help="compare two results files (CI)",
