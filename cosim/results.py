@@ -11,10 +11,42 @@ NPZ: arrays ``time`` (s), ``data`` (samples x variables, float64; String columns
 Summary JSON: status, error, who ended the run early (``terminated_by``), algorithm, times,
 macro and FMU steps (loop iterations included), wall time (s) and the real-time factor
 (simulated / wall time).
-Summary JSON also lists ``files`` (every file written, relative to the output folder).
+Summary JSON also lists ``files`` (every file written before it, relative to the output
+folder).
 
 Every file is written under a temporary name and renamed into place, the summary last
 (:mod:`cosim.outdir`), so a reader never sees a half-written file under its final name.
+
+Examples
+--------
+A mock clock whose output is ``t + h`` at the end of each step, run for three 0.1 s steps and
+written into a temporary folder. The time column comes from the master's integer counter
+(``0.3`` exactly), the clock's own sum ``0.2 + 0.1`` is ``0.30000000000000004``, and both read
+back bit for bit:
+
+>>> import json, tempfile
+>>> from pathlib import Path
+>>> from cosim.master import run
+>>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.results import read_csv, write_results
+>>> parts = {"clock": MockComponent("Clock", outputs={"t": 0.0}, units={"t": "s"},
+...                                 step=lambda t, h, v: v.update(t=t + h))}
+>>> system = mock_system(parts, [], stop=0.3, step=0.1)
+>>> result = run(system, parts)
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     files = write_results(result, system.config, Path(tmp))
+...     print(files["csv"].read_text(), end="")
+...     names, units, times, data = read_csv(files["csv"])
+...     summary = json.loads(files["summary"].read_text())
+time [s],clock.t [s]
+0.0,0.0
+0.1,0.1
+0.2,0.2
+0.3,0.30000000000000004
+>>> names, units, bool(times[-1] == 0.3), bool(data[-1, 0] == 0.2 + 0.1)
+(['clock.t'], ['s'], True, True)
+>>> summary["status"], summary["files"], summary["macro_steps"]
+('ok', ['results.csv', 'results.npz'], 3)
 """
 
 from __future__ import annotations
@@ -52,7 +84,25 @@ def write_csv(
     types: list[str] | None = None,
     text: dict[int, list[str]] | None = None,
 ) -> None:
-    """Write ``time`` and the recorded columns to ``path`` (formats: module docstring)."""
+    """Write ``time`` and the recorded columns to ``path`` (formats: module docstring).
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file (written directly: :func:`write_results` passes a temporary name).
+    names : list of str
+        Column names, ``"inst.var"``.
+    units : list of str
+        Their units ("" for none: the header is then the bare name).
+    times : numpy.ndarray
+        Sample times [s], shape (n,).
+    data : numpy.ndarray
+        Values, shape (n, len(names)).
+    types : list of str, optional
+        Each column's FMI type; None (default) treats all as Real.
+    text : dict of int to list of str, optional
+        The cells of String columns by column index.
+    """
     types = types or ["Real"] * len(names)
     text = text or {}
     head = [_header("time", "s")] + [_header(n, u) for n, u in zip(names, units, strict=True)]
@@ -69,13 +119,60 @@ def read_csv(path: Path) -> tuple[list[str], list[str], np.ndarray, np.ndarray]:
     """Read a results CSV back: (names, units, times, data) without the time column.
 
     Columns that are not numbers (String) come back as NaN; :func:`read_csv_text` has them.
+
+    Parameters
+    ----------
+    path : Path
+        A CSV with a header row, the time in the first column.
+
+    Returns
+    -------
+    names : list of str
+        Column names without units.
+    units : list of str
+        Units from the headers' brackets ("" where none).
+    times : numpy.ndarray
+        The first column [s], shape (n,).
+    data : numpy.ndarray
+        The other columns, shape (n, len(names)).
+
+    Raises
+    ------
+    ValueError
+        When the file is empty, a row has the wrong number of fields, or a time is not a
+        number; the message names the file (and the line).
     """
     names, units, times, data, _ = read_csv_text(path)
     return names, units, times, data
 
 
 def read_csv_text(path: Path) -> tuple[list[str], list[str], np.ndarray, np.ndarray, dict]:
-    """(names, units, times, data, text): ``text[j]`` are the cells of non-numeric column j."""
+    """(names, units, times, data, text): ``text[j]`` are the cells of non-numeric column j.
+
+    Parameters
+    ----------
+    path : Path
+        A CSV with a header row, the time in the first column.
+
+    Returns
+    -------
+    names : list of str
+        Column names without units.
+    units : list of str
+        Units from the headers' brackets ("" where none).
+    times : numpy.ndarray
+        The first column [s], shape (n,).
+    data : numpy.ndarray
+        The other columns, shape (n, len(names)); NaN in non-numeric columns.
+    text : dict of int to list of str
+        The cells of each non-numeric column, by its index in ``names``.
+
+    Raises
+    ------
+    ValueError
+        When the file is empty, a row has the wrong number of fields, or a time is not a
+        number; the message names the file (and the line).
+    """
     path = Path(path)
     with path.open(encoding="utf-8", newline="") as f:
         rows = [r for r in csv.reader(f) if r]
@@ -111,6 +208,26 @@ def write_npz(
     types: list[str] | None = None,
     text: dict[int, list[str]] | None = None,
 ) -> None:
+    """Write the arrays of the module docstring's NPZ format to ``path`` (``numpy.savez``).
+
+    Parameters
+    ----------
+    path : Path
+        The ``.npz`` file.
+    names : list of str
+        Column names, ``"inst.var"``.
+    units : list of str
+        Their units ("" for none).
+    times : numpy.ndarray
+        Sample times [s], shape (n,).
+    data : numpy.ndarray
+        Values, shape (n, len(names)), float64 (String columns NaN).
+    types : list of str, optional
+        Each column's FMI type; None (default) writes Real for all.
+    text : dict of int to list of str, optional
+        The cells of String columns by column index (written as ``text`` and
+        ``text_columns``).
+    """
     extra = {}
     if text:
         cols = sorted(text)
@@ -128,6 +245,15 @@ def write_npz(
 
 
 def write_summary(path: Path, summary: dict[str, Any]) -> None:
+    """Write the summary JSON atomically (:func:`cosim.outdir.write_json`).
+
+    Parameters
+    ----------
+    path : Path
+        The JSON file (``summary.json``).
+    summary : dict
+        The run summary with ``warnings``, ``results`` and ``files`` added.
+    """
     write_json(path, summary)
 
 
@@ -140,7 +266,39 @@ def write_plots(
     data: np.ndarray,
     types: list[str] | None = None,
 ) -> list[Path]:
-    """One PNG per ``[[plots]]`` entry; a vector name plots all its elements."""
+    """One PNG per ``[[plots]]`` entry; a vector name plots all its elements.
+
+    Integer, Enumeration and Boolean signals are drawn as steps (held until the next sample);
+    String columns and columns without a finite value are left out.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The output folder; each plot's file is relative to it.
+    plots : list of PlotConfig
+        The ``[[plots]]`` entries.
+    names : list of str
+        Column names.
+    units : list of str
+        Their units.
+    times : numpy.ndarray
+        Sample times [s], shape (n,).
+    data : numpy.ndarray
+        Values, shape (n, len(names)).
+    types : list of str, optional
+        Each column's FMI type; None draws every signal as a line.
+
+    Returns
+    -------
+    written : list of Path
+        The PNG files, in the order of ``plots``.
+
+    Raises
+    ------
+    MissingExtraError
+        When matplotlib (the ``plots`` extra) is not installed; the message says what to
+        install.
+    """
     require_extra("plots", "matplotlib")
     import matplotlib
 
@@ -186,6 +344,25 @@ def write_results(result: Any, config: Any, out_dir: Path) -> dict[str, Path]:
     Called also after a failed run: the rows recorded up to the failure are written. When a
     data file cannot be written (disk full, ...), the summary records ``"status": "failed"``
     with the reason, and the OSError is raised.
+
+    Parameters
+    ----------
+    result : RunResult
+        The run's result (:class:`cosim.master.RunResult`).
+    config : Config
+        The config: ``outputs.file`` names the CSV (the NPZ beside it), ``plots`` the PNGs.
+    out_dir : Path
+        The output folder (created if missing).
+
+    Returns
+    -------
+    files : dict of str to Path
+        ``"csv"``, ``"npz"``, ``"plot0"``, ``"plot1"``, ... and ``"summary"``.
+
+    Raises
+    ------
+    OSError
+        When a data file cannot be written (after the summary has recorded it).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
