@@ -26,6 +26,37 @@ process dies, however it dies, so a lock left behind by a killed run is recognis
 process holds it) and taken over. ``fcntl.flock`` is used rather than a lock package because the
 second run must name the holder, which needs the pid file anyway, and one ``flock`` call is all
 the locking there is. ``flock`` works on local file systems; NFS support depends on the mount.
+
+Examples
+--------
+The states of a folder through one run, in a temporary folder; a second lock on a held folder
+is refused, and a run that ends without writing its summary reads as killed:
+
+>>> import os, tempfile
+>>> from pathlib import Path
+>>> from cosim.outdir import (OutputDirError, RunLock, holder, mark_running, prepare,
+...                           read_state, write_json)
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     out = Path(tmp, "run")
+...     created = prepare(out)
+...     print(created == [out], read_state(out))
+...     with RunLock(out):
+...         mark_running(out)
+...         print(read_state(out), holder(out)["pid"] == os.getpid())
+...         try:
+...             RunLock(out).acquire()
+...         except OutputDirError as e:
+...             print("refused:", "is in use by another run" in str(e))
+...     print(read_state(out))
+...     with RunLock(out):
+...         mark_running(out)
+...         write_json(out / "summary.json", {"status": "ok", "files": []})
+...     print(read_state(out), sorted(os.listdir(out)))
+True empty
+running True
+refused: True
+killed
+ok ['summary.json']
 """
 
 from __future__ import annotations
@@ -50,16 +81,34 @@ _TMP = re.compile(r"^\..+\.tmp-(\d+)(\.[^.]*)?$")
 
 
 class OutputDirError(Exception):
-    """The output folder cannot be used (not writable, held by another run): exit 2."""
+    """The output folder cannot be used (not writable, held by another run, a file name that
+    leaves it): exit 2."""
 
 
 def now_iso() -> str:
-    """The current UTC time, ISO 8601 with seconds."""
+    """The current UTC time, ISO 8601 with seconds.
+
+    Returns
+    -------
+    time : str
+        For example ``"2026-01-31T12:00:00+00:00"``.
+    """
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 def pid_alive(pid: int) -> bool:
-    """Whether a process with this pid exists on this host (one we may not signal counts)."""
+    """Whether a process with this pid exists on this host (one we may not signal counts).
+
+    Parameters
+    ----------
+    pid : int
+        The process id.
+
+    Returns
+    -------
+    alive : bool
+        True when ``kill(pid, 0)`` finds the process (or is refused permission).
+    """
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -74,6 +123,21 @@ def prepare(out: Path) -> list[Path]:
 
     Returns the folders it created (outermost first). Raises :class:`OutputDirError` naming
     the path when it is a file, on a read-only file system, or otherwise not writable.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+
+    Returns
+    -------
+    created : list of Path
+        The folders that did not exist, outermost first (for :func:`remove_created`).
+
+    Raises
+    ------
+    OutputDirError
+        When ``out`` is a file or no file can be written into it.
     """
     out = Path(out)
     missing = [p for p in [out, *out.parents] if not p.exists()]
@@ -96,7 +160,15 @@ def prepare(out: Path) -> list[Path]:
 
 
 def remove_created(created: list[Path]) -> None:
-    """Remove folders :func:`prepare` created if they are still empty (innermost first)."""
+    """Remove folders :func:`prepare` created if they are still empty (innermost first).
+
+    Stops at the first folder that cannot be removed (not empty).
+
+    Parameters
+    ----------
+    created : list of Path
+        What :func:`prepare` returned.
+    """
     for p in reversed(created):
         try:
             p.rmdir()
@@ -105,7 +177,17 @@ def remove_created(created: list[Path]) -> None:
 
 
 class RunLock:
-    """An exclusive lock on an output folder for the life of one run (see the module doc)."""
+    """An exclusive lock on an output folder for the life of one run (see the module doc).
+
+    A context manager: ``with RunLock(out): ...`` acquires on entry and releases on exit.
+    After acquiring, ``stale`` holds what a dead previous holder wrote (pid, host, started), or
+    None.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder (it must exist); the lock file is ``out/.robocosim.lock``.
+    """
 
     def __init__(self, out: Path):
         self.out = Path(out)
@@ -114,7 +196,19 @@ class RunLock:
         self.stale: dict[str, Any] | None = None  # what a dead holder left, if anything
 
     def acquire(self) -> RunLock:
-        """Take the lock or raise :class:`OutputDirError` naming the process holding it."""
+        """Take the lock or raise :class:`OutputDirError` naming the process holding it.
+
+        Returns
+        -------
+        lock : RunLock
+            This lock, held; the lock file names this process.
+
+        Raises
+        ------
+        OutputDirError
+            When another run holds the folder (naming its pid, host and start time) or the
+            lock file cannot be locked.
+        """
         for _ in range(10):
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
             try:
@@ -156,6 +250,7 @@ class RunLock:
         )
 
     def release(self) -> None:
+        """Remove the lock file and give the lock up (nothing when not held)."""
         if self.fd is None:
             return
         with contextlib.suppress(OSError):
@@ -179,7 +274,19 @@ def _parse(raw: bytes) -> dict[str, Any] | None:
 
 
 def holder(out: Path) -> dict[str, Any] | None:
-    """The pid/host/start of the live process holding ``out``'s lock, or None if none does."""
+    """The pid/host/start of the live process holding ``out``'s lock, or None if none does.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+
+    Returns
+    -------
+    holder : dict or None
+        ``{"pid", "host", "started"}`` as the holder wrote them (``{}`` when the lock file is
+        unreadable); None when no process holds the lock.
+    """
     path = Path(out) / LOCK_NAME
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
@@ -197,7 +304,23 @@ def holder(out: Path) -> dict[str, Any] | None:
 
 
 def temp_name(target: Path) -> Path:
-    """The temporary name of ``target`` in its folder: ``.NAME.tmp-PID.EXT``."""
+    """The temporary name of ``target`` in its folder: ``.NAME.tmp-PID.EXT``.
+
+    Parameters
+    ----------
+    target : Path
+        The final file name.
+
+    Returns
+    -------
+    tmp : Path
+        The temporary name beside it, with this process's pid.
+
+    Examples
+    --------
+    >>> temp_name(Path("out/results.csv")).name == f".results.tmp-{os.getpid()}.csv"
+    True
+    """
     target = Path(target)
     return target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}")
 
@@ -215,6 +338,16 @@ def atomic_path(target: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``target``; on success flush it and rename it to ``target``.
 
     On an exception the temporary file is removed and ``target`` is left as it was.
+
+    Parameters
+    ----------
+    target : Path
+        The final file name.
+
+    Yields
+    ------
+    tmp : Path
+        The temporary name (:func:`temp_name`) to write to.
     """
     target = Path(target)
     tmp = temp_name(target)
@@ -231,13 +364,39 @@ def atomic_path(target: Path) -> Iterator[Path]:
 
 
 def write_json(path: Path, data: Any) -> None:
-    """Write ``data`` as indented JSON to ``path`` atomically."""
+    """Write ``data`` as indented JSON to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : Path
+        The JSON file.
+    data : Any
+        Anything ``json.dumps`` takes.
+    """
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
 
 
 def inside(out: Path, name: str) -> Path:
-    """``out / name``, refusing a name that leaves ``out`` (absolute, ``..``, a symlink out)."""
+    """``out / name``, refusing a name that leaves ``out`` (absolute, ``..``, a symlink out).
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+    name : str
+        A file name relative to it (subfolders allowed).
+
+    Returns
+    -------
+    path : Path
+        ``out / name``.
+
+    Raises
+    ------
+    OutputDirError
+        When the resolved path is not inside ``out``.
+    """
     out = Path(out)
     target = out / name
     if Path(name).is_absolute() or not target.resolve().is_relative_to(out.resolve()):
@@ -246,7 +405,18 @@ def inside(out: Path, name: str) -> Path:
 
 
 def read_summary(out: Path) -> dict[str, Any] | None:
-    """The parsed ``summary.json`` of ``out`` (None when missing or unreadable)."""
+    """The parsed ``summary.json`` of ``out`` (None when missing or unreadable).
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+
+    Returns
+    -------
+    summary : dict or None
+        The summary, None when it is missing, not JSON, or not a JSON object.
+    """
     try:
         return _parse((Path(out) / SUMMARY_NAME).read_bytes())
     except OSError:
@@ -263,7 +433,15 @@ def _previous_files(out: Path, summary: dict[str, Any]) -> list[str]:
 
 def mark_running(out: Path) -> None:
     """Start a run in ``out`` (whose lock the caller holds): remove the previous run's files
-    and stale temporary files, then write the ``"running"`` summary."""
+    and stale temporary files, then write the ``"running"`` summary.
+
+    Temporary files are stale when their pid is this process's or a dead one's.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+    """
     out = Path(out)
     old = read_summary(out)
     if old is not None:
@@ -292,7 +470,18 @@ def mark_running(out: Path) -> None:
 
 def read_state(out: Path) -> str:
     """What ``out`` holds: "empty", "running", "killed" (marked running, no live holder),
-    "ok", "failed", "interrupted", or "unknown" (an unreadable or foreign summary)."""
+    "ok", "failed", "interrupted", or "unknown" (an unreadable or foreign summary).
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+
+    Returns
+    -------
+    state : str
+        One of the states above (the table in the module docstring).
+    """
     s = read_summary(out)
     if s is None:
         return "unknown" if (Path(out) / SUMMARY_NAME).exists() else "empty"
