@@ -1,4 +1,4 @@
-"""Input signals from CSV files (``[[inputs]]`` in the config), sampled on the master's grid.
+r"""Input signals from CSV files (``[[inputs]]`` in the config), sampled on the master's grid.
 
 File format (the same style as our results CSV)::
 
@@ -17,6 +17,35 @@ At every communication point ``t_k`` the value is the last row at or before ``t_
 "linear"``, interpolated between the rows around ``t_k``. Before the first row the first value
 holds, after the last row the last one (both with a warning). The master writes the value for
 ``t_k`` before the instances step from ``t_k``, so an input is held over each macro step.
+
+Examples
+--------
+A mock integrator ``x' = u`` driven by a file that holds ``u = 1`` until 0.5 s and ``u = 3``
+after: ``x(1) = 0.5 * 1 + 0.5 * 3 = 2`` [m].
+
+>>> import tempfile
+>>> from pathlib import Path
+>>> import numpy as np
+>>> from cosim.config import (Config, InputFileConfig, InstanceConfig, OutputConfig,
+...                           SimulationConfig)
+>>> from cosim.master import run
+>>> from cosim.mock import MockComponent
+>>> from cosim.validate import validate
+>>> integ = MockComponent("Integrator", inputs={"u": 0.0}, outputs={"x": 0.0},
+...                       units={"u": "m/s", "x": "m"},
+...                       step=lambda t, h, v: v.update(x=v["x"] + h * v["u"]))
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     u = Path(tmp, "u.csv")
+...     _ = u.write_text("time [s],int.u [m/s]\n0.0,1.0\n0.5,3.0\n")
+...     cfg = Config(Path(tmp, "sys.toml"),
+...                  {"int": InstanceConfig("int", Path("<mock>"), key="instances.int")},
+...                  [], SimulationConfig(stop=1.0, step=0.1), OutputConfig(["int.x"]),
+...                  inputs=[InputFileConfig(u, "hold", "inputs[0]")])
+...     system = validate(cfg, infos={"int": integ.info})
+>>> system.inputs.tables["Real"][:, 0].tolist()  # u at t_0..t_10
+[1.0, 1.0, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0]
+>>> np.round(run(system, {"int": integ}).column("int.x"), 6).tolist()
+[0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.8, 1.1, 1.4, 1.7, 2.0]
 """
 
 from __future__ import annotations
@@ -38,7 +67,19 @@ _HEAD = re.compile(r"^\s*(.*?)\s*(?:\[(.*)\])?\s*$")
 
 @dataclass
 class InputColumn:
-    """One file column driving input ``port`` of instance ``instance``."""
+    """One file column driving input ``port`` of instance ``instance``.
+
+    Parameters
+    ----------
+    instance : int
+        The instance's index.
+    port : Port
+        The input it drives.
+    key : str
+        Where the column is in the config (``"inputs[0].file[plant.f_ext[1]]"``).
+    values : numpy.ndarray or list of bytes
+        The value at each communication point t_0..t_N (a list of UTF-8 bytes for String).
+    """
 
     instance: int
     port: Port
@@ -48,14 +89,45 @@ class InputColumn:
 
 @dataclass
 class InputSignals:
-    """Every file-driven input; ``tables[kind]`` is (N + 1) x columns of that kind."""
+    """Every file-driven input; ``tables[kind]`` is (N + 1) x columns of that kind.
+
+    Parameters
+    ----------
+    columns : list of InputColumn
+        Every column of every file, in file order (default none).
+    tables : dict of str to array
+        Per kind (Real float64, Integer and Boolean int32: ``(N + 1, columns)`` arrays; String
+        a list of N + 1 rows), the columns of that kind in ``columns`` order.
+    """
 
     columns: list[InputColumn] = field(default_factory=list)
     tables: dict[str, Any] = field(default_factory=dict)
 
 
 def grid(start: float, stop: float, step: float, n: int) -> np.ndarray:
-    """The communication points t_0..t_N (``t_N = stop``), as the master computes them."""
+    """The communication points t_0..t_N (``t_N = stop``), as the master computes them.
+
+    Parameters
+    ----------
+    start : float
+        Start time [s].
+    stop : float
+        Stop time [s].
+    step : float
+        Macro step h [s].
+    n : int
+        Number of macro steps N.
+
+    Returns
+    -------
+    times : numpy.ndarray
+        ``start + k * h`` for k = 0..N-1, then ``stop`` exactly; shape (N + 1,).
+
+    Examples
+    --------
+    >>> grid(0.0, 0.25, 0.1, 3).tolist()  # the last step is shortened to end at stop
+    [0.0, 0.1, 0.2, 0.25]
+    """
     t = start + np.arange(n + 1) * step
     t[-1] = stop
     return t
@@ -86,7 +158,28 @@ def _parse(text: str, port: Port) -> Any:
 
 
 def load_inputs(cfg: Any, insts: list, links: list, n_steps: int, p: Problems) -> InputSignals:
-    """Read every ``[[inputs]]`` file and sample it on the grid; problems go to ``p``."""
+    """Read every ``[[inputs]]`` file and sample it on the grid; problems go to ``p``.
+
+    Parameters
+    ----------
+    cfg : Config
+        The config (its ``inputs`` and ``simulation``).
+    insts : list of ResolvedInstance
+        The instances, for names and variables.
+    links : list of Link
+        The connections: an input they drive cannot also be driven by a file.
+    n_steps : int
+        Number of macro steps N.
+    p : Problems
+        The collector: unreadable files, bad headers or values, unknown or non-input
+        variables, unit mismatches and inputs driven twice are errors; a file starting after
+        the start or ending before the stop is a warning.
+
+    Returns
+    -------
+    signals : InputSignals
+        The columns that could be read, sampled on t_0..t_N.
+    """
     sim = cfg.simulation
     t_grid = grid(sim.start, sim.stop, sim.step, n_steps)
     by_name = {r.name: k for k, r in enumerate(insts)}
@@ -202,4 +295,16 @@ def _ok(text: str, port: Port) -> bool:
 
 
 def r_text(s: str) -> str:
+    """A cell's text for messages: stripped, quoted, cut to 40 characters.
+
+    Parameters
+    ----------
+    s : str
+        The cell.
+
+    Returns
+    -------
+    text : str
+        ``repr`` of the stripped cell, at most 40 characters.
+    """
     return repr(s.strip())[:40]
