@@ -8,6 +8,30 @@ The master calls, on every observer:
   including ``k = 0`` and the last step, when all values are consistent;
 - ``progressed(k, t)`` about every 1/200 of the run;
 - ``finished(k, t, error)`` once, also after a failure (``error`` is then the exception).
+
+Examples
+--------
+An observer that notes what it is told, on a 1 s run with 0.1 s steps recorded every 0.5 s
+(a mock component stands in for an FMU):
+
+>>> from cosim.master import run
+>>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.observers import Observer
+>>> class Log(Observer):
+...     def __init__(self):
+...         self.seen = []
+...     def sampled(self, k, t):
+...         self.seen.append((k, round(t, 6)))
+...     def finished(self, k, t, error):
+...         self.seen.append(("finished", k, t, error))
+>>> parts = {"clock": MockComponent("Clock", outputs={"t": 0.0})}
+>>> system = mock_system(parts, [], stop=1.0, step=0.1, interval=0.5)
+>>> log = Log()
+>>> result = run(system, parts, [log])
+>>> log.seen
+[(0, 0.0), (5, 0.5), (10, 1.0), ('finished', 10, 1.0, None)]
+>>> result.summary["macro_steps"], result.summary["fmu_steps"]
+(10, {'clock': 10})
 """
 
 from __future__ import annotations
@@ -23,16 +47,60 @@ from cosim.components import KINDS
 
 
 class Observer:
+    """Base of the observers: every call does nothing; subclasses override what they need.
+
+    The master calls ``sampled`` only on observers that override it.
+    """
+
     def started(self, system: Any, execution: Any) -> None:
+        """Once, before initialisation (components exist, not yet instantiated).
+
+        Parameters
+        ----------
+        system : System
+            The validated system being run.
+        execution : Execution
+            Its live instances and value buffers (:class:`cosim.execution.Execution`).
+        """
         pass
 
     def sampled(self, k: int, t: float) -> None:
+        """At every output point, when all values are consistent.
+
+        Parameters
+        ----------
+        k : int
+            The macro-step counter (0 at the start, N at the stop).
+        t : float
+            Its time [s] (``start + k*h``; the stop time exactly at k = N).
+        """
         pass
 
     def progressed(self, k: int, t: float) -> None:
+        """About every 1/200 of the run, and at the end.
+
+        Parameters
+        ----------
+        k : int
+            Macro steps completed.
+        t : float
+            The time reached [s].
+        """
         pass
 
     def finished(self, k: int, t: float, error: Exception | None) -> None:
+        """Once, at the end of the run, also after a failure.
+
+        Parameters
+        ----------
+        k : int
+            Macro steps completed.
+        t : float
+            The time reached [s] (the stop time, the time of a failure or of a requested
+            termination).
+        error : Exception or None
+            Why the run failed; None when it did not.
+        """
         pass
 
 
@@ -112,21 +180,37 @@ class Recorder(Observer):
         self.rows += 1
 
     def set_rows(self, rows: int, times: list[float]) -> None:
-        """The rows a compiled loop wrote (it fills ``rowbuf``/``strings`` by itself)."""
+        """The rows a compiled loop wrote (it fills ``rowbuf``/``strings`` by itself).
+
+        Parameters
+        ----------
+        rows : int
+            Number of valid rows.
+        times : list of float
+            Their times [s], one per row.
+        """
         self.rows = rows
         self._times[:rows] = times
         del self.strings[rows:]
 
     def last_time(self) -> float:
-        """Time of the last sample (-inf before the first)."""
+        """Time of the last sample (-inf before the first).
+
+        Returns
+        -------
+        t : float
+            The last recorded time [s], ``-inf`` when nothing is recorded yet.
+        """
         return float(self._times[self.rows - 1]) if self.rows else float("-inf")
 
     @property
     def times(self) -> np.ndarray:
+        """The sample times [s], shape (rows,) (a copy)."""
         return self._times[: self.rows].copy()
 
     @property
     def data(self) -> np.ndarray:
+        """The samples, shape (rows, variables), float64; NaN in String columns."""
         out = np.full((self.rows, len(self.names)), np.nan)
         for kind in ("Real", "Integer", "Boolean"):
             cols = self._cols.get(kind, [])
@@ -136,6 +220,7 @@ class Recorder(Observer):
 
     @property
     def text(self) -> dict[int, list[str]]:
+        """The String columns' values by column index, decoded as UTF-8, one per row."""
         cols = self._cols.get("String", [])
         return {
             c: [r[j].decode("utf-8", "replace") for r in self.strings[: self.rows]]
@@ -145,7 +230,19 @@ class Recorder(Observer):
 
 class ProgressBar(Observer):
     """A one-line progress bar on ``stream`` (stderr), drawn only when it is a terminal and
-    only for runs still going after ``delay`` seconds; redrawn at most every ``min_interval``."""
+    only for runs still going after ``delay`` seconds; redrawn at most every ``min_interval``.
+
+    The line reads ``[#####.....]  50.0%  t = 0.5 s``; a newline ends it when the run finishes.
+
+    Parameters
+    ----------
+    stream : IO[str], optional
+        Where to draw; None (default) is ``sys.stderr``.
+    min_interval : float, default 0.2
+        Shortest time between redraws [s] (wall clock).
+    delay : float, default 1.0
+        Wall time [s] before the first draw, so short runs print nothing.
+    """
 
     def __init__(
         self, stream: IO[str] | None = None, min_interval: float = 0.2, delay: float = 1.0
