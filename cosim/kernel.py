@@ -30,6 +30,27 @@ other than the recorder samples, and after :data:`MAX_BLOCK` macro steps.
 Status handling is the Python loop's: the kernel stops at the first FMI status other than OK and
 reports the macro step, the operation and the status; :meth:`Execution.fail` names the instance,
 the call and the time and raises (a warning is logged and the block resumes at the next call).
+
+Examples
+--------
+The ctypes mirrors have the sizes of the C structs in ``kernel.c`` (the library reports its
+own with ``rk_layout`` and is refused when they differ): an ``rk_op`` is four int32, two
+int64, five pointers and one int64; an ``rk_gather`` a pointer and two int32.
+
+>>> import ctypes
+>>> from cosim.kernel import Gather, Op, plan_for
+>>> ptr = ctypes.sizeof(ctypes.c_void_p)
+>>> ctypes.sizeof(Op) == 4 * 4 + 2 * 8 + 5 * ptr + 8, ctypes.sizeof(Gather) == ptr + 2 * 4
+(True, True)
+
+Mock components have no C functions, so their systems step in Python:
+
+>>> from cosim.master import Master
+>>> from cosim.mock import MockComponent, mock_system
+>>> parts = {"clock": MockComponent("Clock", outputs={"t": 0.0})}
+>>> master = Master(mock_system(parts, [], stop=1.0, step=0.1), parts)
+>>> plan_for(master, master.schedule("jacobi")) is None
+True
 """
 
 from __future__ import annotations
@@ -72,6 +93,16 @@ FUNCTIONS = (
 
 
 class Op(ctypes.Structure):
+    """One operation of a plan (C ``rk_op``; the operations and conditions: ``kernel.c``).
+
+    Fields: ``op`` (OP_STEP, OP_SET, OP_GET, OP_TABLE, OP_ROW), ``when`` (W_ALWAYS, W_START,
+    W_END, W_END_OR_LAST, W_SAMPLE), ``period`` (the instance's decimation), ``type`` (0 Real,
+    1 Integer, 2 Boolean), ``n`` (values for SET/GET, bytes for TABLE, runs for ROW), ``first``
+    (SET: first gather; ROW: first run), ``component`` and ``fn`` (the FMU's handle and C
+    function), ``vr`` (value references), ``dst``, ``table`` (TABLE: row 0) and ``stride``
+    (TABLE: bytes per row).
+    """
+
     _fields_ = [
         ("op", ctypes.c_int32),
         ("when", ctypes.c_int32),
@@ -89,10 +120,22 @@ class Op(ctypes.Structure):
 
 
 class Gather(ctypes.Structure):
+    """Where one input value of a SET comes from (C ``rk_gather``).
+
+    Fields: ``src`` (the source slot's address), ``type`` (its type code) and ``conv`` (0 none,
+    1 to Real, 2 to Integer rounding halves away from zero, 3 to Boolean).
+    """
+
     _fields_ = [("src", ctypes.c_void_p), ("type", ctypes.c_int32), ("conv", ctypes.c_int32)]
 
 
 class Run(ctypes.Structure):
+    """A run of consecutive recorded values copied into the result rows (C ``rk_run_t``).
+
+    Fields: ``dst`` (address of row 0), ``stride`` (bytes per row), ``src`` (the buffer slots'
+    address) and ``bytes`` (how many bytes to copy).
+    """
+
     _fields_ = [
         ("dst", ctypes.c_void_p),
         ("stride", ctypes.c_int64),
@@ -102,6 +145,13 @@ class Run(ctypes.Structure):
 
 
 class PlanStruct(ctypes.Structure):
+    """A whole plan (C ``rk_plan``): the operations, gathers and runs, and the time grid.
+
+    Fields: ``ops``/``n_ops``, ``gathers``, ``runs``, ``N`` (macro steps), ``every`` (output
+    interval in macro steps), ``exact`` (1 when h divides the span), ``start``, ``stop``, ``h``
+    and ``h_last`` [s], ``times`` (the recorder's time array) and ``capacity`` (its rows).
+    """
+
     _fields_ = [
         ("ops", ctypes.POINTER(Op)),
         ("n_ops", ctypes.c_int64),
@@ -120,6 +170,9 @@ class PlanStruct(ctypes.Structure):
 
 
 class State(ctypes.Structure):
+    """What ``rk_run`` reports (C ``rk_state``): ``row`` (next free result row, in and out),
+    and where it stopped: ``k`` (macro step), ``op`` (operation) and ``status`` (FMI status)."""
+
     _fields_ = [
         ("row", ctypes.c_int64),
         ("k", ctypes.c_int64),
@@ -136,7 +189,15 @@ _LIB: list[Any] = []  # [CDLL or None] once looked up in this process
 
 
 def library_path() -> Path | None:
-    """Where the compiled kernel is (or would be) cached; ``None`` where we do not compile."""
+    """Where the compiled kernel is (or would be) cached; ``None`` where we do not compile.
+
+    Returns
+    -------
+    path : Path or None
+        ``<cache>/cosim_kernel_<hash><suffix>`` in the per-user cache of
+        :mod:`plant.compiled`, the hash covering ``kernel.c`` and :data:`CFLAGS`; None on a
+        platform without a shared-library suffix we build for.
+    """
     from plant.compiled import cache_dir, library_suffix
 
     suffix = library_suffix()
@@ -148,7 +209,18 @@ def library_path() -> Path | None:
 
 def build(path: Path) -> None:
     """Compile ``kernel.c`` to ``path`` (atomically). RuntimeError without a compiler or when
-    it fails (the message has the command and the compiler's output)."""
+    it fails (the message has the command and the compiler's output).
+
+    Parameters
+    ----------
+    path : Path
+        The shared library to write (its folder is created).
+
+    Raises
+    ------
+    RuntimeError
+        When there is no C compiler or the compilation fails.
+    """
     from plant.compiled import compiler
 
     cc = compiler()
@@ -165,7 +237,14 @@ def build(path: Path) -> None:
 
 def library() -> Any | None:
     """The loaded kernel (compiled first if needed and allowed), or ``None`` where it cannot be
-    had (see the module docstring). Looked up once per process."""
+    had (see the module docstring). Looked up once per process.
+
+    Returns
+    -------
+    lib : ctypes.CDLL or None
+        The library with ``rk_run``, ``rk_layout`` and ``rk_logger``, its struct layout checked
+        against :data:`STRUCTS`; None when it cannot be built or loaded (logged as a warning).
+    """
     if _LIB:
         return _LIB[0]
     lib = None
@@ -197,6 +276,9 @@ def library() -> Any | None:
 
 
 class LogEnv(ctypes.Structure):
+    """The logger environment the C logger receives: ``sink`` (the Python callback's address)
+    and ``env`` (passed on to it)."""
+
     _fields_ = [("sink", ctypes.c_void_p), ("env", ctypes.c_void_p)]
 
 
@@ -204,7 +286,19 @@ def formatting_logger(sink: Any) -> tuple[Any, Any] | None:
     """``(logger, environment)`` for ``fmi2CallbackFunctions``: the kernel library's C logger,
     which formats an FMU's printf-style message and passes it to ``sink`` (a ctypes
     ``fmi2CallbackLoggerTYPE`` callback, kept alive by the caller) already formatted; ``None``
-    without the library (then the sink gets the format string itself)."""
+    without the library (then the sink gets the format string itself).
+
+    Parameters
+    ----------
+    sink : ctypes callback
+        An ``fmi2CallbackLoggerTYPE`` callback; the caller keeps it (and the returned
+        environment) alive while the FMU may log.
+
+    Returns
+    -------
+    logger_env : tuple or None
+        ``(address of rk_logger, LogEnv)``, or None without the library.
+    """
     lib = library()
     if lib is None:
         return None
@@ -213,13 +307,31 @@ def formatting_logger(sink: Any) -> tuple[Any, Any] | None:
 
 
 def enabled() -> bool:
-    """False when ``ROBOCOSIM_KERNEL=0`` forces the Python loop."""
+    """False when ``ROBOCOSIM_KERNEL=0`` forces the Python loop.
+
+    Returns
+    -------
+    enabled : bool
+        Whether the environment allows the kernel (it may still be unavailable).
+    """
     return os.environ.get("ROBOCOSIM_KERNEL", "1") != "0"
 
 
 def c_functions(component: Any) -> tuple[int, dict[str, int]] | None:
     """(component handle, name -> address of each of :data:`FUNCTIONS`) of an instantiated
-    component with C functions (``Component.c_function``), or ``None`` (a mock)."""
+    component with C functions (``Component.c_function``), or ``None`` (a mock).
+
+    Parameters
+    ----------
+    component : Component
+        An instantiated component.
+
+    Returns
+    -------
+    functions : tuple of (int, dict of str to int) or None
+        The FMU's component handle and the address of each function; None when any is
+        missing.
+    """
     found = {}
     handle = None
     for f in FUNCTIONS:
@@ -242,6 +354,23 @@ class Plan:
     returns ``None`` where the kernel does not apply. Every address handed to the kernel is
     of an array the master, its execution or its recorder owns for the whole run (or of this
     plan's own arrays, kept here).
+
+    Parameters
+    ----------
+    master : Master
+        The master whose schedule, execution and recorder the plan uses.
+    actions : list of (str, int, int)
+        The schedule (``step``, ``get``, ``set`` and ``inputs`` actions only).
+    lib : ctypes.CDLL
+        The kernel library (:func:`library`).
+    record : bool, default True
+        Also read the sampled variables and record a row at each output point; False runs
+        the schedule's FMI calls alone (for benchmarks).
+
+    Raises
+    ------
+    ValueError
+        When an action has no kernel operation (an algebraic-loop group).
     """
 
     def __init__(
@@ -281,17 +410,68 @@ class Plan:
         return ctypes.addressof(arr)
 
     def step(self, i: int, when: int, d: int) -> None:
+        """Add an fmi2DoStep of instance ``i`` (step size as :meth:`step_size` computes it).
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        when : int
+            Its condition on k (``W_ALWAYS``, or ``W_START`` when decimated).
+        d : int
+            The instance's decimation (the condition's period).
+        """
         self._add(OP_STEP, when, d, 0, 0, 0, i, "fmi2DoStep", 0, 0, "fmi2DoStep", False)
 
     def get(self, i: int, kind: str, when: int, d: int, vrs: Any, n: int, dst: int,
             recording: bool = False) -> None:  # fmt: skip
+        """Add an fmi2Get<kind> of ``n`` values of instance ``i`` into ``dst``.
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        kind : str
+            ``"Real"``, ``"Integer"`` or ``"Boolean"``.
+        when : int
+            Its condition on k (``W_*``).
+        d : int
+            The condition's period (the instance's decimation).
+        vrs : ctypes array or sequence of int
+            The value references.
+        n : int
+            Number of values.
+        dst : int
+            Address of the first destination slot.
+        recording : bool, default False
+            A read for recording at an output point (named so in messages).
+        """
         call = f"fmi2Get{kind}" + (" (recording)" if recording else "")
         self._add(OP_GET, when, d, TYPE_CODE[kind], n, 0, i, f"fmi2Get{kind}", self._vr(vrs),
                   dst, call, recording)  # fmt: skip
 
     def set(self, i: int, kind: str, when: int, d: int, vrs: Any, dst: int,
             sources: list[tuple[int, str, str | None]]) -> None:  # fmt: skip
-        """``sources``: per value (address, its kind, conversion to ``kind`` or None)."""
+        """Add a gather of input values into ``dst`` and an fmi2Set<kind> of instance ``i``.
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        kind : str
+            ``"Real"``, ``"Integer"`` or ``"Boolean"``: the inputs' kind.
+        when : int
+            Its condition on k (``W_*``).
+        d : int
+            The condition's period (the instance's decimation).
+        vrs : ctypes array or sequence of int
+            The inputs' value references.
+        dst : int
+            Address of the first slot of the inputs' buffer.
+        sources : list of (int, str, str or None)
+            Per value: the source slot's address, its kind, and the FMI type to convert to
+            (None for no conversion).
+        """
         first = len(self._gathers)
         self._gathers += [(a, TYPE_CODE[k], CONV_CODE[c]) for a, k, c in sources]
         self._add(OP_SET, when, d, TYPE_CODE[kind], len(sources), first, i, f"fmi2Set{kind}",
@@ -299,14 +479,32 @@ class Plan:
 
     def table(self, dst: int, table: np.ndarray, nbytes: int) -> None:
         """Copy ``nbytes`` of row k+1 of ``table`` (C-contiguous) to ``dst`` in every macro
-        step (where the action stands in the schedule)."""
+        step (where the action stands in the schedule).
+
+        Parameters
+        ----------
+        dst : int
+            Address of the first destination slot.
+        table : numpy.ndarray
+            The input-file table, (N + 1) rows, kept alive by the plan.
+        nbytes : int
+            Bytes per row to copy.
+        """
         self._keep.append(table)
         self._add(OP_TABLE, W_ALWAYS, 1, 0, nbytes, 0, -1, "", 0, dst, "input table", True,
                   table.ctypes.data, table.strides[0])  # fmt: skip
 
     def row(self, runs: list[tuple[int, int, int, int]], times: np.ndarray) -> None:
         """Record a row at each output point: ``runs`` of (row-0 address, row stride, source
-        address, bytes) into the recorder's arrays, the time into ``times``."""
+        address, bytes) into the recorder's arrays, the time into ``times``.
+
+        Parameters
+        ----------
+        runs : list of (int, int, int, int)
+            The copies making one row.
+        times : numpy.ndarray
+            The recorder's time array [s].
+        """
         first = len(self._runs)
         self._runs += runs
         self._add(OP_ROW, W_SAMPLE, 1, 0, len(runs), first, -1, "", 0, 0, "recording", True)
@@ -386,7 +584,21 @@ class Plan:
 
     # ---- running ---------------------------------------------------------------------------
     def step_size(self, i: int, k: int) -> float:
-        """The step size instance ``i`` gets in macro step ``k`` (as the kernel computes it)."""
+        """The step size instance ``i`` gets in macro step ``k`` (as the kernel computes it).
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        k : int
+            The macro step.
+
+        Returns
+        -------
+        h : float
+            The step size [s]: h (``h_last`` in the last macro step) for decimation 1; ``d*h``
+            for decimation d, shortened to end at the stop time.
+        """
         d = self.master.system.instances[i].decimation
         N, h = self.N, self.h
         if d == 1:
@@ -406,7 +618,28 @@ class Plan:
         ``observers.progressed`` are called at the same points as in the Python loop (the
         master calls ``progressed(N, stop)`` after the last block).
         ``between(k, t)``, if given, is called before every block (e.g. to stop on a signal).
-        ``self.k`` is the macro step reached (the failing one after an error)."""
+        ``self.k`` is the macro step reached (the failing one after an error).
+
+        Parameters
+        ----------
+        samplers : list of Observer
+            The observers that sample (the recorder among them is filled by the kernel).
+        observers : list of Observer
+            Every observer, for ``progressed``.
+        progress_every : int
+            Macro steps between progress points.
+        between : callable, optional
+            ``between(k, t)`` before every block; it may raise to stop the run.
+
+        Raises
+        ------
+        SimulationError
+            When an FMI call returns an error status (:meth:`Execution.fail`).
+        Terminated
+            When an FMU asks to end the simulation.
+        RuntimeError
+            When the recorder's rows are used up.
+        """
         others = [o for o in samplers if o is not self.rec]
         N, every, start, h = self.N, self.every, self.start, self.h
         st = self._state
@@ -450,7 +683,21 @@ class Plan:
 
 def plan_for(master: Any, actions: list[tuple[str, int, int]]) -> Plan | None:
     """A :class:`Plan` for ``actions``, or ``None`` where the Python loop must run (logged at
-    debug level with the reason)."""
+    debug level with the reason).
+
+    Parameters
+    ----------
+    master : Master
+        The master, its execution built and its components instantiated.
+    actions : list of (str, int, int)
+        Its schedule.
+
+    Returns
+    -------
+    plan : Plan or None
+        The plan, or None when the kernel is disabled or unavailable, or the system has what
+        it does not run (the module docstring lists them).
+    """
     from cosim.observers import Recorder
 
     why = None
