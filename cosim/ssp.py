@@ -15,6 +15,30 @@ every component (kind, type; Real with its unit, defined in ``ssd:Units`` from t
 UnitDefinitions; Enumeration with its type, defined in ``ssd:Enumerations``), parameters as an
 inline ParameterSet, and the annotation (its JSON as the text of an ``rcs:Settings`` element,
 as the schema wants elements there). The SSD is valid against the SSP 1.0 schema.
+
+Examples
+--------
+A round trip of a validated mock system through an ``.ssd`` in a temporary folder: the vector
+connection comes back as its scalar elements, the parameter and the settings SSP cannot say
+(step, algorithm) come back from the parameter set and the annotation.
+
+>>> import tempfile
+>>> from pathlib import Path
+>>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.ssp import export_ssd, load_ssp
+>>> parts = {"src": MockComponent("Source", outputs={"y[1]": 0.0, "y[2]": 0.0},
+...                               parameters={"k": 1.0}),
+...          "sink": MockComponent("Sink", inputs={"u[1]": 0.0, "u[2]": 0.0})}
+>>> system = mock_system(parts, ["src.y -> sink.u"], stop=2.0, step=0.01,
+...                      algorithm="gauss-seidel", parameters={"src": {"k": 3.0}})
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     cfg, problems = load_ssp(export_ssd(system, Path(tmp, "chain.ssd")))
+>>> problems.items, list(cfg.instances), cfg.instances["src"].parameters
+([], ['src', 'sink'], {'k': 3.0})
+>>> [(c.source, c.target) for c in cfg.connections]
+[('src.y[1]', 'sink.u[1]'), ('src.y[2]', 'sink.u[2]')]
+>>> cfg.simulation.stop, cfg.simulation.step, cfg.simulation.algorithm
+(2.0, 0.01, 'gauss-seidel')
 """
 
 from __future__ import annotations
@@ -62,6 +86,26 @@ def load_ssp(
     """Read an ``.ssp`` archive or ``.ssd`` file into a Config (with the problems found).
 
     ``step`` / ``stop_time`` (s) stand in for what the SSD does not say (command-line values).
+
+    An ``.ssp`` is checked against the archive limits (:mod:`cosim.archive`) and extracted
+    into a temporary folder removed at exit.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.ssp`` archive or ``.ssd`` file.
+    step : float, optional
+        Macro step [s] (``--step``), needed for an SSD without the robocosim annotation.
+    stop_time : float, optional
+        Stop time [s] (``--stop-time``), overriding the DefaultExperiment's.
+
+    Returns
+    -------
+    config : Config
+        The system as a Config (empty when the file cannot be read).
+    problems : Problems
+        Every problem found, unsupported SSP features named; the caller decides when to
+        raise.
     """
     path = Path(path)
     p = Problems(path.name)
@@ -307,7 +351,21 @@ def _typed(parent: ET.Element, ns: str, value: Any) -> None:
 
 
 def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
-    """The SSD XML tree of a validated System; ``sources[instance]`` is each FMU's source."""
+    """The SSD XML tree of a validated System; ``sources[instance]`` is each FMU's source.
+
+    Parameters
+    ----------
+    system : System
+        The validated system.
+    sources : dict of str to str
+        Each instance's FMU ``source`` attribute (a path relative to the .ssd, or inside the
+        .ssp).
+
+    Returns
+    -------
+    tree : xml.etree.ElementTree.ElementTree
+        The ``ssd:SystemStructureDescription`` (see the module docstring for what it holds).
+    """
     cfg: Config = system.config
     root = ET.Element(
         _q("ssd:SystemStructureDescription"),
@@ -406,7 +464,20 @@ def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
 
 
 def export_ssd(system: Any, path: str | Path) -> Path:
-    """Write ``path`` (.ssd) referencing the FMUs where they are (relative paths if possible)."""
+    """Write ``path`` (.ssd) referencing the FMUs where they are (relative paths if possible).
+
+    Parameters
+    ----------
+    system : System
+        The validated system.
+    path : str or Path
+        The ``.ssd`` file to write.
+
+    Returns
+    -------
+    path : Path
+        The file written.
+    """
     path = Path(path)
     import os
 
@@ -419,7 +490,22 @@ def export_ssd(system: Any, path: str | Path) -> Path:
 
 
 def export_ssp(system: Any, path: str | Path) -> Path:
-    """Write an .ssp archive: SystemStructure.ssd plus the FMUs under resources/."""
+    """Write an .ssp archive: SystemStructure.ssd plus the FMUs under resources/.
+
+    Two different FMU files with the same name are stored as ``resources/<instance>_<name>``.
+
+    Parameters
+    ----------
+    system : System
+        The validated system (its FMU files must exist).
+    path : str or Path
+        The ``.ssp`` file to write.
+
+    Returns
+    -------
+    path : Path
+        The archive written.
+    """
     path = Path(path)
     sources: dict[str, str] = {}
     files: dict[str, Path] = {}
