@@ -1,4 +1,4 @@
-"""The ``robocosim`` command line.
+r"""The ``robocosim`` command line.
 
 Synopsis::
 
@@ -21,6 +21,25 @@ be imported, ``register(subparsers)`` is called with the ``argparse`` subparsers
 subparser it adds must ``set_defaults(func=handler)`` where ``handler(args) -> int`` returns the
 exit code. Modules that are not there yet are skipped silently. A handler may raise
 :class:`cosim.problems.ConfigError` (exit 2) or :class:`UserError` (exit 2) with a message.
+
+Examples
+--------
+:func:`main` returns the exit code (messages go to stderr): a file compared with itself agrees
+(0); a config that does not exist is bad input (2), and the output folder that would have held
+its results is not left behind.
+
+>>> import tempfile
+>>> from pathlib import Path
+>>> from cosim.cli import main
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     ref = Path(tmp, "ref.csv")
+...     _ = ref.write_text("time,y\n0,0\n1,1\n")
+...     print(main(["compare", str(ref), str(ref)]))
+...     out = Path(tmp, "out")
+...     print(main(["run", str(Path(tmp, "missing.toml")), "--out", str(out)]), out.exists())
+ref.csv vs ref.csv: 1 of 1 signal(s) agree
+0
+2 False
 """
 
 from __future__ import annotations
@@ -47,6 +66,17 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
     Defaults of ``None`` (the option is unset unless given) and ``False`` (a flag) are left
     out; such options state their behaviour when absent in their own help text.
+
+    Parameters
+    ----------
+    prog : str
+        The program name in the usage line.
+    indent_increment : int, default 2
+        Indentation per nesting level [characters].
+    max_help_position : int, default 24
+        Column where option help starts at most [characters].
+    width : int, optional
+        Line width [characters]; None takes the terminal's width minus 2.
     """
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
@@ -73,6 +103,26 @@ def _print_problems(err: ConfigError) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    """``robocosim validate``: check a config against its FMUs and probe them; nothing runs.
+
+    Prints the warnings (stderr), then the instances, scalar connections, steps, algorithm,
+    the Gauss-Seidel order and every algebraic loop that will be iterated.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``config``).
+
+    Returns
+    -------
+    code : int
+        0 (a config with errors raises instead).
+
+    Raises
+    ------
+    ConfigError
+        When the config has errors or an FMU refuses to load or initialise (exit 2).
+    """
     from cosim.validate import load_and_validate
 
     system = load_and_validate(args.config, probe=True)
@@ -97,6 +147,28 @@ def cmd_run(args: argparse.Namespace) -> int:
     The folder is checked and locked before any FMU is read, marked ``"running"`` just before
     the run and written atomically after it (:mod:`cosim.outdir`); SIGINT / SIGTERM stop the
     run at the next macro step (:mod:`cosim.signals`).
+
+    The output folder is ``--out``, by default ``out/<config stem>``; folders created for a run
+    that did not start are removed again.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``config``, ``stop_time``, ``step``, ``out``, ``set``,
+        ``junit``).
+
+    Returns
+    -------
+    code : int
+        0 ok (and every check holds), 1 the run failed, its results could not be written or
+        a check fails, 130 / 143 stopped by SIGINT / SIGTERM.
+
+    Raises
+    ------
+    ConfigError
+        When the config has errors (exit 2).
+    UserError
+        When the output folder cannot be used (exit 2).
     """
     from cosim.outdir import OutputDirError, RunLock, mark_running, prepare, remove_created
     from cosim.signals import stop_on_signals
@@ -179,6 +251,25 @@ def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark) -
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    """``robocosim export``: validate a config and write it as an ``.ssp`` or ``.ssd``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``config``, ``target``).
+
+    Returns
+    -------
+    code : int
+        0 when written.
+
+    Raises
+    ------
+    UserError
+        When the target is neither ``.ssp`` nor ``.ssd`` (exit 2).
+    ConfigError
+        When the config has errors (exit 2).
+    """
     from cosim.ssp import export_ssd, export_ssp
     from cosim.validate import load_and_validate
 
@@ -192,6 +283,16 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``robocosim`` parser: run, validate, export, compare and the plug-ins' subcommands.
+
+    A plug-in module that cannot be imported for another reason than its own absence is
+    reported with a warning on stderr and skipped.
+
+    Returns
+    -------
+    parser : argparse.ArgumentParser
+        The parser; bad options raise :class:`UserError` instead of exiting.
+    """
     parser = _Parser(
         prog="robocosim",
         description="Robot co-simulation with FMI 2.0. `robocosim COMMAND --help` lists the "
@@ -268,7 +369,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``robocosim`` console script; returns the exit code."""
+    """Entry point of the ``robocosim`` console script; returns the exit code.
+
+    Errors are printed without a traceback: config errors, user errors, a missing extra and
+    other OS errors give 2, a failed run (or Ctrl-C outside a run) 1 (the codes of the module
+    docstring).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name; None (default) reads ``sys.argv``.
+
+    Returns
+    -------
+    code : int
+        The exit code.
+    """
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
     cosim_log = logging.getLogger("cosim")
     level = cosim_log.level
