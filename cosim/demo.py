@@ -1,4 +1,4 @@
-"""`make demo`: the three seeds joined in one experiment, written up under ``out/demo/``.
+r"""`make demo`: the three seeds joined in one experiment, written up under ``out/demo/``.
 
 1. Calibration (seed 000): simulated laser-tracker measurements of the "true" KR5
    (``kr5_arc_true``, Tab. 2 errors), Levenberg–Marquardt on the DH error model, a calibrated
@@ -13,6 +13,31 @@
 
 Run with ``python -m cosim.demo --out out/demo`` (after ``make fmus``). Exit 0 when every step
 worked, 1 when a run failed (the report still says how far it got), 2 for bad arguments.
+
+Examples
+--------
+The report's kinematic helpers need no FMU. The planar 2R arm of the catalog (links 1.0 m and
+0.8 m) has its tool at ``(a1 cos q1 + a2 cos(q1 + q2), a1 sin q1 + a2 sin(q1 + q2), 0)``:
+
+>>> import numpy as np
+>>> from cosim.demo import accuracy_table, tool_position
+>>> from plant.catalog import load_robot
+>>> arm = load_robot("planar2")
+>>> np.round(tool_position(arm, np.array([[0.0, 0.0], [0.0, np.pi / 2], [np.pi / 2, 0.0]])), 6)
+array([[1.8, 0. , 0. ],
+       [1. , 0.8, 0. ],
+       [0. , 1.8, 0. ]])
+
+A model compared with itself has no error, the nominal KR5 against the true one some
+centimetres at most:
+
+>>> true = load_robot("kr5_arc_true")
+>>> print(*accuracy_table({"nominal": load_robot("kr5_arc"), "true": true}, true, 20, 1),
+...       sep="\n")
+| controller model | RMS error [mm] | max error [mm] |
+|---|---|---|
+| nominal | ... | ... |
+| true | 0.000 | 0.000 |
 """
 
 from __future__ import annotations
@@ -35,7 +60,23 @@ LEARNING_END = 5.0  # learning (4 s) and blend (1 s) are over [s]
 
 @dataclass
 class Run:
-    """One co-simulation of the demo and what the report needs of it."""
+    """One co-simulation of the demo and what the report needs of it.
+
+    Parameters
+    ----------
+    label : str
+        The row's name in the report; its first word names the run's output subfolder.
+    config : Path
+        The TOML config run.
+    robot : str
+        The trajectory controller's kinematics: a catalog name or a robot file.
+    result : RunResult, optional
+        The run's result, once run.
+    out : Path, optional
+        Where its results were written, once run.
+    model_error : numpy.ndarray, optional
+        ``|x_true - fk_model(q)|`` per sample [m], once computed.
+    """
 
     label: str
     config: Path
@@ -46,7 +87,34 @@ class Run:
 
 
 def calibrate(out: Path, poses: int, sigma: float, seed: int) -> tuple[Path, Path]:
-    """Simulate measurements and calibrate; returns (calibrated robot file, report)."""
+    """Simulate measurements and calibrate; returns (calibrated robot file, report).
+
+    Runs ``robocosim simulate-measurements`` on the true KR5 and ``robocosim calibrate``
+    (DH model, Levenberg-Marquardt, a quarter of the poses held out) into ``out/calibration``.
+
+    Parameters
+    ----------
+    out : Path
+        The demo's output folder.
+    poses : int
+        Number of measured poses.
+    sigma : float
+        Laser-tracker noise per axis [m] (standard deviation).
+    seed : int
+        Random seed of the poses, the noise and the hold-out split.
+
+    Returns
+    -------
+    robot_file : Path
+        The calibrated robot (``kr5_arc_calibrated.toml``).
+    report : Path
+        The calibration report (``report.md``).
+
+    Raises
+    ------
+    RuntimeError
+        When either command fails.
+    """
     from cosim.cli import main as robocosim
 
     cal = out / "calibration"
@@ -64,7 +132,20 @@ def calibrate(out: Path, poses: int, sigma: float, seed: int) -> tuple[Path, Pat
 
 
 def tool_position(robot, q: np.ndarray) -> np.ndarray:
-    """Tool positions [m] of ``robot`` at the joint angles ``q`` (rows)."""
+    """Tool positions [m] of ``robot`` at the joint angles ``q`` (rows).
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot model (:func:`plant.catalog.load_robot`).
+    q : numpy.ndarray
+        Joint angles [rad], shape (m, n): one configuration per row.
+
+    Returns
+    -------
+    positions : numpy.ndarray
+        Tool positions in the base frame [m], shape (m, 3).
+    """
     from plant.kinematics import position_function
 
     fk = position_function(robot.n).map(q.shape[0])
@@ -72,7 +153,24 @@ def tool_position(robot, q: np.ndarray) -> np.ndarray:
 
 
 def accuracy_table(robots: dict[str, object], true_robot, count: int, seed: int) -> list[str]:
-    """Position error of each model against the true robot on random poses in the ranges."""
+    """Position error of each model against the true robot on random poses in the ranges.
+
+    Parameters
+    ----------
+    robots : dict of str to Robot
+        The models compared, by row label.
+    true_robot : Robot
+        The reference; the poses are drawn inside its joint ranges (10 % margin).
+    count : int
+        Number of random poses.
+    seed : int
+        Seed of the poses (``numpy.random.default_rng``).
+
+    Returns
+    -------
+    lines : list of str
+        A Markdown table: per model the RMS and the largest tool-position error [mm].
+    """
     q = true_robot.random_configurations(count, np.random.default_rng(seed), margin=0.1)
     truth = tool_position(true_robot, q)
     lines = ["| controller model | RMS error [mm] | max error [mm] |", "|---|---|---|"]
@@ -83,7 +181,23 @@ def accuracy_table(robots: dict[str, object], true_robot, count: int, seed: int)
 
 
 def co_simulate(run: Run, out: Path) -> None:
-    """Run one config through the master (x0 of the IOIC = the controller model's belief)."""
+    """Run one config through the master (x0 of the IOIC = the controller model's belief).
+
+    Sets ``run.result`` and ``run.out`` and writes the results there; prints the wall time
+    and the status.
+
+    Parameters
+    ----------
+    run : Run
+        The run; the trajectory controller gets ``run.robot`` as its kinematics.
+    out : Path
+        The demo's output folder.
+
+    Raises
+    ------
+    ConfigError
+        When the config does not validate.
+    """
     from cosim.master import run as run_system
     from cosim.results import write_results
     from cosim.validate import load_and_validate
@@ -101,10 +215,40 @@ def co_simulate(run: Run, out: Path) -> None:
 
 
 def vector(result, name: str, size: int) -> np.ndarray:
+    """The columns ``name[1]..name[size]`` of a result as one array.
+
+    Parameters
+    ----------
+    result : RunResult
+        A run's result.
+    name : str
+        The vector's name, ``"instance.variable"``.
+    size : int
+        Its number of elements.
+
+    Returns
+    -------
+    values : numpy.ndarray
+        Shape (samples, size), in the variable's unit.
+    """
     return np.stack([result.column(f"{name}[{i + 1}]") for i in range(size)], axis=1)
 
 
 def hri_rows(runs: list[Run]) -> list[str]:
+    """The interaction table: model error, task error and force after learning, joint error.
+
+    Parameters
+    ----------
+    runs : list of Run
+        The finished runs (with ``model_error``).
+
+    Returns
+    -------
+    lines : list of str
+        A Markdown table, one row per run: model error RMS [mm], task error RMS after
+        learning [mm], peak force [N], RMS force after learning [N], largest joint error
+        [mrad].
+    """
     lines = [
         "| controller kinematics | model error RMS [mm] | task error RMS after learning [mm] "
         "| peak force [N] | RMS force after learning [N] | joint error max [mrad] |",
@@ -125,7 +269,21 @@ def hri_rows(runs: list[Run]) -> list[str]:
 
 
 def gain_rows(runs: list[Run]) -> list[str]:
-    """Learned impedance per axis and the LQR check of the learned gain (python-control)."""
+    """Learned impedance per axis and the LQR check of the learned gain (python-control).
+
+    Parameters
+    ----------
+    runs : list of Run
+        The finished runs.
+
+    Returns
+    -------
+    lines : list of str
+        A Markdown table, one row per run and axis: the learned M_d [kg], B_d [N s/m],
+        K_d [N/m] at the end, the optimal ones, the gain's relative error against the LQR
+        gain and against the learning loop's reference at the 10 ms step, the cost ratio and
+        whether the closed loop is stable.
+    """
     from controllers.ioic import IoicParameters, gain_from_impedance
     from controllers.lqr import learned_gain_report
 
@@ -157,6 +315,20 @@ def gain_rows(runs: list[Run]) -> list[str]:
 
 
 def plots(runs: list[Run], out: Path) -> list[str]:
+    """The report's PNGs: tracking error, interaction force, joint error, learned impedance.
+
+    Parameters
+    ----------
+    runs : list of Run
+        The finished runs, one curve each.
+    out : Path
+        The folder the PNGs are written into.
+
+    Returns
+    -------
+    links : list of str
+        The Markdown image links, in the report's order.
+    """
     require_extra("plots", "matplotlib")
     import matplotlib
 
@@ -199,7 +371,21 @@ def plots(runs: list[Run], out: Path) -> list[str]:
 
 
 def native_rows(native: Run, python: Run) -> list[str]:
-    """Largest difference per recorded signal between the native and the Python FMU run."""
+    """Largest difference per recorded signal between the native and the Python FMU run.
+
+    Parameters
+    ----------
+    native : Run
+        The run on the native C FMUs.
+    python : Run
+        The same run on the Python FMUs.
+
+    Returns
+    -------
+    lines : list of str
+        Both real-time factors and a Markdown table (largest absolute difference and largest
+        absolute value per signal), or one line saying why they were not compared.
+    """
     a, b = native.result, python.result
     if a is None or b is None or not (a.ok and b.ok) or a.names != b.names:
         return ["(not compared: a run failed or the recorded signals differ)"]
@@ -218,6 +404,28 @@ def native_rows(native: Run, python: Run) -> list[str]:
 
 def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Run],
                  wall: float, python: Run | None = None) -> Path:
+    """Write ``out/report.md``: calibration, accuracy, interaction, LQR check, native vs Python.
+
+    Parameters
+    ----------
+    out : Path
+        The demo's output folder.
+    cal_report : Path
+        The calibration report (linked, relative to ``out``).
+    accuracy : list of str
+        The accuracy table (:func:`accuracy_table`).
+    runs : list of Run
+        The nominal, calibrated and true-kinematics runs (the last one native C).
+    wall : float
+        The demo's wall time so far [s].
+    python : Run, optional
+        The true-kinematics run on the Python FMUs, compared with the last of ``runs``.
+
+    Returns
+    -------
+    path : Path
+        The report written.
+    """
     done = [r for r in runs if r.result is not None and r.result.ok]
     lines = [
         "# robocosim demo: calibration feeding human–robot interaction control",
@@ -286,6 +494,20 @@ def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Ru
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m cosim.demo``: calibrate, co-simulate the four runs, write the report.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        ``--out DIR``, ``--poses N``, ``--sigma S`` [m], ``--seed K``; None reads
+        ``sys.argv``.
+
+    Returns
+    -------
+    code : int
+        0 when every step worked, 1 when the calibration or a run failed (bad arguments
+        exit with 2 through argparse).
+    """
     parser = argparse.ArgumentParser(prog="python -m cosim.demo",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "demo")
