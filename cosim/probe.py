@@ -1,4 +1,4 @@
-"""Load what can be loaded without simulating: the check behind ``robocosim validate``.
+r"""Load what can be loaded without simulating: the check behind ``robocosim validate``.
 
 For every instance: the FMU must carry a binary for this platform
 (``binaries/<platform>/<modelIdentifier><ext>``); the binary is opened, instantiated, set up,
@@ -6,6 +6,29 @@ given its parameters and start values, taken through initialization mode (entere
 step), terminated and freed. Every refusal (an error status, or an error message in the FMU's
 log) is reported with the FMU's own log messages, all instances being tried, so one run of
 ``validate`` lists every problem.
+
+Examples
+--------
+The first check needs no binary to run: an archive that carries none is reported with what
+it has (here a zip with only a modelDescription.xml, built in a temporary folder).
+
+>>> import tempfile, zipfile
+>>> from pathlib import Path
+>>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.probe import probe_instances
+>>> from cosim.problems import Problems
+>>> parts = {"clock": MockComponent("Clock", outputs={"t": 0.0})}
+>>> system = mock_system(parts, [], stop=1.0, step=0.1)
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     fmu = Path(tmp, "Clock.fmu")
+...     with zipfile.ZipFile(fmu, "w") as z:
+...         z.writestr("modelDescription.xml", '<fmiModelDescription fmiVersion="2.0"/>')
+...     system.instances[0].config.fmu = fmu
+...     p = Problems("clock.toml")
+...     probe_instances(system.config, system.instances, p)
+>>> print(*p.errors, sep="\n")
+clock.toml: instances.clock.fmu: Clock.fmu has no binary for this platform (...) (it has no
+binaries at all)
 """
 
 from __future__ import annotations
