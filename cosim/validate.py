@@ -262,6 +262,32 @@ def _resolve_ref(
     return i, ports
 
 
+def _warn_unconnected(
+    insts: list[ResolvedInstance], links: list[Link], inputs: Any, p: Problems
+) -> None:
+    """Warn about each instance's inputs that neither a connection nor an input file drives
+    (they keep their start values)."""
+    driven = {(lk.dst, lk.dst_port.name) for lk in links}
+    if inputs is not None:
+        driven |= {(c.instance, c.port.name) for c in inputs.columns}
+    for k, r in enumerate(insts):
+        if r.info is None:
+            continue
+        free = [q for q in r.info.ports("input") if (k, q.name) not in driven]
+        if len(free) == 1:
+            p.warning(
+                r.config.key,
+                f"input '{free[0].name}' is not connected "
+                f"(it keeps its start value {free[0].start})",
+            )
+        elif free:
+            p.warning(
+                r.config.key,
+                f"inputs {compress_names([q.name for q in free])} are not "
+                "connected (they keep their start values)",
+            )
+
+
 def _resolve_links(cfg: Config, insts: list[ResolvedInstance], p: Problems) -> list[Link]:
     by_name = {r.name: k for k, r in enumerate(insts)}
     links: list[Link] = []
@@ -314,22 +340,6 @@ def _resolve_links(cfg: Config, insts: list[ResolvedInstance], p: Problems) -> l
                 continue
             driven[target] = c.key
             links.append(Link(c.key, si, sp, di, dp))
-    for k, r in enumerate(insts):
-        if r.info is None:
-            continue
-        free = [q for q in r.info.ports("input") if (k, q.name) not in driven]
-        if len(free) == 1:
-            p.warning(
-                r.config.key,
-                f"input '{free[0].name}' is not connected "
-                f"(it keeps its start value {free[0].start})",
-            )
-        elif free:
-            p.warning(
-                r.config.key,
-                f"inputs {compress_names([q.name for q in free])} are not "
-                "connected (they keep their start values)",
-            )
     return links
 
 
@@ -570,6 +580,7 @@ def validate(
         from cosim.inputs import load_inputs
 
         inputs = load_inputs(cfg, insts, links, n_steps, p)
+    _warn_unconnected(insts, links, inputs, p)
     _warn_set_connected(insts, links, inputs, p)
 
     names = [r.name for r in insts]

@@ -303,6 +303,21 @@ def test_input_file_hold_or_linear(tmp_path, cfmus, mode):
     assert r.column("ft.i_out").tolist() == np.where(t < 0.25, 0, np.where(t < 1, 7, 9)).tolist()
 
 
+def test_inputs_driven_by_a_file_are_not_reported_unconnected(tmp_path, cfmus):
+    (tmp_path / "u.csv").write_text("time [s],ft.r [m]\n0,0\n1,1\n")
+    cfg = toml(
+        tmp_path,
+        f'[simulation]\nstop = 1.0\nstep = 0.5\n[instances.ft]\nfmu = "{cfmus["Feedthrough"]}"\n'
+        '[[inputs]]\nfile = "u.csv"\n',
+    )
+    unconnected = [str(w) for w in load_and_validate(cfg).warnings if "not connected" in str(w)]
+    # the file drives r; the Feedthrough FMU's other inputs keep their start values
+    assert unconnected == [
+        "warning: sys.toml: instances.ft: inputs i, b, s, e are not connected "
+        "(they keep their start values)"
+    ]
+
+
 def test_input_file_errors_name_the_column(tmp_path, cfmus):
     (tmp_path / "u.csv").write_text("time [s],ft.r [km],ft.i,ft.nope,ft.r_out\n0,1,1.5,0,0\n")
     cfg = toml(
