@@ -73,7 +73,7 @@ class InputColumn:
     ----------
     instance : int
         The instance's index.
-    port : Port
+    port : cosim.components.Port
         The input it drives.
     key : str
         Where the column is in the config (``"inputs[0].file[plant.f_ext[1]]"``).

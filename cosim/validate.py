@@ -71,7 +71,7 @@ class ResolvedInstance:
     info : ComponentInfo
         Its FMU's (or mock's) static description; None when the FMU could not be read (the
         problem is reported).
-    settings : list of (Port, value, str)
+    settings : list of (cosim.components.Port, value, str)
         The values to set before initialisation, resolved to scalar ports and checked
         against their types and bounds, each with the config key it came from.
     """
@@ -97,11 +97,11 @@ class Link:
         connection gives one Link per element, all with the same key.
     src : int
         Index of the source instance.
-    src_port : Port
+    src_port : cosim.components.Port
         The source's output.
     dst : int
         Index of the target instance.
-    dst_port : Port
+    dst_port : cosim.components.Port
         The target's input.
     """
 
@@ -125,7 +125,7 @@ class System:
         them).
     links : list of Link
         The scalar connections.
-    recorded : list of (int, Port)
+    recorded : list of (int, cosim.components.Port)
         The recorded variables ``(instance index, port)``, in recording (column) order.
     graph : SystemGraph
         Feedthrough, loops, exchange and Gauss-Seidel orders.
