@@ -65,6 +65,11 @@ _KIN_ANGLE_KEYS = ("alpha", "theta_offset", "beta", "joint_min", "joint_max")
 def robot_names() -> list[str]:
     """Names of the robots in the catalog (the stems of ``plant/robots/*.toml``), sorted.
 
+    Returns
+    -------
+    list of str
+        The names :func:`load_robot` accepts, sorted.
+
     Examples
     --------
     >>> from plant.catalog import robot_names
@@ -75,7 +80,24 @@ def robot_names() -> list[str]:
 
 
 def resolve_robot_path(name_or_path: str | Path) -> Path:
-    """Catalog name or file path to an existing robot file; ``ValueError`` if neither."""
+    """Catalog name or file path to an existing robot file.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A name of :func:`robot_names` (it wins over a file of the same name) or the path of an
+        existing ``.toml`` file.
+
+    Returns
+    -------
+    pathlib.Path
+        The robot file.
+
+    Raises
+    ------
+    ValueError
+        Neither a catalog name nor an existing ``.toml`` file (the message lists the names).
+    """
     text = str(name_or_path)
     if text in robot_names():
         return ROBOTS_DIR / f"{text}.toml"
@@ -93,7 +115,7 @@ def load_robot(name_or_path: str | Path) -> Robot:
 
     Parameters
     ----------
-    name_or_path
+    name_or_path : str or pathlib.Path
         A name of :func:`robot_names` or the path of a robot ``.toml`` file.
 
     Returns
@@ -174,7 +196,29 @@ def _robot_from_data(data: dict[str, Any], path: Path) -> Robot:
 
 
 def parse_targets(table: Any, length_unit: str, path: Path) -> dict[str, np.ndarray]:
-    """``[targets]`` table (``name = [x, y, z]``, ``length_unit`` "m" or "mm") to points [m]."""
+    """``[targets]`` table (``name = [x, y, z]``, ``length_unit`` "m" or "mm") to points [m].
+
+    Parameters
+    ----------
+    table : dict
+        The parsed ``[targets]`` table: ``name = [x, y, z]`` in the tool frame, and an optional
+        ``length_unit`` entry (skipped here).
+    length_unit : str
+        ``"m"`` or ``"mm"``, the unit of the coordinates in ``table``.
+    path : pathlib.Path
+        The file the table comes from (named in errors).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Target name -> (3,) point in the tool frame [m].
+
+    Raises
+    ------
+    ValueError
+        An empty or non-table ``table``, an unknown ``length_unit``, or a point that is not three
+        finite numbers (the message names the file and the key).
+    """
     if not isinstance(table, dict) or not table:
         raise ValueError(f"{path}: key 'targets': expected a table of name = [x, y, z]")
     if length_unit not in _LENGTH:
@@ -341,7 +385,20 @@ def _read_dynamics(reader: _Reader, robot: Robot, dyn: dict) -> Robot:
 
 
 def robot_to_data(robot: Robot) -> dict[str, Any]:
-    """The TOML table of a robot (SI units, no ``extends``), as written by :func:`save_robot`."""
+    """The TOML table of a robot (SI units, no ``extends``), as written by :func:`save_robot`.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot to describe.
+
+    Returns
+    -------
+    dict
+        The file's tables (``[kinematics]`` in m and rad, inertias as
+        ``[Ixx, Iyy, Izz, Ixy, Ixz, Iyz]``); ``[joint_map]``, ``[targets]``, ``[calibration]``
+        and ``[dynamics]`` only when the robot has them.
+    """
     kin: dict[str, Any] = {"length_unit": "m", "angle_unit": "rad"}
     for key in ("a", "alpha", "d", "theta_offset", "beta", "joint_min", "joint_max"):
         kin[key] = [float(v) for v in getattr(robot, key)]
@@ -380,7 +437,35 @@ def robot_to_data(robot: Robot) -> dict[str, Any]:
 
 
 def save_robot(robot: Robot, path: str | Path) -> Path:
-    """Write ``robot`` as a robot file that :func:`load_robot` reads back exactly."""
+    """Write ``robot`` as a robot file that :func:`load_robot` reads back exactly.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot to write.
+    path : str or pathlib.Path
+        The ``.toml`` file to write; missing parent folders are created, an existing file is
+        replaced.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Examples
+    --------
+    A round trip through a temporary file keeps every parameter:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from plant.catalog import load_robot, save_robot
+    >>> robot = load_robot("planar2")
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     back = load_robot(save_robot(robot, Path(tmp) / "copy.toml"))
+    >>> bool(np.array_equal(back.dynamic_parameters(), robot.dynamic_parameters()))
+    True
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(tomli_w.dumps(robot_to_data(robot)))

@@ -41,14 +41,26 @@ _LOADED: dict[str, ca.Function] = {}
 
 
 def library_suffix() -> str | None:
-    """``".so"`` where we compile (Linux on x86-64 or aarch64), else ``None``."""
+    """``".so"`` where we compile (Linux on x86-64 or aarch64), else ``None``.
+
+    Returns
+    -------
+    str or None
+        The file suffix of the compiled libraries, or None on a platform without them.
+    """
     if sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64", "aarch64"):
         return ".so"
     return None
 
 
 def compiler() -> str | None:
-    """Path of the C compiler used (``$CC``, ``gcc`` or ``cc``), or ``None``."""
+    """Path of the C compiler used (``$CC``, ``gcc`` or ``cc``), or ``None``.
+
+    Returns
+    -------
+    str or None
+        The first of ``$CC``, ``gcc``, ``cc`` found on ``PATH``, or None when there is none.
+    """
     for name in (os.environ.get("CC"), "gcc", "cc"):
         if name and (path := shutil.which(name)):
             return path
@@ -56,7 +68,15 @@ def compiler() -> str | None:
 
 
 def cache_dir() -> Path:
-    """The per-user folder of compiled libraries (see the module docstring)."""
+    """The per-user folder of compiled libraries (see the module docstring).
+
+    Returns
+    -------
+    pathlib.Path
+        ``$ROBOCOSIM_CACHE``, else ``$XDG_CACHE_HOME/robocosim/casadi``, else
+        ``~/.cache/robocosim/casadi`` (a per-user folder in the temporary directory when there is
+        no home directory). It need not exist yet.
+    """
     env = os.environ.get("ROBOCOSIM_CACHE")
     if env:
         return Path(env)
@@ -70,7 +90,19 @@ def cache_dir() -> Path:
 
 
 def function_key(fn: ca.Function) -> str:
-    """Hash of the function's serialisation, the CasADi version and :data:`CFLAGS` (16 hex)."""
+    """Hash of the function's serialisation, the CasADi version and :data:`CFLAGS` (16 hex).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The function to key.
+
+    Returns
+    -------
+    str
+        The first 16 hex digits of a SHA-256: a changed expression, CasADi version or flag gives
+        another key.
+    """
     h = hashlib.sha256()
     h.update(f"casadi {ca.__version__} {' '.join(CFLAGS)}\n".encode())
     h.update(fn.serialize().encode())
@@ -78,7 +110,18 @@ def function_key(fn: ca.Function) -> str:
 
 
 def library_path(fn: ca.Function) -> Path | None:
-    """Where the compiled library of ``fn`` is (or would be) cached; ``None`` off Linux."""
+    """Where the compiled library of ``fn`` is (or would be) cached; ``None`` off Linux.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The function.
+
+    Returns
+    -------
+    pathlib.Path or None
+        ``<cache_dir>/<name>_<key>.so``, or None where :func:`library_suffix` is None.
+    """
     suffix = library_suffix()
     if suffix is None:
         return None
@@ -88,18 +131,45 @@ def library_path(fn: ca.Function) -> Path | None:
 def compile_library(fn: ca.Function, path: Path) -> Path:
     """Generate C for ``fn`` and compile it to ``path`` (written atomically).
 
-    Raises RuntimeError naming the function, the command and the compiler's message when there
-    is no compiler or it fails.
+    Parameters
+    ----------
+    fn : casadi.Function
+        The function to compile.
+    path : pathlib.Path
+        The shared library to write (its folder is created).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    RuntimeError
+        When there is no compiler or it fails (the message names the function, the command and
+        the compiler's output).
     """
     compile_many([(fn, path)])
     return path
 
 
 def compile_many(jobs: list[tuple[ca.Function, Path]], workers: int | None = None) -> None:
-    """Compile several functions: C generated one after the other, then up to ``workers``
-    (default: the CPU count) compilers run at once. Each library is written atomically
-    (concurrent builders of the same key do not collide). RuntimeError as
-    :func:`compile_library`."""
+    """Compile several functions: C generated one after the other, then compilers run at once.
+
+    Each library is written atomically (concurrent builders of the same key do not collide).
+
+    Parameters
+    ----------
+    jobs : list of (casadi.Function, pathlib.Path)
+        Each function and the shared library to write for it.
+    workers : int or None, optional
+        How many compilers run at once; None (default) is the CPU count.
+
+    Raises
+    ------
+    RuntimeError
+        As :func:`compile_library`: no compiler, or a compiler that fails.
+    """
     cc = compiler()
     if cc is None and jobs:
         names = ", ".join(repr(fn.name()) for fn, _ in jobs)
@@ -135,7 +205,20 @@ def compile_many(jobs: list[tuple[ca.Function, Path]], workers: int | None = Non
 
 
 def load_library(path: str | Path, name: str) -> ca.Function:
-    """``casadi.external(name, path)``, once per process and path."""
+    """``casadi.external(name, path)``, once per process and path.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A shared library written by :func:`compile_library`.
+    name : str
+        The name of the function in it (the ``casadi.Function`` name).
+
+    Returns
+    -------
+    casadi.Function
+        The loaded function (the same object on later calls with the same path).
+    """
     key = str(Path(path).resolve())
     fn = _LOADED.get(key)
     if fn is None:
@@ -148,18 +231,43 @@ def _can_compile() -> bool:
 
 
 def compiled(fn: ca.Function, build: bool = True) -> ca.Function:
-    """The compiled version of ``fn`` (from the cache, compiling it first if needed and
-    ``build``), or ``fn`` itself where nothing can be compiled (no compiler, not Linux, or
-    ``ROBOCOSIM_NO_COMPILE=1``).
+    """The compiled version of ``fn``, or ``fn`` itself where nothing can be compiled.
 
+    The library comes from the cache, compiled first if it is missing and ``build`` is true;
+    nothing can be compiled without a compiler, off Linux, or with ``ROBOCOSIM_NO_COMPILE=1``.
     The result has the same name, inputs and outputs; evaluate it through
     :class:`BufferedCall` for speed.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The function.
+    build : bool, optional
+        Compile a missing library (default); False uses only the cache.
+
+    Returns
+    -------
+    casadi.Function
+        The compiled function, or ``fn``.
     """
     return compiled_all([fn], build)[0]
 
 
 def compiled_all(fns: list[ca.Function], build: bool = True) -> list[ca.Function]:
-    """:func:`compiled` for several functions, the missing ones compiled in parallel."""
+    """:func:`compiled` for several functions, the missing ones compiled in parallel.
+
+    Parameters
+    ----------
+    fns : list of casadi.Function
+        The functions.
+    build : bool, optional
+        Compile missing libraries (default); False uses only the cache.
+
+    Returns
+    -------
+    list of casadi.Function
+        For each of ``fns``, its compiled version or the function itself.
+    """
     paths = [library_path(fn) for fn in fns]
     missing = [(fn, p) for fn, p in zip(fns, paths, strict=True) if p and not p.is_file()]
     if missing and build and _can_compile():
@@ -171,8 +279,25 @@ def compiled_all(fns: list[ca.Function], build: bool = True) -> list[ca.Function
 
 
 def cached_library(fn: ca.Function) -> Path:
-    """Path of the compiled library of ``fn`` in the cache, compiling it if needed (for the FMU
-    build, which ships it). Raises RuntimeError off Linux or without a compiler."""
+    """Path of the compiled library of ``fn`` in the cache, compiling it if needed.
+
+    For the FMU build, which ships the library.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The function.
+
+    Returns
+    -------
+    pathlib.Path
+        The library in :func:`cache_dir`.
+
+    Raises
+    ------
+    RuntimeError
+        Off Linux, or when the library is missing and cannot be compiled.
+    """
     path = library_path(fn)
     if path is None:
         raise RuntimeError(f"no compiled libraries on {sys.platform}/{platform.machine()}")
@@ -189,6 +314,23 @@ class BufferedCall:
     of ``res_flat`` (so consecutive arguments fill in one copy). About 0.3 µs of overhead per
     call. The buffer, its trigger and the arrays live as long as this object (a trigger
     outliving its arrays would crash).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The function to evaluate (compiled or not); dense inputs and outputs are filled in
+        column-major order.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from plant.compiled import BufferedCall
+    >>> x = ca.SX.sym("x", 2)
+    >>> call = BufferedCall(ca.Function("f", [x], [ca.sumsqr(x), 2 * x]))
+    >>> call.args[0][:] = [3.0, 4.0]
+    >>> call()
+    >>> float(call.res[0][0]), call.res[1].tolist()
+    (25.0, [6.0, 8.0])
     """
 
     def __init__(self, fn: ca.Function) -> None:

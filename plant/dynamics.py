@@ -36,7 +36,29 @@ COULOMB_SMOOTHING = 0.01
 
 @dataclass(frozen=True)
 class InertialParameters:
-    """Symbolic views into ``p_dyn``; see :meth:`plant.robot.Robot.dynamic_parameters`."""
+    """Symbolic views into ``p_dyn``; see :meth:`plant.robot.Robot.dynamic_parameters`.
+
+    Built by :func:`split_dynamic_parameters`; every quantity of link ``i`` is in frame ``i``.
+
+    Parameters
+    ----------
+    p_kin : casadi.SX
+        The packed kinematic parameters (``5 n + 12``) [m, rad].
+    mass : list of casadi.SX
+        Link masses [kg], one scalar per link.
+    com : list of casadi.SX
+        Link centres of mass in the link frame [m], one 3-vector per link.
+    inertia : list of casadi.SX
+        Link inertia tensors about the COM in the link frame [kg m^2], one 3x3 per link.
+    viscous : casadi.SX
+        Viscous friction coefficients [N m s/rad], (n,).
+    coulomb : casadi.SX
+        Coulomb friction torques [N m], (n,).
+    armature : casadi.SX
+        Reflected rotor inertias [kg m^2], (n,).
+    gravity : casadi.SX
+        Gravity in the world frame [m/s^2], (3,).
+    """
 
     p_kin: ca.SX
     mass: list[ca.SX]
@@ -49,7 +71,20 @@ class InertialParameters:
 
 
 def split_dynamic_parameters(p_dyn: ca.SX, n: int) -> InertialParameters:
-    """Unpack the symbolic dynamic parameter vector."""
+    """Unpack the symbolic dynamic parameter vector.
+
+    Parameters
+    ----------
+    p_dyn : casadi.SX
+        The packed dynamic parameters (:func:`plant.robot.n_dynamic_parameters` entries).
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    InertialParameters
+        Views into ``p_dyn`` (no copies: expressions stay functions of ``p_dyn``).
+    """
     k = n_kinematic_parameters(n)
     mass = p_dyn[k : k + n]
     com = p_dyn[k + n : k + 4 * n]
@@ -77,6 +112,26 @@ def rnea(q: ca.SX, qd: ca.SX, qdd: ca.SX, params: InertialParameters, n: int,
     """Joint torques of the rigid bodies (no armature, no friction) for ``(q, q', q'')``.
 
     Luh–Walker–Paul recursion with every quantity of link ``i`` expressed in frame ``i``.
+
+    Parameters
+    ----------
+    q : casadi.SX
+        Joint angles [rad], (n,).
+    qd : casadi.SX
+        Joint velocities [rad/s], (n,).
+    qdd : casadi.SX
+        Joint accelerations [rad/s^2], (n,).
+    params : InertialParameters
+        The robot's parameters (:func:`split_dynamic_parameters`).
+    n : int
+        Number of joints.
+    with_gravity : bool
+        Include gravity (as an upward acceleration of the base); False gives ``M q'' + C q'``.
+
+    Returns
+    -------
+    casadi.SX
+        Joint torques [N m], (n,).
     """
     joints, base, _tool = split_kinematic_parameters(params.p_kin, n)
     R_base = frame_transform(base)[0:3, 0:3]
@@ -119,21 +174,67 @@ def rnea(q: ca.SX, qd: ca.SX, qdd: ca.SX, params: InertialParameters, n: int,
 
 @dataclass(frozen=True)
 class Dynamics:
-    """The CasADi functions of one joint count; all take ``p_dyn`` as the last argument."""
+    """The CasADi functions of one joint count; all take ``p_dyn`` as the last argument.
+
+    Built by :func:`dynamics_functions`. Units: ``q`` [rad], ``qd`` [rad/s], ``qdd`` [rad/s^2],
+    torques [N m], ``f_ext = [force; moment]`` [N, N m] in the world frame at the tool point.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    mass_matrix : casadi.Function
+        ``(q, p_dyn) -> M`` (n x n), armature included.
+    coriolis_vector : casadi.Function
+        ``(q, qd, p_dyn) -> C(q, qd) qd``.
+    coriolis_matrix : casadi.Function
+        ``(q, qd, p_dyn) -> C`` (Christoffel symbols: ``dM/dt - 2C`` is skew-symmetric).
+    gravity_vector : casadi.Function
+        ``(q, p_dyn) -> G``.
+    friction : casadi.Function
+        ``(qd, p_dyn) -> tau_f``, the friction torque.
+    forward_dynamics : casadi.Function
+        ``(q, qd, tau, f_ext, tau_d, p_dyn) -> qdd``, the equation of the module docstring.
+    inverse_dynamics : casadi.Function
+        ``(q, qd, qdd, p_dyn) -> tau`` (armature, friction and gravity included).
+    """
 
     n: int
-    mass_matrix: ca.Function  # (q, p_dyn) -> M (n x n), armature included
-    coriolis_vector: ca.Function  # (q, qd, p_dyn) -> C(q, qd) qd
-    coriolis_matrix: ca.Function  # (q, qd, p_dyn) -> C (Christoffel)
-    gravity_vector: ca.Function  # (q, p_dyn) -> G
-    friction: ca.Function  # (qd, p_dyn) -> friction torque
-    forward_dynamics: ca.Function  # (q, qd, tau, f_ext, tau_d, p_dyn) -> qdd
-    inverse_dynamics: ca.Function  # (q, qd, qdd, p_dyn) -> tau (armature, friction, gravity)
+    mass_matrix: ca.Function
+    coriolis_vector: ca.Function
+    coriolis_matrix: ca.Function
+    gravity_vector: ca.Function
+    friction: ca.Function
+    forward_dynamics: ca.Function
+    inverse_dynamics: ca.Function
 
 
 def forward_dynamics_expression(q: ca.SX, qd: ca.SX, tau: ca.SX, f_ext: ca.SX, tau_d: ca.SX,
                                 p_dyn: ca.SX, n: int) -> ca.SX:
-    """Symbolic ``q''`` of the equation in the module docstring."""
+    """Symbolic ``q''`` of the equation in the module docstring.
+
+    Parameters
+    ----------
+    q : casadi.SX
+        Joint angles [rad], (n,).
+    qd : casadi.SX
+        Joint velocities [rad/s], (n,).
+    tau : casadi.SX
+        Joint torques [N m], (n,).
+    f_ext : casadi.SX
+        External wrench ``[force; moment]`` [N, N m] in the world frame at the tool point, (6,).
+    tau_d : casadi.SX
+        Joint-space disturbance torques [N m], (n,).
+    p_dyn : casadi.SX
+        The packed dynamic parameters.
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.SX
+        Joint accelerations [rad/s^2], (n,), from a linear solve with ``M + diag(armature)``.
+    """
     params = split_dynamic_parameters(p_dyn, n)
     M = _mass_matrix_expression(q, params, n)
     bias = rnea(q, qd, ca.SX.zeros(n), params, n, with_gravity=True)
@@ -156,7 +257,40 @@ def _friction_expression(qd: ca.SX, params: InertialParameters) -> ca.SX:
 
 @cache
 def dynamics_functions(n: int) -> Dynamics:
-    """Build (once per joint count) the dynamics functions of an ``n``-joint arm."""
+    """Build (once per joint count) the dynamics functions of an ``n``-joint arm.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    Dynamics
+        The functions of ``M``, ``C q'``, ``C``, ``G``, friction, forward and inverse dynamics.
+
+    Examples
+    --------
+    One link of length l = 0.5 m with a point mass m = 2 kg at its tip, turning about z, gravity
+    along -y: the gravity torque is ``m g l cos q`` and the inertia ``m l^2``:
+
+    >>> import numpy as np
+    >>> from plant.dynamics import dynamics_functions
+    >>> from plant.robot import Robot
+    >>> one, zero = np.ones(1), np.zeros(1)
+    >>> arm = Robot("one_link", theta_offset=zero, d=zero, a=0.5 * one, alpha=zero, beta=zero,
+    ...             joint_min=-np.pi * one, joint_max=np.pi * one, mass=2.0 * one,
+    ...             com=np.zeros((1, 3)), inertia=np.zeros((1, 3, 3)), viscous=zero,
+    ...             coulomb=zero, armature=zero, gravity=np.array([0.0, -9.81, 0.0]))
+    >>> dyn = dynamics_functions(1)
+    >>> q = np.array([0.3])
+    >>> round(float(dyn.gravity_vector(q, arm.dynamic_parameters())), 9)
+    9.371850958
+    >>> round(float(2.0 * 9.81 * 0.5 * np.cos(0.3)), 9)
+    9.371850958
+    >>> round(float(dyn.mass_matrix(q, arm.dynamic_parameters())), 12)
+    0.5
+    """
     q = ca.SX.sym("q", n)
     qd = ca.SX.sym("qd", n)
     qdd = ca.SX.sym("qdd", n)

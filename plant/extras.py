@@ -43,6 +43,20 @@ def require_extra(extra: str, *modules: str) -> None:
     Call it on the line before the import it guards. Nothing is imported here (only looked up),
     so it costs microseconds when the modules are present.
 
+    Parameters
+    ----------
+    extra : str
+        The extra that installs the modules, a key of :data:`EXTRAS`.
+    *modules : str
+        Dotted module names; only the top-level package of each is looked up.
+
+    Raises
+    ------
+    MissingExtraError
+        When one of ``modules`` is not installed (the message names ``extra``).
+    ValueError
+        When ``extra`` is not a key of :data:`EXTRAS`.
+
     Examples
     --------
     >>> require_extra("plots", "json")  # present: returns None
@@ -90,6 +104,24 @@ def lazy_extra(extra: str, module: str) -> ModuleType:
     "cv2")``) then imports without the extra; only the functions that use it raise
     :class:`MissingExtraError`. ``matplotlib.pyplot`` is imported with the non-interactive
     ``Agg`` backend.
+
+    Parameters
+    ----------
+    extra : str
+        The extra that installs ``module``, a key of :data:`EXTRAS`.
+    module : str
+        Dotted name of the module to import on first use.
+
+    Returns
+    -------
+    types.ModuleType
+        A stand-in whose attributes are those of ``module``; the first attribute access imports
+        it or raises :class:`MissingExtraError`.
+
+    Raises
+    ------
+    ValueError
+        When ``extra`` is not a key of :data:`EXTRAS`.
 
     Examples
     --------

@@ -42,19 +42,68 @@ def _rot_z(angle: ca.SX) -> ca.SX:
 
 
 def homogeneous(R: ca.SX, p: ca.SX) -> ca.SX:
-    """4x4 transform from a 3x3 rotation and a 3-vector."""
+    """4x4 transform from a 3x3 rotation and a 3-vector.
+
+    Parameters
+    ----------
+    R : casadi.SX
+        Rotation, 3x3.
+    p : casadi.SX
+        Translation [m], 3-vector.
+
+    Returns
+    -------
+    casadi.SX
+        ``[[R, p], [0, 0, 0, 1]]``.
+    """
     return ca.vertcat(ca.horzcat(R, p), ca.horzcat(0, 0, 0, 1))
 
 
 def frame_transform(v: ca.SX) -> ca.SX:
-    """``[x, y, z, roll, pitch, yaw]`` to a 4x4 transform (``R = Rz(yaw) Ry(pitch) Rx(roll)``)."""
+    """``[x, y, z, roll, pitch, yaw]`` to a 4x4 transform (``R = Rz(yaw) Ry(pitch) Rx(roll)``).
+
+    The symbolic twin of :func:`plant.robot.vector_to_frame`.
+
+    Parameters
+    ----------
+    v : casadi.SX
+        Translation [m] then roll, pitch, yaw [rad], 6-vector.
+
+    Returns
+    -------
+    casadi.SX
+        The 4x4 transform.
+    """
     R = _rot_z(v[5]) @ _rot_y(v[4]) @ _rot_x(v[3])
     return homogeneous(R, v[0:3])
 
 
 def joint_transform(q: ca.SX, theta_offset: ca.SX, d: ca.SX, a: ca.SX, alpha: ca.SX,
                     beta: ca.SX) -> ca.SX:
-    """``Rz(q + theta_offset) Tz(d) Tx(a) Rx(alpha) Ry(beta)`` as a 4x4 transform."""
+    """``Rz(q + theta_offset) Tz(d) Tx(a) Rx(alpha) Ry(beta)`` as a 4x4 transform.
+
+    From frame ``i-1`` to frame ``i`` (standard DH with ``beta = 0``, Hayati otherwise).
+
+    Parameters
+    ----------
+    q : casadi.SX
+        Joint angle [rad].
+    theta_offset : casadi.SX
+        Joint angle offset [rad].
+    d : casadi.SX
+        Offset along z of frame ``i-1`` [m].
+    a : casadi.SX
+        Length along x of frame ``i`` [m].
+    alpha : casadi.SX
+        Twist about x [rad].
+    beta : casadi.SX
+        Hayati twist about y [rad].
+
+    Returns
+    -------
+    casadi.SX
+        The 4x4 transform.
+    """
     Rz = _rot_z(q + theta_offset)
     R = Rz @ _rot_x(alpha) @ _rot_y(beta)
     p = Rz @ ca.vertcat(a, 0, d)
@@ -62,13 +111,45 @@ def joint_transform(q: ca.SX, theta_offset: ca.SX, d: ca.SX, a: ca.SX, alpha: ca
 
 
 def split_kinematic_parameters(p_kin: ca.SX, n: int) -> tuple[list[ca.SX], ca.SX, ca.SX]:
-    """Packed vector to (per-joint 5-vectors, base 6-vector, tool 6-vector)."""
+    """Packed vector to (per-joint 5-vectors, base 6-vector, tool 6-vector).
+
+    Parameters
+    ----------
+    p_kin : casadi.SX
+        Packed kinematic parameters (:meth:`plant.robot.Robot.kinematic_parameters`, 5n + 12).
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    joints : list of casadi.SX
+        Per joint ``[theta_offset, d, a, alpha, beta]`` [rad, m, m, rad, rad].
+    base : casadi.SX
+        ``[x, y, z, roll, pitch, yaw]`` of the base [m, rad].
+    tool : casadi.SX
+        ``[x, y, z, roll, pitch, yaw]`` of the tool [m, rad].
+    """
     joints = [p_kin[5 * i : 5 * i + 5] for i in range(n)]
     return joints, p_kin[5 * n : 5 * n + 6], p_kin[5 * n + 6 : 5 * n + 12]
 
 
 def chain_frames(q: ca.SX, p_kin: ca.SX, n: int) -> list[ca.SX]:
-    """World transforms ``[base, base*T_1, ..., base*T_1...T_n, ... * tool]`` (n + 2 entries)."""
+    """World transforms ``[base, base*T_1, ..., base*T_1...T_n, ... * tool]`` (n + 2 entries).
+
+    Parameters
+    ----------
+    q : casadi.SX
+        Joint angles [rad], (n,).
+    p_kin : casadi.SX
+        Packed kinematic parameters (5n + 12).
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    list of casadi.SX
+        4x4 world transforms of frames 0 .. n and of the tool point.
+    """
     joints, base, tool = split_kinematic_parameters(p_kin, n)
     frames = [frame_transform(base)]
     for i in range(n):
@@ -87,6 +168,16 @@ def fk_function(n: int) -> ca.Function:
 
     ``q`` are the joint angles [rad] (n), ``p_kin`` the packed kinematic parameters
     (:meth:`plant.robot.Robot.kinematic_parameters`, 5n + 12, SI). Built once per ``n``.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.Function
+        ``fk(q, p_kin) -> T``, ``T`` 4x4 with the translation in m.
 
     Examples
     --------
@@ -110,14 +201,42 @@ def fk_function(n: int) -> ca.Function:
 
 @cache
 def position_function(n: int) -> ca.Function:
-    """``tool_position(q, p_kin) -> p`` (3, world frame)."""
+    """``tool_position(q, p_kin) -> p`` (3, world frame).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.Function
+        ``tool_position(q [rad], p_kin) -> p`` [m], the translation of :func:`fk_function`.
+    """
     q, p = _symbols(n)
     T = chain_frames(q, p, n)[-1]
     return ca.Function("tool_position", [q, p], [T[0:3, 3]], ["q", "p_kin"], ["p"])
 
 
 def geometric_jacobian(q: ca.SX, p_kin: ca.SX, n: int) -> ca.SX:
-    """6xn geometric Jacobian at the tool point, world frame, rows [linear; angular]."""
+    """6xn geometric Jacobian at the tool point, world frame, rows [linear; angular].
+
+    Column ``i`` is ``[z_{i-1} x (p_tool - o_{i-1}); z_{i-1}]`` (revolute joints).
+
+    Parameters
+    ----------
+    q : casadi.SX
+        Joint angles [rad], (n,).
+    p_kin : casadi.SX
+        Packed kinematic parameters (5n + 12).
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.SX
+        The 6xn Jacobian: linear rows [m/rad], angular rows [1].
+    """
     frames = chain_frames(q, p_kin, n)
     p_tool = frames[-1][0:3, 3]
     cols = []
@@ -132,6 +251,16 @@ def geometric_jacobian(q: ca.SX, p_kin: ca.SX, n: int) -> ca.SX:
 def jacobian_function(n: int) -> ca.Function:
     """``jacobian(q, p_kin) -> J``: the 6xn geometric Jacobian at the tool point, world frame,
     rows ``[linear (m/rad); angular (1)]``.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.Function
+        ``jacobian(q [rad], p_kin) -> J`` (6 x n) of :func:`geometric_jacobian`.
 
     Examples
     --------
@@ -154,7 +283,18 @@ def jacobian_function(n: int) -> ca.Function:
 
 @cache
 def frames_function(n: int) -> ca.Function:
-    """``frames(q, p_kin) -> (T_0, ..., T_n, T_tool)``: every frame of the chain in the world."""
+    """``frames(q, p_kin) -> (T_0, ..., T_n, T_tool)``: every frame of the chain in the world.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.Function
+        Outputs ``T0`` .. ``Tn`` and ``T_tool``, 4x4 each (:func:`chain_frames`).
+    """
     q, p = _symbols(n)
     frames = chain_frames(q, p, n)
     names = [f"T{i}" for i in range(n + 1)] + ["T_tool"]
@@ -170,7 +310,24 @@ def _skew(w: ca.SX) -> ca.SX:
 
 
 def twist_exponential(twist: ca.SX, theta: ca.SX) -> ca.SX:
-    """``exp([xi] theta)`` for ``xi = [omega; v]``, omega of any length (series near zero)."""
+    """``exp([xi] theta)`` for ``xi = [omega; v]``, omega of any length (series near zero).
+
+    With ``phi = |omega theta|``: ``R = I + sin(phi)/phi W + (1 - cos phi)/phi² W²`` and the
+    translation ``(I + (1 - cos phi)/phi² W + (phi - sin phi)/phi³ W²) v theta``, ``W`` the skew
+    matrix of ``omega theta``; below ``phi² = 1e-10`` the coefficients are their Taylor series.
+
+    Parameters
+    ----------
+    twist : casadi.SX
+        ``[omega; v]``, 6-vector (``omega`` [1], ``v`` [m]), not normalised.
+    theta : casadi.SX
+        Joint angle [rad].
+
+    Returns
+    -------
+    casadi.SX
+        The 4x4 transform.
+    """
     w = twist[0:3] * theta
     v = twist[3:6] * theta
     phi2 = ca.dot(w, w)
@@ -189,8 +346,20 @@ def twist_exponential(twist: ca.SX, theta: ca.SX) -> ca.SX:
 
 @cache
 def poe_fk_function(n: int) -> ca.Function:
-    """``poe_fk(q, twists, home) -> T``; twists ``6n`` (joint-major ``[omega; v]``), home 16
-    (the 4x4 home pose flattened column-major, i.e. ``M.flatten(order="F")``)."""
+    """``poe_fk(q, twists, home) -> T``: the space-frame POE tool pose.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.Function
+        ``poe_fk(q, twists, home) -> T`` with ``q`` [rad] (n), twists ``6n`` (joint-major
+        ``[omega; v]``, ``v`` in m), home 16 (the 4x4 home pose flattened column-major, i.e.
+        ``M.flatten(order="F")``) and ``T`` 4x4.
+    """
     q = ca.SX.sym("q", n)
     twists = ca.SX.sym("twists", 6 * n)
     home = ca.SX.sym("home", 16)
@@ -206,6 +375,33 @@ def dh_to_poe(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 
     At ``q = 0`` joint ``i`` turns about the z axis of frame ``i-1``: ``omega_i = z_{i-1}``,
     ``v_i = -omega_i x o_{i-1}``; the home pose is the tool pose at ``q = 0``.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (its DH parameters, base and tool).
+
+    Returns
+    -------
+    twists : numpy.ndarray
+        ``[omega; v]`` per joint, shape (n, 6), unit ``omega``, ``v`` in m.
+    home : numpy.ndarray
+        The 4x4 tool pose at ``q = 0``.
+
+    Examples
+    --------
+    Both models give the same tool pose:
+
+    >>> import numpy as np
+    >>> from plant.catalog import load_robot
+    >>> from plant.kinematics import dh_to_poe, fk_function, poe_fk_function
+    >>> robot = load_robot("kr5_arc")
+    >>> twists, home = dh_to_poe(robot)
+    >>> q = np.array([0.1, -0.5, 0.7, 0.2, 0.9, -0.3])
+    >>> T_poe = np.array(poe_fk_function(6)(q, twists.ravel(), home.flatten(order="F")))
+    >>> T_dh = np.array(fk_function(6)(q, robot.kinematic_parameters()))
+    >>> bool(np.allclose(T_poe, T_dh, atol=1e-12))
+    True
     """
     n = robot.n
     frames = frames_function(n)(np.zeros(n), robot.kinematic_parameters())

@@ -13,13 +13,37 @@ from plant.robot import n_dynamic_parameters
 
 
 def input_size(n: int) -> int:
-    """Length of the plant input vector ``u = [tau; f_ext; tau_d]``."""
+    """Length of the plant input vector ``u = [tau; f_ext; tau_d]``.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    int
+        ``2 n + 6``: joint torques (n), the tool wrench (6), joint disturbances (n).
+    """
     return 2 * n + 6
 
 
 @cache
 def plant_ode_function(n: int) -> ca.Function:
-    """``plant_ode(x, u, p) -> xdot`` with ``xdot = [qd; qdd]``."""
+    """``plant_ode(x, u, p) -> xdot`` with ``xdot = [qd; qdd]``.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.Function
+        ``x = [q (rad); qd (rad/s)]`` (2n), ``u = [tau (N m); f_ext (N, N m, world frame at the
+        tool); tau_d (N m)]`` (:func:`input_size`), ``p = p_dyn``; ``xdot`` (2n) with ``qdd``
+        [rad/s^2] from :func:`plant.dynamics.forward_dynamics_expression`. Built once per ``n``.
+    """
     x = ca.SX.sym("x", 2 * n)
     u = ca.SX.sym("u", input_size(n))
     p = ca.SX.sym("p", n_dynamic_parameters(n))
@@ -31,5 +55,46 @@ def plant_ode_function(n: int) -> ca.Function:
 
 @cache
 def plant_step_function(n: int, substeps: int = 1) -> ca.Function:
-    """``plant_step(x, u, p, h) -> x_next``: RK4 over one communication step ``h`` [s]."""
+    """``plant_step(x, u, p, h) -> x_next``: RK4 over one communication step ``h`` [s].
+
+    ``u`` and ``p`` are held over the step (:func:`plant.integrators.rk4_step_function`).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    substeps : int, optional
+        RK4 substeps per communication step (default 1).
+
+    Returns
+    -------
+    casadi.Function
+        ``plant_step(x, u, p, h) -> x_next`` on the state and inputs of
+        :func:`plant_ode_function`. Built once per ``(n, substeps)``.
+
+    Examples
+    --------
+    The planar two-link arm (vertical plane, no friction) held at rest by its gravity torque
+    ``tau = G(q)`` stays at rest; one more N m on joint 1 accelerates it by ``M⁻¹ [1, 0]``:
+
+    >>> import numpy as np
+    >>> from plant.catalog import load_robot
+    >>> from plant.dynamics import dynamics_functions
+    >>> from plant.plant_model import input_size, plant_step_function
+    >>> robot = load_robot("planar2")
+    >>> p, q = robot.dynamic_parameters(), np.array([0.3, 0.5])
+    >>> dyn = dynamics_functions(2)
+    >>> x0 = np.concatenate([q, np.zeros(2)])
+    >>> u = np.zeros(input_size(2))
+    >>> u[:2] = np.asarray(dyn.gravity_vector(q, p)).ravel()
+    >>> step = plant_step_function(2)
+    >>> bool(np.allclose(np.asarray(step(x0, u, p, 0.01)).ravel(), x0, rtol=0, atol=1e-12))
+    True
+    >>> u[0] += 1.0
+    >>> h = 1e-4
+    >>> qd = np.asarray(step(x0, u, p, h)).ravel()[2:]
+    >>> M = np.array(dyn.mass_matrix(q, p))
+    >>> bool(np.allclose(qd / h, np.linalg.solve(M, [1.0, 0.0]), rtol=1e-3))
+    True
+    """
     return rk4_step_function(plant_ode_function(n), substeps, name="plant_step")
