@@ -19,7 +19,19 @@ import numpy as np
 
 @cache
 def blend_function(n: int = 3) -> ca.Function:
-    """``blend(K_old(n), K_new(n), t, T0, Ts) -> (K(n), Kdot(n))`` (eq. 10, clamped outside)."""
+    """``blend(K_old(n), K_new(n), t, T0, Ts) -> (K(n), Kdot(n))`` (eq. 10, clamped outside).
+
+    Parameters
+    ----------
+    n : int, optional
+        Number of gain entries blended elementwise (default 3: one axis of the IOIC).
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``K_old``, ``K_new`` (n, any gain unit), ``t``, ``T0``, ``Ts`` [s]; outputs ``K``
+        (n, the gain unit) and ``Kdot`` (n, gain unit per s). Built once per ``n``.
+    """
     K_old, K_new = ca.SX.sym("K_old", n), ca.SX.sym("K_new", n)
     t, T0, Ts = ca.SX.sym("t"), ca.SX.sym("T0"), ca.SX.sym("Ts")
     s = ca.fmin(ca.fmax((t - T0) / Ts, 0), 1)
@@ -35,7 +47,47 @@ def blend_function(n: int = 3) -> ca.Function:
 
 
 def blend(K_old, K_new, t: float, T0: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Blended gain ``K(t)`` and its rate ``K̇(t)``, both shaped like ``K_old``; ``Ts`` > 0 s."""
+    """Blended gain ``K(t)`` and its rate ``K̇(t)``, both shaped like ``K_old`` (eq. 10).
+
+    Parameters
+    ----------
+    K_old : array_like
+        The gain before ``T0`` (any shape, any unit).
+    K_new : array_like
+        The gain after ``T0 + Ts``, same shape as ``K_old``.
+    t : float
+        Time [s].
+    T0 : float
+        Start of the blend [s].
+    Ts : float
+        Duration of the blend [s], > 0.
+
+    Returns
+    -------
+    K : numpy.ndarray
+        ``K(t)``, shaped like ``K_old``.
+    Kdot : numpy.ndarray
+        ``dK/dt`` [gain unit / s], shaped like ``K_old``; zero outside ``(T0, T0 + Ts)``.
+
+    Raises
+    ------
+    ValueError
+        When ``Ts`` is not positive or ``K_old`` and ``K_new`` differ in shape.
+
+    Examples
+    --------
+    Half-way the gain is the mean, moving at its fastest, ``π/2 (K_new − K_old)/T_s``:
+
+    >>> import numpy as np
+    >>> from controllers.blend import blend
+    >>> K, Kdot = blend([40.0, 10.0], [260.0, 23.0], t=1.5, T0=1.0, Ts=1.0)
+    >>> K.round(9).tolist(), Kdot.round(9).tolist()
+    ([150.0, 16.5], [345.575191895, 20.420352248])
+    >>> (np.pi / 2 * np.array([220.0, 13.0])).round(9).tolist()
+    [345.575191895, 20.420352248]
+    >>> [v.tolist() for v in blend([40.0, 10.0], [260.0, 23.0], t=2.5, T0=1.0, Ts=1.0)]
+    [[260.0, 23.0], [0.0, 0.0]]
+    """
     if not Ts > 0:
         raise ValueError(f"blend duration T_s must be > 0 s, got {Ts}")
     K_old = np.asarray(K_old, dtype=float)
@@ -53,6 +105,11 @@ class BlendEvaluator:
 
     Uses CasADi's ``Function.buffer()``; the returned arrays are reused by the next call, so copy
     them to keep them.
+
+    Parameters
+    ----------
+    n : int
+        Number of gain entries (``3 n_axes`` for the IOIC).
     """
 
     def __init__(self, n: int) -> None:
@@ -65,7 +122,28 @@ class BlendEvaluator:
             self._buf.set_res(i, memoryview(r))
 
     def __call__(self, K_old, K_new, t: float, T0: float, Ts: float):
-        """``(K(t), K̇(t))`` as flat arrays of length n (see :func:`blend`)."""
+        """``(K(t), K̇(t))`` as flat arrays of length n (see :func:`blend`).
+
+        Parameters
+        ----------
+        K_old : array_like
+            The gain before ``T0``, ``n`` entries.
+        K_new : array_like
+            The gain after ``T0 + Ts``, ``n`` entries.
+        t : float
+            Time [s].
+        T0 : float
+            Start of the blend [s].
+        Ts : float
+            Duration of the blend [s], > 0 (not checked here).
+
+        Returns
+        -------
+        K : numpy.ndarray
+            ``K(t)``, (n,), a buffer reused by the next call.
+        Kdot : numpy.ndarray
+            ``dK/dt``, (n,), a buffer reused by the next call.
+        """
         self._args[0][:] = np.ravel(K_old)
         self._args[1][:] = np.ravel(K_new)
         self._args[2][0], self._args[3][0], self._args[4][0] = t, T0, Ts

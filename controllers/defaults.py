@@ -75,10 +75,44 @@ SUBSTEP = 0.0025  # s, RK4 substep length of the plant and the human (at least o
 
 
 def substeps_for_step(step: float) -> int:
-    """RK4 substeps of the plant and the human for a communication step [s]."""
+    """RK4 substeps of the plant and the human for a communication step [s].
+
+    Parameters
+    ----------
+    step : float
+        Communication step [s].
+
+    Returns
+    -------
+    int
+        ``step / SUBSTEP`` rounded, at least 1: substeps of about :data:`SUBSTEP` (2.5 ms).
+
+    Examples
+    --------
+    >>> from controllers.defaults import substeps_for_step
+    >>> substeps_for_step(0.01), substeps_for_step(0.001)
+    (4, 1)
+    """
     return max(1, int(round(step / SUBSTEP)))
 
 
 def ntsm_for_step(step: float) -> dict:
-    """The NTSM gains for a communication step [s] (:data:`NTSM` or :data:`NTSM_FINE`)."""
+    """The NTSM gains for a communication step [s] (:data:`NTSM` or :data:`NTSM_FINE`).
+
+    Parameters
+    ----------
+    step : float
+        Communication step [s]; at or below :data:`NTSM_FINE_STEP` (2 ms) the fine gains apply.
+
+    Returns
+    -------
+    dict
+        A copy of the gains (keyword arguments of :class:`controllers.ntsm.NtsmParameters`).
+
+    Examples
+    --------
+    >>> from controllers.defaults import ntsm_for_step
+    >>> ntsm_for_step(0.01)["lambda1"], ntsm_for_step(0.001)["lambda1"]
+    (5.0, 20.0)
+    """
     return dict(NTSM_FINE if step <= NTSM_FINE_STEP else NTSM)

@@ -47,14 +47,46 @@ IK_SCALARS = ("damping", "gain", "k_null", "k_limit", "margin")
 
 
 def n_ik_parameters(n: int) -> int:
-    """Length of the packed IK parameter vector: scalars, then ``q_rest, q_min, q_max`` (n each)."""
+    """Length of the packed IK parameter vector: scalars, then ``q_rest, q_min, q_max`` (n each).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    int
+        ``len(IK_SCALARS) + 3 n`` (5 + 3n).
+    """
     return len(IK_SCALARS) + 3 * n
 
 
 @dataclass(frozen=True, eq=False)
 class IkParameters:
-    """IK settings: ``damping`` λ [m], ``gain`` K [1/s], ``k_null`` and ``k_limit`` [1/s],
-    ``margin`` [rad], ``q_rest`` [rad] (None: mid-range of the limits), ``substeps`` (RK4 per step).
+    """Settings of the IK rate law (module docstring); defaults :data:`controllers.defaults.IK`.
+
+    Parameters
+    ----------
+    damping : float, optional
+        DLS damping λ [m], > 0 (default 0.01 m).
+    gain : float, optional
+        Position-error gain K [1/s], > 0 (default 20 /s).
+    k_null : float, optional
+        Null-space pull toward ``q_rest`` [1/s], >= 0 (default 1 /s).
+    k_limit : float, optional
+        Push out of the margin bands near the limits [1/s], >= 0 (default 10 /s).
+    margin : float, optional
+        Width of those bands [rad], >= 0 (default 0.1 rad).
+    q_rest : numpy.ndarray or None, optional
+        Rest posture [rad], (n,); None (default) is the mid-range of the joint limits.
+    substeps : int, optional
+        RK4 substeps per communication step, >= 1 (default 2).
+
+    Raises
+    ------
+    ValueError
+        When a setting is not finite or out of its range (the message names it).
     """
 
     damping: float = defaults.IK["damping"]
@@ -80,7 +112,25 @@ class IkParameters:
             object.__setattr__(self, "q_rest", q_rest)
 
     def packed(self, robot: Robot) -> np.ndarray:
-        """The packed parameter vector for ``robot`` (its joint limits and rest posture)."""
+        """The packed parameter vector for ``robot`` (its joint limits and rest posture).
+
+        Parameters
+        ----------
+        robot : Robot
+            The controller's robot model (its joint limits).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``[damping, gain, k_null, k_limit, margin, q_rest (n), q_min (n), q_max (n)]``
+            (:func:`n_ik_parameters` entries) [m, 1/s, 1/s, 1/s, rad, rad...].
+
+        Raises
+        ------
+        ValueError
+            When ``q_rest`` does not have ``robot.n`` entries or the margin leaves no free range
+            between the limits of a joint.
+        """
         lo, hi = np.asarray(robot.joint_min, float), np.asarray(robot.joint_max, float)
         q_rest = (lo + hi) / 2 if self.q_rest is None else self.q_rest
         if q_rest.shape != (robot.n,):
@@ -104,7 +154,28 @@ def _split(p_ik: ca.SX, n: int):
 
 
 def rate_expression(q: ca.SX, x: ca.SX, v: ca.SX, p_kin: ca.SX, p_ik: ca.SX, n: int) -> ca.SX:
-    """The DLS resolved-rate law ``q̇(q, x, v)`` of the module docstring (limits not applied)."""
+    """The DLS resolved-rate law ``q̇(q, x, v)`` of the module docstring (limits not applied).
+
+    Parameters
+    ----------
+    q : casadi.SX
+        Joint angles [rad], (n,).
+    x : casadi.SX
+        Cartesian reference position of the tool point, world frame [m], (3,).
+    v : casadi.SX
+        Cartesian reference velocity [m/s], (3,).
+    p_kin : casadi.SX
+        The controller's packed kinematic parameters (5n + 12).
+    p_ik : casadi.SX
+        Packed IK parameters (:meth:`IkParameters.packed`).
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.SX
+        ``q̇`` [rad/s], (n,).
+    """
     (damping, gain, k_null, k_limit, margin), q_rest, q_min, q_max = _split(p_ik, n)
     J = jacobian_function(n)(q, p_kin)[0:3, :]
     p = position_function(n)(q, p_kin)
@@ -123,7 +194,20 @@ def _outward_mask(q: ca.SX, qd: ca.SX, q_min: ca.SX, q_max: ca.SX) -> ca.SX:
 
 @cache
 def ik_ode_function(n: int) -> ca.Function:
-    """``ik_ode(x=[q; τ], u=[x_r; v_r; a_r], p=[p_kin; p_ik]) -> [q̇; 1]`` (Taylor reference)."""
+    """``ik_ode(x=[q; τ], u=[x_r; v_r; a_r], p=[p_kin; p_ik]) -> [q̇; 1]`` (Taylor reference).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.Function
+        The ODE for :func:`plant.integrators.rk4_step_function`: ``q`` [rad], ``τ`` [s] since
+        ``t_k``; the reference at ``τ`` is the Taylor polynomial of the module docstring and
+        outward motion at a limit is zeroed.
+    """
     nk = n_kinematic_parameters(n)
     xs = ca.SX.sym("x", n + 1)
     u = ca.SX.sym("u", 9)
@@ -141,7 +225,19 @@ def ik_ode_function(n: int) -> ca.Function:
 @cache
 def ik_reference_function(n: int) -> ca.Function:
     """``ik_reference(q, x_r, v_r, a_r, p_kin, p_ik) -> (qd_r, qdd_r)``: the law at ``t_k`` and its
-    exact time derivative (CasADi forward mode), outward motion at a limit zeroed."""
+    exact time derivative (CasADi forward mode), outward motion at a limit zeroed.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``q`` [rad], ``x_r`` [m], ``v_r`` [m/s], ``a_r`` [m/s²], ``p_kin``, ``p_ik``;
+        outputs ``qd_r`` [rad/s] and ``qdd_r`` [rad/s²], (n,) each.
+    """
     nk = n_kinematic_parameters(n)
     q, x, v, a = ca.SX.sym("q", n), ca.SX.sym("x_r", 3), ca.SX.sym("v_r", 3), ca.SX.sym("a_r", 3)
     p_kin, p_ik = ca.SX.sym("p_kin", nk), ca.SX.sym("p_ik", n_ik_parameters(n))
@@ -159,7 +255,35 @@ def ik_reference_function(n: int) -> ca.Function:
 
 
 def ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: int, substeps: int) -> tuple:
-    """Symbolic ``(q_r, qd_r, qdd_r, q_ik_next)`` of one IK step from the state ``q_ik``."""
+    """Symbolic ``(q_r, qd_r, qdd_r, q_ik_next)`` of one IK step from the state ``q_ik``.
+
+    Parameters
+    ----------
+    q_ik : casadi.SX
+        IK state at ``t_k`` [rad], (n,).
+    x_r : casadi.SX
+        Cartesian reference position at ``t_k``, world frame [m], (3,).
+    v_r : casadi.SX
+        Reference velocity [m/s], (3,).
+    a_r : casadi.SX
+        Reference acceleration [m/s²], (3,).
+    p_kin : casadi.SX
+        The controller's packed kinematic parameters (5n + 12).
+    p_ik : casadi.SX
+        Packed IK parameters (:meth:`IkParameters.packed`).
+    h : casadi.SX
+        Communication step [s].
+    n : int
+        Number of joints.
+    substeps : int
+        RK4 substeps over ``h``; ``q`` is clamped to the limits after each.
+
+    Returns
+    -------
+    tuple of casadi.SX
+        ``q_r = q_ik`` [rad], ``qd_r`` [rad/s], ``qdd_r`` [rad/s²] at ``t_k`` and ``q_ik_next``
+        [rad] at ``t_k + h``.
+    """
     _, _, q_min, q_max = _split(p_ik, n)
     qd_r, qdd_r = ik_reference_function(n)(q_ik, x_r, v_r, a_r, p_kin, p_ik)
     step = rk4_step_function(ik_ode_function(n), 1, name="ik_substep")
@@ -178,6 +302,19 @@ def ik_function(n: int, substeps: int = 2) -> ca.Function:
 
     ``q_ik`` [rad] is the IK state at ``t_k``; ``q_r = q_ik``; ``qd_r``, ``qdd_r`` the law and its
     derivative there; ``q_ik_next`` the state at ``t_k + h`` (RK4, ``substeps`` substeps, clamped).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    substeps : int, optional
+        RK4 substeps per step (default 2).
+
+    Returns
+    -------
+    casadi.Function
+        :func:`ik_expressions` as one function, ``h`` [s] an input. Built once per
+        ``(n, substeps)``.
     """
     nk = n_kinematic_parameters(n)
     q_ik = ca.SX.sym("q_ik", n)
@@ -196,7 +333,39 @@ def ik_function(n: int, substeps: int = 2) -> ca.Function:
 
 
 class InverseKinematics:
-    """Step-wise DLS IK for one robot model (numpy in, numpy out); state: ``q_ik`` [rad]."""
+    """Step-wise DLS IK for one robot model (numpy in, numpy out); state: ``q_ik`` [rad].
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's robot model (kinematics and joint limits).
+    params : IkParameters or None, optional
+        IK settings; None (default) is ``IkParameters()``.
+    q0 : array_like or None, optional
+        Initial state [rad], (n,), clamped to the limits; None (default) is the rest posture.
+
+    Raises
+    ------
+    ValueError
+        As :meth:`IkParameters.packed`.
+
+    Examples
+    --------
+    The planar two-link arm (a = 1 m, 0.8 m) led to the point its forward kinematics gives at
+    q = (30°, 60°) (a fixed reference, ``v_r = a_r = 0``) settles there, elbow up as it started:
+
+    >>> import numpy as np
+    >>> from plant.catalog import load_robot
+    >>> from controllers.ik import InverseKinematics
+    >>> ik = InverseKinematics(load_robot("planar2"), q0=[0.5, 0.5])
+    >>> x = np.array([np.cos(np.pi / 6), np.sin(np.pi / 6) + 0.8, 0.0])
+    >>> for _ in range(100):  # 1 s at h = 10 ms; the gain is 20 /s
+    ...     q_r, qd_r, qdd_r = ik.step(x, np.zeros(3), np.zeros(3), 0.01)
+    >>> np.degrees(ik.q_ik).round(2).tolist()
+    [30.0, 60.0]
+    >>> bool(np.linalg.norm(ik.position(ik.q_ik) - x) < 1e-5)  # µm: the DLS bias
+    True
+    """
 
     def __init__(self, robot: Robot, params: IkParameters | None = None, q0=None) -> None:
         self.robot = robot
@@ -208,12 +377,46 @@ class InverseKinematics:
         self.q_ik = np.clip(np.array(q0, dtype=float).ravel(), robot.joint_min, robot.joint_max)
 
     def step(self, x_r, v_r, a_r, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(q_r, qd_r, qdd_r)`` at the current state, then advance the state by ``h`` [s]."""
+        """``(q_r, qd_r, qdd_r)`` at the current state, then advance the state by ``h`` [s].
+
+        The reference is held over the step as its Taylor polynomial (module docstring).
+
+        Parameters
+        ----------
+        x_r : array_like
+            Cartesian reference position of the tool point, world frame [m], (3,).
+        v_r : array_like
+            Reference velocity [m/s], (3,).
+        a_r : array_like
+            Reference acceleration [m/s²], (3,).
+        h : float
+            Communication step [s].
+
+        Returns
+        -------
+        q_r : numpy.ndarray
+            Joint reference [rad], (n,): the state before the step.
+        qd_r : numpy.ndarray
+            Joint reference velocity [rad/s], (n,).
+        qdd_r : numpy.ndarray
+            Joint reference acceleration [rad/s²], (n,).
+        """
         out = self._fn(self.q_ik, x_r, v_r, a_r, self.p_kin, self.p_ik, h)
         q_r, qd_r, qdd_r, nxt = (np.asarray(o).ravel() for o in out)
         self.q_ik = nxt
         return q_r, qd_r, qdd_r
 
     def position(self, q) -> np.ndarray:
-        """Tool position [m] of the controller's model at ``q``."""
+        """Tool position [m] of the controller's model at ``q``.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], (n,).
+
+        Returns
+        -------
+        numpy.ndarray
+            Tool point in the world frame [m], (3,).
+        """
         return np.asarray(position_function(self.robot.n)(q, self.p_kin)).ravel()

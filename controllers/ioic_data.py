@@ -35,6 +35,22 @@ class ExplorationParameters:
     ``band`` = (ω_min, ω_max) [rad/s]; random phases; each tone has amplitude
     ``amplitude / n_tones`` so ``|v_e| <= amplitude``; ``amplitude`` is one value for every axis
     or a tuple with one per axis. ``seed`` makes it reproducible.
+
+    Parameters
+    ----------
+    amplitude : float or tuple of float, optional
+        Peak of ``v_e`` [m/s²], > 0, for every axis or one per axis (default 1 m/s²).
+    band : tuple of float, optional
+        ``(ω_min, ω_max)`` [rad/s], ``0 < ω_min < ω_max`` (default 0.5-10 rad/s).
+    n_tones : int, optional
+        Tones per axis, >= 1 (default 8).
+    seed : int, optional
+        Seed of the frequencies and phases (default 0).
+
+    Raises
+    ------
+    ValueError
+        When a value is out of its range (the message names it).
     """
 
     amplitude: float | tuple[float, ...] = defaults.EXPLORATION["amplitude"]
@@ -54,7 +70,36 @@ class ExplorationParameters:
 
 
 class Exploration:
-    """The exploration signal for ``n_axes`` axes; all its state is plain arrays (get/set_state)."""
+    """The exploration signal for ``n_axes`` axes; all its state is plain arrays (get/set_state).
+
+    Calling it at ``t`` [s] gives ``v_e(t)`` per axis [m/s²], shape (n_axes,).
+
+    Parameters
+    ----------
+    params : ExplorationParameters
+        Amplitude, band, tone count and seed.
+    n_axes : int
+        Number of axes (each gets its own frequencies and phases).
+
+    Raises
+    ------
+    ValueError
+        When ``params.amplitude`` has neither 1 nor ``n_axes`` values.
+
+    Examples
+    --------
+    The signal never exceeds its amplitude, and the same seed gives the same signal:
+
+    >>> import numpy as np
+    >>> from controllers.ioic_data import Exploration, ExplorationParameters
+    >>> v_e = Exploration(ExplorationParameters(amplitude=(1.0, 0.5)), n_axes=2)
+    >>> samples = np.array([v_e(t) for t in np.arange(0.0, 20.0, 0.01)])
+    >>> bool(np.all(np.abs(samples) <= [1.0, 0.5]))
+    True
+    >>> again = Exploration(ExplorationParameters(amplitude=(1.0, 0.5)), n_axes=2)
+    >>> bool(np.array_equal(again(3.7), v_e(3.7)))
+    True
+    """
 
     def __init__(self, params: ExplorationParameters, n_axes: int) -> None:
         rng = np.random.default_rng(params.seed)
@@ -78,6 +123,13 @@ class Exploration:
         return np.sum(self.weight * np.sin(self.omega * t + self.phase), axis=1)
 
     def get_state(self) -> dict:
+        """The signal's arrays: tone frequencies, phases and amplitudes.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``omega`` [rad/s], ``phase`` [rad] and ``weight`` [m/s²], each (n_axes, n_tones).
+        """
         return {
             "omega": self.omega.copy(),
             "phase": self.phase.copy(),
@@ -85,6 +137,18 @@ class Exploration:
         }
 
     def set_state(self, state: dict) -> None:
+        """Restore the arrays of :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : dict
+            ``omega``, ``phase`` and ``weight``, each of shape (n_axes, n_tones).
+
+        Raises
+        ------
+        ValueError
+            When an array has another shape.
+        """
         for key in ("omega", "phase", "weight"):
             value = np.array(state[key], dtype=float)
             if value.shape != getattr(self, key).shape:
@@ -96,5 +160,27 @@ class Exploration:
 
 
 def realised_input(X_prev, X, h: float):
-    """Mean error acceleration ``(ė(t+h) − ė(t)) / h`` per axis [m/s²] (module docstring)."""
+    """Mean error acceleration ``(ė(t+h) − ė(t)) / h`` per axis [m/s²] (module docstring).
+
+    Parameters
+    ----------
+    X_prev : numpy.ndarray
+        Samples ``[e, ė, f]`` per axis at ``t``, shape (n_axes, 3) [m, m/s, N].
+    X : numpy.ndarray
+        Samples at ``t + h``, same shape.
+    h : float
+        The step between them [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        The realised ``ë`` held over the step [m/s²], (n_axes,).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from controllers.ioic_data import realised_input
+    >>> realised_input(np.array([[0.0, 0.10, 0.0]]), np.array([[0.0, 0.12, 0.0]]), 0.01)
+    array([2.])
+    """
     return (X[:, 1] - X_prev[:, 1]) / h

@@ -34,6 +34,11 @@ def impedance_functions() -> tuple[ca.Function, ca.Function, ca.Function]:
       ``M_d ë + B_d ė + K_d e = -f``.
     - ``gain_from_impedance(M_d, B_d, K_d) -> K (1x3)``: ``K = -∂ë/∂X`` of eq. 1 (eq. 5).
     - ``impedance_from_gain(K) -> [M_d, B_d, K_d]``: the inverse of eq. 5.
+
+    Returns
+    -------
+    tuple of casadi.Function
+        ``(impedance_acceleration, gain_from_impedance, impedance_from_gain)``, built once.
     """
     X = ca.SX.sym("X", N_STATE)
     M_d, B_d, K_d = ca.SX.sym("M_d"), ca.SX.sym("B_d"), ca.SX.sym("K_d")
@@ -55,7 +60,35 @@ def impedance_functions() -> tuple[ca.Function, ca.Function, ca.Function]:
 def gain_from_impedance(M_d, B_d, K_d) -> np.ndarray:
     """Feedback gain(s) ``K = [K_d/M_d, B_d/M_d, 1/M_d]`` of eq. 5.
 
-    Scalars give shape (3,); arrays of shape (n_axes,) give (n_axes, 3). ``M_d`` must be > 0.
+    Parameters
+    ----------
+    M_d : float or array_like
+        Apparent mass [kg], > 0; a scalar or one per axis (n_axes,).
+    B_d : float or array_like
+        Damping [N·s/m], broadcast with ``M_d``.
+    K_d : float or array_like
+        Stiffness [N/m], broadcast with ``M_d``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``K`` [1/s², 1/s, m/(N·s²)]: shape (3,) for scalars, (n_axes, 3) for arrays.
+
+    Raises
+    ------
+    ValueError
+        When an ``M_d`` is not a finite positive mass.
+
+    Examples
+    --------
+    The initial impedance of the HRI scenario, 5 kg, 50 N·s/m, 200 N/m, and back:
+
+    >>> from controllers.ioic_model import gain_from_impedance, impedance_from_gain
+    >>> K0 = gain_from_impedance(5.0, 50.0, 200.0)
+    >>> K0.round(12).tolist()
+    [40.0, 10.0, 0.2]
+    >>> [round(v, 9) for v in impedance_from_gain(K0)]
+    [5.0, 50.0, 200.0]
     """
     M_d, B_d, K_d = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (M_d, B_d, K_d)))
     if np.any(~np.isfinite(M_d)) or np.any(M_d <= 0):
@@ -71,7 +104,25 @@ def gain_from_impedance(M_d, B_d, K_d) -> np.ndarray:
 def impedance_from_gain(K) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(M_d, B_d, K_d)`` from gain(s) ``K`` of shape (3,) or (n_axes, 3): the inverse of eq. 5.
 
-    Returns floats for a single gain, arrays (n_axes,) otherwise. ``K[2] = 1/M_d`` must be > 0.
+    Parameters
+    ----------
+    K : array_like
+        Gain(s) ``[K_d/M_d, B_d/M_d, 1/M_d]``, shape (3,) or (n_axes, 3); ``K[..., 2] = 1/M_d``
+        must be > 0.
+
+    Returns
+    -------
+    M_d : float or numpy.ndarray
+        Apparent mass [kg]: a float for a single gain, (n_axes,) otherwise.
+    B_d : float or numpy.ndarray
+        Damping [N·s/m].
+    K_d : float or numpy.ndarray
+        Stiffness [N/m].
+
+    Raises
+    ------
+    ValueError
+        When ``K`` does not end in 3 entries, is not finite, or has ``K[..., 2] <= 0``.
     """
     K = np.asarray(K, dtype=float)
     if K.shape[-1:] != (N_STATE,):
@@ -94,6 +145,12 @@ def outer_loop_function() -> ca.Function:
 
     ``d`` [s] is a delay of the human's perception, to first order: the human reacts to
     ``e(t − d) ≈ e − d ė`` (``d = 0``: eq. 4).
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``K_h`` [s], ``K_f`` [-], ``K_c`` [N/m], ``d`` [s]; outputs ``A`` (3x3) and ``B``
+        (3x1) on ``X = [e, ė, f]``, ``u_e = ë``. Built once.
     """
     X = ca.SX.sym("X", N_STATE)
     u = ca.SX.sym("u_e", N_INPUT)
@@ -112,9 +169,40 @@ def outer_loop_matrices(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Outer-loop ``(A (3,3), B (3,1))`` of one axis; human K_h [s], K_f [-], K_c [N/m].
 
-    ``human_delay`` [s]: the human perceives the error that late (first order,
-    :func:`outer_loop_function`); a simulated human that samples and holds the robot position
-    over a communication step ``h`` has, on average, ``h/2``.
+    Parameters
+    ----------
+    K_h : float
+        Human time constant [s], > 0.
+    K_f : float
+        Human force feedback [-], >= 0.
+    K_c : float
+        Human arm stiffness [N/m], > 0.
+    human_delay : float, optional
+        The human perceives the error that late [s] (first order, :func:`outer_loop_function`);
+        a simulated human that samples and holds the robot position over a communication step
+        ``h`` has, on average, ``h/2``. Default 0 (eq. 4).
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (3, 3) on ``X = [e (m), ė (m/s), f (N)]``.
+    B : numpy.ndarray
+        (3, 1) for ``u_e = ë`` [m/s²].
+
+    Raises
+    ------
+    ValueError
+        When a constant is not finite or out of its range, or ``human_delay`` is negative.
+
+    Examples
+    --------
+    Eq. 4 for ``K_h = 0.2 s``, ``K_f = 1``, ``K_c = 500 N/m``: the last row is
+    ``[K_c/K_h, 0, -K_f/K_h]``:
+
+    >>> from controllers.ioic_model import outer_loop_matrices
+    >>> A, B = outer_loop_matrices(0.2, 1.0, 500.0)
+    >>> (A + 0.0).tolist(), B.ravel().tolist()
+    ([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [2500.0, 0.0, -5.0]], [0.0, 1.0, 0.0])
     """
     if not (np.isfinite(human_delay) and human_delay >= 0):
         raise ValueError(f"human_delay must be finite and >= 0 s, got {human_delay}")

@@ -49,7 +49,21 @@ def _as_matrices(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
 
 
 def check_weights(Q: np.ndarray, R: np.ndarray) -> None:
-    """Raise ValueError unless Q is symmetric PSD and R symmetric PD (names the faulty one)."""
+    """Raise ValueError unless Q is symmetric PSD and R symmetric PD (names the faulty one).
+
+    Parameters
+    ----------
+    Q : numpy.ndarray
+        State weight (n, n).
+    R : numpy.ndarray
+        Input weight (m, m).
+
+    Raises
+    ------
+    ValueError
+        When ``Q`` or ``R`` is not symmetric, ``Q`` has a negative eigenvalue or ``R`` a
+        non-positive one (relative tolerance 1e-10).
+    """
     for name, M in (("Q", Q), ("R", R)):
         if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(M).max())):
             raise ValueError(
@@ -83,7 +97,20 @@ def _unreachable_unstable_mode(A: np.ndarray, B: np.ndarray) -> complex | None:
 
 
 def check_stabilisable(A: np.ndarray, B: np.ndarray) -> None:
-    """Raise ValueError unless (A, B) is stabilisable (PBH test on modes with Re λ >= 0)."""
+    """Raise ValueError unless (A, B) is stabilisable (PBH test on modes with Re λ >= 0).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrix (n, n).
+    B : numpy.ndarray
+        Input matrix (n, m).
+
+    Raises
+    ------
+    ValueError
+        Naming the mode λ with Re λ >= 0 that the input cannot move.
+    """
     lam = _unreachable_unstable_mode(A, B)
     if lam is not None:
         raise ValueError(
@@ -93,8 +120,22 @@ def check_stabilisable(A: np.ndarray, B: np.ndarray) -> None:
 
 
 def check_detectable(A: np.ndarray, Q: np.ndarray) -> None:
-    """Raise ValueError unless (Q, A) is detectable (the dual: (Aᵀ, Qᵀ) stabilisable), so that
-    the LQR solution is stabilising."""
+    """Raise ValueError unless (Q, A) is detectable, so that the LQR solution is stabilising.
+
+    The dual test: ``(Aᵀ, Qᵀ)`` stabilisable.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrix (n, n).
+    Q : numpy.ndarray
+        State weight (n, n).
+
+    Raises
+    ------
+    ValueError
+        Naming the mode λ with Re λ >= 0 that carries no cost.
+    """
     lam = _unreachable_unstable_mode(A.T, Q.T)
     if lam is not None:
         raise ValueError(
@@ -104,7 +145,25 @@ def check_detectable(A: np.ndarray, Q: np.ndarray) -> None:
 
 
 def check_stabilising_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, name: str = "K0") -> None:
-    """Raise ValueError unless A - B K is Hurwitz (names the gain and the worst eigenvalue)."""
+    """Raise ValueError unless A - B K is Hurwitz (names the gain and the worst eigenvalue).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrix (n, n).
+    B : numpy.ndarray
+        Input matrix (n, m).
+    K : numpy.ndarray
+        Gain (m, n) of ``u = -K x``.
+    name : str, optional
+        Name of the gain in the message (default ``"K0"``).
+
+    Raises
+    ------
+    ValueError
+        When ``K`` has the wrong shape or ``A - B K`` has an eigenvalue with
+        ``Re >= -1e-9``.
+    """
     K = np.atleast_2d(np.asarray(K, dtype=float))
     if K.shape != (B.shape[1], A.shape[0]):
         raise ValueError(f"{name} must have shape {(B.shape[1], A.shape[0])}, got {K.shape}")
@@ -122,8 +181,48 @@ def lqr_reference(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Optimal gain with python-control: returns ``(K*, P*, closed-loop eigenvalues)``.
 
     ``control.lqr`` and ``control.care`` are both called and must agree to 1e-8 relative.
-    Bad input (Q not PSD, R not PD, (A, B) not stabilisable, (Q, A) not detectable) raises
-    ValueError naming the culprit.
+    python-control is imported here, on the first call (it takes about a second).
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix (n, n).
+    B : array_like
+        Input matrix (n, m); a 1-D array is one column.
+    Q : array_like
+        State weight (n, n), symmetric positive semidefinite.
+    R : array_like
+        Input weight (m, m), symmetric positive definite; a scalar for m = 1.
+
+    Returns
+    -------
+    K : numpy.ndarray
+        Optimal gain ``K* = R⁻¹ Bᵀ P*`` (m, n), in the units of ``u`` per unit of ``x``.
+    P : numpy.ndarray
+        Stabilising solution ``P*`` of the Riccati equation (n, n).
+    eigs : numpy.ndarray
+        Eigenvalues of ``A − B K*`` [1/s], sorted.
+
+    Raises
+    ------
+    ValueError
+        Bad input (wrong shapes, NaN, Q not PSD, R not PD, (A, B) not stabilisable, (Q, A) not
+        detectable), naming the culprit.
+    RuntimeError
+        When ``control.lqr`` and ``control.care`` disagree.
+
+    Examples
+    --------
+    For ``ẋ = a x + b u`` the Riccati equation ``2 a P − P² b²/r + q = 0`` gives
+    ``K* = (a + sqrt(a² + b² q / r)) / b``; with a = b = q = r = 1, ``K* = 1 + √2``:
+
+    >>> import numpy as np
+    >>> from controllers.lqr import lqr_reference
+    >>> K, P, eigs = lqr_reference([[1.0]], [[1.0]], [[1.0]], [[1.0]])
+    >>> round(float(K[0, 0]), 9), round(float(1 + np.sqrt(2)), 9)
+    (2.414213562, 2.414213562)
+    >>> np.round(eigs.real, 9).tolist()  # a − b K* = −√2
+    [-1.414213562]
     """
     A, B, Q, R = _as_matrices(A, B, Q, R)
     check_weights(Q, R)
@@ -144,7 +243,41 @@ def lqr_reference(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def lyapunov_cost(A, B, Q, R, K) -> np.ndarray:
-    """Cost matrix P of the stabilising gain K: (A-BK)ᵀP + P(A-BK) + Q + KᵀRK = 0."""
+    """Cost matrix P of the stabilising gain K: (A-BK)ᵀP + P(A-BK) + Q + KᵀRK = 0.
+
+    ``x0ᵀ P x0`` is the cost ``∫ (xᵀQx + uᵀRu) dt`` of ``u = −K x`` from ``x0``.
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix (n, n).
+    B : array_like
+        Input matrix (n, m).
+    Q : array_like
+        State weight (n, n).
+    R : array_like
+        Input weight (m, m).
+    K : array_like
+        A stabilising gain (m, n) (not checked: an unstable one gives a meaningless P).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``P`` (n, n), symmetrised.
+
+    Raises
+    ------
+    ValueError
+        When the shapes do not match or an entry is not finite.
+
+    Examples
+    --------
+    For a scalar system ``P = (q + r k²) / (2 (b k − a))``:
+
+    >>> from controllers.lqr import lyapunov_cost
+    >>> float(lyapunov_cost([[1.0]], [[1.0]], [[1.0]], [[1.0]], [[2.0]])[0, 0])
+    2.5
+    """
     A, B, Q, R = _as_matrices(A, B, Q, R)
     K = np.atleast_2d(np.asarray(K, dtype=float))
     Ak = A - B @ K
@@ -163,6 +296,45 @@ def kleinman_iteration(
     (a Lyapunov solve) and ``K_{k+1} = R⁻¹ Bᵀ P_k``. It stops after the first ``k >= 1`` with
     ``‖P_k − P_{k−1}‖_F <= tol · ‖P_k‖_F`` (relative, so it is independent of the state units),
     or after ``max_iter`` evaluations.
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix (n, n).
+    B : array_like
+        Input matrix (n, m).
+    Q : array_like
+        State weight (n, n), symmetric PSD.
+    R : array_like
+        Input weight (m, m), symmetric PD.
+    K0 : array_like
+        Initial gain (m, n); ``A − B K0`` must be Hurwitz.
+    tol : float, optional
+        Relative stop criterion on ``P`` (default 1e-12).
+    max_iter : int, optional
+        Most cost evaluations (default 50).
+
+    Returns
+    -------
+    list of (numpy.ndarray, numpy.ndarray)
+        ``(K_k, P_k)`` for k = 0, 1, ...; the last ``K_k`` is within ``tol`` of ``K*``.
+
+    Raises
+    ------
+    ValueError
+        Bad weights, ``(A, B)`` not stabilisable, or ``K0`` not stabilising.
+
+    Examples
+    --------
+    From ``K0 = 2`` on ``ẋ = x + u`` (q = r = 1) the gains converge quadratically to
+    ``1 + √2``:
+
+    >>> from controllers.lqr import kleinman_iteration
+    >>> steps = kleinman_iteration([[1.0]], [[1.0]], [[1.0]], [[1.0]], [[2.0]])
+    >>> [round(float(K[0, 0]), 6) for K, _ in steps]
+    [2.0, 2.5, 2.416667, 2.414216, 2.414214]
+    >>> round(float(steps[-1][0][0, 0]), 9)
+    2.414213562
     """
     A, B, Q, R = _as_matrices(A, B, Q, R)
     check_weights(Q, R)
@@ -183,17 +355,41 @@ def kleinman_iteration(
 
 @dataclass(frozen=True, eq=False)
 class GainReport:
-    """How close a learned gain is to the LQR optimum (all arrays numpy, units of the model)."""
+    """How close a learned gain is to the LQR optimum (all arrays numpy, units of the model).
+
+    Built by :func:`learned_gain_report`; ``str()`` gives :meth:`to_markdown`.
+
+    Parameters
+    ----------
+    K_learned : numpy.ndarray
+        The learned gain K (m, n).
+    K_optimal : numpy.ndarray
+        python-control's optimum K* (m, n).
+    relative_error : float
+        ``‖K − K*‖_F / ‖K*‖_F``.
+    eigs_learned : numpy.ndarray
+        Eigenvalues of ``A − B K`` [1/s], sorted.
+    eigs_optimal : numpy.ndarray
+        Eigenvalues of ``A − B K*`` [1/s], sorted.
+    stable : bool
+        Every eigenvalue of ``A − B K`` has ``Re < −1e-9``.
+    x0 : numpy.ndarray
+        The initial state of the costs (n,).
+    cost_learned : float
+        ``x0ᵀ P_K x0`` (inf if K is not stabilising).
+    cost_optimal : float
+        ``x0ᵀ P* x0``.
+    """
 
     K_learned: np.ndarray
     K_optimal: np.ndarray
-    relative_error: float  # ‖K − K*‖_F / ‖K*‖_F
-    eigs_learned: np.ndarray  # eigenvalues of A − B K (1/s)
-    eigs_optimal: np.ndarray  # eigenvalues of A − B K*
+    relative_error: float
+    eigs_learned: np.ndarray
+    eigs_optimal: np.ndarray
     stable: bool
     x0: np.ndarray
-    cost_learned: float  # x0ᵀ P_K x0 (inf if K is not stabilising)
-    cost_optimal: float  # x0ᵀ P* x0
+    cost_learned: float
+    cost_optimal: float
 
     @property
     def cost_ratio(self) -> float:
@@ -201,7 +397,13 @@ class GainReport:
         return self.cost_learned / self.cost_optimal if self.cost_optimal > 0 else float("nan")
 
     def to_markdown(self) -> str:
-        """A small Markdown table for reports."""
+        """A small Markdown table for reports.
+
+        Returns
+        -------
+        str
+            A two-column table (quantity, value) of every field and :attr:`cost_ratio`.
+        """
 
         def vec(v) -> str:
             return "[" + ", ".join(f"{x:.6g}" for x in np.ravel(v)) + "]"
@@ -230,7 +432,42 @@ class GainReport:
 
 
 def learned_gain_report(A, B, Q, R, K_learned, x0=None) -> GainReport:
-    """Compare ``K_learned`` with the python-control optimum; ``x0`` defaults to all ones."""
+    """Compare ``K_learned`` with the python-control optimum.
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix (n, n).
+    B : array_like
+        Input matrix (n, m).
+    Q : array_like
+        State weight (n, n).
+    R : array_like
+        Input weight (m, m).
+    K_learned : array_like
+        The gain to judge, (m, n) or its m·n entries for m = 1.
+    x0 : array_like or None, optional
+        Initial state of the cost comparison (n,); None (default) is all ones.
+
+    Returns
+    -------
+    GainReport
+        Errors, eigenvalues and costs of ``K_learned`` against :func:`lqr_reference`.
+
+    Raises
+    ------
+    ValueError
+        As :func:`lqr_reference`, or a ``K_learned`` or ``x0`` of the wrong shape.
+
+    Examples
+    --------
+    A gain of 2 instead of ``1 + √2`` on ``ẋ = x + u`` costs 2.5 instead of 2.414 from x0 = 1:
+
+    >>> from controllers.lqr import learned_gain_report
+    >>> report = learned_gain_report([[1.0]], [[1.0]], [[1.0]], [[1.0]], [[2.0]], x0=[1.0])
+    >>> report.stable, report.cost_learned, round(report.cost_ratio, 9)
+    (True, 2.5, 1.035533906)
+    """
     A, B, Q, R = _as_matrices(A, B, Q, R)
     K_opt, P_opt, eigs_opt = lqr_reference(A, B, Q, R)
     K = np.atleast_2d(np.asarray(K_learned, dtype=float))
@@ -265,6 +502,40 @@ def sampled_data_lqr(A, B, Q, R, h: float) -> tuple[np.ndarray, np.ndarray]:
     ``Q_d, N_d, R_d`` (with a cross term). ``K_d = (R_d + B_dᵀ P_d B_d)⁻¹ (B_dᵀ P_d A_d + N_dᵀ)``
     from the discrete Riccati equation (scipy). ``K_d → K*`` as ``h → 0``; ``x(t_k)ᵀ P_d x(t_k)``
     is the continuous cost of the sampled loop from ``x(t_k)``.
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix (n, n) of the continuous plant.
+    B : array_like
+        Input matrix (n, m).
+    Q : array_like
+        State weight (n, n) of the continuous cost.
+    R : array_like
+        Input weight (m, m) of the continuous cost.
+    h : float
+        Sampling step [s], > 0.
+
+    Returns
+    -------
+    K_d : numpy.ndarray
+        The sampled-data optimal gain (m, n).
+    P_d : numpy.ndarray
+        Its cost matrix (n, n), symmetrised.
+
+    Raises
+    ------
+    ValueError
+        When ``h`` is not positive or the matrices do not fit.
+
+    Examples
+    --------
+    The gain approaches the continuous ``1 + √2`` of ``ẋ = x + u`` as the step shrinks:
+
+    >>> from controllers.lqr import sampled_data_lqr
+    >>> [round(float(sampled_data_lqr([[1.0]], [[1.0]], [[1.0]], [[1.0]], h)[0][0, 0]), 4)
+    ...  for h in (0.1, 0.01, 0.001)]
+    [2.2544, 2.3973, 2.4125]
     """
     A, B, Q, R = _as_matrices(A, B, Q, R)
     if not h > 0:
