@@ -93,6 +93,29 @@ class AxisParameters:
     The optimal impedance of these is ``M_d ≈ 2.09 kg, B_d ≈ 48.2 N·s/m, K_d ≈ 545 N/m``
     (K* ≈ [261.3, 23.08, 0.4793]). ``K₀`` is the impedance ``M_d = 5 kg, B_d = 50 N·s/m,
     K_d = 200 N/m`` (K₀ = [40, 10, 0.2]), stabilising with closed-loop poles −1.35 ± 7.42j, −12.3.
+
+    Parameters
+    ----------
+    K_h : float, optional
+        Nominal human time constant [s] (default 0.2 s).
+    K_f : float, optional
+        Nominal human force feedback [-] (default 1).
+    K_c : float, optional
+        Nominal human arm stiffness [N/m] (default 500 N/m).
+    Q : numpy.ndarray, optional
+        Cost weight (3, 3) on ``X = [e (m), ė (m/s), f (N)]``, symmetric PSD (default
+        ``diag(100, 1, 0.1)``).
+    R : float, optional
+        Cost weight on ``u_e = ë`` [m/s²], > 0 (default 0.1).
+    K0 : numpy.ndarray, optional
+        Initial gain (3,) [1/s², 1/s, m/(N·s²)] (default that of 5 kg, 50 N·s/m, 200 N/m); it
+        must stabilise the nominal model.
+
+    Raises
+    ------
+    ValueError
+        When ``Q`` or ``K0`` has the wrong shape or NaN, ``Q``/``R`` are not valid weights, or
+        ``K0`` does not stabilise the nominal outer loop.
     """
 
     K_h: float = defaults.HUMAN["K_h"]
@@ -111,14 +134,32 @@ class AxisParameters:
         lqr.check_stabilising_gain(A, B, self.K0.reshape(1, 3), "K0")
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
-        """Nominal outer-loop ``(A, B)`` of this axis (from :mod:`plant.human`)."""
+        """Nominal outer-loop ``(A, B)`` of this axis (from :mod:`plant.human`).
+
+        Returns
+        -------
+        A : numpy.ndarray
+            (3, 3), eq. 4.
+        B : numpy.ndarray
+            (3, 1), ``[0, 1, 0]ᵀ``.
+        """
         return outer_loop_matrices(self.K_h, self.K_f, self.K_c)
 
     def optimal_gain(self, human_delay: float = 0.0) -> np.ndarray:
         """python-control's continuous K* (shape (3,)) for the nominal model.
 
-        ``human_delay`` [s]: for the model with the human perceiving ``e`` that late
-        (:func:`controllers.ioic_model.outer_loop_matrices`).
+        python-control is imported on the first call (:func:`controllers.lqr.lqr_reference`).
+
+        Parameters
+        ----------
+        human_delay : float, optional
+            For the model with the human perceiving ``e`` that late [s]
+            (:func:`controllers.ioic_model.outer_loop_matrices`); default 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``K*`` (3,) [1/s², 1/s, m/(N·s²)].
         """
         A, B = outer_loop_matrices(self.K_h, self.K_f, self.K_c, human_delay)
         K, _, _ = lqr.lqr_reference(A, B, self.Q, np.array([[self.R]]))
@@ -128,6 +169,16 @@ class AxisParameters:
         """The sampled-data optimum (shape (3,)) at the step ``h`` [s].
 
         See :func:`controllers.lqr.sampled_data_lqr`.
+
+        Parameters
+        ----------
+        h : float
+            Sampling step [s], > 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``K_d`` (3,) for ``u_e`` held over each step.
         """
         A, B = self.matrices()
         K, _ = lqr.sampled_data_lqr(A, B, self.Q, np.array([[self.R]]), h)
@@ -142,6 +193,16 @@ class AxisParameters:
           whose human samples and holds the robot position (a perception delay of ``h/2``):
           what the data-driven iteration converges to (it learns the continuous optimum of the
           plant that produced the data, off-policy, whatever the held input).
+
+        Parameters
+        ----------
+        h : float
+            Communication step of the loop [s], > 0.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``"continuous"``, ``"sampled"`` and ``"data"``, gains of shape (3,).
         """
         return {
             "continuous": self.optimal_gain(),
@@ -159,6 +220,37 @@ class IoicParameters:
     0.5-10 rad/s); ``T_s`` [s] the blend duration; ``tol`` the relative stop criterion
     ``‖P_k − P_{k−1}‖_F <= tol ‖P_k‖_F``; ``rank_rtol``, ``residual_tol`` and ``cond_warn`` those
     of :class:`controllers.policy_iteration.PolicyIteration`.
+
+    Parameters
+    ----------
+    axes : tuple of AxisParameters, optional
+        One per task-space axis, at least one (default three default axes).
+    interval : float, optional
+        Length of a learning interval [s], > 0 (default 0.1 s).
+    n_intervals : int, optional
+        Learning intervals, >= 9 (default 40).
+    exploration : ExplorationParameters, optional
+        The exploration signal (default 1 m/s², 8 tones in 0.5-10 rad/s).
+    T_s : float, optional
+        Blend duration [s], > 0 (default 1 s).
+    tol : float, optional
+        Relative stop criterion of the iteration (default 1e-6).
+    max_iter : int, optional
+        Most iterations, >= 2 (default 30).
+    iterations_per_step : int, optional
+        Iterations per communication step in the ITERATE phase, >= 1 (default 30: all at
+        once).
+    rank_rtol : float, optional
+        Relative rank tolerance, in (0, 1) (default 1e-12).
+    residual_tol : float, optional
+        Largest Bellman residual of an accepted gain (default 1e-2).
+    cond_warn : float, optional
+        Data condition number above which to warn, > 1 (default 1e8).
+
+    Raises
+    ------
+    ValueError
+        When a setting is out of its range (the message names it and what was expected).
     """
 
     axes: tuple[AxisParameters, ...] = tuple(AxisParameters() for _ in range(defaults.N_AXES))
@@ -199,11 +291,25 @@ class IoicParameters:
 
     @classmethod
     def default(cls, n_axes: int = 3, **overrides) -> IoicParameters:
-        """Defaults with ``n_axes`` identical axes; keyword overrides for the other fields."""
+        """Defaults with ``n_axes`` identical axes; keyword overrides for the other fields.
+
+        Parameters
+        ----------
+        n_axes : int, optional
+            Number of default :class:`AxisParameters` (default 3).
+        **overrides
+            Other fields of :class:`IoicParameters` (e.g. ``n_intervals=12``).
+
+        Returns
+        -------
+        IoicParameters
+            The settings.
+        """
         return cls(axes=tuple(AxisParameters() for _ in range(n_axes)), **overrides)
 
     @property
     def n_axes(self) -> int:
+        """Number of task-space axes."""
         return len(self.axes)
 
     @property
@@ -212,7 +318,11 @@ class IoicParameters:
         return np.array([a.K0 for a in self.axes])
 
 
-class Phase(IntEnum):
+# The signature numpydoc sees (value, names, module, ...) is the Enum functional API, not Phase's.
+class Phase(IntEnum):  # numpydoc ignore=PR01
+    """Phase of the :class:`IoicController` (module docstring): learning, iterating, blending
+    to the learned gain, converged. The order is the order in time."""
+
     LEARNING = 0
     ITERATE = 1
     BLENDING = 2
@@ -220,7 +330,41 @@ class Phase(IntEnum):
 
 
 class IoicController:
-    """The sampled IOIC for ``params.n_axes`` axes; see the module docstring for the phases."""
+    """The sampled IOIC for ``params.n_axes`` axes; see the module docstring for the phases.
+
+    Parameters
+    ----------
+    params : IoicParameters or None, optional
+        The settings; None (default) is ``IoicParameters()`` (three default axes).
+
+    Examples
+    --------
+    One axis on its nominal outer loop ``Ẋ = A X + B u_e`` (the human of
+    :class:`AxisParameters`), simulated exactly with ``u_e`` held over each 1 ms step, learning
+    over 12 intervals of 0.1 s: the learned gain is the LQR optimum of the model (here from
+    Kleinman's model-based iteration), ``M_d ≈ 2.09 kg, B_d ≈ 48.2 N·s/m, K_d ≈ 545 N/m``:
+
+    >>> import numpy as np
+    >>> import scipy.linalg
+    >>> from controllers.ioic import IoicController, IoicParameters
+    >>> from controllers.ioic_model import impedance_from_gain
+    >>> from controllers.lqr import kleinman_iteration
+    >>> params = IoicParameters.default(1, n_intervals=12)
+    >>> axis, h = params.axes[0], 1e-3
+    >>> A, B = axis.matrices()
+    >>> F = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, 4))]]) * h)
+    >>> ioic, X, k = IoicController(params), np.array([[0.01, 0.0, 0.0]]), 0
+    >>> while ioic.learned_gain is None:
+    ...     u_e = ioic.step(k * h, X)
+    ...     X, k = (F[:3, :3] @ X.T + F[:3, 3:] * u_e).T, k + 1
+    >>> k * h, ioic.phase.name  # 1.2 s of data, then the iteration in the same step
+    (1.201, 'BLENDING')
+    >>> K_star = kleinman_iteration(A, B, axis.Q, [[axis.R]], axis.K0)[-1][0]
+    >>> bool(np.allclose(ioic.learned_gain, K_star, rtol=1e-4))
+    True
+    >>> [round(float(v), 2) for v in impedance_from_gain(ioic.learned_gain[0])]
+    [2.09, 48.15, 545.22]
+    """
 
     def __init__(self, params: IoicParameters | None = None) -> None:
         self.params = params or IoicParameters()
@@ -281,6 +425,24 @@ class IoicController:
 
         ``u_e`` is to be held until the next call. Time must increase; a repeated call at the
         same ``t`` with the same sample returns the same output.
+
+        Parameters
+        ----------
+        t : float
+            Host time of the sample [s].
+        X : array_like
+            ``[e (m), ė (m/s), f (N)]`` per axis, (n_axes, 3) (or its 3·n_axes entries).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``u_e`` [m/s²] per axis, (n_axes,).
+
+        Raises
+        ------
+        ValueError
+            When ``X`` has the wrong size or NaN/inf, ``t`` decreases, or a different sample
+            comes at the same ``t``.
         """
         t_host = float(t)
         X = self._check_sample(t_host, X)
@@ -410,7 +572,17 @@ class IoicController:
 
     # ---------------------------------------------------------------- outputs
     def impedance(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Current ``(M_d [kg], B_d [N·s/m], K_d [N/m])`` per axis from the gain in use."""
+        """Current ``(M_d [kg], B_d [N·s/m], K_d [N/m])`` per axis from the gain in use.
+
+        Returns
+        -------
+        M_d : numpy.ndarray
+            Apparent mass [kg], (n_axes,).
+        B_d : numpy.ndarray
+            Damping [N·s/m], (n_axes,).
+        K_d : numpy.ndarray
+            Stiffness [N/m], (n_axes,).
+        """
         return impedance_from_gain(self.gain)
 
     @property
@@ -419,15 +591,59 @@ class IoicController:
         return self.K_new.copy() if self.phase >= Phase.BLENDING else None
 
     def learning_data(self, axis: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Rows ``(δ_xx (l, 9), I_xx (l, 9), I_xu (l, 3))`` of one axis collected so far."""
+        """Rows ``(δ_xx (l, 9), I_xx (l, 9), I_xu (l, 3))`` of one axis collected so far.
+
+        Parameters
+        ----------
+        axis : int
+            Axis index.
+
+        Returns
+        -------
+        delta_xx : numpy.ndarray
+            (l, 9).
+        I_xx : numpy.ndarray
+            (l, 9).
+        I_xu : numpy.ndarray
+            (l, 3).
+        """
         return self._collector.rows(axis)
 
     def history(self, axis: int) -> list[IterationStep]:
-        """Iteration history of one axis (empty before the ITERATE phase)."""
+        """Iteration history of one axis (empty before the ITERATE phase).
+
+        Parameters
+        ----------
+        axis : int
+            Axis index.
+
+        Returns
+        -------
+        list of IterationStep
+            One entry per policy iteration.
+        """
         return list(self._pis[axis].history) if self._pis else []
 
     def report(self, axis: int, x0=None) -> lqr.GainReport:
-        """Learned gain of ``axis`` against python-control's optimum for the nominal human model."""
+        """Learned gain of ``axis`` against python-control's optimum for the nominal human model.
+
+        Parameters
+        ----------
+        axis : int
+            Axis index.
+        x0 : array_like or None, optional
+            Initial state of the cost comparison (3,); None (default) is all ones.
+
+        Returns
+        -------
+        GainReport
+            See :func:`controllers.lqr.learned_gain_report`.
+
+        Raises
+        ------
+        RuntimeError
+            Before the iteration has finished (no learned gain yet).
+        """
         if self.learned_gain is None:
             raise RuntimeError(f"IOIC axis {axis}: no learned gain yet (phase {self.phase.name})")
         ax = self.params.axes[axis]
@@ -436,7 +652,15 @@ class IoicController:
 
     # ---------------------------------------------------------------- state
     def get_state(self) -> dict:
-        """Everything that evolves, as plain data (numpy arrays, floats, ints)."""
+        """Everything that evolves, as plain data (numpy arrays, floats, ints).
+
+        Returns
+        -------
+        dict
+            Phase, times, step count, last sample and output, gains, fallbacks, the exploration
+            tones (``exploration.*``), the learning data (``collector.*``) and each axis'
+            iteration history (``pi<i>.*``). :attr:`messages` is not part of it.
+        """
         s = {
             "phase": int(self.phase),
             "t_prev": self.t_prev,
@@ -463,7 +687,18 @@ class IoicController:
         return s
 
     def set_state(self, state: dict) -> None:
-        """Restore a state from :meth:`get_state` (copies; later steps are bit-identical)."""
+        """Restore a state from :meth:`get_state` (copies; later steps are bit-identical).
+
+        Parameters
+        ----------
+        state : dict
+            The entries of :meth:`get_state` of a controller with the same parameters.
+
+        Raises
+        ------
+        ValueError
+            When an entry is missing or has another shape.
+        """
         n = self.params.n_axes
         try:
             self._exploration.set_state(

@@ -3,6 +3,11 @@ impedance parameters over time, learned vs optimal gain.
 
 ``python -m controllers.monolithic_plots OUT_DIR [--step 0.01] [--algorithm jacobi]
 [--stop-time 12]`` runs the default scenario and writes the figures.
+
+matplotlib comes with the ``robocosim[plots]`` extra and is imported (with the non-interactive
+``Agg`` backend) only when a figure is drawn, so this module imports without it; without it
+:func:`plot_results` raises :class:`plant.extras.MissingExtraError` and the command exits 2
+with that message, before it simulates.
 """
 
 from __future__ import annotations
@@ -11,11 +16,11 @@ import argparse
 import sys
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from plant.extras import MissingExtraError, lazy_extra, require_extra
+
+plt = lazy_extra("plots", "matplotlib.pyplot")  # Agg backend, imported on first use
 
 AXES = ("x", "y", "z")
 
@@ -28,8 +33,35 @@ def _save(fig, path: Path) -> Path:
 
 
 def plot_results(results: dict, out_dir: str | Path, prefix: str = "hri") -> list[Path]:
-    """Write the four figures of ``results`` (from :func:`controllers.monolithic.run_monolithic`)
-    to ``out_dir``; returns the PNG paths."""
+    """Write the four figures of ``results`` (from :func:`controllers.monolithic.run_monolithic`).
+
+    The figures: task-space tracking error [mm] and joint error [rad], human force [N],
+    impedance parameters over time, and the gains ``K_0``, learned and optimal per axis.
+
+    Parameters
+    ----------
+    results : dict
+        The run: ``"time"`` [s], the signals ``"human.x_d"``, ``"plant.x"``, ``"ntsm.e"``,
+        ``"human.f"``, ``"ioic.M_d"``, ``"ioic.B_d"``, ``"ioic.K_d"``, ``"ioic.gain"`` (one row
+        per time) and ``"meta"`` (``algorithm``, ``step`` [s], ``optimal_gain``,
+        ``learned_gain`` or None).
+    out_dir : str or pathlib.Path
+        Folder of the PNG files (created if missing).
+    prefix : str, optional
+        Start of the file names (default ``"hri"``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        ``<prefix>_tracking_error.png``, ``_interaction_force.png``, ``_impedance.png`` and
+        ``_gains.png`` in ``out_dir``.
+
+    Raises
+    ------
+    plant.extras.MissingExtraError
+        When matplotlib (the ``robocosim[plots]`` extra) is not installed; nothing is written.
+    """
+    require_extra("plots", "matplotlib")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t = results["time"]
@@ -89,7 +121,19 @@ def plot_results(results: dict, out_dir: str | Path, prefix: str = "hri") -> lis
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: run the default scenario and write the figures."""
+    """Command line: run the default scenario and write the figures.
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 2 for bad input or a missing ``robocosim[plots]`` extra (one line on
+        stderr, no traceback).
+    """
     from controllers.monolithic import ALGORITHMS, run_monolithic
     from controllers.scenario import default_scenario
 
@@ -100,8 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stop-time", type=float, default=12.0)
     args = parser.parse_args(argv)
     try:
+        require_extra("plots", "matplotlib")  # before the run, not after it
         results = run_monolithic(default_scenario(step=args.step), args.algorithm, args.stop_time)
-    except (ValueError, RuntimeError) as exc:
+    except (ValueError, RuntimeError, MissingExtraError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     for p in plot_results(results, args.out_dir, prefix=f"hri_{args.algorithm}_{args.step:g}"):

@@ -74,6 +74,20 @@ def phi_expression(e: ca.SX, ratio: ca.SX, mu: ca.SX) -> ca.SX:
 
     The outer branch uses ``max(|e|, μ)`` so that neither branch (CasADi evaluates both) nor its
     derivative produces ``inf``/``NaN`` at ``e = 0``.
+
+    Parameters
+    ----------
+    e : casadi.SX
+        Joint errors ``q − q_r`` [rad].
+    ratio : casadi.SX
+        ``r = b/a``, ``1/2 < r < 1``.
+    mu : casadi.SX
+        Band ``μ`` [rad] of the quadratic inner branch, > 0.
+
+    Returns
+    -------
+    casadi.SX
+        ``φ(e)``, elementwise, in rad^r.
     """
     abs_e = ca.fabs(e)
     sgn = ca.sign(e)
@@ -86,7 +100,29 @@ def phi_expression(e: ca.SX, ratio: ca.SX, mu: ca.SX) -> ca.SX:
 
 @cache
 def phi_function(n: int = 1) -> ca.Function:
-    """``phi(e(n), ratio, mu) -> (phi(n), dphi_de(n))`` (eq. 14 and its elementwise slope)."""
+    """``phi(e(n), ratio, mu) -> (phi(n), dphi_de(n))`` (eq. 14 and its elementwise slope).
+
+    Parameters
+    ----------
+    n : int, optional
+        Number of joints (default 1).
+
+    Returns
+    -------
+    casadi.Function
+        :func:`phi_expression` and its slope ``∂φ/∂e`` taken by CasADi. Built once per ``n``.
+
+    Examples
+    --------
+    At the band edge ``|e| = μ`` both branches give ``μ^r`` and the slope ``r μ^(r−1)``:
+
+    >>> from controllers.ntsm import phi_function
+    >>> phi, slope = phi_function(1)(0.01, 0.6, 0.01)
+    >>> round(float(phi), 9), round(0.01**0.6, 9)
+    (0.063095734, 0.063095734)
+    >>> round(float(slope), 9), round(0.6 * 0.01**-0.4, 9)
+    (3.785744067, 3.785744067)
+    """
     e = ca.SX.sym("e", n)
     ratio, mu = ca.SX.sym("ratio"), ca.SX.sym("mu")
     phi = phi_expression(e, ratio, mu)
@@ -103,6 +139,37 @@ def ntsm_function(n: int) -> ca.Function:
 
     ``ratio = b/a``, ``mu`` are scalars; ``lambda1, lambda2, eta, beta, delta`` have length ``n``;
     ``sat`` = 1 selects ``sat(s/δ)`` (eq. 26), 0 selects ``sign(s)`` (eq. 17).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    casadi.Function
+        The law of the module docstring; ``p_dyn`` is the *controller's* robot
+        (:meth:`plant.robot.Robot.dynamic_parameters`). Built once per ``n``.
+
+    Examples
+    --------
+    On the reference (``q = q_r``, ``q̇ = q̇_r``) the sliding variable is zero and, with no
+    external force, the torque is the inverse dynamics of the reference acceleration:
+
+    >>> import numpy as np
+    >>> from plant.catalog import load_robot
+    >>> from plant.dynamics import dynamics_functions
+    >>> from controllers.ntsm import NtsmParameters, ntsm_function
+    >>> p_dyn = load_robot("planar2").dynamic_parameters()
+    >>> gains = NtsmParameters.for_step(2, 0.01)
+    >>> q, qd, qdd_r = np.array([0.3, 0.5]), np.array([0.2, -0.1]), np.array([1.0, 2.0])
+    >>> tau, s, e, phi, phi_dot = ntsm_function(2)(q, qd, q, qd, qdd_r, np.zeros(6), p_dyn,
+    ...                                            *gains.arguments())
+    >>> np.asarray(s).ravel().tolist(), np.asarray(e).ravel().tolist()
+    ([0.0, 0.0], [0.0, 0.0])
+    >>> tau_id = dynamics_functions(2).inverse_dynamics(q, qd, qdd_r, p_dyn)
+    >>> bool(np.allclose(np.asarray(tau), np.asarray(tau_id), rtol=1e-12, atol=0))
+    True
     """
     dyn = dynamics_functions(n)
     jac = jacobian_function(n)
@@ -158,6 +225,32 @@ class NtsmParameters:
     (``lambda1 = 5 /s``, ``lambda2 = 1``, ``b/a = 0.6``, ``mu = 0.01 rad``, ``eta = 2 rad/s²``,
     ``beta = 10 /s``, ``delta = 0.1 rad/s``, saturation); :meth:`for_step` picks the set for a
     step. The paper's values are unreadable.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints, >= 1.
+    lambda1 : numpy.ndarray or float, optional
+        ``λ₁`` [1/s] per joint, > 0 (default 5).
+    lambda2 : numpy.ndarray or float, optional
+        ``λ₂`` per joint, > 0 (default 1).
+    ratio : float, optional
+        ``r = b/a``, ``1/2 < r < 1`` (default 0.6).
+    mu : float, optional
+        Band ``μ`` of ``φ`` [rad], > 0 (default 0.01).
+    eta : numpy.ndarray or float, optional
+        Switching gain ``η`` [rad/s²] per joint, > 0 (default 2).
+    beta : numpy.ndarray or float, optional
+        Linear reaching gain ``β`` [1/s] per joint, > 0 (default 10).
+    delta : numpy.ndarray or float, optional
+        Boundary layer ``δ`` [rad/s] per joint, > 0 (default 0.1), used with ``"sat"``.
+    switching : str, optional
+        ``"sat"`` (eq. 26, default) or ``"sign"`` (eq. 17).
+
+    Raises
+    ------
+    ValueError
+        When a gain is not finite or out of its range (the message names it).
     """
 
     n: int
@@ -175,6 +268,18 @@ class NtsmParameters:
         """The default gains for a communication step [s].
 
         See :func:`controllers.defaults.ntsm_for_step`.
+
+        Parameters
+        ----------
+        n : int
+            Number of joints.
+        step : float
+            Communication step [s]; at or below 2 ms the fine gains apply.
+
+        Returns
+        -------
+        NtsmParameters
+            The gains for ``n`` joints.
         """
         return cls(n, **defaults.ntsm_for_step(step))
 
@@ -193,7 +298,14 @@ class NtsmParameters:
             )
 
     def arguments(self) -> list:
-        """The gain inputs of :func:`ntsm_function` (``lambda1`` .. ``sat``), in order."""
+        """The gain inputs of :func:`ntsm_function` (``lambda1`` .. ``sat``), in order.
+
+        Returns
+        -------
+        list
+            ``[lambda1 (n), lambda2 (n), ratio, mu, eta (n), beta (n), delta (n), sat]`` with
+            ``sat`` 1.0 for ``"sat"`` and 0.0 for ``"sign"``.
+        """
         return [
             self.lambda1,
             self.lambda2,
@@ -207,6 +319,31 @@ class NtsmParameters:
 
 
 def ntsm_torque(q, qd, q_r, qd_r, qdd_r, f_ext, p_dyn, params: NtsmParameters) -> np.ndarray:
-    """Convenience: ``tau`` [N·m] (shape (n,)) of the NTSM law for numpy arguments (slow path)."""
+    """Convenience: ``tau`` [N·m] (shape (n,)) of the NTSM law for numpy arguments (slow path).
+
+    Parameters
+    ----------
+    q : array_like
+        Joint angles [rad], (n,).
+    qd : array_like
+        Joint velocities [rad/s], (n,).
+    q_r : array_like
+        Reference angles [rad], (n,).
+    qd_r : array_like
+        Reference velocities [rad/s], (n,).
+    qdd_r : array_like
+        Reference accelerations [rad/s²], (n,).
+    f_ext : array_like
+        Measured wrench ``[force (N); moment (N·m)]`` in the world frame at the tool, (6,).
+    p_dyn : array_like
+        The controller's packed dynamic parameters.
+    params : NtsmParameters
+        The gains (``params.n`` joints).
+
+    Returns
+    -------
+    numpy.ndarray
+        Joint torques [N·m], (n,).
+    """
     out = ntsm_function(params.n)(q, qd, q_r, qd_r, qdd_r, f_ext, p_dyn, *params.arguments())
     return np.asarray(out[0]).ravel()

@@ -40,6 +40,44 @@ class DataCollector:
     Call :meth:`start` with the first sample, then per step :meth:`add_step` (rule ``"zoh"``) or
     :meth:`add_integrals` (rule ``"exact"``); :meth:`close_interval` stores the row of the current
     interval and starts the next one at the last sample.
+
+    Parameters
+    ----------
+    n_state : int
+        States ``n`` per trajectory, >= 1.
+    n_input : int
+        Inputs ``m`` per trajectory, >= 1.
+    n_intervals : int
+        Learning intervals to collect, >= 1 (rows of each trajectory).
+    rule : str
+        ``"zoh"`` or ``"exact"``, how the integrals of a step are obtained (module docstring).
+    n_batch : int, optional
+        Independent trajectories collected side by side (default 1).
+
+    Raises
+    ------
+    ValueError
+        When ``rule`` is unknown or a size is not a positive integer.
+
+    Examples
+    --------
+    On ``ẋ = −x`` (u = 0) ``d(x²)/dt = −2 x²``, so each row has ``δ_xx = −2 I_xx``; here one
+    interval of 1 s from x = 1, sampled every 10 ms (``δ_xx = e⁻² − 1``):
+
+    >>> import numpy as np
+    >>> from controllers.pi_data import DataCollector
+    >>> data = DataCollector(n_state=1, n_input=1, n_intervals=1, rule="zoh")
+    >>> t = np.arange(101) * 0.01
+    >>> x = np.exp(-t)
+    >>> data.start([[x[0]]])
+    >>> for x0, x1 in zip(x[:-1], x[1:]):
+    ...     data.add_step([[x0]], [[x1]], [[0.0]], 0.01)
+    >>> data.close_interval([[x[-1]]])
+    >>> delta_xx, I_xx, I_xu = data.rows()
+    >>> round(float(delta_xx[0, 0]), 6), round(float(np.exp(-2.0) - 1), 6)
+    (-0.864665, -0.864665)
+    >>> round(float(-2 * I_xx[0, 0]), 4), data.full  # trapezoid: O(h²)
+    (-0.8647, True)
     """
 
     _KEYS = ("delta_xx", "I_xx", "I_xu", "acc_xx", "acc_xu", "xx_start", "n_rows")
@@ -81,19 +119,60 @@ class DataCollector:
 
     @staticmethod
     def kron(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Row-wise ``a⊗b`` for (batch, p) and (batch, q) arrays -> (batch, p·q)."""
+        """Row-wise ``a⊗b`` for (batch, p) and (batch, q) arrays -> (batch, p·q).
+
+        Parameters
+        ----------
+        a : numpy.ndarray
+            Shape (batch, p).
+        b : numpy.ndarray
+            Shape (batch, q).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (batch, p·q), entry ``[i q + k]`` is ``a_i b_k``.
+        """
         return (a[:, :, None] * b[:, None, :]).reshape(a.shape[0], -1)
 
     # ------------------------------------------------------------------ streaming
     def start(self, x0) -> None:
-        """First sample of the first interval (shape (n_batch, n))."""
+        """First sample of the first interval (shape (n_batch, n)).
+
+        Parameters
+        ----------
+        x0 : array_like
+            The state samples, (n_batch, n), in the units of the system.
+
+        Raises
+        ------
+        ValueError
+            When ``x0`` has not ``n_batch · n`` entries.
+        """
         x0 = self._x(x0, "x0")
         self.xx_start = self.kron(x0, x0)
         self.acc_xx[:] = 0.0
         self.acc_xu[:] = 0.0
 
     def add_step(self, x0, x1, u0, h: float) -> None:
-        """Rule ``"zoh"``: one step of ``h`` [s] from sample ``x0`` to ``x1`` with ``u0`` held."""
+        """Rule ``"zoh"``: one step of ``h`` [s] from sample ``x0`` to ``x1`` with ``u0`` held.
+
+        Parameters
+        ----------
+        x0 : array_like
+            State at the start of the step, (n_batch, n).
+        x1 : array_like
+            State at its end, (n_batch, n).
+        u0 : array_like
+            Input that acted over the step, (n_batch, m).
+        h : float
+            Step length [s], > 0.
+
+        Raises
+        ------
+        ValueError
+            With the ``"exact"`` rule, for ``h <= 0`` or arrays of the wrong size.
+        """
         if self.rule != "zoh":
             raise ValueError("DataCollector.add_step needs the 'zoh' rule; with 'exact' pass the "
                              "integrals to add_integrals")
@@ -104,14 +183,40 @@ class DataCollector:
         self.acc_xu += self.kron(0.5 * h * (x0 + x1), u0)
 
     def add_integrals(self, I_xx, I_xu) -> None:
-        """Rule ``"exact"``: the step's ``∫x⊗x`` (n_batch, n²) and ``∫x⊗u`` (n_batch, n·m)."""
+        """Rule ``"exact"``: the step's ``∫x⊗x`` (n_batch, n²) and ``∫x⊗u`` (n_batch, n·m).
+
+        Parameters
+        ----------
+        I_xx : array_like
+            ``∫ x⊗x dτ`` over the step, (n_batch, n²).
+        I_xu : array_like
+            ``∫ x⊗u dτ`` over the step, (n_batch, n·m).
+
+        Raises
+        ------
+        ValueError
+            With the ``"zoh"`` rule, or arrays that do not reshape to those shapes.
+        """
         if self.rule != "exact":
             raise ValueError("DataCollector.add_integrals needs the 'exact' rule")
         self.acc_xx += np.asarray(I_xx, dtype=float).reshape(self.acc_xx.shape)
         self.acc_xu += np.asarray(I_xu, dtype=float).reshape(self.acc_xu.shape)
 
     def close_interval(self, x_end) -> None:
-        """Store the row of the interval that ends at sample ``x_end``; start the next one."""
+        """Store the row of the interval that ends at sample ``x_end``; start the next one.
+
+        Parameters
+        ----------
+        x_end : array_like
+            The state at the end of the interval, (n_batch, n).
+
+        Raises
+        ------
+        RuntimeError
+            When all ``n_intervals`` rows are already collected.
+        ValueError
+            When ``x_end`` has the wrong size.
+        """
         if self.n_rows >= self.n_intervals:
             raise RuntimeError(f"all {self.n_intervals} learning intervals are already collected")
         x_end = self._x(x_end, "x_end")
@@ -127,10 +232,26 @@ class DataCollector:
 
     @property
     def full(self) -> bool:
+        """True once all ``n_intervals`` rows are collected."""
         return self.n_rows >= self.n_intervals
 
     def rows(self, batch: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(δ_xx (l, n²), I_xx (l, n²), I_xu (l, n·m))`` of one trajectory, rows so far."""
+        """``(δ_xx (l, n²), I_xx (l, n²), I_xu (l, n·m))`` of one trajectory, rows so far.
+
+        Parameters
+        ----------
+        batch : int, optional
+            Index of the trajectory (default 0).
+
+        Returns
+        -------
+        delta_xx : numpy.ndarray
+            ``x⊗x(t_{j+1}) − x⊗x(t_j)`` per interval, (l, n²).
+        I_xx : numpy.ndarray
+            ``∫ x⊗x dτ`` per interval, (l, n²).
+        I_xu : numpy.ndarray
+            ``∫ x⊗u dτ`` per interval, (l, n·m).
+        """
         k = self.n_rows
         return (
             self.delta_xx[batch, :k].copy(),
@@ -140,9 +261,31 @@ class DataCollector:
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> dict:
+        """Everything collected so far, as float arrays (copies).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            The rows (``delta_xx``, ``I_xx``, ``I_xu``), the running integrals of the open
+            interval (``acc_xx``, ``acc_xu``), its start ``xx_start`` and ``n_rows``.
+        """
         return {k: np.array(getattr(self, k), dtype=float) for k in self._KEYS}
 
     def set_state(self, state: dict) -> None:
+        """Restore a state from :meth:`get_state` (same sizes).
+
+        Parameters
+        ----------
+        state : dict
+            The entries of :meth:`get_state`.
+
+        Raises
+        ------
+        ValueError
+            When an array has another shape.
+        KeyError
+            When an entry is missing.
+        """
         for key in self._KEYS:
             if key == "n_rows":
                 self.n_rows = int(state[key])

@@ -57,7 +57,26 @@ COND_WARN = 1e8
 
 
 def duplication_matrix(p: int) -> np.ndarray:
-    """``D`` (p², p(p+1)/2) with ``vec(P) = D vec_s(P)``, vec_s = upper triangle row by row."""
+    """``D`` (p², p(p+1)/2) with ``vec(P) = D vec_s(P)``, vec_s = upper triangle row by row.
+
+    Parameters
+    ----------
+    p : int
+        Size of the symmetric matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        The 0/1 duplication matrix, shape (p², p(p+1)/2).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from controllers.policy_iteration import duplication_matrix
+    >>> P = np.array([[1.0, 2.0], [2.0, 3.0]])
+    >>> (duplication_matrix(2) @ [1.0, 2.0, 3.0]).tolist() == P.reshape(-1, order="F").tolist()
+    True
+    """
     pairs = [(i, j) for i in range(p) for j in range(i, p)]
     D = np.zeros((p * p, len(pairs)))
     for c, (i, j) in enumerate(pairs):
@@ -80,17 +99,51 @@ def _scaled(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class DataQuality:
-    """Rank and conditioning of the scaled data matrix ``[I_xx D, I_xu]``."""
+    """Rank and conditioning of the scaled data matrix ``[I_xx D, I_xu]``.
+
+    Parameters
+    ----------
+    rank : int
+        Number of singular values above ``rank_rtol σ_1``.
+    needed : int
+        The rank the iteration needs, ``n(n+1)/2 + n m``.
+    cond : float
+        ``σ_1 / σ_min`` with ``σ_min`` the ``needed``-th singular value (inf if it is zero).
+    rank_margin : float
+        ``σ_min / (rank_rtol σ_1)``; > 1 means full rank, near 1 is fragile.
+    rank_rtol : float
+        The relative rank tolerance used.
+    """
 
     rank: int
-    needed: int  # n(n+1)/2 + n m
-    cond: float  # σ_1 / σ_min
-    rank_margin: float  # σ_min / (rank_rtol σ_1); > 1 means full rank
+    needed: int
+    cond: float
+    rank_margin: float
     rank_rtol: float
 
 
 def data_quality(I_xx, I_xu, rank_rtol: float = RANK_RTOL) -> DataQuality:
-    """Rank, condition number and rank margin of the learning data (module docstring, step 1)."""
+    """Rank, condition number and rank margin of the learning data (module docstring, step 1).
+
+    Parameters
+    ----------
+    I_xx : array_like
+        ``∫ x⊗x`` rows, (l, n²).
+    I_xu : array_like
+        ``∫ x⊗u`` rows, (l, n·m).
+    rank_rtol : float, optional
+        Relative tolerance of the rank (default :data:`RANK_RTOL`, 1e-12).
+
+    Returns
+    -------
+    DataQuality
+        Rank, needed rank, condition number and margin of the column-scaled matrix.
+
+    Raises
+    ------
+    ValueError
+        When the shapes are not (l, n²) and (l, n·m).
+    """
     I_xx, I_xu = np.atleast_2d(np.asarray(I_xx, float)), np.atleast_2d(np.asarray(I_xu, float))
     n = int(round(np.sqrt(I_xx.shape[1])))
     if n * n != I_xx.shape[1] or I_xu.shape[1] % n or I_xu.shape[0] != I_xx.shape[0]:
@@ -111,7 +164,30 @@ def data_quality(I_xx, I_xu, rank_rtol: float = RANK_RTOL) -> DataQuality:
 def check_rank(
     I_xx: np.ndarray, I_xu: np.ndarray, rtol: float = RANK_RTOL, where: str = ""
 ) -> DataQuality:
-    """Raise :class:`RankConditionError` unless rank [I_xx D, I_xu] = n(n+1)/2 + n m."""
+    """Raise :class:`RankConditionError` unless rank [I_xx D, I_xu] = n(n+1)/2 + n m.
+
+    Parameters
+    ----------
+    I_xx : numpy.ndarray
+        ``∫ x⊗x`` rows, (l, n²).
+    I_xu : numpy.ndarray
+        ``∫ x⊗u`` rows, (l, n·m).
+    rtol : float, optional
+        Relative tolerance of the rank (default :data:`RANK_RTOL`).
+    where : str, optional
+        Where the data come from, for the message (default none).
+
+    Returns
+    -------
+    DataQuality
+        The quality of data that pass.
+
+    Raises
+    ------
+    RankConditionError
+        Fewer intervals than the needed rank, or data of too low a rank (the message says how
+        to excite more).
+    """
     l = np.shape(I_xx)[0]
     q = data_quality(I_xx, I_xu, rtol)
     need = q.needed
@@ -134,26 +210,70 @@ def check_rank(
 
 @dataclass(frozen=True, eq=False)
 class IterationStep:
-    """One data-driven iteration: the gain evaluated, its cost matrix, the improved gain."""
+    """One data-driven iteration: the gain evaluated, its cost matrix, the improved gain.
+
+    Parameters
+    ----------
+    k : int
+        Iteration index, from 0.
+    K : numpy.ndarray
+        ``K_k`` (m, n), the gain evaluated.
+    P : numpy.ndarray
+        ``P_k`` (n, n), its cost matrix.
+    K_next : numpy.ndarray
+        ``K_{k+1}`` (m, n), the improved gain.
+    cond_raw : float
+        Condition number of ``Θ_k`` without column scaling.
+    cond_scaled : float
+        The same with column scaling.
+    rel_change : float
+        ``‖P_k − P_{k−1}‖_F / ‖P_k‖_F`` (inf for k = 0).
+    residual : float
+        Bellman residual ``‖Θ_k x − Ξ_k‖ / ‖Ξ_k‖``.
+    """
 
     k: int
-    K: np.ndarray  # K_k (m, n)
-    P: np.ndarray  # P_k (n, n)
-    K_next: np.ndarray  # K_{k+1} (m, n)
-    cond_raw: float  # condition number of Θ_k without column scaling
-    cond_scaled: float  # with column scaling
-    rel_change: float  # ‖P_k − P_{k−1}‖_F / ‖P_k‖_F (inf for k = 0)
-    residual: float  # ‖Θ_k x − Ξ_k‖ / ‖Ξ_k‖
+    K: np.ndarray
+    P: np.ndarray
+    K_next: np.ndarray
+    cond_raw: float
+    cond_scaled: float
+    rel_change: float
+    residual: float
 
 
 @dataclass(frozen=True, eq=False)
 class PolicyIterationResult:
-    """What the iteration found, and how far to trust it (module docstring, step 4)."""
+    """What the iteration found, and how far to trust it (module docstring, step 4).
 
-    K: np.ndarray  # (m, n)
-    P: np.ndarray  # (n, n)
+    Parameters
+    ----------
+    K : numpy.ndarray
+        The final gain ``K_{k+1}`` (m, n).
+    P : numpy.ndarray
+        The last cost matrix ``P_k`` (n, n) (NaN before any iteration).
+    converged : bool
+        ``stopped`` and the last Bellman residual within ``residual_tol``.
+    stopped : bool
+        The stop criterion ``‖ΔP‖ <= tol ‖P‖`` was met.
+    iterations : int
+        Iterations run.
+    rel_change : float
+        The last ``‖ΔP‖_F / ‖P‖_F``.
+    residual : float
+        The last Bellman residual.
+    quality : DataQuality
+        Rank and conditioning of the data.
+    warnings : tuple of str
+        Why the gain may be unreliable (conditioning, no convergence, residual).
+    history : tuple of IterationStep
+        Every iteration.
+    """
+
+    K: np.ndarray
+    P: np.ndarray
     converged: bool
-    stopped: bool  # the stop criterion ‖ΔP‖ <= tol ‖P‖ was met
+    stopped: bool
     iterations: int
     rel_change: float
     residual: float
@@ -162,7 +282,13 @@ class PolicyIterationResult:
     history: tuple[IterationStep, ...]
 
     def summary(self) -> str:
-        """One line: verdict, iterations, residual, conditioning."""
+        """One line: verdict, iterations, residual, conditioning.
+
+        Returns
+        -------
+        str
+            The line, for logs and warnings.
+        """
         verdict = "converged" if self.converged else "NOT converged"
         return (
             f"{verdict} in {self.iterations} iterations: ‖ΔP‖/‖P‖ = {self.rel_change:.2e}, "
@@ -178,6 +304,47 @@ class PolicyIteration:
 
     ``delta_xx, I_xx`` are (l, n²), ``I_xu`` (l, n·m); ``Q`` (n, n), ``R`` (m, m), ``K0`` (m, n).
     The rank condition is checked on construction (:class:`RankConditionError`).
+
+    Parameters
+    ----------
+    delta_xx : array_like
+        ``x⊗x(t_{j+1}) − x⊗x(t_j)`` rows, (l, n²) (:mod:`controllers.pi_data`).
+    I_xx : array_like
+        ``∫ x⊗x`` rows, (l, n²).
+    I_xu : array_like
+        ``∫ x⊗u`` rows, (l, n·m).
+    Q : array_like
+        State weight (n, n).
+    R : array_like
+        Input weight (m, m).
+    K0 : array_like
+        Initial gain (m, n); it must stabilise the (unknown) system.
+    tol : float, optional
+        Relative stop criterion on ``P`` (default :data:`TOL`, 1e-6).
+    max_iter : int, optional
+        Most iterations, >= 2 (default :data:`MAX_ITER`, 30).
+    scale : bool, optional
+        Scale the columns of ``Θ_k`` to unit norm before the least squares (default True).
+    rank_rtol : float, optional
+        Relative rank tolerance (default :data:`RANK_RTOL`, 1e-12).
+    residual_tol : float, optional
+        Largest Bellman residual of a converged result (default :data:`RESIDUAL_TOL`, 1e-2).
+    cond_warn : float, optional
+        Data condition number above which a warning is recorded (default :data:`COND_WARN`,
+        1e8).
+    where : str, optional
+        Where the data come from, for messages (default none).
+    history : list of IterationStep, optional
+        Iterations already run (default none; :meth:`set_state` restores it).
+    stopped : bool, optional
+        Whether the stop criterion was met (default False).
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes or tolerances out of range.
+    RankConditionError
+        The data do not determine ``P`` and ``K``.
     """
 
     delta_xx: np.ndarray
@@ -246,10 +413,22 @@ class PolicyIteration:
 
     @property
     def done(self) -> bool:
+        """Stopped by the criterion, or ``max_iter`` iterations run."""
         return self.stopped or len(self.history) >= self.max_iter
 
     def step(self) -> IterationStep:
-        """Run one iteration (module docstring, step 2) and append it to :attr:`history`."""
+        """Run one iteration (module docstring, step 2) and append it to :attr:`history`.
+
+        Returns
+        -------
+        IterationStep
+            The iteration just run.
+
+        Raises
+        ------
+        FloatingPointError
+            When the least squares gives NaN or inf.
+        """
         n, m, Q, R = self.n, self.m, self.Q, self.R
         K = self.K
         In = np.eye(n)
@@ -291,13 +470,25 @@ class PolicyIteration:
         return step
 
     def run(self) -> np.ndarray:
-        """Iterate until stopped or ``max_iter``; return the final gain ``K_{k+1}``."""
+        """Iterate until stopped or ``max_iter``; return the final gain ``K_{k+1}``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The final gain (m, n); :meth:`result` says whether to trust it.
+        """
         while not self.done:
             self.step()
         return self.K
 
     def result(self) -> PolicyIterationResult:
-        """The verdict of the iteration so far (module docstring, step 4)."""
+        """The verdict of the iteration so far (module docstring, step 4).
+
+        Returns
+        -------
+        PolicyIterationResult
+            Gain, cost matrix, verdict and the reasons for doubt.
+        """
         last = self.history[-1] if self.history else None
         notes = list(self.warnings)
         if last is not None and self.done and not self.converged:
@@ -321,7 +512,15 @@ class PolicyIteration:
         )
 
     def get_state(self) -> dict:
-        """Iteration history as plain arrays (the data rows are saved by their owner)."""
+        """Iteration history as plain arrays (the data rows are saved by their owner).
+
+        Returns
+        -------
+        dict
+            ``n`` (iterations), ``K``, ``P``, ``K_next`` stacked per iteration, ``cond`` (per
+            iteration: raw and scaled condition numbers, relative change, residual) and
+            ``stopped``.
+        """
         h = self.history
         return {
             "n": len(h),
@@ -335,6 +534,13 @@ class PolicyIteration:
         }
 
     def set_state(self, state: dict) -> None:
+        """Restore the history of :meth:`get_state` (the data are those of construction).
+
+        Parameters
+        ----------
+        state : dict
+            The entries of :meth:`get_state`.
+        """
         n = int(state["n"])
         self.history = [
             IterationStep(
@@ -370,6 +576,71 @@ def policy_iteration(
 
     Every entry of :attr:`PolicyIterationResult.warnings` (bad conditioning, no convergence, a
     Bellman residual above ``residual_tol``) is also raised as a :class:`PolicyIterationWarning`.
+
+    Parameters
+    ----------
+    delta_xx : array_like
+        ``x⊗x(t_{j+1}) − x⊗x(t_j)`` rows, (l, n²).
+    I_xx : array_like
+        ``∫ x⊗x`` rows, (l, n²).
+    I_xu : array_like
+        ``∫ x⊗u`` rows, (l, n·m).
+    Q : array_like
+        State weight (n, n).
+    R : array_like
+        Input weight (m, m).
+    K0 : array_like
+        Initial stabilising gain (m, n).
+    tol : float, optional
+        Relative stop criterion on ``P`` (default 1e-6).
+    max_iter : int, optional
+        Most iterations (default 30).
+    scale : bool, optional
+        Column scaling of the least squares (default True).
+    rank_rtol : float, optional
+        Relative rank tolerance (default 1e-12).
+    residual_tol : float, optional
+        Largest Bellman residual of a converged result (default 1e-2).
+    cond_warn : float, optional
+        Condition number above which to warn (default 1e8).
+
+    Returns
+    -------
+    PolicyIterationResult
+        The learned gain and the verdict.
+
+    Raises
+    ------
+    RankConditionError
+        The data do not determine ``P`` and ``K``.
+    ValueError
+        Wrong shapes or tolerances out of range.
+
+    Examples
+    --------
+    Learn the LQR gain of ``ẋ = x + u`` (q = r = 1, ``K* = 1 + √2``) without using ``a`` or
+    ``b``: ten intervals of 0.1 s of data sampled every 1 ms under ``u = −2x`` plus two tones
+    (simulated exactly with the input held), from ``K0 = 2``. The iterates are Kleinman's
+    (2.5, 2.41667, 2.41422, ...):
+
+    >>> import numpy as np
+    >>> from controllers.pi_data import DataCollector
+    >>> from controllers.policy_iteration import policy_iteration
+    >>> h, x = 1e-3, 1.0
+    >>> data = DataCollector(n_state=1, n_input=1, n_intervals=10, rule="zoh")
+    >>> data.start([[x]])
+    >>> for k in range(1000):
+    ...     u = -2.0 * x + np.sin(3 * k * h) + np.sin(11 * k * h)
+    ...     x_next = np.exp(h) * x + (np.exp(h) - 1) * u
+    ...     data.add_step([[x]], [[x_next]], [[u]], h)
+    ...     x = x_next
+    ...     if (k + 1) % 100 == 0:
+    ...         data.close_interval([[x]])
+    >>> result = policy_iteration(*data.rows(), Q=[[1.0]], R=[[1.0]], K0=[[2.0]])
+    >>> result.converged, [round(float(s.K_next[0, 0]), 5) for s in result.history[:3]]
+    (True, [2.5, 2.41667, 2.41422])
+    >>> round(float(result.K[0, 0]), 5), round(float(1 + np.sqrt(2)), 5)
+    (2.41421, 2.41421)
     """
     pi = PolicyIteration(
         delta_xx, I_xx, I_xu, Q, R, K0, tol=tol, max_iter=max_iter, scale=scale,

@@ -51,7 +51,15 @@ Q0_DEFAULT = defaults.Q0
 
 @cache
 def task_function() -> ca.Function:
-    """``task(t, c(3), A, omega, T_ramp) -> (x_d, v_d, a_d)``; derivatives by CasADi."""
+    """``task(t, c(3), A, omega, T_ramp) -> (x_d, v_d, a_d)``; derivatives by CasADi.
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``t`` [s], ``c`` [m], ``A`` [m], ``omega`` [rad/s], ``T_ramp`` [s]; outputs
+        ``x_d`` [m], ``v_d`` [m/s], ``a_d`` [m/s²] (3 each) of the figure eight of the module
+        docstring. Built once.
+    """
     t, c = ca.SX.sym("t"), ca.SX.sym("c", 3)
     A, omega, T_ramp = ca.SX.sym("A"), ca.SX.sym("omega"), ca.SX.sym("T_ramp")
     tau = ca.fmin(ca.fmax(t / T_ramp, 0), 1)
@@ -70,7 +78,44 @@ def task_function() -> ca.Function:
 
 @dataclass(frozen=True, eq=False)
 class TaskTrajectory:
-    """Figure eight ``x_d(t)`` [m] around ``center`` in the world y-z plane (module docstring)."""
+    """Figure eight ``x_d(t)`` [m] around ``center`` in the world y-z plane (module docstring).
+
+    ``x_d = c + w(t) [0, A sin ωt, (A/2) sin 2ωt]`` with ``ω = 2π / period`` and ``w`` the quintic
+    ramp from 0 to 1 over ``ramp`` seconds. Calling it at ``t`` [s] gives
+    ``(x_d [m], v_d [m/s], a_d [m/s²])``.
+
+    Parameters
+    ----------
+    center : numpy.ndarray
+        ``c``, the centre of the figure [m], world frame, (3,).
+    amplitude : float, optional
+        ``A`` [m] (default 0.05 m).
+    period : float, optional
+        Period [s], > 0 (default 8 s).
+    ramp : float, optional
+        Duration of the ramp-in [s], > 0 (default 1 s).
+
+    Raises
+    ------
+    ValueError
+        When ``center`` is not 3 finite values or ``period``/``ramp`` are not positive.
+
+    Examples
+    --------
+    At rest on the centre at t = 0; after the ramp the closed form above:
+
+    >>> import numpy as np
+    >>> from controllers.scenario import TaskTrajectory
+    >>> x_d = TaskTrajectory(center=[0.7, 0.0, 0.33])
+    >>> [v.tolist() for v in x_d(0.0)]
+    [[0.7, 0.0, 0.33], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    >>> w = 2 * np.pi / 8
+    >>> x, v, a = x_d(3.0)
+    >>> bool(np.allclose(x, [0.7, 0.05 * np.sin(3 * w), 0.33 + 0.025 * np.sin(6 * w)]))
+    True
+    >>> bool(np.allclose(v, [0.0, 0.05 * w * np.cos(3 * w), 0.05 * w * np.cos(6 * w)]))
+    True
+    """
 
     center: np.ndarray
     amplitude: float = defaults.TRAJECTORY["amplitude"]
@@ -87,7 +132,18 @@ class TaskTrajectory:
                 raise ValueError(f"task trajectory {name} must be > 0 s, got {getattr(self, name)}")
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(x_d [m], v_d [m/s], a_d [m/s²])`` at time ``t`` [s]."""
+        """``(x_d [m], v_d [m/s], a_d [m/s²])`` at time ``t`` [s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            Position [m], velocity [m/s], acceleration [m/s²], (3,) each, world frame.
+        """
         out = task_function()(
             t, self.center, self.amplitude, 2 * np.pi / self.period, self.ramp
         )
@@ -96,7 +152,34 @@ class TaskTrajectory:
 
 @dataclass(frozen=True, eq=False)
 class Disturbance:
-    """Bounded joint disturbance ``τ_d,i(t) = Σ_j A_i sin(ω_j t + φ_ij)`` [N·m]."""
+    """Bounded joint disturbance ``τ_d,i(t) = Σ_j A_i sin(ω_j t + φ_ij)`` [N·m].
+
+    Calling it at ``t`` [s] gives ``τ_d(t)`` per joint [N·m].
+
+    Parameters
+    ----------
+    amplitude : numpy.ndarray
+        ``A_i`` per joint [N·m], (n,).
+    omega : numpy.ndarray, optional
+        Angular frequencies ``ω_j`` [rad/s] (default ``2π·[1.1, 2.7]``).
+    seed : int, optional
+        Seed of the phases ``φ_ij``, drawn uniformly in [0, 2π) (default 2).
+
+    Attributes
+    ----------
+    phases : numpy.ndarray
+        ``φ_ij`` [rad], (n, number of frequencies).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from controllers.scenario import Disturbance
+    >>> tau_d = Disturbance(amplitude=[3.0, 1.5])
+    >>> tau_d.bound.tolist()  # two frequencies: 2 A_i
+    [6.0, 3.0]
+    >>> bool(np.all([np.abs(tau_d(t)) <= tau_d.bound for t in np.arange(0.0, 10.0, 0.01)]))
+    True
+    """
 
     amplitude: np.ndarray
     omega: np.ndarray = field(
@@ -122,7 +205,27 @@ class Disturbance:
 
 
 def perturbed_dynamics(robot: Robot, mass_scale: float, name: str | None = None) -> Robot:
-    """``robot`` with masses and inertias scaled by ``mass_scale`` (a deliberate model error)."""
+    """``robot`` with masses and inertias scaled by ``mass_scale`` (a deliberate model error).
+
+    Parameters
+    ----------
+    robot : Robot
+        A robot with dynamics.
+    mass_scale : float
+        Factor on every mass and inertia, > 0 (centres of mass, friction, armature unchanged).
+    name : str or None, optional
+        Name of the copy; None (default) is ``<name>_mass_x<mass_scale>``.
+
+    Returns
+    -------
+    Robot
+        The scaled copy.
+
+    Raises
+    ------
+    ValueError
+        When ``mass_scale`` is not positive.
+    """
     if not mass_scale > 0:
         raise ValueError(f"mass_scale must be > 0, got {mass_scale}")
     return replace(
@@ -135,7 +238,41 @@ def perturbed_dynamics(robot: Robot, mass_scale: float, name: str | None = None)
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
-    """Everything the HRI simulation needs; build the default with :func:`default_scenario`."""
+    """Everything the HRI simulation needs; build the default with :func:`default_scenario`.
+
+    Parameters
+    ----------
+    plant_robot : Robot
+        The simulated robot.
+    controller_robot : Robot
+        The controllers' model of it (same joint count).
+    q0 : numpy.ndarray
+        Start posture [rad], (n,).
+    trajectory : TaskTrajectory
+        The task trajectory ``x_d(t)`` the human intends.
+    disturbance : Disturbance
+        Joint disturbance of the plant (one amplitude per joint).
+    ioic : IoicParameters
+        Outer loop and simulated human (its axes' nominal constants).
+    ntsm : NtsmParameters
+        Inner-loop gains.
+    ik : IkParameters
+        Inverse-kinematics settings.
+    step : float, optional
+        Communication step [s], > 0 (default 0.01 s).
+    stop_time : float, optional
+        Simulated time [s] (default 12 s).
+    plant_substeps : int, optional
+        RK4 substeps of the plant per step (default 4).
+    human_substeps : int, optional
+        RK4 substeps of the human per step (default 4).
+
+    Raises
+    ------
+    ValueError
+        When ``step`` is not positive, the robots differ in joint count, or the disturbance
+        does not have one amplitude per joint.
+    """
 
     plant_robot: Robot
     controller_robot: Robot
@@ -163,7 +300,7 @@ class Scenario:
 
     @property
     def human_constants(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(K_h [s], K_f [-], K_c [N/m])`` per axis of the simulated human."""
+        """``(K_h [s], K_f [-], K_c [N/m])`` per axis of the simulated human, (n_axes,) each."""
         ax = self.ioic.axes
         return (
             np.array([a.K_h for a in ax]),
@@ -173,16 +310,63 @@ class Scenario:
 
 
 def ntsm_gains_for_step(step: float) -> NtsmParameters:
-    """NTSM gains for the communication step: soft for 10 ms (a one-step Jacobi delay must stay
-    stable), stiff for steps of 2 ms and below (tighter tracking); values in
-    :mod:`controllers.defaults` (``NTSM``, ``NTSM_FINE``)."""
+    """NTSM gains of the 6-joint arm for the communication step.
+
+    Soft for 10 ms (a one-step Jacobi delay must stay stable), stiff for steps of 2 ms and below
+    (tighter tracking); values in :mod:`controllers.defaults` (``NTSM``, ``NTSM_FINE``).
+
+    Parameters
+    ----------
+    step : float
+        Communication step [s].
+
+    Returns
+    -------
+    NtsmParameters
+        The gains for 6 joints.
+    """
     return NtsmParameters.for_step(6, step)
 
 
 def default_scenario(
     step: float = defaults.STEP, stop_time: float = defaults.STOP_TIME, **overrides
 ) -> Scenario:
-    """The documented default HRI scenario (module docstring) at communication step ``step``."""
+    """The documented default HRI scenario (module docstring) at communication step ``step``.
+
+    Parameters
+    ----------
+    step : float, optional
+        Communication step [s] (default 0.01 s, the paper's); it sets the RK4 substeps and the
+        NTSM gains.
+    stop_time : float, optional
+        Simulated time [s] (default 12 s).
+    **overrides
+        Fields of :class:`Scenario` to replace (e.g. ``disturbance=...``).
+
+    Returns
+    -------
+    Scenario
+        The scenario; the trajectory is centred on the tool position at ``q0``.
+
+    Raises
+    ------
+    ValueError
+        When an override makes an inconsistent :class:`Scenario`.
+    TypeError
+        When an override is not a field of :class:`Scenario`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from controllers.scenario import default_scenario
+    >>> scenario = default_scenario(step=0.001)
+    >>> scenario.plant_robot.name, scenario.plant_substeps, float(scenario.ntsm.lambda1[0])
+    ('kr5_arc_true', 1, 20.0)
+    >>> float(scenario.controller_robot.mass[0] / scenario.plant_robot.mass[0])
+    0.9
+    >>> scenario.trajectory.center.round(2).tolist()  # tool 0.70 m ahead, 0.33 m up
+    [0.7, -0.01, 0.33]
+    """
     plant_robot = load_robot(defaults.PLANT_ROBOT)
     controller_robot = perturbed_dynamics(
         plant_robot, defaults.MASS_SCALE, name=f"kr5_arc_calibrated_mass_x{defaults.MASS_SCALE:g}"

@@ -29,30 +29,9 @@ CODES = ("GL08", "PR01", "PR02", "RT01", "YD01")
 #: Modules whose docstrings are still being brought to numpydoc style (checked once removed).
 PENDING: set[str] = {
     # plant
-    "plant.catalog",
-    "plant.compiled",
-    "plant.dynamics",
-    "plant.extras",
-    "plant.human",
-    "plant.integrators",
-    "plant.kinematics",
-    "plant.plant_model",
-    "plant.robot",
     # controllers
-    "controllers.blend",
     "controllers.components",
-    "controllers.defaults",
-    "controllers.ik",
-    "controllers.ioic",
-    "controllers.ioic_data",
-    "controllers.ioic_model",
-    "controllers.lqr",
     "controllers.monolithic",
-    "controllers.monolithic_plots",
-    "controllers.ntsm",
-    "controllers.pi_data",
-    "controllers.policy_iteration",
-    "controllers.scenario",
     "controllers.trajectory",
     # calibration
     "calibration.calibrate",
@@ -125,7 +104,11 @@ PENDING: set[str] = {
 }
 
 #: Public modules without a runnable example, and why.
-WITHOUT_EXAMPLES: dict[str, str] = {}
+WITHOUT_EXAMPLES: dict[str, str] = {
+    # plant / controllers
+    "controllers.monolithic_plots": "draws four PNG figures of a full HRI run (over 1 s with "
+    "matplotlib); tests/controllers/test_monolithic.py checks them",
+}
 
 
 def public_modules() -> list[str]:
