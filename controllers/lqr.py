@@ -181,7 +181,8 @@ def lqr_reference(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Optimal gain with python-control: returns ``(K*, P*, closed-loop eigenvalues)``.
 
     ``control.lqr`` and ``control.care`` are both called and must agree to 1e-8 relative.
-    python-control is imported here, on the first call (it takes about a second).
+    python-control is imported here, on the first call, not with this module (its import
+    takes seconds: FMUs that never call this do not pay for it).
 
     Parameters
     ----------

@@ -154,7 +154,8 @@ class TaskTrajectory:
 class Disturbance:
     """Bounded joint disturbance ``τ_d,i(t) = Σ_j A_i sin(ω_j t + φ_ij)`` [N·m].
 
-    Calling it at ``t`` [s] gives ``τ_d(t)`` per joint [N·m].
+    Calling it at ``t`` [s] gives ``τ_d(t)`` per joint [N·m]. The phases ``φ_ij`` [rad] (attribute
+    ``phases``, shape (n, number of frequencies)) are drawn uniformly in [0, 2π) from ``seed``.
 
     Parameters
     ----------
@@ -163,12 +164,7 @@ class Disturbance:
     omega : numpy.ndarray, optional
         Angular frequencies ``ω_j`` [rad/s] (default ``2π·[1.1, 2.7]``).
     seed : int, optional
-        Seed of the phases ``φ_ij``, drawn uniformly in [0, 2π) (default 2).
-
-    Attributes
-    ----------
-    phases : numpy.ndarray
-        ``φ_ij`` [rad], (n, number of frequencies).
+        Seed of the phases (default 2).
 
     Examples
     --------
