@@ -106,7 +106,7 @@ class AxisParameters:
         Cost weight (3, 3) on ``X = [e (m), ė (m/s), f (N)]``, symmetric PSD (default
         ``diag(100, 1, 0.1)``).
     R : float, optional
-        Cost weight on ``u_e = ë`` [m/s²], > 0 (default 0.1).
+        Cost weight on ``u_e = ë`` (in m/s²), > 0 (default 0.1).
     K0 : numpy.ndarray, optional
         Initial gain (3,) [1/s², 1/s, m/(N·s²)] (default that of 5 kg, 50 N·s/m, 200 N/m); it
         must stabilise the nominal model.
