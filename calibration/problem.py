@@ -8,6 +8,23 @@
 - the cost ``f(x) = 1/2 ||r(x)||^2`` and, for a swarm, ``costs(X)`` evaluating every column of
   ``X`` (nx, P) in ONE call of ``Function.map`` (the data are broadcast, not copied per particle);
 - the same expression handed to IPOPT through ``casadi.nlpsol``.
+
+Examples
+--------
+A straight-line fit ``y = x0 + x1 t`` through three points on ``y = 1 + 2 t``: the residual is
+zero at the true parameters, and the Jacobian is ``[1, t]`` per row.
+
+>>> import casadi as ca, numpy as np
+>>> x, d = ca.SX.sym("x", 2), ca.SX.sym("d", 6)
+>>> t, y = d[:3], d[3:]
+>>> problem = LeastSquaresProblem(x, d, x[0] + x[1] * t - y, [0, 1, 2, 1, 3, 5], ["x0", "x1"])
+>>> problem.nx, problem.nr
+(2, 3)
+>>> r, J = problem.residual_jacobian(np.array([1.0, 2.0]))
+>>> r.tolist(), J.tolist()
+([0.0, 0.0, 0.0], [[1.0, 0.0], [1.0, 1.0], [1.0, 2.0]])
+>>> problem.costs(np.array([[1.0, 0.0], [2.0, 2.0]])).tolist()  # columns (1, 2) and (0, 2)
+[0.0, 1.5]
 """
 
 from __future__ import annotations
@@ -21,7 +38,36 @@ import numpy as np
 
 @dataclass
 class LeastSquaresProblem:
-    """``min_x 1/2 ||r(x, data)||^2``; see the module docstring. ``names`` name the entries of x."""
+    """``min_x 1/2 ||r(x, data)||^2``; see the module docstring.
+
+    The CasADi functions (residual, residual and Jacobian, cost) are built once, at
+    construction; :attr:`build_seconds` accumulates the time spent building them (and what the
+    builder of the residual adds).
+
+    Parameters
+    ----------
+    x : casadi.SX
+        The unknowns, a column of ``nx`` symbols (in the units of the residual's parameters).
+    data_symbol : casadi.SX
+        The data, a column of symbols (joint angles, measurements) the residual depends on.
+    r : casadi.SX
+        The residual vector, an expression of ``x`` and ``data_symbol`` (already weighted).
+    data : numpy.ndarray
+        The numeric value of ``data_symbol`` (flattened; one entry per symbol). Assign a new
+        array of the same size to re-use the problem on other data.
+    names : list of str
+        One name per entry of ``x``.
+    equations : int or None, optional
+        Number of independent equations (rank-deficient row blocks counted once, e.g. 3 per
+        rotation instead of 9); default ``None``: the number of residuals.
+    build_seconds : float, optional
+        Time [s] already spent building the problem (default 0).
+
+    Raises
+    ------
+    ValueError
+        When ``data`` does not have one entry per data symbol, or ``names`` one per unknown.
+    """
 
     x: ca.SX
     data_symbol: ca.SX
@@ -66,23 +112,72 @@ class LeastSquaresProblem:
         return int(self.r.numel())
 
     def residual(self, x: np.ndarray) -> np.ndarray:
-        """Residual vector r(x)."""
+        """Residual vector ``r(x)`` at the current :attr:`data`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Unknowns, shape (nx,).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``r(x)``, shape (nr,).
+        """
         self.evaluations += 1
         return np.asarray(self._f_r(x, self.data)).ravel()
 
     def residual_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(r(x), dr/dx(x))`` with the exact (algorithmic) Jacobian."""
+        """Residual and its exact (algorithmic) Jacobian.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Unknowns, shape (nx,).
+
+        Returns
+        -------
+        r : numpy.ndarray
+            ``r(x)``, shape (nr,).
+        J : numpy.ndarray
+            ``dr/dx(x)``, shape (nr, nx).
+        """
         self.evaluations += 1
         r, J = self._f_rj(x, self.data)
         return np.asarray(r).ravel(), np.asarray(J)
 
     def cost(self, x: np.ndarray) -> float:
-        """``1/2 ||r(x)||^2``."""
+        """The cost ``1/2 ||r(x)||^2``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Unknowns, shape (nx,).
+
+        Returns
+        -------
+        float
+            The cost (in squared residual units).
+        """
         self.evaluations += 1
         return float(self._f_cost(x, self.data))
 
     def costs(self, X: np.ndarray) -> np.ndarray:
-        """Cost of every column of ``X`` (nx, P) in one vectorised ``Function.map`` call."""
+        """Cost of every column of ``X`` in one vectorised ``Function.map`` call.
+
+        The mapped function is built once per swarm size ``P`` and cached; every column counts
+        as one evaluation.
+
+        Parameters
+        ----------
+        X : numpy.ndarray
+            Candidate points as columns, shape (nx, P).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``1/2 ||r(X[:, j])||^2`` per column, shape (P,).
+        """
         X = np.asarray(X, dtype=float)
         P = X.shape[1]
         fmap = self._maps.get(P)
@@ -93,13 +188,48 @@ class LeastSquaresProblem:
         return np.asarray(fmap(X, self.data)).ravel()
 
     def nlp(self) -> dict:
-        """The problem as an ``nlpsol`` dictionary (``x``, ``p`` = data, ``f`` = cost)."""
+        """The problem as an ``nlpsol`` dictionary.
+
+        Returns
+        -------
+        dict
+            ``{"x": x, "p": data_symbol, "f": 1/2 ||r||^2}`` (symbolic), for
+            ``casadi.nlpsol``.
+        """
         return {"x": self.x, "p": self.data_symbol, "f": 0.5 * ca.sumsqr(self.r)}
 
 
 @dataclass
 class SolverResult:
-    """What every solver returns; ``history`` keeps one entry per iteration."""
+    """What every solver returns; the ``history_*`` lists keep one entry per iteration.
+
+    Parameters
+    ----------
+    method : str
+        The solver: ``"lm"``, ``"ipopt"``, ``"pso"`` or ``"ldpso-bt"``.
+    x : numpy.ndarray
+        The solution, shape (nx,).
+    cost : float
+        ``1/2 ||r(x)||^2`` at the solution.
+    iterations : int
+        Iterations done.
+    evaluations : int
+        Residual or cost evaluations spent (a swarm counts one per particle).
+    seconds : float
+        Wall time of the solve [s] (the model build apart).
+    converged : bool
+        Whether the solver's convergence test passed (for a swarm: it stalled).
+    message : str
+        Why the solver stopped, in words.
+    history_cost : list of float, optional
+        Cost (best cost for a swarm) per iteration.
+    history_x : list of numpy.ndarray, optional
+        Point (best point for a swarm) per iteration.
+    history_evaluations : list of int, optional
+        Cumulative evaluations per iteration.
+    history_seconds : list of float, optional
+        Cumulative wall time [s] per iteration (swarms only).
+    """
 
     method: str
     x: np.ndarray

@@ -6,6 +6,20 @@ judged afterwards by the first-order test of the least-squares problem itself,
 residual size, unit free). ``converged`` is True when IPOPT reports success or when that test
 holds at the point where it stopped (IPOPT can stop with "Search_Direction_Becomes_Too_Small" or
 at its iteration limit *at* a minimum); the message says which, with IPOPT's own status.
+
+Examples
+--------
+The Rosenbrock function as a least squares, ``r = [1 - x, 10 (y - x^2)]``: its minimum is
+``(1, 1)`` with zero cost.
+
+>>> import casadi as ca, numpy as np
+>>> from calibration.problem import LeastSquaresProblem
+>>> x = ca.SX.sym("x", 2)
+>>> r = ca.vertcat(1 - x[0], 10 * (x[1] - x[0] ** 2))
+>>> problem = LeastSquaresProblem(x, ca.SX.sym("d", 0), r, np.zeros(0), ["x", "y"])
+>>> sol = solve_ipopt(problem, np.array([-1.2, 1.0]))
+>>> sol.converged, np.round(sol.x, 6).tolist(), relative_gradient(problem, sol.x) < 1e-6
+(True, [1.0, 1.0], True)
 """
 
 from __future__ import annotations
@@ -21,7 +35,21 @@ _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def relative_gradient(problem: LeastSquaresProblem, x: np.ndarray) -> float:
-    """``max_j |(J^T r)_j| / (||J_j|| ||r||)``: 0 at a stationary point, at most 1."""
+    """The first-order test of the least squares, ``max_j |(J^T r)_j| / (||J_j|| ||r||)``.
+
+    Parameters
+    ----------
+    problem : calibration.problem.LeastSquaresProblem
+        The problem (one residual-and-Jacobian evaluation is counted).
+    x : numpy.ndarray
+        Point, shape (nx,).
+
+    Returns
+    -------
+    float
+        0 at a stationary point, at most 1 (Cauchy-Schwarz); unit free. 0 when there are no
+        unknowns.
+    """
     r, J = problem.residual_jacobian(x)
     g = J.T @ r
     scale = np.linalg.norm(J, axis=0) * max(float(np.linalg.norm(r)), 1e-300)
@@ -39,8 +67,29 @@ def solve_ipopt(
 ) -> SolverResult:
     """Solve with IPOPT; optional bounds ``lbx``/``ubx``. History: the objective per iteration.
 
-    ``tol`` is IPOPT's (scaled, relative) tolerance, ``gtol`` the least-squares first-order test
-    of the module docstring.
+    Parameters
+    ----------
+    problem : calibration.problem.LeastSquaresProblem
+        The problem; the time of building the ``nlpsol`` solver is added to its
+        ``build_seconds``.
+    x0 : numpy.ndarray
+        Start, shape (nx,).
+    lbx, ubx : numpy.ndarray or None, optional
+        Lower and upper bounds on the unknowns, shape (nx,) (default ``None``: unbounded).
+    max_iterations : int, optional
+        IPOPT's ``max_iter`` (default 200).
+    tol : float, optional
+        IPOPT's (scaled, relative) tolerance (default 1e-10; ``acceptable_tol`` is
+        ``max(tol, 1e-8)``).
+    gtol : float, optional
+        Bound on :func:`relative_gradient` that also counts as converged (module docstring;
+        default 1e-6).
+
+    Returns
+    -------
+    calibration.problem.SolverResult
+        ``method = "ipopt"``; ``history_cost`` is IPOPT's objective per iteration,
+        ``history_x`` the solution only, ``seconds`` the solve without the build.
     """
     opts = {
         "ipopt.print_level": 0,

@@ -5,6 +5,21 @@ Step: minimise ``||J dx + r||^2 + lam ||D dx||^2`` with ``D = diag(sqrt(diag(J^T
 squares system (no normal equations, so the condition number is not squared). Damping update of
 Nielsen (1999): on success ``lam *= max(1/3, 1 - (2 rho - 1)^3)``, on failure
 ``lam *= nu, nu *= 2``. A step is accepted only if it lowers the cost.
+
+Examples
+--------
+A linear least squares has the closed-form answer ``x = (A^T A)^-1 A^T b``; LM finds it (the
+line through (0, 1), (1, 2), (2, 2): intercept 7/6, slope 1/2):
+
+>>> import casadi as ca, numpy as np
+>>> from calibration.problem import LeastSquaresProblem
+>>> A = np.array([[1.0, 0.0], [1.0, 1.0], [1.0, 2.0]])
+>>> b = np.array([1.0, 2.0, 2.0])
+>>> x, d = ca.SX.sym("x", 2), ca.SX.sym("b", 3)
+>>> problem = LeastSquaresProblem(x, d, ca.DM(A) @ x - d, b, ["intercept", "slope"])
+>>> sol = solve_lm(problem, np.zeros(2))
+>>> sol.converged, np.round(sol.x, 9).tolist(), np.round(np.linalg.lstsq(A, b)[0], 9).tolist()
+(True, [1.166666667, 0.5], [1.166666667, 0.5])
 """
 
 from __future__ import annotations
@@ -25,7 +40,34 @@ def solve_lm(
     xtol: float = 1e-12,
     ftol: float = 1e-15,
 ) -> SolverResult:
-    """Minimise ``1/2 ||r(x)||^2`` from ``x0``; stops on gradient, step or cost tolerance."""
+    """Minimise ``1/2 ||r(x)||^2`` from ``x0``; stops on gradient, step or cost tolerance.
+
+    Parameters
+    ----------
+    problem : calibration.problem.LeastSquaresProblem
+        The residual and its exact Jacobian.
+    x0 : numpy.ndarray
+        Start, shape (nx,), in the units of the unknowns.
+    max_iterations : int, optional
+        Accepted steps at most (default 100).
+    lam0 : float, optional
+        Initial damping ``lam`` (default 1e-3; relative, the columns are scaled by ``D``).
+    gtol : float, optional
+        Gradient tolerance: stop when ``max_j |g_j| / D_j <= gtol * max(1, ||r||)``
+        (default 1e-12).
+    xtol : float, optional
+        Step tolerance: stop when ``||dx|| <= xtol (||x|| + xtol)`` (default 1e-12).
+    ftol : float, optional
+        Cost tolerance: stop when the cost falls by at most ``ftol`` times itself
+        (default 1e-15).
+
+    Returns
+    -------
+    calibration.problem.SolverResult
+        ``method = "lm"``; ``converged`` is True when a tolerance was reached or no step could
+        lower the cost (a minimum to machine precision), False at ``max_iterations``. The
+        histories hold the start and every accepted step.
+    """
     t0 = time.perf_counter()
     ev0 = problem.evaluations
     x = np.array(x0, dtype=float).ravel()

@@ -28,6 +28,24 @@ A swarm has no optimality test: ``converged`` means the best cost fell by less t
 problems); the message says which. (Whether the result sits on the search box is checked by
 the caller.)
 With ``progress=True`` a tqdm bar on stderr shows the iterations and the best cost.
+
+Examples
+--------
+A 1-D quadratic, ``r = x - 0.3`` on the box ``[-1, 1]``, with a fixed seed. The evaluations are
+the initial swarm plus one per particle and iteration, and LDPSO-BT spends exactly what
+:func:`ldpso_bt_evaluations` predicts:
+
+>>> import casadi as ca, numpy as np
+>>> from calibration.problem import LeastSquaresProblem
+>>> x = ca.SX.sym("x")
+>>> problem = LeastSquaresProblem(x, ca.SX.sym("d", 0), x - 0.3, np.zeros(0), ["x"])
+>>> sol = solve_pso(problem, [-1.0], [1.0], PsoOptions(particles=10, iterations=60), seed=0)
+>>> round(float(sol.x[0]), 4), sol.evaluations
+(0.3, 610)
+>>> o = LdpsoBtOptions(swarms_start=2, particles_start=5, particles_end=2, iterations=60)
+>>> sol = solve_ldpso_bt(problem, [-1.0], [1.0], o, seed=0)
+>>> round(float(sol.x[0]), 4), sol.evaluations == ldpso_bt_evaluations(o)
+(0.3, True)
 """
 
 from __future__ import annotations
@@ -47,6 +65,21 @@ class PsoOptions:
 
     Defaults: acceleration constants 1.49445 (Clerc's constriction values, as in Eberhart & Shi
     2000); on the seed-000 problem they beat c1 = c2 = 2 by two orders of magnitude.
+
+    Parameters
+    ----------
+    particles : int, optional
+        Swarm size (default 60).
+    iterations : int, optional
+        Iterations (default 500).
+    w_start, w_end : float, optional
+        Inertia weight at the first and the last iteration, linear in between (default 0.9,
+        0.4).
+    c1, c2 : float, optional
+        Cognitive (personal best) and social (global best) acceleration constants
+        (default 1.49445 each).
+    v_max : float, optional
+        Velocity clamp per coordinate, as a fraction of the box width (default 0.1).
     """
 
     particles: int = 60
@@ -60,7 +93,31 @@ class PsoOptions:
 
 @dataclass(frozen=True)
 class LdpsoBtOptions:
-    """Knobs of LDPSO-BT (see the module docstring); ``v_max*`` are fractions of the box width."""
+    """Knobs of LDPSO-BT (see the module docstring); ``v_max*`` are fractions of the box width.
+
+    Parameters
+    ----------
+    swarms_start, swarms_end : int, optional
+        Sub-swarms at the start and at the end of stage 1 (default 4, 1).
+    particles_start, particles_end : int, optional
+        Particles per sub-swarm at the start and at the end of stage 1 (default 25, 10).
+    iterations : int, optional
+        Iterations of both stages together (default 500).
+    stage1_fraction : float, optional
+        Fraction of the iterations in stage 1 (default 0.6).
+    w_start, w_end : float, optional
+        Inertia weight at the first and the last iteration, linear in between (default 0.9,
+        0.4).
+    c1, c2 : float, optional
+        Acceleration toward the personal best and the sub-swarm's best (default 1.49445 each).
+    c3 : float, optional
+        Acceleration toward the best of all swarms, stage 2 only (default 1.0).
+    v_max : float, optional
+        Velocity clamp in stage 1, fraction of the box width (default 0.1).
+    v_max_end : float, optional
+        Velocity clamp at the last iteration; it shrinks linearly from ``v_max`` over stage 2
+        (default 0.01).
+    """
 
     swarms_start: int = 4
     swarms_end: int = 1
@@ -96,7 +153,34 @@ STALL_FRACTION = 0.1
 def stalled(history: list[float], rtol: float = STALL_RTOL, atol: float = STALL_ATOL,
             fraction: float = STALL_FRACTION) -> tuple[bool, str]:
     """Whether the best-cost ``history`` fell less than ``rtol * cost + atol * history[0]``
-    over its last ``fraction``; returns (stalled, message)."""
+    over its last ``fraction``.
+
+    Parameters
+    ----------
+    history : list of float
+        Best cost per iteration (non-increasing).
+    rtol : float, optional
+        Relative part of the threshold (default :data:`STALL_RTOL`).
+    atol : float, optional
+        Absolute part, relative to the first iteration's best cost (default
+        :data:`STALL_ATOL`; it serves zero-residual problems).
+    fraction : float, optional
+        Window, as a fraction of the iterations (default :data:`STALL_FRACTION`; at least 2
+        entries).
+
+    Returns
+    -------
+    stalled : bool
+        True when the best cost changed less than the threshold over the window (False with
+        fewer than two entries).
+    message : str
+        The relative change over the window, in words.
+
+    Examples
+    --------
+    >>> stalled([4.0, 2.0, 1.0, 1.0, 1.0])[0], stalled([4.0, 2.0, 1.0])[0]
+    (True, False)
+    """
     if len(history) < 2:
         return False, "too few iterations to judge"
     w = max(2, int(round(fraction * len(history))))
@@ -132,7 +216,32 @@ def solve_pso(
     seed: int = 0,
     progress: bool = False,
 ) -> SolverResult:
-    """Global-best PSO with linearly decreasing inertia weight over the box ``[lb, ub]``."""
+    """Global-best PSO with linearly decreasing inertia weight over the box ``[lb, ub]``.
+
+    Parameters
+    ----------
+    problem : calibration.problem.LeastSquaresProblem
+        The problem; the swarm is evaluated by :meth:`~LeastSquaresProblem.costs`.
+    lb, ub : numpy.ndarray
+        Lower and upper bounds of the search box, shape (nx,), in the units of the unknowns.
+    options : PsoOptions or None, optional
+        The knobs (default ``None``: :class:`PsoOptions` defaults).
+    seed : int, optional
+        Seed of ``numpy.random.default_rng`` (default 0): runs are reproducible.
+    progress : bool, optional
+        Show a tqdm bar on stderr (default False).
+
+    Returns
+    -------
+    calibration.problem.SolverResult
+        ``method = "pso"``; the best point found, ``converged`` from :func:`stalled`;
+        histories of the best cost and point, cumulative evaluations and seconds.
+
+    Raises
+    ------
+    ValueError
+        When ``lb``/``ub`` do not have ``nx`` entries or the box is empty (``ub <= lb``).
+    """
     o = options or PsoOptions()
     lb, ub = _check_box(lb, ub, problem.nx)
     rng = np.random.default_rng(seed)
@@ -181,7 +290,28 @@ def solve_pso(
 
 
 def ldpso_bt_population(t: int, o: LdpsoBtOptions) -> tuple[int, int]:
-    """(sub-swarms, particles per swarm) of LDPSO-BT at iteration ``t`` (linear in stage 1)."""
+    """The LDPSO-BT population schedule: linear in stage 1, constant after.
+
+    Parameters
+    ----------
+    t : int
+        Iteration (0-based).
+    o : LdpsoBtOptions
+        The knobs.
+
+    Returns
+    -------
+    swarms : int
+        Sub-swarms at iteration ``t``.
+    particles : int
+        Particles per sub-swarm at iteration ``t``.
+
+    Examples
+    --------
+    >>> o = LdpsoBtOptions()
+    >>> ldpso_bt_population(0, o), ldpso_bt_population(300, o), ldpso_bt_population(499, o)
+    ((4, 25), (1, 10), (1, 10))
+    """
     T1 = int(round(o.stage1_fraction * o.iterations))
     S_t = int(round(_linear(o.swarms_start, o.swarms_end, min(t, T1), T1 + 1)))
     N_t = int(round(_linear(o.particles_start, o.particles_end, min(t, T1), T1 + 1)))
@@ -189,7 +319,18 @@ def ldpso_bt_population(t: int, o: LdpsoBtOptions) -> tuple[int, int]:
 
 
 def ldpso_bt_evaluations(o: LdpsoBtOptions) -> int:
-    """Total cost evaluations of an LDPSO-BT run with options ``o`` (for equal-budget runs)."""
+    """Total cost evaluations of an LDPSO-BT run with options ``o`` (for equal-budget runs).
+
+    Parameters
+    ----------
+    o : LdpsoBtOptions
+        The knobs.
+
+    Returns
+    -------
+    int
+        The initial population plus the population of every iteration.
+    """
     total = o.swarms_start * o.particles_start
     S, N = o.swarms_start, o.particles_start
     for t in range(o.iterations):
@@ -207,7 +348,34 @@ def solve_ldpso_bt(
     seed: int = 0,
     progress: bool = False,
 ) -> SolverResult:
-    """LDPSO-BT (two-stage, linearly decreasing sub-swarms and particles) over ``[lb, ub]``."""
+    """LDPSO-BT (two-stage, linearly decreasing sub-swarms and particles) over ``[lb, ub]``.
+
+    Parameters
+    ----------
+    problem : calibration.problem.LeastSquaresProblem
+        The problem; the whole population is evaluated in one
+        :meth:`~LeastSquaresProblem.costs` call per iteration.
+    lb, ub : numpy.ndarray
+        Lower and upper bounds of the search box, shape (nx,), in the units of the unknowns.
+    options : LdpsoBtOptions or None, optional
+        The knobs (default ``None``: :class:`LdpsoBtOptions` defaults).
+    seed : int, optional
+        Seed of ``numpy.random.default_rng`` (default 0): runs are reproducible.
+    progress : bool, optional
+        Show a tqdm bar on stderr (default False).
+
+    Returns
+    -------
+    calibration.problem.SolverResult
+        ``method = "ldpso-bt"``; the best point found, ``converged`` from :func:`stalled`;
+        histories of the best cost and point, cumulative evaluations and seconds.
+
+    Raises
+    ------
+    ValueError
+        When the final population is empty (``swarms_end`` or ``particles_end`` below 1), or
+        the box does not have ``nx`` entries or is empty.
+    """
     o = options or LdpsoBtOptions()
     if o.swarms_end < 1 or o.particles_end < 1:
         raise ValueError("LDPSO-BT needs at least one swarm of one particle at the end")
