@@ -18,6 +18,32 @@ gives the exact identification Jacobian.
   ``M = M0 exp([xi_home])``, ``xi_home = [rx, ry, rz, dx, dy, dz]`` (body frame). Since ``omega``
   stays exactly unit and ``v`` orthogonal to it by construction, the twists need no normalisation
   or orthogonalisation during the iterations; joint zero offsets and the base frame are absorbed.
+
+Examples
+--------
+The planar two-link arm (``a = 1, 0.8`` m): at ``x = 0`` both the DH and the POE model give the
+closed-form forward kinematics ``x = a1 cos q1 + a2 cos(q1 + q2)``, ``y = a1 sin q1 + a2
+sin(q1 + q2)``, and an error of 10 mm on ``a1`` moves the tool by 10 mm along link 1:
+
+>>> import numpy as np
+>>> from plant.catalog import load_robot
+>>> robot = load_robot("planar2")
+>>> dh, poe = make_model("dh", robot), make_model("poe", robot)
+>>> dh.names
+['theta_offset1', 'd1', 'a1', 'alpha1', 'theta_offset2', 'd2', 'a2', 'alpha2']
+>>> q = np.array([0.3, 0.5])
+>>> closed_form = [np.cos(0.3) + 0.8 * np.cos(0.8), np.sin(0.3) + 0.8 * np.sin(0.8), 0.0]
+>>> np.round(dh.predict(q, np.zeros(dh.nx))[0, :3, 3], 6).tolist()
+[1.512702, 0.869405, 0.0]
+>>> np.round(closed_form, 6).tolist()
+[1.512702, 0.869405, 0.0]
+>>> float(np.abs(poe.predict(q, np.zeros(poe.nx))[0, :3, 3] - closed_form).max()) < 1e-12
+True
+>>> x = np.zeros(dh.nx)
+>>> x[dh.names.index("a1")] = 0.01
+>>> moved = dh.predict(q, x)[0, :3, 3] - dh.predict(q, np.zeros(dh.nx))[0, :3, 3]
+>>> np.round(moved / 0.01, 6).tolist(), np.round([np.cos(0.3), np.sin(0.3), 0.0], 6).tolist()
+([0.955336, 0.29552, 0.0], [0.955336, 0.29552, 0.0])
 """
 
 from __future__ import annotations
@@ -37,7 +63,31 @@ _FRAME = ("x", "y", "z", "roll", "pitch", "yaw")
 
 @dataclass
 class ErrorModel:
-    """A kinematic error model: ``pose(q, x) -> T`` (4x4, world), ``x = 0`` is the nominal robot."""
+    """A kinematic error model: ``pose(q, x) -> T`` (4x4, world), ``x = 0`` is the nominal robot.
+
+    Parameters
+    ----------
+    kind : str
+        ``"dh"``, ``"mdh"``, ``"poe"`` or ``"dh+handeye"`` (:mod:`calibration.handeye`).
+    robot : plant.robot.Robot
+        The nominal robot.
+    names : list of str
+        The error parameters, in the order of ``x``.
+    units : list of str
+        Unit of each error parameter: ``"m"`` or ``"rad"``.
+    pose : casadi.Function
+        ``pose(q, x) -> T``: controller joint angles [rad] (n,) and errors (nx,) to the 4x4
+        tool pose in the world [m].
+    selection : numpy.ndarray or None, optional
+        DH models: the (5n+12, nx) map of ``x`` to the increment of the packed ``p_kin``
+        vector; ``None`` (default) for POE.
+    frames : dict, optional
+        Extra frames (:func:`calibration.handeye.camera_board_model`: prefixes ``left`` and
+        ``right`` and the starting guesses ``w0``, ``h0``); empty (default) for base/tool.
+    cache : dict, optional
+        Derived results kept with the model (e.g. the structural identifiability of
+        :func:`calibration.calibrate.structural_identifiability`); empty by default.
+    """
 
     kind: str
     robot: Robot
@@ -54,7 +104,20 @@ class ErrorModel:
         return len(self.names)
 
     def predict(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Poses (N, 4, 4) at joint angles ``q`` (N, n) for errors ``x``, one mapped call."""
+        """Poses at joint angles ``q`` for errors ``x``, in one mapped call.
+
+        Parameters
+        ----------
+        q : numpy.ndarray
+            Controller joint angles [rad], shape (N, n) or (n,).
+        x : numpy.ndarray
+            Errors, shape (nx,) (zero: the nominal robot).
+
+        Returns
+        -------
+        numpy.ndarray
+            Tool poses in the world, shape (N, 4, 4) [m].
+        """
         q = np.atleast_2d(q)
         T = np.asarray(self.pose.map(q.shape[0])(q.T, np.asarray(x, dtype=float)))
         return T.reshape(4, q.shape[0], 4).transpose(1, 0, 2)
@@ -67,27 +130,95 @@ class ErrorModel:
         return "base.", "tool."
 
     def frame_names(self) -> list[str]:
-        """The model's frame parameters (base/tool, or board/hand–eye)."""
+        """The model's frame parameters (base/tool, or board/hand–eye).
+
+        Returns
+        -------
+        list of str
+            The names of :attr:`names` with a prefix of :attr:`frame_prefixes`, in order.
+        """
         return [nm for nm in self.names if nm.startswith(self.frame_prefixes)]
 
     def p_kin(self, x: np.ndarray) -> np.ndarray:
-        """The packed kinematic parameters for errors ``x`` (DH models only)."""
+        """The packed kinematic parameters for errors ``x`` (DH models only).
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Errors, shape (nx,).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``robot.kinematic_parameters() + selection @ x``, shape (5n+12,) [m, rad].
+
+        Raises
+        ------
+        ValueError
+            For a model that is not a DH parameterisation (POE).
+        """
         if self.selection is None:
             raise ValueError(f"model {self.kind!r} is not a DH parameterisation")
         return self.robot.kinematic_parameters() + self.selection @ np.asarray(x, dtype=float)
 
     def calibrated_robot(self, x: np.ndarray, name: str | None = None) -> Robot:
-        """The robot with errors ``x`` applied (DH models; POE goes through a fit)."""
+        """The robot with errors ``x`` applied (DH models; POE goes through a fit).
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Errors, shape (nx,).
+        name : str or None, optional
+            Name of the new robot (default ``None``: the robot's own).
+
+        Returns
+        -------
+        plant.robot.Robot
+            The robot with the kinematic parameters :meth:`p_kin` ``(x)``.
+
+        Raises
+        ------
+        ValueError
+            For a model that is not a DH parameterisation (POE: see
+            :func:`calibration.calibrate.robot_from_poe`).
+        """
         return self.robot.with_kinematic_parameters(self.p_kin(x), name=name)
 
 
 def model_angles(robot: Robot, q: ca.SX) -> ca.SX:
-    """The robot's joint map applied to controller angles ``q`` (identity: ``q`` itself)."""
+    """The robot's joint map applied to controller angles ``q`` (identity: ``q`` itself).
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The robot (its ``[joint_map]``, if any).
+    q : casadi.SX
+        Controller joint angles [rad], (n,).
+
+    Returns
+    -------
+    casadi.SX
+        Model joint angles [rad]: ``joint_map @ q``, or ``q`` itself without a joint map.
+    """
     return ca.DM(robot.joint_map()) @ q if robot.has_joint_map else q
 
 
 def parallel_pairs(robot: Robot, tol: float = 0.05) -> list[int]:
-    """0-based joints ``i < n-1`` nearly parallel to the next (``|sin alpha_i| < tol``)."""
+    """Joints nearly parallel to the next, where Hayati's ``beta`` replaces ``d``.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The nominal robot.
+    tol : float, optional
+        Bound on ``|sin alpha_i|`` (default 0.05, about 2.9 degrees).
+
+    Returns
+    -------
+    list of int
+        0-based joints ``i < n - 1`` with ``|sin alpha_i| < tol`` (KR5 arc: ``[1]``, joints
+        2–3).
+    """
     return [i for i in range(robot.n - 1) if abs(np.sin(robot.alpha[i])) < tol]
 
 
@@ -101,7 +232,30 @@ def dh_model(
 ) -> ErrorModel:
     """Standard DH (``hayati=False``) or Hayati modified DH error model of ``robot``.
 
-    ``free`` overrides the choice with any names of :func:`plant.robot.kinematic_parameter_names`.
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The nominal robot.
+    base, tool : bool, optional
+        Also free the six base / tool frame parameters ``base.x .. base.yaw`` (default False).
+    hayati : bool, optional
+        Free ``beta_i`` instead of ``d_i`` on the nearly parallel joints (default False).
+    pairs : list of int or None, optional
+        0-based joints that get ``beta`` with ``hayati`` (default ``None``:
+        :func:`parallel_pairs`).
+    free : list of str or None, optional
+        Overrides the choice with any names of :func:`plant.robot.kinematic_parameter_names`
+        (default ``None``: ``theta_offset, d, a, alpha`` per joint, plus the frames asked for).
+
+    Returns
+    -------
+    ErrorModel
+        Kind ``"mdh"`` with ``hayati``, else ``"dh"``; units ``m`` and ``rad``.
+
+    Raises
+    ------
+    ValueError
+        When ``free`` names an unknown kinematic parameter.
     """
     n = robot.n
     all_names = kinematic_parameter_names(n)
@@ -145,7 +299,19 @@ def _orthonormal_pair(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def poe_model(robot: Robot) -> ErrorModel:
-    """The minimal POE error model (4 per revolute joint + 6) around ``robot``'s nominal twists."""
+    """The minimal POE error model (4 per revolute joint + 6) around ``robot``'s nominal twists.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The nominal robot (its twists from :func:`plant.kinematics.dh_to_poe`).
+
+    Returns
+    -------
+    ErrorModel
+        Kind ``"poe"``, names ``omega<i>.a, omega<i>.b, axis<i>.a, axis<i>.b`` per joint
+        [rad, rad, m, m] and ``home.rx .. home.dz`` [rad, m]; no ``selection``.
+    """
     n = robot.n
     twists0, home0 = dh_to_poe(robot)
     names, units = [], []
@@ -174,7 +340,28 @@ def poe_model(robot: Robot) -> ErrorModel:
 
 
 def make_model(kind: str, robot: Robot, base: bool = False, tool: bool = False) -> ErrorModel:
-    """Error model by name: ``dh``, ``mdh`` (Hayati) or ``poe`` (minimal POE)."""
+    """Error model by name: ``dh``, ``mdh`` (Hayati) or ``poe`` (minimal POE).
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`MODEL_KINDS`.
+    robot : plant.robot.Robot
+        The nominal robot.
+    base, tool : bool, optional
+        Free the base / tool frame (DH models; ignored by ``poe``, which absorbs them;
+        default False).
+
+    Returns
+    -------
+    ErrorModel
+        The model.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``kind``.
+    """
     if kind == "dh":
         return dh_model(robot, base=base, tool=tool)
     if kind == "mdh":
