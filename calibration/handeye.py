@@ -20,6 +20,29 @@ are therefore the board and camera *relative to the nominal joint-1 and joint-n 
 
 Registration of ``W`` and ``X`` works as for base/tool frames
 (:mod:`calibration.registration`): the left frame is ``W^-1 B``, the right ``tool X``.
+
+Examples
+--------
+The planar two-link arm (flange at (1.8, 0, 0) m at ``q = 0``) seen from a board 1 m along
+the world x axis: the camera sits 0.8 m along the board's x axis; a hand–eye error of 50 mm
+along the flange z axis moves it by that much.
+
+>>> import numpy as np
+>>> from plant.catalog import load_robot
+>>> W = np.eye(4)
+>>> W[:3, 3] = [1.0, 0.0, 0.0]
+>>> model = camera_board_model(load_robot("planar2"), board=W)
+>>> model.kind, model.nx
+('dh+handeye', 20)
+>>> np.round(model.predict(np.zeros(2), np.zeros(model.nx))[0, :3, 3], 6).tolist()
+[0.8, 0.0, 0.0]
+>>> x = np.zeros(model.nx)
+>>> x[model.names.index("handeye.z")] = 0.05
+>>> np.round(model.predict(np.zeros(2), x)[0, :3, 3], 6).tolist()
+[0.8, 0.0, 0.05]
+>>> board, hand_eye = frames_of(model, np.zeros(model.nx))
+>>> bool(np.allclose(board, W)), bool(np.allclose(hand_eye, np.eye(4)))
+(True, True)
 """
 
 from __future__ import annotations
@@ -43,8 +66,26 @@ def _inverse(T: ca.SX) -> ca.SX:
 def camera_board_model(
     robot: Robot, board: np.ndarray | None = None, hand_eye: np.ndarray | None = None
 ) -> ErrorModel:
-    """Error model of the camera pose in the board frame (module docstring); ``board`` and
-    ``hand_eye`` (4x4) are the starting guesses (default identity: registration finds them)."""
+    """Error model of the camera pose in the board frame (module docstring).
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The nominal robot; its ``base`` is the (fixed) world frame.
+    board : numpy.ndarray or None, optional
+        Starting guess ``w0`` of the board pose in the world, 4x4 [m] (default ``None``:
+        identity; registration finds it).
+    hand_eye : numpy.ndarray or None, optional
+        Starting guess ``h0`` of the camera in the flange frame, 4x4 [m] (default ``None``:
+        identity).
+
+    Returns
+    -------
+    calibration.models.ErrorModel
+        Kind ``"dh+handeye"``: ``theta_offset, d, a, alpha`` per joint, then ``board.*`` and
+        ``handeye.*`` (``x, y, z`` [m], ``roll, pitch, yaw`` [rad] increments of the
+        guesses); ``frames`` holds the prefixes and ``w0``, ``h0``.
+    """
     n = robot.n
     w0 = frame_to_vector(np.eye(4) if board is None else board)
     h0 = frame_to_vector(np.eye(4) if hand_eye is None else hand_eye)
@@ -72,7 +113,22 @@ def camera_board_model(
 
 
 def frames_of(model: ErrorModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(board pose W, hand–eye X), 4x4, of a :func:`camera_board_model` at errors ``x``."""
+    """The board pose and the hand–eye transform of a :func:`camera_board_model` at errors ``x``.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        A model of :func:`camera_board_model`.
+    x : numpy.ndarray
+        Its error vector, shape (nx,).
+
+    Returns
+    -------
+    W : numpy.ndarray
+        Board pose in the world, 4x4 [m].
+    X : numpy.ndarray
+        Camera pose in the flange frame, 4x4 [m].
+    """
     from plant.robot import vector_to_frame
 
     nj = model.nx - 12

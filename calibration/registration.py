@@ -21,6 +21,29 @@ frame), ``B`` the base frame and ``X`` the tool frame, the measurements are::
 
 The estimate is refined by Levenberg–Marquardt over the free frame parameters alone (joint
 parameters nominal), then handed to the identification as its start.
+
+Examples
+--------
+The planar two-link arm measured by an instrument whose frame is 0.5 m, -0.2 m, 0.1 m and
+0.4 rad (yaw) away from the robot's: registration of the base frame recovers it exactly from
+five noise-free points.
+
+>>> import numpy as np
+>>> from plant.catalog import load_robot
+>>> from plant.robot import vector_to_frame
+>>> from calibration.measurements import Measurements
+>>> from calibration.models import dh_model
+>>> from calibration.simulate import true_poses
+>>> robot = load_robot("planar2")
+>>> model = dh_model(robot, base=True)
+>>> B = vector_to_frame(np.array([0.5, -0.2, 0.1, 0.0, 0.0, 0.4]))
+>>> q = np.array([[0.3, 0.5], [1.0, -0.4], [-0.7, 1.2], [0.2, -1.5], [2.0, 0.3]])
+>>> p = np.einsum("ij,njk->nik", B, true_poses(robot, q))[:, :3, 3]
+>>> reg = register(model, Measurements(q, p), model.frame_names())
+>>> reg.method, bool(np.allclose(reg.base, B)), reg.rms_after < 1e-12
+('Kabsch (base)', True, True)
+>>> np.round(reg.x0[model.names.index("base.x"):], 6).tolist()
+[0.5, -0.2, 0.1, 0.0, 0.0, 0.4]
 """
 
 from __future__ import annotations
@@ -42,25 +65,80 @@ _FRAME = ("x", "y", "z", "roll", "pitch", "yaw")
 
 @dataclass
 class Registration:
-    """Estimated base ``B`` and tool ``X`` frames (4x4) and the start vector ``x0`` of the model."""
+    """Estimated base ``B`` and tool ``X`` frames and the start vector ``x0`` of the model.
+
+    Parameters
+    ----------
+    base : numpy.ndarray
+        ``B``, the frame before the chain, 4x4 [m] (closed form, before the frame LM).
+    tool : numpy.ndarray
+        ``X``, the frame after the chain, 4x4 [m] (closed form, before the frame LM).
+    x0 : numpy.ndarray
+        The model's error vector with the frame entries registered (after the frame LM),
+        shape (nx,).
+    method : str
+        The closed form used, in words.
+    rms_before : float
+        Position RMS [m] with the nominal frames.
+    rms_after : float
+        Position RMS [m] with the registered frames (after the frame LM), joints nominal.
+    """
 
     base: np.ndarray
     tool: np.ndarray
     x0: np.ndarray
     method: str
-    rms_before: float  # position RMS [m] with the nominal frames
-    rms_after: float  # position RMS [m] with the registered frames (after the frame LM)
+    rms_before: float
+    rms_after: float
 
 
 def project_rotation(M: np.ndarray) -> np.ndarray:
-    """Nearest rotation matrix (Frobenius) to ``M``: polar decomposition by SVD, det +1."""
+    """Nearest rotation matrix (Frobenius) to ``M``: polar decomposition by SVD, det +1.
+
+    Parameters
+    ----------
+    M : numpy.ndarray
+        A 3x3 matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        The rotation ``U D V^T`` with ``D = diag(1, 1, sign det(U V^T))``.
+
+    Examples
+    --------
+    >>> from plant.robot import rpy_to_matrix
+    >>> R = rpy_to_matrix(0.1, 0.2, 0.3)
+    >>> bool(np.allclose(project_rotation(2.0 * R), R))  # a scaled rotation projects back
+    True
+    """
     U, _, Vt = np.linalg.svd(M)
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
     return U @ D @ Vt
 
 
 def rotation_log(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis * angle, angle in [0, pi]) of ``R``; exact also near pi."""
+    """Rotation vector of ``R``, exact also near pi.
+
+    Parameters
+    ----------
+    R : numpy.ndarray
+        A 3x3 rotation matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``axis * angle`` [rad], angle in [0, pi] (near pi the axis comes from the symmetric
+        part of ``R``, its sign from the skew part).
+
+    Examples
+    --------
+    >>> from plant.robot import rpy_to_matrix
+    >>> np.round(rotation_log(rpy_to_matrix(0.0, 0.0, 0.3)), 6).tolist()
+    [0.0, 0.0, 0.3]
+    >>> np.round(rotation_log(rpy_to_matrix(np.pi, 0.0, 0.0)), 6).tolist()
+    [3.141593, 0.0, 0.0]
+    """
     c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
     v = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     s = np.linalg.norm(v)
@@ -79,7 +157,18 @@ def rotation_log(R: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle(R: np.ndarray) -> np.ndarray:
-    """Rotation angle(s) [rad] of ``R`` (..., 3, 3) in [0, pi], accurate near 0 and near pi."""
+    """Rotation angle(s) of ``R``, accurate near 0 and near pi (``atan2`` of sine and cosine).
+
+    Parameters
+    ----------
+    R : numpy.ndarray
+        Rotation matrices, shape (..., 3, 3).
+
+    Returns
+    -------
+    numpy.ndarray
+        Angles [rad] in [0, pi], shape (...).
+    """
     R = np.asarray(R)
     c = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
     v = 0.5 * np.stack(
@@ -90,7 +179,18 @@ def rotation_angle(R: np.ndarray) -> np.ndarray:
 
 
 def chordal_mean(Ts: np.ndarray) -> np.ndarray:
-    """Mean rigid transform of (N, 4, 4): projected mean rotation, mean translation."""
+    """Chordal mean of rigid transforms: projected mean rotation, mean translation.
+
+    Parameters
+    ----------
+    Ts : numpy.ndarray
+        Transforms, shape (N, 4, 4).
+
+    Returns
+    -------
+    numpy.ndarray
+        The mean, 4x4 (rotation: :func:`project_rotation` of the sum of the rotations).
+    """
     T = np.eye(4)
     T[:3, :3] = project_rotation(np.sum(Ts[:, :3, :3], axis=0))
     T[:3, 3] = np.mean(Ts[:, :3, 3], axis=0)
@@ -98,7 +198,20 @@ def chordal_mean(Ts: np.ndarray) -> np.ndarray:
 
 
 def nominal_flange_poses(model: ErrorModel, q_controller: np.ndarray) -> np.ndarray:
-    """Nominal flange poses (N, 4, 4) in the robot base frame (identity base and tool)."""
+    """Nominal flange poses in the robot base frame (identity base and tool).
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The model (its nominal robot and joint map).
+    q_controller : numpy.ndarray
+        Controller joint angles [rad], shape (N, n).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``F_k``, shape (N, 4, 4) [m].
+    """
     robot = model.robot
     n = robot.n
     p = robot.kinematic_parameters().copy()
@@ -109,7 +222,42 @@ def nominal_flange_poses(model: ErrorModel, q_controller: np.ndarray) -> np.ndar
 
 
 def hand_eye(F: np.ndarray, T: np.ndarray, max_pairs: int = 400) -> np.ndarray:
-    """``X`` from ``T_k = B F_k X`` (B unknown): Park–Martin rotation, least-squares translation."""
+    """``X`` from ``T_k = B F_k X`` (B unknown): Park–Martin rotation, least-squares translation.
+
+    Pose pairs whose relative rotation is below 1e-3 rad or within 1e-2 rad of pi are skipped
+    (their rotation axis is ill-defined).
+
+    Parameters
+    ----------
+    F : numpy.ndarray
+        Nominal flange poses, (N, 4, 4) [m].
+    T : numpy.ndarray
+        Measured poses, (N, 4, 4) [m].
+    max_pairs : int, optional
+        Pose pairs used at most, evenly spread over all ``N (N - 1) / 2`` (default 400).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``X``, 4x4 [m].
+
+    Raises
+    ------
+    ValueError
+        When fewer than two usable pairs remain (the poses must rotate about two axes).
+
+    Examples
+    --------
+    Six random flange poses, a known base and tool: the tool is recovered.
+
+    >>> from plant.robot import vector_to_frame
+    >>> X = vector_to_frame(np.array([0.01, 0.02, 0.1, 0.1, -0.2, 0.3]))
+    >>> B = vector_to_frame(np.array([1.0, -0.5, 0.2, 0.0, 0.0, 1.0]))
+    >>> rng = np.random.default_rng(0)
+    >>> F = np.stack([vector_to_frame(rng.uniform(-1.0, 1.0, 6)) for _ in range(6)])
+    >>> bool(np.allclose(hand_eye(F, np.einsum("ij,njk->nik", B, F) @ X), X))
+    True
+    """
     N = F.shape[0]
     pairs = [(i, j) for i in range(N) for j in range(i + 1, N)]
     if len(pairs) > max_pairs:
@@ -192,8 +340,20 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 
 def nominal_frames(model: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
-    """The frames before and after the chain at ``x = 0``: (base, tool), or for a camera–board
-    model (``W0^-1 base``, ``tool X0``)."""
+    """The frames before and after the chain at ``x = 0``.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        A DH model, or a camera–board model (:mod:`calibration.handeye`).
+
+    Returns
+    -------
+    left : numpy.ndarray
+        4x4: the robot's base, or ``W0^-1 base`` for a camera–board model.
+    right : numpy.ndarray
+        4x4: the robot's tool, or ``tool X0``.
+    """
     robot = model.robot
     if not model.frames:
         return robot.base.copy(), robot.tool.copy()
@@ -203,7 +363,23 @@ def nominal_frames(model: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
 
 def frame_increments(model: ErrorModel, B: np.ndarray, X: np.ndarray) -> np.ndarray:
     """Model error vector with the frame entries set so the frames before and after the chain
-    become ``B`` and ``X`` (see :func:`nominal_frames`)."""
+    become ``B`` and ``X`` (see :func:`nominal_frames`).
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The model; only its frame parameters that exist are set.
+    B : numpy.ndarray
+        Wanted frame before the chain, 4x4 [m].
+    X : numpy.ndarray
+        Wanted frame after the chain, 4x4 [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Error vector, shape (nx,): zero except the frame entries (angles wrapped to
+        [-pi, pi)).
+    """
     robot = model.robot
     x = np.zeros(model.nx)
     left, right = model.frame_prefixes
@@ -232,7 +408,33 @@ def register(
     sigma_rotation: float = 1.0,
 ) -> Registration:
     """Closed-form base/tool estimate for the frame parameters in ``free``, refined by LM over
-    those parameters alone; see the module docstring."""
+    those parameters alone; see the module docstring.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The model (DH with base/tool, or camera–board).
+    meas : calibration.measurements.Measurements
+        The measurements (positions, or full poses).
+    free : list of str
+        The free parameters; only the frame ones (prefixes of
+        :attr:`ErrorModel.frame_prefixes`) are registered.
+    sigma_position : float, optional
+        Position noise per axis [m] weighting the frame LM (default 1).
+    sigma_rotation : float, optional
+        Rotation noise per axis [rad] weighting the frame LM (default 1).
+
+    Returns
+    -------
+    Registration
+        Frames, the start vector, the method and the RMS before and after.
+
+    Raises
+    ------
+    ValueError
+        From :func:`hand_eye` when full poses with both frames free do not rotate about two
+        axes.
+    """
     left, right = model.frame_prefixes
     frames = [f for f in free if f.startswith((left, right))]
     base = any(f.startswith(left) for f in frames)
