@@ -32,6 +32,35 @@ fewer cells than the header, a missing column, an empty or non-numeric cell, NaN
 angle beyond 2*pi (looks like degrees), a position beyond 20 m (looks like millimetres), a
 quaternion that is not unit or a matrix that is not a rotation is a :class:`MeasurementFileError`
 that names the file, the line and the column.
+
+Examples
+--------
+Two poses of a two-joint arm, the first measured at two points; written and read back (in a
+temporary folder), and a joint angle in degrees caught with file, line and column:
+
+>>> import tempfile
+>>> from pathlib import Path
+>>> meas = Measurements(
+...     q=[[0.1, 0.2], [0.1, 0.2], [0.3, 0.4]],
+...     position=[[1.0, 0.0, 0.0], [1.1, 0.0, 0.0], [0.5, 0.5, 0.0]],
+...     point=[[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.0, 0.0]],
+... )
+>>> meas.count, meas.pose_count, meas.pose_ids().tolist()
+(3, 2, [0, 0, 1])
+>>> with tempfile.TemporaryDirectory() as folder:
+...     path = write_csv(meas, Path(folder) / "meas.csv", comment="two poses")
+...     print(path.read_text().splitlines()[2])
+...     back = read_csv(path, n_joints=2)
+...     bad = Path(folder) / "degrees.csv"
+...     _ = bad.write_text("q1,q2,x,y,z\\n0.1,90,1,0,0\\n")
+...     try:
+...         read_csv(bad)
+...     except MeasurementFileError as exc:
+...         print(exc)
+q1,q2,x,y,z,tx,ty,tz
+/...degrees.csv: line 2, column 'q2': joint angle 90.0 exceeds 2*pi; this looks like degrees, ...
+>>> bool(np.array_equal(back.q, meas.q) and np.array_equal(back.point, meas.point))
+True
 """
 
 from __future__ import annotations
@@ -61,17 +90,44 @@ ROTATION_TOL = 1e-3
 
 
 class MeasurementFileError(ValueError):
-    """A measurement file that cannot be used; the message names file, line and column."""
+    """A measurement file that cannot be used; the message names file, line and column.
+
+    A ``ValueError``: the command line reports it in one line and exits with status 2.
+    """
 
 
 @dataclass(frozen=True)
 class Measurements:
     """Measured rows: ``q`` (N, n) [rad, controller angles], ``position`` (N, 3) [m].
 
-    Orientation: ``rpy`` (N, 3) [rad] or ``rotation`` (N, 3, 3), or neither. ``point`` (N, 3) [m]
-    is the measured target in the tool frame (None: the tool point). ``labels`` holds the text
-    columns (``pose``, ``target``, ``sweep``...), one string per row. ``sha256`` is the hash of
-    the file read (empty in memory).
+    Orientation: ``rpy`` (N, 3) [rad] or ``rotation`` (N, 3, 3), or neither. The arrays are
+    converted to float arrays (a single row may be given 1-D) and their shapes checked.
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Joint angles as the controller reports them [rad], shape (N, n).
+    position : numpy.ndarray
+        Measured point positions in the world (instrument) frame [m], shape (N, 3).
+    rpy : numpy.ndarray or None, optional
+        Measured tool orientation as roll, pitch, yaw [rad] (``R = Rz(yaw) Ry(pitch)
+        Rx(roll)``), shape (N, 3) (default ``None``).
+    source : str, optional
+        Where the data come from (the file path, or a description); used in messages.
+    rotation : numpy.ndarray or None, optional
+        Measured tool orientation as rotation matrices, shape (N, 3, 3) (default ``None``).
+    point : numpy.ndarray or None, optional
+        The measured target in the tool frame [m], shape (N, 3) (default ``None``: the tool
+        point).
+    labels : dict of str to numpy.ndarray, optional
+        The text columns (``pose``, ``target``, ``sweep``...), one string per row.
+    sha256 : str, optional
+        The hash of the file read (empty in memory).
+
+    Raises
+    ------
+    ValueError
+        When an array's shape does not match the N rows of ``q``.
     """
 
     q: np.ndarray
@@ -128,7 +184,18 @@ class Measurements:
         return self.rpy is not None or self.rotation is not None
 
     def rotations(self) -> np.ndarray:
-        """Measured rotation matrices (N, 3, 3); requires orientation."""
+        """Measured rotation matrices.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, 3, 3): ``rotation``, or the matrices of ``rpy``.
+
+        Raises
+        ------
+        ValueError
+            When the measurements have no orientation.
+        """
         if self.rotation is not None:
             return self.rotation
         if self.rpy is None:
@@ -136,12 +203,24 @@ class Measurements:
         return np.stack([rpy_to_matrix(*r) for r in self.rpy])
 
     def points(self) -> np.ndarray:
-        """Target points in the tool frame (N, 3) [m]; zeros for the tool point."""
+        """Target points in the tool frame.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, 3) [m]; zeros for the tool point.
+        """
         return np.zeros((self.count, 3)) if self.point is None else self.point
 
     def pose_ids(self) -> np.ndarray:
-        """One integer per row naming its pose (0, 1, ... in order of first appearance): the
-        ``pose`` column, else identical joint angles."""
+        """One integer per row naming its pose: the ``pose`` column, else identical joint
+        angles (rounded to 1e-12 rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            Integers 0, 1, ... in order of first appearance, shape (N,).
+        """
         if "pose" in self.labels:
             _, first, ids = np.unique(self.labels["pose"], return_index=True, return_inverse=True)
         else:
@@ -158,7 +237,18 @@ class Measurements:
         return int(np.unique(self.pose_ids()).size) if self.count else 0
 
     def subset(self, index: np.ndarray) -> Measurements:
-        """The measurements at the given row indices."""
+        """The measurements at the given row indices.
+
+        Parameters
+        ----------
+        index : numpy.ndarray
+            Row indices (any order; repeats allowed).
+
+        Returns
+        -------
+        Measurements
+            Those rows, with the same ``source`` and ``sha256``.
+        """
         index = np.asarray(index, dtype=int)
 
         def pick(a: np.ndarray | None) -> np.ndarray | None:
@@ -176,7 +266,25 @@ class Measurements:
         )
 
     def split(self, holdout: float, rng: np.random.Generator) -> tuple[Measurements, Measurements]:
-        """Random (train, held-out) split by pose; ``holdout``: held-out fraction in [0, 1)."""
+        """Random split by pose into training and held-out rows.
+
+        Parameters
+        ----------
+        holdout : float
+            Held-out fraction of the poses, in [0, 1) (rounded to whole poses).
+        rng : numpy.random.Generator
+            Source of the permutation.
+
+        Returns
+        -------
+        train, test : Measurements
+            The training and the held-out rows (the rows of a pose stay together).
+
+        Raises
+        ------
+        ValueError
+            When ``holdout`` is outside [0, 1).
+        """
         if not 0.0 <= holdout < 1.0:
             raise ValueError(f"holdout fraction must be in [0, 1), got {holdout}")
         ids = self.pose_ids()
@@ -190,16 +298,49 @@ class Measurements:
     def from_poses(
         q: np.ndarray, T: np.ndarray, orientation: bool, source: str = ""
     ) -> Measurements:
-        """Build from joint angles (N, n) and measured 4x4 poses (N, 4, 4)."""
+        """Build from joint angles and measured tool poses.
+
+        Parameters
+        ----------
+        q : numpy.ndarray
+            Controller joint angles [rad], shape (N, n).
+        T : numpy.ndarray
+            Measured tool poses in the world, shape (N, 4, 4) [m].
+        orientation : bool
+            Keep the orientation (as ``rpy``) too.
+        source : str, optional
+            Description of the data (default empty).
+
+        Returns
+        -------
+        Measurements
+            Positions ``T[:, :3, 3]`` and, with ``orientation``, roll, pitch, yaw.
+        """
         T = np.asarray(T)
         rpy = np.array([matrix_to_rpy(Ti[:3, :3]) for Ti in T]) if orientation else None
         return Measurements(q, T[:, :3, 3], rpy, source)
 
 
 def write_csv(meas: Measurements, path: str | Path, comment: str = "") -> Path:
-    """Write ``meas`` in the measurement CSV format; ``comment`` lines go first, prefixed ``#``.
+    """Write ``meas`` in the measurement CSV format.
 
-    Orientation is written as ``roll,pitch,yaw``, target points as ``tx,ty,tz``, labels as text.
+    Orientation is written as ``roll,pitch,yaw``, target points as ``tx,ty,tz``, labels as text;
+    numbers with ``repr`` (they read back exactly). A ``# units`` comment line follows the
+    given comment.
+
+    Parameters
+    ----------
+    meas : Measurements
+        The measurements.
+    path : str or pathlib.Path
+        The file to write (parent folders are created).
+    comment : str, optional
+        Lines written first, each prefixed ``#`` (default none).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -238,6 +379,22 @@ def read_targets(path: str | Path) -> dict[str, np.ndarray]:
 
     Format: ``length_unit = "mm"`` (or ``"m"``, the default) and a ``[targets]`` table of
     ``name = [x, y, z]``; the robot file's ``[targets]`` table has the same form.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Target name to position in the tool frame, (3,) [m].
+
+    Raises
+    ------
+    MeasurementFileError
+        When the file is missing, not valid TOML, or its table is invalid (message names the
+        file).
     """
     path = Path(path)
     if not path.is_file():
@@ -344,8 +501,30 @@ def read_csv(
     n_joints: int | None = None,
     targets: dict[str, np.ndarray] | None = None,
 ) -> Measurements:
-    """Read a measurement CSV; ``n_joints`` (if given) must match the header's q columns;
-    ``targets`` maps the ``target`` column's names to points in the tool frame [m]."""
+    """Read a measurement CSV (format in the module docstring), checking every cell.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file.
+    n_joints : int or None, optional
+        If given, the header must have exactly ``q1..q<n_joints>`` (default ``None``: as many
+        as the header has).
+    targets : dict of str to numpy.ndarray or None, optional
+        Maps the ``target`` column's names to points in the tool frame [m] (needed when the
+        file has a ``target`` column and no ``tx,ty,tz``; default ``None``).
+
+    Returns
+    -------
+    Measurements
+        With ``source`` the path and ``sha256`` the hash of the file's bytes.
+
+    Raises
+    ------
+    MeasurementFileError
+        For any defect listed in the module docstring; the message names the file, the line
+        and the column.
+    """
     path = Path(path)
     if not path.is_file():
         raise MeasurementFileError(f"{path}: measurement file not found")
