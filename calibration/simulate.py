@@ -12,6 +12,23 @@ joint map inverted: identical unless the robot file has a ``[joint_map]``). Both
   tilt and roll about the optical axis drawn at random), turned into joint angles by inverse
   kinematics on the *nominal* robot (LM on the pose residual of the plant's ``fk``), kept only if
   within the joint limits and the *true* robot sees the whole board in both images.
+
+Examples
+--------
+A noise-free laser tracker on the planar two-link arm measures the closed-form FK; with two
+targets on the tool, one row per target and pose, labelled:
+
+>>> import numpy as np
+>>> from plant.catalog import load_robot
+>>> robot = load_robot("planar2")
+>>> rng = np.random.default_rng(0)
+>>> meas = tracker_measurements(robot, np.array([[0.3, 0.5]]), 0.0, rng)
+>>> np.round(meas.position, 6).tolist()
+[[1.512702, 0.869405, 0.0]]
+>>> targets = {"A": np.array([0.1, 0.0, 0.0]), "B": np.array([0.0, 0.1, 0.0])}
+>>> meas = tracker_targets(robot, np.zeros((1, 2)), targets, 0.0, rng)
+>>> np.round(meas.position, 6).tolist(), meas.labels["target"].tolist()
+([[1.9, 0.0, 0.0], [1.8, 0.1, 0.0]], ['A', 'B'])
 """
 
 from __future__ import annotations
@@ -30,7 +47,20 @@ from plant.robot import Robot
 
 
 def true_poses(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """Tool poses (N, 4, 4) of ``robot`` at joint angles ``q`` (N, n), one mapped call."""
+    """Tool poses of ``robot`` at model joint angles ``q``, in one mapped call.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The (true) robot.
+    q : numpy.ndarray
+        Model joint angles [rad], shape (N, n) or (n,).
+
+    Returns
+    -------
+    numpy.ndarray
+        Tool poses in the world, shape (N, 4, 4) [m].
+    """
     q = np.atleast_2d(q)
     T = np.asarray(fk_function(robot.n).map(q.shape[0])(q.T, robot.kinematic_parameters()))
     return T.reshape(4, q.shape[0], 4).transpose(1, 0, 2)
@@ -39,8 +69,24 @@ def true_poses(robot: Robot, q: np.ndarray) -> np.ndarray:
 def tracker_measurements(
     robot: Robot, q: np.ndarray, sigma: float, rng: np.random.Generator
 ) -> Measurements:
-    """Laser-tracker positions of the tool point with Gaussian noise ``sigma`` [m] per axis;
-    ``q`` (N, n) are model angles, the result holds controller angles."""
+    """Laser-tracker positions of the tool point with Gaussian noise.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The true robot.
+    q : numpy.ndarray
+        Model joint angles [rad], shape (N, n).
+    sigma : float
+        Noise per axis [m] (0: exact).
+    rng : numpy.random.Generator
+        Source of the noise.
+
+    Returns
+    -------
+    calibration.measurements.Measurements
+        Controller joint angles and the noisy positions [m]; no orientation.
+    """
     T = true_poses(robot, q)
     p = T[:, :3, 3] + rng.normal(0.0, sigma, (T.shape[0], 3))
     return Measurements(
@@ -56,8 +102,27 @@ def tracker_targets(
     sigma: float,
     rng: np.random.Generator,
 ) -> Measurements:
-    """Laser-tracker positions of every named target (tool frame [m]) at every pose: one row
-    per target, labelled ``pose`` and ``target``; noise ``sigma`` [m] per axis."""
+    """Laser-tracker positions of every named target at every pose.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The true robot.
+    q : numpy.ndarray
+        Model joint angles [rad], shape (N, n).
+    targets : dict of str to numpy.ndarray
+        Target name to position in the tool frame, (3,) [m].
+    sigma : float
+        Noise per axis [m].
+    rng : numpy.random.Generator
+        Source of the noise.
+
+    Returns
+    -------
+    calibration.measurements.Measurements
+        ``N * len(targets)`` rows, pose by pose, one per target (``point`` set), labelled
+        ``pose`` (0, 1, ...) and ``target`` (the name).
+    """
     T = true_poses(robot, q)
     names = list(targets)
     pts = np.array([targets[k] for k in names])
@@ -81,7 +146,26 @@ def perturbed_robot(
     angle_sigma: float = 2e-3,
     name: str | None = None,
 ) -> Robot:
-    """A "true" robot: Gaussian errors on theta_offset, d, a, alpha of every joint (m, rad)."""
+    """A "true" robot: Gaussian errors on theta_offset, d, a, alpha of every joint.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The nominal robot.
+    rng : numpy.random.Generator
+        Source of the errors.
+    length_sigma : float, optional
+        Standard deviation of the ``d`` and ``a`` errors [m] (default 5e-4).
+    angle_sigma : float, optional
+        Standard deviation of the ``theta_offset`` and ``alpha`` errors [rad] (default 2e-3).
+    name : str or None, optional
+        Name of the result (default ``None``: ``<name>_true``).
+
+    Returns
+    -------
+    plant.robot.Robot
+        The perturbed robot (everything else unchanged).
+    """
     n = robot.n
     return replace(
         robot,
@@ -124,7 +208,26 @@ def _ik_problem(robot: Robot) -> LeastSquaresProblem:
 def inverse_kinematics(
     problem: LeastSquaresProblem, T_target: np.ndarray, q_seed: np.ndarray
 ) -> tuple[np.ndarray, float]:
-    """Joint angles reaching ``T_target`` from ``q_seed`` (LM); returns (q, residual norm)."""
+    """Joint angles reaching ``T_target`` from ``q_seed`` (LM, at most 60 iterations).
+
+    Parameters
+    ----------
+    problem : calibration.problem.LeastSquaresProblem
+        The pose residual of the nominal robot's ``fk`` in the joint angles (as
+        :func:`stereo_poses` builds it); its ``data`` is set to the target.
+    T_target : numpy.ndarray
+        Wanted tool pose, 4x4 [m].
+    q_seed : numpy.ndarray
+        Start [rad], shape (n,).
+
+    Returns
+    -------
+    q : numpy.ndarray
+        Model joint angles [rad], shape (n,) (not checked against the joint limits).
+    residual : float
+        Norm of the final residual (position [m] and rotation [rad] combined); near 0 when
+        the target was reached.
+    """
     problem.data = np.concatenate([T_target[:3, 3], T_target[:3, :3].ravel(order="F")])
     sol = solve_lm(problem, q_seed, max_iterations=60)
     return sol.x, float(np.sqrt(2.0 * sol.cost))
@@ -133,7 +236,24 @@ def inverse_kinematics(
 def board_in_front(
     nominal: Robot, camera: StereoCamera, q_ref: np.ndarray, distance: float = 0.5
 ) -> np.ndarray:
-    """A board pose facing the rig at ``q_ref``, ``distance`` [m] ahead, centred between cameras."""
+    """A board pose facing the rig at ``q_ref``, ``distance`` [m] ahead, centred between cameras.
+
+    Parameters
+    ----------
+    nominal : plant.robot.Robot
+        The robot placing the rig.
+    camera : calibration.stereo.StereoCamera
+        The rig (its hand–eye transform and baseline).
+    q_ref : numpy.ndarray
+        Model joint angles [rad] of the reference pose.
+    distance : float, optional
+        Board distance along the left camera's optical axis [m] (default 0.5).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``T_world_board``, 4x4 [m], its normal (z) pointing at the cameras.
+    """
     T_wc = true_poses(nominal, q_ref)[0] @ camera.T_flange_cam
     T_cb = np.eye(4)
     T_cb[:3, :3] = np.diag([1.0, -1.0, -1.0])  # board normal toward the camera
@@ -154,7 +274,43 @@ def stereo_poses(
     max_roll: float = 1.0,
     max_tries: int = 2000,
 ) -> np.ndarray:
-    """``count`` joint vectors at which the board is fully visible (see the module docstring)."""
+    """``count`` joint vectors at which the board is fully visible (see the module docstring).
+
+    Parameters
+    ----------
+    nominal : plant.robot.Robot
+        The robot the poses are planned on (IK) and whose joint limits they keep.
+    true : plant.robot.Robot
+        The robot that must see the whole board at them.
+    camera : calibration.stereo.StereoCamera
+        The rig.
+    T_world_board : numpy.ndarray
+        Board pose in the world, 4x4 [m].
+    q_ref : numpy.ndarray
+        Seed of the IK [rad].
+    count : int
+        Poses wanted.
+    rng : numpy.random.Generator
+        Source of the viewpoints.
+    distance : tuple of float, optional
+        Range of the rig's distance from the board centre [m] (default 0.35 to 0.7).
+    max_tilt : float, optional
+        Largest angle between the sight line and the board normal [rad] (default 0.6).
+    max_roll : float, optional
+        Largest roll about the optical axis [rad] (default 1.0).
+    max_tries : int, optional
+        Viewpoints drawn at most (default 2000).
+
+    Returns
+    -------
+    numpy.ndarray
+        Model joint angles [rad], shape (count, n).
+
+    Raises
+    ------
+    ValueError
+        When fewer than ``count`` poses were found in ``max_tries`` viewpoints.
+    """
     problem = _ik_problem(nominal)
     centre = T_world_board[:3, 3]
     normal = T_world_board[:3, 2]
@@ -199,7 +355,31 @@ def stereo_measurements(
     q: np.ndarray,
     rng: np.random.Generator,
 ) -> Measurements:
-    """Full flange poses measured by the stereo camera at joint angles ``q`` (N, n)."""
+    """Full flange poses measured by the stereo camera at joint angles ``q``.
+
+    Parameters
+    ----------
+    true : plant.robot.Robot
+        The true robot.
+    camera : calibration.stereo.StereoCamera
+        The rig (its pixel noise).
+    T_world_board : numpy.ndarray
+        Board pose in the world (known), 4x4 [m].
+    q : numpy.ndarray
+        Model joint angles [rad], shape (N, n).
+    rng : numpy.random.Generator
+        Source of the pixel noise.
+
+    Returns
+    -------
+    calibration.measurements.Measurements
+        Controller joint angles, flange positions [m] and roll, pitch, yaw [rad].
+
+    Raises
+    ------
+    calibration.stereo.BoardNotVisibleError
+        When the board is not fully visible at a pose.
+    """
     T = true_poses(true, q)
     T_meas = np.stack([camera.measure_flange(Ti, T_world_board, rng) for Ti in T])
     return Measurements.from_poses(
@@ -217,9 +397,34 @@ def stereo_camera_board(
     q: np.ndarray,
     rng: np.random.Generator,
 ) -> Measurements:
-    """The stereo rig's own measurement at joint angles ``q`` (N, n): the camera pose in the
-    board frame, from noisy dot pixels (no hand–eye or board pose used; see
-    :mod:`calibration.handeye`)."""
+    """The stereo rig's own measurement at joint angles ``q``: the camera pose in the board
+    frame, from noisy dot pixels (no hand–eye or board pose used; see
+    :mod:`calibration.handeye`).
+
+    Parameters
+    ----------
+    true : plant.robot.Robot
+        The true robot.
+    camera : calibration.stereo.StereoCamera
+        The rig.
+    T_world_board : numpy.ndarray
+        Board pose in the world, 4x4 [m] (only to simulate the images).
+    q : numpy.ndarray
+        Model joint angles [rad], shape (N, n).
+    rng : numpy.random.Generator
+        Source of the pixel noise.
+
+    Returns
+    -------
+    calibration.measurements.Measurements
+        Controller joint angles and the left camera's pose in the board frame (position [m],
+        roll, pitch, yaw [rad]).
+
+    Raises
+    ------
+    calibration.stereo.BoardNotVisibleError
+        When the board is not fully visible at a pose.
+    """
     T = true_poses(true, q)
     out = []
     for Ti in T:

@@ -13,6 +13,22 @@ targets) are never separated.
 poses cannot identify a parameter is reported with that parameter named, and the parameter stays
 nominal in that fold) and predicts the held-out part; the pooled held-out errors have one entry
 per pose of the data set.
+
+Examples
+--------
+Six poses labelled by sweep: k-fold cuts the shuffled poses, grouped hold-out keeps each sweep
+together (with ``k = 2``: the largest group ``b`` alone, ``a`` and ``c`` together).
+
+>>> import numpy as np
+>>> from calibration.measurements import Measurements
+>>> meas = Measurements(np.arange(12.0).reshape(6, 2) / 10, np.zeros((6, 3)),
+...                     labels={"sweep": ["a", "a", "b", "b", "b", "c"]})
+>>> [rows.tolist() for rows in kfold_splits(meas, 3, seed=0)]
+[[2, 3], [4, 5], [0, 1]]
+>>> [rows.tolist() for rows in group_splits(meas, "sweep")]
+[[0, 1], [2, 3, 4], [5]]
+>>> [rows.tolist() for rows in group_splits(meas, "sweep", k=2)]
+[[2, 3, 4], [0, 1, 5]]
 """
 
 from __future__ import annotations
@@ -25,7 +41,27 @@ from calibration.measurements import Measurements
 
 
 def kfold_splits(meas: Measurements, k: int, seed: int = 0) -> list[np.ndarray]:
-    """Held-out row indices of each of ``k`` folds over the poses (see the module docstring)."""
+    """Held-out row indices of each of ``k`` folds over the poses (see the module docstring).
+
+    Parameters
+    ----------
+    meas : calibration.measurements.Measurements
+        The measurements (their :meth:`~Measurements.pose_ids`).
+    k : int
+        Number of folds, 2 to the number of poses.
+    seed : int, optional
+        Seed of the permutation of the poses (default 0).
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Per fold, the held-out row indices (ascending); every row is in exactly one fold.
+
+    Raises
+    ------
+    ValueError
+        When ``k`` is outside 2 to the number of poses (message names ``--folds``).
+    """
     ids = meas.pose_ids()
     poses = np.unique(ids)
     if not 2 <= k <= poses.size:
@@ -35,7 +71,29 @@ def kfold_splits(meas: Measurements, k: int, seed: int = 0) -> list[np.ndarray]:
 
 
 def group_splits(meas: Measurements, column: str, k: int | None = None) -> list[np.ndarray]:
-    """Held-out row indices per fold of a grouped hold-out by label ``column``."""
+    """Held-out row indices per fold of a grouped hold-out by label ``column``.
+
+    Parameters
+    ----------
+    meas : calibration.measurements.Measurements
+        The measurements.
+    column : str
+        A text column of ``meas.labels`` (e.g. ``sweep``).
+    k : int or None, optional
+        Number of folds, 2 to the number of groups; groups are dealt largest first to the
+        fold with the fewest poses (default ``None``: one fold per group, in sorted order).
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Per fold, the held-out row indices (ascending).
+
+    Raises
+    ------
+    ValueError
+        When the column is missing or has a single group, or ``k`` is out of range (messages
+        name ``--group-by`` / ``--folds``).
+    """
     if column not in meas.labels:
         known = ", ".join(meas.labels) or "none"
         raise ValueError(
@@ -66,7 +124,26 @@ def group_splits(meas: Measurements, column: str, k: int | None = None) -> list[
 
 @dataclass
 class Fold:
-    """One fold: held-out rows, sizes, held-out errors before/after, warnings."""
+    """One fold: held-out rows, sizes, held-out errors before/after, warnings.
+
+    Parameters
+    ----------
+    index : int
+        Fold number, from 1.
+    test_rows : numpy.ndarray
+        Held-out row indices of the data set.
+    n_train_poses, n_test_poses : int
+        Training and held-out poses.
+    dp_before, dp_after : numpy.ndarray
+        Held-out position errors, predicted - measured, (rows, 3) [m], with the nominal and
+        the fold's calibrated parameters.
+    dr_before, dr_after : numpy.ndarray or None
+        Held-out orientation error angles (rows,) [rad]; ``None`` without orientation.
+    warnings : list of str, optional
+        The fold calibration's warnings, prefixed with the fold's label.
+    label : str, optional
+        ``"fold <j>"`` or the group(s) held out.
+    """
 
     index: int
     test_rows: np.ndarray
@@ -82,7 +159,19 @@ class Fold:
 
 @dataclass
 class CrossValidation:
-    """All folds and the pooled held-out errors (rows in data order)."""
+    """All folds and the pooled held-out errors (rows in data order).
+
+    Parameters
+    ----------
+    folds : list of Fold
+        The folds.
+    dp_after, dp_before : numpy.ndarray
+        Pooled held-out position errors after / before calibration, (N, 3) [m].
+    dr_after, dr_before : numpy.ndarray or None
+        Pooled held-out orientation error angles (N,) [rad]; ``None`` without orientation.
+    description : str
+        How the folds were made, in words (e.g. ``"5-fold over poses, seed 0"``).
+    """
 
     folds: list[Fold]
     dp_after: np.ndarray
@@ -100,7 +189,28 @@ def cross_validate(
     labels: list[str] | None = None,
     **calibrate_kwargs,
 ) -> CrossValidation:
-    """Calibrate on each training part and predict its held-out rows (module docstring)."""
+    """Calibrate on each training part and predict its held-out rows (module docstring).
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    meas : calibration.measurements.Measurements
+        The whole data set.
+    splits : list of numpy.ndarray
+        Held-out row indices per fold (:func:`kfold_splits`, :func:`group_splits`).
+    description : str
+        How the folds were made, for the report.
+    labels : list of str or None, optional
+        One label per fold (default ``None``: ``"fold 1"``, ...).
+    **calibrate_kwargs
+        Passed to :func:`calibration.calibrate.calibrate` (``strict`` is False).
+
+    Returns
+    -------
+    CrossValidation
+        The folds and the pooled held-out errors.
+    """
     from calibration.calibrate import calibrate, pose_errors
 
     N = meas.count
