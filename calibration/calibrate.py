@@ -18,6 +18,29 @@
 6. the calibrated robot: for DH models the parameters directly; for the POE model the catalog
    parameters (all 5n+12, Hayati beta included) are fitted by LM to the calibrated POE poses over
    random configurations, and the fit residual is kept.
+
+Examples
+--------
+A planar two-link arm whose first link is 10 mm long and whose second joint is 2 mrad off,
+measured noise-free at 10 random poses: the identifiable errors are recovered, the parameters
+the positions cannot see are named and stay nominal.
+
+>>> import numpy as np
+>>> from plant.catalog import load_robot
+>>> from calibration.models import dh_model
+>>> from calibration.simulate import tracker_measurements
+>>> model = dh_model(load_robot("planar2"))
+>>> x_true = np.zeros(model.nx)
+>>> x_true[model.names.index("a1")] = 0.01
+>>> x_true[model.names.index("theta_offset2")] = 0.002
+>>> true = model.calibrated_robot(x_true, name="planar2_true")
+>>> q = true.random_configurations(10, np.random.default_rng(0))
+>>> meas = tracker_measurements(true, q, 0.0, np.random.default_rng(1))
+>>> result = calibrate(model, meas, "lm", sigma_position=1e-5)
+>>> result.identifiability.null_combinations
+['d2 and d1 enter only as d2 + d1', 'alpha2 has no effect on the measurements']
+>>> float(np.abs(result.x - x_true).max()) < 1e-9, result.robot.a.tolist(), result.warnings
+(True, [1.01, 0.8], [])
 """
 
 from __future__ import annotations
@@ -66,9 +89,45 @@ BOUND_TOL = 1e-3
 class CalibrationResult:
     """Outcome of :func:`calibrate`; ``x`` is the full model error vector (dropped entries 0).
 
-    ``std`` is the parameter standard deviation (free set, physical units) from the instrument
-    sigmas; ``covariance`` uses the residual-estimated variance instead. ``x0`` is the start of
-    the solve (registration), ``warnings`` what the checks found.
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model calibrated.
+    method : str
+        The solver, one of :data:`METHODS`.
+    identifiability : calibration.identifiability.Identifiability
+        The analysis on the training poses.
+    free : list of str
+        The identified (free) parameters.
+    x : numpy.ndarray
+        The full model error vector, (model.nx,); dropped parameters are 0 (nominal).
+    solver : calibration.problem.SolverResult
+        The solver's result (on the free parameters).
+    covariance : numpy.ndarray
+        Covariance of the free parameters, (len(free),) * 2, with the residual-estimated
+        variance (:func:`covariance` with ``sigma=None``).
+    robot : plant.robot.Robot
+        The calibrated robot.
+    problem : calibration.problem.LeastSquaresProblem
+        The last problem solved (free parameters, final sigmas).
+    conversion_rms : tuple of float or None, optional
+        POE models: the RMS (position [m], rotation [rad]) of the fit of the robot-file
+        parameters to the calibrated POE poses; ``None`` for DH.
+    std : numpy.ndarray or None, optional
+        Standard deviation of the free parameters [m, rad] from the instrument sigmas.
+    x0 : numpy.ndarray or None, optional
+        Start of the solve (the registration), (model.nx,).
+    registration : calibration.registration.Registration or None, optional
+        The registration of free base/tool frames (``None`` without).
+    warnings : list of str, optional
+        What the checks found (module docstring, step 5).
+    sigma_position : float, optional
+        Position sigma [m] the residuals were weighted with (estimated with
+        ``estimate_sigma``).
+    sigma_rotation : float, optional
+        Rotation sigma [rad] the residuals were weighted with.
+    bounds : tuple of numpy.ndarray or None, optional
+        Swarms: the absolute search box (lower, upper) over the free parameters.
     """
 
     model: ErrorModel
@@ -90,15 +149,38 @@ class CalibrationResult:
     bounds: tuple[np.ndarray, np.ndarray] | None = None
 
     def x_free(self) -> np.ndarray:
-        """The estimated free parameters."""
+        """The estimated free parameters.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``x`` restricted to :attr:`free`, in that order [m, rad].
+        """
         return selection_matrix(self.model, self.free).T @ self.x
 
 
 def pose_errors(
     model: ErrorModel, x: np.ndarray, meas: Measurements
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Position errors (N, 3) [m], predicted - measured, of the measured points; orientation
-    errors (N,) [rad] in [0, pi] (accurate near 0 and near pi)."""
+    """Errors of the model at ``x`` on the measured points, predicted - measured.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    x : numpy.ndarray
+        Its error vector, (model.nx,) (zero: nominal).
+    meas : calibration.measurements.Measurements
+        The measurements.
+
+    Returns
+    -------
+    dp : numpy.ndarray
+        Position errors, (N, 3) [m].
+    dr : numpy.ndarray or None
+        Orientation error angles, (N,) [rad] in [0, pi] (accurate near 0 and near pi);
+        ``None`` without measured orientation.
+    """
     T = model.predict(meas.q, x)
     p = np.einsum("nij,nj->ni", T[:, :3, :3], meas.points()) + T[:, :3, 3]
     dp = p - meas.position
@@ -109,7 +191,22 @@ def pose_errors(
 
 
 def random_controller_angles(robot: Robot, count: int, rng: np.random.Generator) -> np.ndarray:
-    """``count`` controller joint vectors whose model angles lie uniformly within the limits."""
+    """``count`` controller joint vectors whose model angles lie uniformly within the limits.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The robot (joint limits, joint map).
+    count : int
+        Number of joint vectors.
+    rng : numpy.random.Generator
+        Source of the angles.
+
+    Returns
+    -------
+    numpy.ndarray
+        Controller joint angles [rad], (count, n).
+    """
     return robot.to_controller_angles(robot.random_configurations(count, rng))
 
 
@@ -121,9 +218,30 @@ def structural_identifiability(
     points: np.ndarray | None = None,
     x: np.ndarray | None = None,
 ) -> Identifiability:
-    """What the model can identify at all: the analysis at ``x`` (default the nominal) on random
-    poses within the joint limits, each measured at every target point of ``points`` (K, 3)
-    (default: the tool point); cached."""
+    """What the model can identify at all: the analysis on random poses within the joint
+    limits; cached in ``model.cache``.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    orientation : bool
+        Full-pose measurements (else positions only).
+    n_poses : int, optional
+        Random poses (default 40).
+    seed : int, optional
+        Seed of the poses (default 12345).
+    points : numpy.ndarray or None, optional
+        Target points in the tool frame (K, 3) [m], each measured at every pose (default
+        ``None``: the tool point).
+    x : numpy.ndarray or None, optional
+        Where the Jacobian is taken (default ``None``: the nominal, 0).
+
+    Returns
+    -------
+    calibration.identifiability.Identifiability
+        The analysis, ranked by :func:`prior_scale`.
+    """
     pts = np.zeros((1, 3)) if points is None else np.unique(np.round(points, 12), axis=0)
     x = np.zeros(model.nx) if x is None else np.asarray(x, dtype=float)
     key = ("structural", orientation, n_poses, seed, pts.tobytes(), x.tobytes())
@@ -157,11 +275,41 @@ def check_identifiable(
     warnings: list[str] | None = None,
     x: np.ndarray | None = None,
 ) -> Identifiability:
-    """Identifiability on the poses of ``meas`` at ``x`` (default the nominal; the registered
-    frames when base/tool are free); raises :class:`UnidentifiableError` if they identify fewer
-    parameters than the model can (too few or degenerate poses), or with ``strict=False``
-    appends the same message to ``warnings``. Of parameters that enter only as a combination,
-    the one with the larger expected effect (:func:`prior_scale`) is kept."""
+    """Identifiability on the poses of ``meas``, compared with what the model can identify.
+
+    Of parameters that enter only as a combination, the one with the larger expected effect
+    (:func:`prior_scale`) is kept.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    meas : calibration.measurements.Measurements
+        The training measurements.
+    sigma_position : float, optional
+        Position sigma [m] weighting the Jacobian (default 1).
+    sigma_rotation : float, optional
+        Rotation sigma [rad] weighting the Jacobian (default 1).
+    strict : bool, optional
+        Raise when the poses identify less than :func:`structural_identifiability` (default
+        True); with False, append the message to ``warnings``.
+    warnings : list of str or None, optional
+        Where the message goes with ``strict=False`` (default ``None``: dropped).
+    x : numpy.ndarray or None, optional
+        Where the Jacobian is taken (default ``None``: the nominal; :func:`calibrate` passes
+        the registered frames when base/tool are free).
+
+    Returns
+    -------
+    calibration.identifiability.Identifiability
+        The analysis on these poses.
+
+    Raises
+    ------
+    calibration.identifiability.UnidentifiableError
+        With ``strict``, when the poses identify fewer parameters than the model can (too few
+        or degenerate poses); the message names them and their combinations.
+    """
     x = np.zeros(model.nx) if x is None else np.asarray(x, dtype=float)
     problem = build_problem(
         model, meas, sigma_position=sigma_position, sigma_rotation=sigma_rotation
@@ -191,8 +339,31 @@ def check_identifiable(
 
 
 def select_poses(model: ErrorModel, candidates: Measurements, count: int) -> np.ndarray:
-    """Indices of ``count`` candidate poses chosen greedily for D-optimality (log det J^T J of
-    the identifiable, unit-scaled columns at the nominal); only ``candidates.q`` is used."""
+    """Candidate poses chosen greedily for D-optimality.
+
+    The criterion is ``log det J^T J`` of the identifiable, unit-scaled columns at the nominal
+    (:func:`calibration.identifiability.greedy_d_optimal`).
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    candidates : calibration.measurements.Measurements
+        The candidate poses; only ``candidates.q`` (and whether they carry orientation) is
+        used.
+    count : int
+        Poses to choose.
+
+    Returns
+    -------
+    numpy.ndarray
+        Indices of the chosen candidates, in the order chosen.
+
+    Raises
+    ------
+    ValueError
+        When ``count`` exceeds the number of candidates.
+    """
     if count > candidates.count:
         raise ValueError(f"cannot select {count} poses from {candidates.count} candidates")
     problem = build_problem(model, candidates)
@@ -209,11 +380,24 @@ FRAME_PRIOR = (1.0, 1.0)
 
 
 def prior_scale(model: ErrorModel) -> np.ndarray:
-    """Expected size of each parameter's error: the default swarm box for joint parameters,
-    :data:`FRAME_PRIOR` for base/tool frames (unknown frames can be metres and radians off).
+    """Expected size of each parameter's error, for the identifiability ranking.
+
     Ranking by it keeps the frames and drops the joint-1 / joint-n parameters they absorb
     exactly (e.g. ``theta_offset1`` and ``d1`` against a full base frame), which stays valid
-    however far the frames are from the nominal."""
+    however far the frames are from the nominal.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+
+    Returns
+    -------
+    numpy.ndarray
+        Per model parameter [m or rad]: the default swarm box half-width for joint
+        parameters (1 mm, 0.05 rad), :data:`FRAME_PRIOR` for base/tool frames (unknown
+        frames can be metres and radians off).
+    """
     prior = default_bounds(model, model.names)[1]
     for k, name in enumerate(model.names):
         if name.startswith(model.frame_prefixes):
@@ -224,7 +408,32 @@ def prior_scale(model: ErrorModel) -> np.ndarray:
 def default_bounds(
     model: ErrorModel, free: list[str], length: float = 1e-3, angle: float = 0.05
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Search box for the swarm solvers: ``±length`` [m] and ``±angle`` [rad] around nominal."""
+    """Search box for the swarm solvers: ``±length`` [m] and ``±angle`` [rad] around nominal.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model (the unit of each parameter).
+    free : list of str
+        The free parameters.
+    length : float, optional
+        Half-width for length parameters [m] (default 1e-3).
+    angle : float, optional
+        Half-width for angle parameters [rad] (default 0.05).
+
+    Returns
+    -------
+    lower, upper : numpy.ndarray
+        ``-half`` and ``+half`` per free parameter.
+
+    Examples
+    --------
+    >>> from plant.catalog import load_robot
+    >>> from calibration.models import dh_model
+    >>> lower, upper = default_bounds(dh_model(load_robot("planar2")), ["a1", "alpha1"])
+    >>> upper.tolist()
+    [0.001, 0.05]
+    """
     half = np.array([angle if model.units[model.names.index(f)] == "rad" else length for f in free])
     return -half, half
 
@@ -240,8 +449,39 @@ def run_solver(
     x0: np.ndarray | None = None,
     progress: bool = False,
 ) -> SolverResult:
-    """Solve ``problem`` from ``x0`` (default the nominal, 0) with one of :data:`METHODS`;
-    the swarms search ``bounds`` (absolute)."""
+    """Solve ``problem`` with one of :data:`METHODS`.
+
+    Parameters
+    ----------
+    problem : calibration.problem.LeastSquaresProblem
+        The problem (free parameters).
+    method : str
+        ``"lm"``, ``"ipopt"``, ``"pso"`` or ``"ldpso-bt"``.
+    seed : int, optional
+        Seed of the swarms (default 0).
+    bounds : tuple of numpy.ndarray or None, optional
+        The swarms' absolute search box (lower, upper) (default ``None``; required for them).
+    pso : calibration.solvers.PsoOptions or None, optional
+        PSO knobs (default ``None``: defaults).
+    ldpso : calibration.solvers.LdpsoBtOptions or None, optional
+        LDPSO-BT knobs (default ``None``: defaults).
+    max_iterations : int, optional
+        LM iterations; IPOPT gets at least 200 (default 100).
+    x0 : numpy.ndarray or None, optional
+        Start of LM and IPOPT (default ``None``: the nominal, 0).
+    progress : bool, optional
+        Progress bar of the swarms (default False).
+
+    Returns
+    -------
+    calibration.problem.SolverResult
+        The solver's result.
+
+    Raises
+    ------
+    ValueError
+        For an unknown method, or a swarm without ``bounds``.
+    """
     x0 = np.zeros(problem.nx) if x0 is None else np.asarray(x0, dtype=float)
     if method == "lm":
         return solve_lm(problem, x0, max_iterations=max_iterations)
@@ -259,9 +499,24 @@ def run_solver(
 def covariance(
     problem: LeastSquaresProblem, x: np.ndarray, sigma: float | None = 1.0
 ) -> np.ndarray:
-    """Parameter covariance ``s^2 (J^T J)^-1`` at ``x``; ``s = sigma`` (residual units) or, if
-    ``None``, estimated from the residuals as ``||r||^2 / (m - p)`` with ``m`` the number of
-    independent equations."""
+    """Parameter covariance ``s^2 (J^T J)^-1`` at ``x`` (pseudo-inverse).
+
+    Parameters
+    ----------
+    problem : calibration.problem.LeastSquaresProblem
+        The (weighted) problem.
+    x : numpy.ndarray
+        The estimate, (nx,).
+    sigma : float or None, optional
+        ``s`` in residual units (default 1: the residuals are already divided by the
+        instrument sigmas); ``None``: ``s^2 = ||r||^2 / (m - p)`` with ``m`` the number of
+        independent equations and ``p = nx``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Covariance, (nx, nx), in the units of the unknowns squared.
+    """
     r, J = problem.residual_jacobian(x)
     if sigma is None:
         dof = max(problem.equations - problem.nx, 1)
@@ -274,7 +529,29 @@ def covariance(
 def robot_from_poe(
     result_model: ErrorModel, x: np.ndarray, n_samples: int = 60, seed: int = 7
 ) -> tuple[Robot, tuple[float, float]]:
-    """Catalog parameters (5n+12, beta included) fitted to the poses of a calibrated POE model."""
+    """Catalog parameters (5n+12, beta included) fitted to the poses of a calibrated POE model.
+
+    The identifiable catalog parameters are fitted by LM to full poses (1 rad weighted like
+    0.1 m) at random configurations.
+
+    Parameters
+    ----------
+    result_model : calibration.models.ErrorModel
+        The POE model.
+    x : numpy.ndarray
+        Its calibrated error vector.
+    n_samples : int, optional
+        Random configurations of the fit (default 60).
+    seed : int, optional
+        Their seed (default 7).
+
+    Returns
+    -------
+    robot : plant.robot.Robot
+        The fitted robot, named ``<name>_calibrated``.
+    rms : tuple of float
+        RMS of the fit: position [m], orientation [rad].
+    """
     robot = result_model.robot
     rng = np.random.default_rng(seed)
     q = random_controller_angles(robot, n_samples, rng)
@@ -308,8 +585,28 @@ def _on_bound(
 def parameter_warnings(
     model: ErrorModel, free: list[str], std: np.ndarray, ident: Identifiability, where: str = ""
 ) -> list[str]:
-    """Warnings for a large condition number and for parameters with a large std (named, in
-    physical units)."""
+    """Warnings for a large condition number and for parameters with a large std.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model (units of the parameters).
+    free : list of str
+        The free parameters.
+    std : numpy.ndarray
+        Their standard deviations [m, rad].
+    ident : calibration.identifiability.Identifiability
+        The analysis (its condition number).
+    where : str, optional
+        Prefix of the message (default empty).
+
+    Returns
+    -------
+    list of str
+        No entry, or one naming the condition number (beyond :data:`COND_WARN`) and the
+        parameters whose std exceeds :data:`STD_WARN_LENGTH` / :data:`STD_WARN_ANGLE`, in mm
+        and mrad.
+    """
     out = []
     big = []
     for k, name in enumerate(free):
@@ -333,8 +630,23 @@ def parameter_warnings(
 
 
 def frame_hint(model: ErrorModel, meas: Measurements) -> str:
-    """A hint when the measurements look like they are in another frame than the robot's world
-    (no frame free): a closed-form base registration would cut the nominal error tenfold."""
+    """A hint when the measurements look like they are in another frame than the robot's world.
+
+    Given when no frame is free, the nominal robot misses by more than 10 mm RMS and a
+    closed-form base registration would cut that tenfold.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    meas : calibration.measurements.Measurements
+        The measurements (at least 4 poses, else no hint).
+
+    Returns
+    -------
+    str
+        The hint (suggesting ``--base`` and ``--tool``), or empty.
+    """
     from calibration.registration import nominal_flange_poses
     from calibration.stereo import rigid_fit
 
@@ -358,7 +670,22 @@ def frame_hint(model: ErrorModel, meas: Measurements) -> str:
 
 def frame_set(model: ErrorModel, meas: Measurements, frames: list[str]) -> list[str]:
     """The frame parameters the measurements can see, joints nominal (e.g. no tool rotation
-    from a single measured point): the frames-only identifiability at the nominal."""
+    from a single measured point): the frames-only identifiability at the nominal.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    meas : calibration.measurements.Measurements
+        The measurements.
+    frames : list of str
+        The model's frame parameters.
+
+    Returns
+    -------
+    list of str
+        The identifiable ones.
+    """
     sub = build_problem(model, meas, free=frames)
     _, J = sub.residual_jacobian(np.zeros(len(frames)))
     return analyse(J, frames).identifiable
@@ -367,9 +694,29 @@ def frame_set(model: ErrorModel, meas: Measurements, frames: list[str]) -> list[
 def estimate_sigmas(
     model: ErrorModel, x: np.ndarray, meas: Measurements, n_free: int
 ) -> tuple[float, float | None]:
-    """Per-axis noise estimates (position [m], rotation [rad]) from the residuals at ``x``:
-    the variance components ``s^2 = RSS / (m (1 - p / M))`` with ``m`` the equations of the
-    component and ``M`` all equations (the degrees of freedom shared in proportion)."""
+    """Per-axis noise estimates from the residuals at ``x``.
+
+    The variance components ``s^2 = RSS / (m (1 - p / M))`` with ``m`` the equations of the
+    component and ``M`` all equations (the degrees of freedom shared in proportion).
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    x : numpy.ndarray
+        The estimate, (model.nx,).
+    meas : calibration.measurements.Measurements
+        The training measurements.
+    n_free : int
+        Number of free parameters ``p``.
+
+    Returns
+    -------
+    sigma_position : float
+        Position noise per axis [m] (at least 1e-12).
+    sigma_rotation : float or None
+        Rotation noise per axis [rad] (at least 1e-12); ``None`` without orientation.
+    """
     dp, dr = pose_errors(model, x, meas)
     m_p = dp.size
     m_r = 0 if dr is None else 3 * dr.size
@@ -397,12 +744,60 @@ def calibrate(
     progress: bool = False,
     box: tuple[float, float] | None = None,
 ) -> CalibrationResult:
-    """Calibrate ``model`` on ``meas``; see the module docstring. ``sigma_*`` are the instrument
-    noise per axis (position in m, rotation in rad) and weight the residuals; with
-    ``estimate_sigma`` they are re-estimated from the residuals (variance components, three
-    rounds) and the fit repeated. ``bounds`` is the swarm search box as half-widths around the
-    start (arrays over the free parameters); without it ``box = (length, angle)`` half-widths
-    [m, rad] for every free parameter (default :func:`default_bounds`)."""
+    """Calibrate ``model`` on ``meas``; see the module docstring.
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    meas : calibration.measurements.Measurements
+        The training measurements.
+    method : str, optional
+        One of :data:`METHODS` (default ``"lm"``).
+    seed : int, optional
+        Seed of the swarms (default 0).
+    sigma_position : float, optional
+        Instrument noise per axis [m]; weights the position residuals (default 1).
+    sigma_rotation : float, optional
+        Instrument noise per axis [rad]; weights the rotation residuals (default 1).
+    bounds : tuple of numpy.ndarray or None, optional
+        Swarm search box as (lower, upper) offsets from the start, arrays over the free
+        parameters (default ``None``: ``box``).
+    pso : calibration.solvers.PsoOptions or None, optional
+        PSO knobs (default ``None``: defaults).
+    ldpso : calibration.solvers.LdpsoBtOptions or None, optional
+        LDPSO-BT knobs (default ``None``: defaults).
+    max_iterations : int, optional
+        LM iterations (IPOPT: at least 200; default 100).
+    name : str or None, optional
+        Name of the calibrated robot (default ``None``: ``<name>_calibrated``).
+    strict : bool, optional
+        Raise when the poses identify less than the model can (default True); with False a
+        warning, and those parameters stay nominal.
+    registration : bool, optional
+        Start free base/tool frames at their closed-form registration (default True);
+        False: at the robot file's values.
+    estimate_sigma : bool, optional
+        Re-estimate both sigmas from the residuals (variance components, three rounds) and
+        repeat the fit (default False).
+    progress : bool, optional
+        Progress bar of the swarms (default False).
+    box : tuple of float or None, optional
+        ``(length, angle)`` half-widths [m, rad] of the swarm box around the start for every
+        free parameter (default ``None``: those of :func:`default_bounds`).
+
+    Returns
+    -------
+    CalibrationResult
+        The estimate, its uncertainty, the calibrated robot and the warnings.
+
+    Raises
+    ------
+    ValueError
+        For an unknown method, or measurements that do not fit the model.
+    calibration.identifiability.UnidentifiableError
+        With ``strict``, when the poses identify fewer parameters than the model can.
+    """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}, expected one of {', '.join(METHODS)}")
     warnings: list[str] = []
