@@ -13,6 +13,31 @@ Written as the robot file's ``[calibration]`` table (:func:`plant.catalog.save_r
     sigma_position_m = 5e-05; sigma_rotation_rad = 0.0002
     [calibration.residuals.training]     # per set: poses, before/after RMS [mm] and [mrad]
     poses = 25; before_rms_mm = 2.7; after_rms_mm = 0.29; ...
+
+Examples
+--------
+A planar arm whose first link is 10 mm longer than nominal: before calibration every measured
+point is off by exactly those 10 mm (along link 1), after it by nothing.
+
+>>> import numpy as np
+>>> from plant.catalog import load_robot
+>>> from calibration.calibrate import calibrate
+>>> from calibration.models import dh_model
+>>> from calibration.report import error_summary
+>>> from calibration.simulate import tracker_measurements
+>>> model = dh_model(load_robot("planar2"))
+>>> x = np.zeros(model.nx)
+>>> x[model.names.index("a1")] = 0.01
+>>> true = model.calibrated_robot(x)
+>>> q = true.random_configurations(10, np.random.default_rng(0))
+>>> meas = tracker_measurements(true, q, 0.0, np.random.default_rng(1))
+>>> result = calibrate(model, meas, sigma_position=1e-5)
+>>> table = provenance(result, meas, error_summary(result, {"training": meas}))
+>>> table["nominal_robot"], table["model"], table["method"], table["converged"]
+('planar2', 'dh', 'lm', True)
+>>> training = table["residuals"]["training"]
+>>> training["poses"], round(training["before_rms_mm"], 6), round(training["after_rms_mm"], 6)
+(10, 10.0, 0.0)
 """
 
 from __future__ import annotations
@@ -27,7 +52,14 @@ from calibration.measurements import Measurements
 
 
 def robocosim_version() -> str:
-    """The installed robocosim version ("unknown" when not installed as a package)."""
+    """The installed robocosim version.
+
+    Returns
+    -------
+    str
+        The version of the installed distribution, or ``"unknown"`` when robocosim is not
+        installed as a package.
+    """
     try:
         return metadata.version("robocosim")
     except metadata.PackageNotFoundError:
@@ -44,7 +76,28 @@ def provenance(
     sets: dict[str, dict],
     extra: dict | None = None,
 ) -> dict:
-    """The ``[calibration]`` table; ``sets`` from :func:`calibration.report.error_summary`."""
+    """The ``[calibration]`` table of a calibrated robot file (module docstring).
+
+    Parameters
+    ----------
+    result : calibration.calibrate.CalibrationResult
+        The calibration.
+    meas : calibration.measurements.Measurements
+        All measurements read (their file name and sha256 are recorded).
+    sets : dict of str to dict
+        Per set of poses, its before/after errors, from
+        :func:`calibration.report.error_summary`; labels with spaces get underscores.
+    extra : dict or None, optional
+        Further entries (e.g. ``test_file``, ``cross_validation``), added last (default
+        ``None``).
+
+    Returns
+    -------
+    dict
+        The table: date (UTC), version, nominal robot, data file and hash, model, method,
+        convergence, free parameters, sigmas [m, rad], warnings and the residuals per set
+        (RMS/max in mm and mrad; NaN entries left out).
+    """
     residuals = {}
     for label, e in sets.items():
         residuals[label.replace(" ", "_")] = _clean(

@@ -4,6 +4,17 @@ Every set of poses the run has (training, held-out, a separate test file, cross-
 reported before and after calibration, as the position error norm of each measured point in mm
 and the orientation error angle in mrad and degrees; the training residuals both weighted (by
 the instrument sigmas: about 1 when the sigmas describe the noise) and unweighted.
+
+Examples
+--------
+The error statistics of two points, one 3-4-5 mm off, one exact:
+
+>>> import numpy as np
+>>> dp = np.array([[0.003, 0.0, 0.004], [0.0, 0.0, 0.0]])
+>>> {k: round(v, 6) for k, v in set_errors(dp, np.array([0.001, 0.002])).items()}
+{'pos_rms_mm': 3.535534, 'pos_max_mm': 5.0, 'rot_rms_mrad': 1.581139, 'rot_max_mrad': 2.0}
+>>> round(error_stats(dp, None)["max_z"], 6)
+0.004
 """
 
 from __future__ import annotations
@@ -21,7 +32,21 @@ plt = lazy_extra("plots", "matplotlib.pyplot")  # Agg backend
 
 
 def error_stats(dp: np.ndarray, dr: np.ndarray | None) -> dict[str, float]:
-    """RMS / max of the position error norm [m], max ``|X|,|Y|,|Z|`` [m], RMS / max angle [rad]."""
+    """RMS / max of the position error norm, per-axis maxima and RMS / max angle, in SI units.
+
+    Parameters
+    ----------
+    dp : numpy.ndarray
+        Position errors, (N, 3) [m].
+    dr : numpy.ndarray or None
+        Orientation error angles, (N,) [rad], or ``None``.
+
+    Returns
+    -------
+    dict of str to float
+        ``rms``, ``max`` of the norm [m]; ``max_x``, ``max_y``, ``max_z`` of ``|X|, |Y|,
+        |Z|`` [m]; with ``dr`` also ``rot_rms``, ``rot_max`` [rad].
+    """
     norm = np.linalg.norm(dp, axis=1)
     out = {
         "rms": float(np.sqrt(np.mean(norm**2))),
@@ -37,7 +62,27 @@ def error_stats(dp: np.ndarray, dr: np.ndarray | None) -> dict[str, float]:
 
 
 def plot_xyz_errors(before: np.ndarray, after: np.ndarray, path: Path, title: str) -> Path:
-    """X/Y/Z position errors per held-out pose, before and after (like seed 000 Figs. 2–4)."""
+    """X/Y/Z position errors per held-out pose, before and after (like seed 000 Figs. 2–4).
+
+    Parameters
+    ----------
+    before, after : numpy.ndarray
+        Position errors before and after calibration, (N, 3) [m] (plotted in mm).
+    path : pathlib.Path
+        The PNG to write.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    plant.extras.MissingExtraError
+        Without matplotlib (the ``plots`` extra).
+    """
     fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
     idx = np.arange(1, before.shape[0] + 1)
     for k, axis in enumerate("XYZ"):
@@ -60,7 +105,29 @@ def plot_xyz_errors(before: np.ndarray, after: np.ndarray, path: Path, title: st
 def plot_convergence(
     histories: dict[str, list[float]], path: Path, title: str, ylabel: str = "cost 1/2 ||r||^2"
 ) -> Path:
-    """Cost (or any figure) per iteration, log scale, one line per solver."""
+    """Cost (or any figure) per iteration, log scale, one line per solver.
+
+    Parameters
+    ----------
+    histories : dict of str to list of float
+        Label to the values per iteration (empty lists are skipped).
+    path : pathlib.Path
+        The PNG to write.
+    title : str
+        Figure title.
+    ylabel : str, optional
+        Axis label (default the cost ``1/2 ||r||^2``).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    plant.extras.MissingExtraError
+        Without matplotlib (the ``plots`` extra).
+    """
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, h in histories.items():
         if len(h):
@@ -81,7 +148,21 @@ def _rms(v: np.ndarray) -> float:
 
 
 def set_errors(dp: np.ndarray, dr: np.ndarray | None) -> dict[str, float]:
-    """Position RMS/max of the error norm [mm], orientation RMS/max [mrad] (NaN if absent)."""
+    """Position RMS/max of the error norm in mm, orientation RMS/max in mrad.
+
+    Parameters
+    ----------
+    dp : numpy.ndarray
+        Position errors, (N, 3) [m].
+    dr : numpy.ndarray or None
+        Orientation error angles, (N,) [rad], or ``None``.
+
+    Returns
+    -------
+    dict of str to float
+        ``pos_rms_mm``, ``pos_max_mm`` [mm], ``rot_rms_mrad``, ``rot_max_mrad`` [mrad]
+        (NaN without ``dr``).
+    """
     norm = np.linalg.norm(dp, axis=1)
     out = {"pos_rms_mm": _rms(norm) * 1e3, "pos_max_mm": float(np.max(norm)) * 1e3}
     out["rot_rms_mrad"] = _rms(dr) * 1e3 if dr is not None else float("nan")
@@ -109,7 +190,20 @@ ERROR_HEADER = [
 
 
 def error_summary(result: CalibrationResult, sets: dict[str, Measurements]) -> dict[str, dict]:
-    """Before/after :func:`set_errors` of every non-empty named set."""
+    """Before/after :func:`set_errors` of every non-empty named set.
+
+    Parameters
+    ----------
+    result : calibration.calibrate.CalibrationResult
+        The calibration (before: the nominal, ``x = 0``; after: ``result.x``).
+    sets : dict of str to calibration.measurements.Measurements
+        Label to measurements (training, held-out, test file...).
+
+    Returns
+    -------
+    dict of str to dict
+        Per non-empty set: ``{"poses": int, "before": dict, "after": dict}``.
+    """
     zero = np.zeros(result.model.nx)
     out = {}
     for label, m in sets.items():
@@ -181,7 +275,21 @@ def _cv_lines(cv: CrossValidation) -> list[str]:
 
 
 def residual_lines(result: CalibrationResult, train: Measurements) -> list[str]:
-    """Weighted and unweighted training residuals."""
+    """Weighted and unweighted training residuals, as report lines.
+
+    Parameters
+    ----------
+    result : calibration.calibrate.CalibrationResult
+        The calibration.
+    train : calibration.measurements.Measurements
+        The training measurements.
+
+    Returns
+    -------
+    list of str
+        Markdown list lines: the sigmas [mm, mrad], the weighted RMS per equation (about 1
+        when the sigmas describe the noise) and the unweighted RMS per axis [mm, mrad].
+    """
     r = result.problem.residual(result.solver.x)
     dp, dr = pose_errors(result.model, result.x, train)
     weighted = float(np.sqrt(float(r @ r) / max(result.problem.equations, 1)))
@@ -212,8 +320,34 @@ def write_report(
 ) -> Path:
     """Write ``report.md``, ``errors.png`` and ``convergence.png`` into ``out_dir``.
 
-    ``test`` is the held-out part of the measurements, ``test_file`` a separate measurement
-    file, ``cv`` a cross-validation; ``truth`` (optional) the true model error vector.
+    Parameters
+    ----------
+    result : calibration.calibrate.CalibrationResult
+        The calibration.
+    train : calibration.measurements.Measurements
+        The training measurements.
+    test : calibration.measurements.Measurements
+        The held-out part of the measurements (may be empty).
+    out_dir : str or pathlib.Path
+        Output folder (created).
+    robot_file : pathlib.Path or None, optional
+        The calibrated robot file written, named in the report (default ``None``).
+    truth : numpy.ndarray or None, optional
+        The true model error vector, adds a column (default ``None``).
+    test_file : calibration.measurements.Measurements or None, optional
+        A separate measurement file to validate on (default ``None``).
+    cv : calibration.validation.CrossValidation or None, optional
+        A cross-validation (default ``None``).
+
+    Returns
+    -------
+    pathlib.Path
+        The ``report.md`` written.
+
+    Raises
+    ------
+    plant.extras.MissingExtraError
+        Without matplotlib (the ``plots`` extra).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
