@@ -4,6 +4,25 @@
 ``main(argv)`` runs them standalone (``python -m calibration.cli ...``). Handlers return an exit
 code (``set_defaults(func=handler)``, the cosim plug-in contract): 0 on success, 2 for user
 errors (bad file, key, option), printed without a traceback.
+
+Examples
+--------
+Simulated tracker data of the planar arm, three D-optimal poses chosen from them (in a
+temporary folder), and a bad option: exit status 2, the message on stderr.
+
+>>> import tempfile
+>>> with tempfile.TemporaryDirectory() as folder:
+...     main(["simulate-measurements", "--robot", "planar2", "--poses", "5",
+...           "--out", f"{folder}/meas.csv"])
+...     main(["select-poses", "--robot", "planar2", "--candidates", f"{folder}/meas.csv",
+...           "--count", "3", "--out", f"{folder}/chosen.csv"])
+...     main(["simulate-measurements", "--robot", "planar2", "--poses", "0",
+...           "--out", f"{folder}/none.csv"])
+wrote 5 poses to .../meas.csv
+0
+selected 3 of 5 candidate poses: .../chosen.csv
+0
+2
 """
 
 from __future__ import annotations
@@ -56,7 +75,13 @@ SIGMA_ROTATION = 2e-4
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the ``calibrate``, ``simulate-measurements`` and ``select-poses`` subcommands."""
+    """Add the ``calibrate``, ``simulate-measurements`` and ``select-poses`` subcommands.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The robocosim parser's subparsers; each subcommand sets ``func`` to its handler.
+    """
     c = subparsers.add_parser(
         "calibrate",
         help="identify kinematic parameters from measurements",
@@ -255,7 +280,19 @@ def _splits(args: argparse.Namespace, meas: Measurements):
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
-    """Handler of ``robocosim calibrate``."""
+    """Handler of ``robocosim calibrate``: calibrate, validate, write the robot file and report.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of the ``calibrate`` subcommand.
+
+    Returns
+    -------
+    int
+        0 on success; 2 for bad input (file, option, unidentifiable poses), the message on
+        stderr without a traceback.
+    """
     from plant.catalog import load_robot, save_robot
 
     try:
@@ -366,7 +403,18 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
 
 def run_select(args: argparse.Namespace) -> int:
-    """Handler of ``robocosim select-poses``."""
+    """Handler of ``robocosim select-poses``: write the D-optimal poses' joint angles [rad].
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of the ``select-poses`` subcommand.
+
+    Returns
+    -------
+    int
+        0 on success, 2 for bad input (message on stderr).
+    """
     from plant.catalog import load_robot
 
     try:
@@ -412,7 +460,18 @@ def run_select(args: argparse.Namespace) -> int:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    """Handler of ``robocosim simulate-measurements``."""
+    """Handler of ``robocosim simulate-measurements``: write a simulated measurement CSV.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of the ``simulate-measurements`` subcommand.
+
+    Returns
+    -------
+    int
+        0 on success, 2 for bad input (message on stderr).
+    """
     from plant.catalog import load_robot
 
     try:
@@ -462,7 +521,18 @@ def run_simulate(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Standalone entry point with both subcommands."""
+    """Standalone entry point with the three subcommands.
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        The arguments (default ``None``: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The handler's exit code.
+    """
     parser = argparse.ArgumentParser(prog="robocosim")
     sub = parser.add_subparsers(dest="command", required=True)
     register(sub)

@@ -81,3 +81,21 @@ def test_the_extras_are_those_of_pyproject():
     ]
     assert set(EXTRAS) <= set(extras)
     assert extras["all"] == ["robocosim[" + ",".join(sorted(EXTRAS, key=list(EXTRAS).index)) + "]"]
+
+
+def test_seed001_imports_without_the_plots_extra_and_names_it_at_the_first_figure(tmp_path):
+    code = (
+        "import sys\n"
+        "sys.modules['matplotlib'] = None\n"
+        "from plant.extras import MissingExtraError\n"
+        "import calibration.experiments.seed001 as seed001\n"
+        "try:\n"
+        "    seed001.plt.subplots\n"
+        "except MissingExtraError as exc:\n"
+        "    print(exc)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    assert "pip install 'robocosim[plots]'" in done.stdout

@@ -8,6 +8,22 @@ Swarm search box: +-1 mm, +-0.05 rad around the nominal. Swarms run with several
 
 Run: ``python -m calibration.experiments.seed000 [--out out/seed000] [--seeds 5]``.
 Writes ``report.md`` and PNGs (Figs. 2–4 style X/Y/Z errors per method, convergence).
+
+Examples
+--------
+The pose-selection part at a small size (the full run takes minutes):
+
+>>> import numpy as np
+>>> from calibration.measurements import Measurements
+>>> from calibration.simulate import true_poses
+>>> nominal, true = load_robot("kr5_arc"), load_robot("kr5_arc_true")
+>>> rng = np.random.default_rng(0)
+>>> q = nominal.random_configurations(5, rng)
+>>> test = Measurements.from_poses(q, true_poses(true, q), orientation=False)
+>>> print(pose_selection(make_model("dh", nominal), nominal, true, test, rng,
+...                      count=10, candidates=25, repeats=1))
+10 poses chosen greedily (D-optimal) from 25 random candidates vs 10 random poses, LM, 1 noise
+draws / random sets: test RMS ... mm vs ... mm.
 """
 
 from __future__ import annotations
@@ -39,7 +55,32 @@ def _less(a: float, b: float) -> str:
 def pose_selection(
     model, nominal, true, test, rng, count: int = 20, candidates: int = 300, repeats: int = 10
 ) -> str:
-    """Greedy D-optimal ``count`` of ``candidates`` random poses vs ``count`` random poses (LM)."""
+    """Greedy D-optimal ``count`` of ``candidates`` random poses vs ``count`` random poses (LM).
+
+    Parameters
+    ----------
+    model : calibration.models.ErrorModel
+        The error model.
+    nominal : plant.robot.Robot
+        The nominal robot (candidate poses within its limits).
+    true : plant.robot.Robot
+        The true robot measured (tracker noise :data:`SIGMA` [m] per axis).
+    test : calibration.measurements.Measurements
+        Test poses with the true flange positions.
+    rng : numpy.random.Generator
+        Source of the candidates, the noise of the candidates and the random sets.
+    count : int, optional
+        Poses per calibration (default 20).
+    candidates : int, optional
+        Random candidate poses (default 300).
+    repeats : int, optional
+        Noise draws of the D-optimal set and random sets compared (default 10).
+
+    Returns
+    -------
+    str
+        One sentence with the mean test RMS [mm] of both choices.
+    """
     q_cand = nominal.random_configurations(candidates, rng)
     cand = tracker_measurements(true, q_cand, SIGMA, rng)
     chosen = select_poses(model, cand, count)
@@ -63,7 +104,24 @@ def pose_selection(
 
 
 def run(out: Path, seeds: int = 5, n_train: int = 50, n_test: int = 30) -> Path:
-    """Run the experiment and write the report into ``out``."""
+    """Run the experiment and write the report into ``out``.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        Output folder (created): ``report.md``, ``errors_<method>.png``, ``convergence.png``.
+    seeds : int, optional
+        Seeds of each swarm solver (default 5).
+    n_train : int, optional
+        Training poses (default 50).
+    n_test : int, optional
+        Test poses (default 30).
+
+    Returns
+    -------
+    pathlib.Path
+        The ``report.md`` written.
+    """
     out.mkdir(parents=True, exist_ok=True)
     nominal, true = load_robot("kr5_arc"), load_robot("kr5_arc_true")
     rng = np.random.default_rng(0)
@@ -184,7 +242,18 @@ def run(out: Path, seeds: int = 5, n_train: int = 50, n_test: int = 30) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
+    """Command-line entry point: ``--out`` folder, ``--seeds``; prints the report.
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        The arguments (default ``None``: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0.
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/seed000")
     parser.add_argument("--seeds", type=int, default=5)

@@ -15,7 +15,20 @@ both started at identity (:mod:`calibration.handeye`). They are compared with th
 moving the true joint-1 (theta_offset, d) and joint-6 (theta_offset, d, a, alpha, beta) errors
 into them, which is what the identified frames absorb.
 
-Run: ``python -m calibration.experiments.seed001 [--out out/seed001]``.
+Run: ``python -m calibration.experiments.seed001 [--out out/seed001]``. The figures need
+matplotlib (the ``plots`` extra), imported when the first one is drawn.
+
+Examples
+--------
+A noise-free rig measures the same flange pose every time: the repeatability is zero.
+
+>>> from dataclasses import replace
+>>> nominal = load_robot("mh_series")
+>>> camera = replace(StereoCamera(), pixel_sigma=0.0)
+>>> board = board_in_front(nominal, camera, Q_REF, 0.7)
+>>> flange = true_poses(nominal, Q_REF)[0]
+>>> rig_noise(camera, flange, board, np.random.default_rng(0), count=5)
+(0.0, 0.0)
 """
 
 from __future__ import annotations
@@ -24,19 +37,15 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from calibration.calibrate import calibrate, pose_errors  # noqa: E402
-from calibration.handeye import camera_board_model, frames_of  # noqa: E402
-from calibration.measurements import Measurements  # noqa: E402
-from calibration.models import make_model  # noqa: E402
-from calibration.report import error_stats  # noqa: E402
-from calibration.residual import selection_matrix  # noqa: E402
-from calibration.simulate import (  # noqa: E402
+from calibration.calibrate import calibrate, pose_errors
+from calibration.handeye import camera_board_model, frames_of
+from calibration.measurements import Measurements
+from calibration.models import make_model
+from calibration.report import error_stats
+from calibration.residual import selection_matrix
+from calibration.simulate import (
     board_in_front,
     perturbed_robot,
     stereo_camera_board,
@@ -44,9 +53,12 @@ from calibration.simulate import (  # noqa: E402
     stereo_poses,
     true_poses,
 )
-from calibration.stereo import StereoCamera  # noqa: E402
-from plant.catalog import load_robot  # noqa: E402
-from plant.robot import frame_to_vector, rpy_to_matrix  # noqa: E402
+from calibration.stereo import StereoCamera
+from plant.catalog import load_robot
+from plant.extras import lazy_extra
+from plant.robot import frame_to_vector, rpy_to_matrix
+
+plt = lazy_extra("plots", "matplotlib.pyplot")  # Agg backend, imported by the first figure
 
 Q_REF = np.array([0.0, 0.3, 0.0, 0.0, 1.2, 0.0])
 
@@ -58,7 +70,29 @@ def rig_noise(
     rng: np.random.Generator,
     count: int = 200,
 ) -> tuple[float, float]:
-    """Per-axis position sd [m] and per-axis rotation sd [rad] of repeated measurements."""
+    """Repeatability of the rig: per-axis sd of repeated measurements of one flange pose.
+
+    Parameters
+    ----------
+    camera : calibration.stereo.StereoCamera
+        The rig (its pixel noise).
+    T_flange : numpy.ndarray
+        The true flange pose, 4x4 [m].
+    T_board : numpy.ndarray
+        The board pose, 4x4 [m].
+    rng : numpy.random.Generator
+        Source of the pixel noise.
+    count : int, optional
+        Repeated measurements (default 200).
+
+    Returns
+    -------
+    position_sd : float
+        RMS over the axes of the per-axis position sd [m].
+    rotation_sd : float
+        RMS over the axes of the per-axis rotation sd [rad] (small-angle vector of
+        ``R_true^T R_measured``).
+    """
     errs = []
     for _ in range(count):
         T = camera.measure_flange(T_flange, T_board, rng)
@@ -82,7 +116,37 @@ def _joint_offset(robot, i: int, first: bool) -> np.ndarray:
 
 
 def unknown_frames(nominal, true, camera, board, q, n_train, sp, sr, rng) -> list[str]:
-    """Board pose and hand–eye identified with the DH errors; report lines."""
+    """Board pose and hand–eye identified with the DH errors; report lines.
+
+    Parameters
+    ----------
+    nominal : plant.robot.Robot
+        The nominal robot.
+    true : plant.robot.Robot
+        The true robot.
+    camera : calibration.stereo.StereoCamera
+        The rig (its true hand–eye transform is what the identified one is compared with).
+    board : numpy.ndarray
+        The true board pose, 4x4 [m].
+    q : numpy.ndarray
+        Model joint angles [rad]: the first ``n_train`` for identification, the rest held out
+        (measured noise-free).
+    n_train : int
+        Identification poses.
+    sp : float
+        Position sigma per axis [m] weighting the residuals.
+    sr : float
+        Rotation sigma per axis [rad] weighting the residuals.
+    rng : numpy.random.Generator
+        Source of the pixel noise.
+
+    Returns
+    -------
+    list of str
+        Markdown lines: the fit, the held-out camera pose error, and each frame parameter's
+        error against the true frames with the gauge errors moved in, its std and their
+        ratio.
+    """
     meas = stereo_camera_board(true, camera, board, q[:n_train], rng)
     clean = replace(camera, pixel_sigma=0.0)
     test = stereo_camera_board(true, clean, board, q[n_train:], rng)
@@ -128,7 +192,28 @@ def unknown_frames(nominal, true, camera, board, q, n_train, sp, sr, rng) -> lis
 
 
 def run(out: Path, n_train: int = 60, n_test: int = 20) -> Path:
-    """Run the experiment and write the report into ``out``."""
+    """Run the experiment and write the report into ``out``.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        Output folder (created): ``report.md``, ``parameter_convergence.png``,
+        ``pose_errors.png``.
+    n_train : int, optional
+        Identification poses (default 60).
+    n_test : int, optional
+        Held-out poses (default 20).
+
+    Returns
+    -------
+    pathlib.Path
+        The ``report.md`` written.
+
+    Raises
+    ------
+    plant.extras.MissingExtraError
+        Without matplotlib (the ``plots`` extra), at the first figure.
+    """
     out.mkdir(parents=True, exist_ok=True)
     nominal = load_robot("mh_series")
     rng = np.random.default_rng(1)
@@ -242,7 +327,18 @@ def run(out: Path, n_train: int = 60, n_test: int = 20) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
+    """Command-line entry point: ``--out`` folder; prints the report.
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        The arguments (default ``None``: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0.
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/seed001")
     args = parser.parse_args(argv)
