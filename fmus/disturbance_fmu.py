@@ -25,7 +25,42 @@ FUNCTIONS: dict = {}
 
 
 class JointDisturbance(ComponentShell):
-    """FMU shell of the bounded joint disturbance signal."""
+    """FMU shell of the bounded joint disturbance signal.
+
+    Parameters
+    ----------
+    **kwargs
+        pythonfmu's ``Fmi2Slave`` arguments (``instance_name``, ``resources``, ...; see
+        :class:`fmus.shell.Shell`).
+
+    Examples
+    --------
+    In-process (no FMU build): a negative amplitude is refused with the variable's FMI name; with
+    the defaults (two tones) the signal stays within twice each joint's amplitude.
+
+    >>> import numpy as np
+    >>> from fmus.shell import FmuParameterError
+    >>> fmu = JointDisturbance(instance_name="d")
+    >>> fmu.setup_experiment(0.0, None, None)
+    >>> fmu.enter_initialization_mode()
+    >>> fmu.values["amplitude"][1] = -1.0
+    >>> try:
+    ...     fmu.exit_initialization_mode()
+    ... except FmuParameterError as exc:
+    ...     print(exc)
+    amplitude[2] = -1.0, expected a finite number >= 0
+    >>> fmu = JointDisturbance(instance_name="d")
+    >>> fmu.setup_experiment(0.0, None, None)
+    >>> fmu.enter_initialization_mode()
+    >>> fmu.exit_initialization_mode()
+    >>> bound = 2 * fmu.values["amplitude"]
+    >>> inside = []
+    >>> for k in range(100):
+    ...     stepped = fmu.do_step(0.01 * k, 0.01)
+    ...     inside.append(stepped and bool(np.all(abs(fmu.values["tau_d"]) <= bound)))
+    >>> all(inside)
+    True
+    """
 
     spec = DISTURBANCE
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)

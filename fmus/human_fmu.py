@@ -32,7 +32,18 @@ SHIPPED_SUBSTEPS = (1, 4)
 
 
 def human_step(substeps: int) -> ca.Function:
-    """``controllers.components.human_step_function(substeps)``."""
+    """``controllers.components.human_step_function(substeps)``.
+
+    Parameters
+    ----------
+    substeps : int
+        RK4 substeps per communication step.
+
+    Returns
+    -------
+    casadi.Function
+        The human step (shipped pre-built for :data:`SHIPPED_SUBSTEPS`).
+    """
     from controllers.components import human_step_function
 
     return human_step_function(substeps)
@@ -43,7 +54,13 @@ def _step_name(substeps: int) -> str:
 
 
 def task_trajectory() -> ca.Function:
-    """``controllers.components.task_trajectory_function()`` (the task trajectory x_d(t))."""
+    """``controllers.components.task_trajectory_function()`` (the task trajectory x_d(t)).
+
+    Returns
+    -------
+    casadi.Function
+        ``(t, c, A, omega, T_ramp) -> (x_d, v_d, a_d)`` [s, m, m, rad/s, s -> m, m/s, m/s²].
+    """
     from controllers.components import task_trajectory_function
 
     return task_trajectory_function()
@@ -57,7 +74,29 @@ FUNCTIONS = {
 
 
 class Human(ComponentShell):
-    """FMU shell of the human arm model (seed 002 eq. 2) with its task trajectory."""
+    """FMU shell of the human arm model (seed 002 eq. 2) with its task trajectory.
+
+    Parameters
+    ----------
+    **kwargs
+        pythonfmu's ``Fmi2Slave`` arguments (``instance_name``, ``resources``, ...; see
+        :class:`fmus.shell.Shell`).
+
+    Examples
+    --------
+    In-process with the default parameters: the task trajectory starts at rest at its centre
+    (its ramp starts at zero) and the force starts at ``f0``.
+
+    >>> import numpy as np
+    >>> fmu = Human(instance_name="h")
+    >>> fmu.setup_experiment(0.0, None, None)
+    >>> fmu.enter_initialization_mode()
+    >>> fmu.exit_initialization_mode()
+    >>> bool(np.allclose(fmu.values["x_d"], fmu.values["center"])), fmu.values["v_d"].tolist()
+    (True, [0.0, 0.0, 0.0])
+    >>> bool(np.array_equal(fmu.values["f"], fmu.values["f0"]))
+    True
+    """
 
     spec = HUMAN
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)

@@ -30,7 +30,30 @@ FUNCTIONS: dict = {}
 
 
 class ImpedanceController(ComponentShell):
-    """FMU shell of the IOIC outer loop."""
+    """FMU shell of the IOIC outer loop; IOIC messages (e.g. learning failed on an axis and K0
+    is kept) are logged as warnings after the step.
+
+    Parameters
+    ----------
+    **kwargs
+        pythonfmu's ``Fmi2Slave`` arguments (``instance_name``, ``resources``, ...; see
+        :class:`fmus.shell.Shell`).
+
+    Examples
+    --------
+    In-process with the default parameters: no output depends directly on an input, and after
+    initialisation the reference starts at rest at ``x0``.
+
+    >>> import numpy as np
+    >>> [p.name for p in IMPEDANCE.by_causality("output") if p.depends_on]
+    []
+    >>> fmu = ImpedanceController(instance_name="ioic")
+    >>> fmu.setup_experiment(0.0, None, None)
+    >>> fmu.enter_initialization_mode()
+    >>> fmu.exit_initialization_mode()
+    >>> bool(np.array_equal(fmu.values["x_r"], fmu.values["x0"])), fmu.values["v_r"].tolist()
+    (True, [0.0, 0.0, 0.0])
+    """
 
     spec = IMPEDANCE
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)

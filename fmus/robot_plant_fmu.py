@@ -39,14 +39,38 @@ SHIPPED_SUBSTEPS = (1, 4)
 
 
 def plant_step(substeps: int, n: int = PLANT_JOINTS) -> ca.Function:
-    """``plant_step_function(n, substeps)`` (plant.plant_model), named by its substeps."""
+    """``plant_step_function(n, substeps)`` (plant.plant_model), named by its substeps.
+
+    Parameters
+    ----------
+    substeps : int
+        Integrator substeps per communication step.
+    n : int, optional
+        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+
+    Returns
+    -------
+    casadi.Function
+        The plant step (shipped pre-built for :data:`SHIPPED_SUBSTEPS`).
+    """
     from plant.plant_model import plant_step_function
 
     return plant_step_function(n, substeps)
 
 
 def plant_output(n: int = PLANT_JOINTS) -> ca.Function:
-    """``plant_output(x=[q; qd], p_kin) -> (x_tool, v_tool)`` of controllers.components."""
+    """``plant_output(x=[q; qd], p_kin) -> (x_tool, v_tool)`` of controllers.components.
+
+    Parameters
+    ----------
+    n : int, optional
+        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+
+    Returns
+    -------
+    casadi.Function
+        Tool position [m] and velocity [m/s] from the state ``[q; qd]`` [rad, rad/s].
+    """
     from controllers.components import plant_output_function
 
     return plant_output_function(n)
@@ -54,7 +78,18 @@ def plant_output(n: int = PLANT_JOINTS) -> ca.Function:
 
 @cache
 def plant_orientation(n: int = PLANT_JOINTS) -> ca.Function:
-    """``plant_orientation(q, p_kin) -> R (9, row-major)`` from plant.kinematics.fk_function."""
+    """``plant_orientation(q, p_kin) -> R (9, row-major)`` from plant.kinematics.fk_function.
+
+    Parameters
+    ----------
+    n : int, optional
+        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+
+    Returns
+    -------
+    casadi.Function
+        The tool rotation, row by row, from model angles [rad] and the packed ``p_kin``.
+    """
     from plant.kinematics import fk_function
     from plant.robot import n_kinematic_parameters
 
@@ -77,7 +112,33 @@ FUNCTIONS = {
 
 
 def check_robot(name_or_path: str, n: int) -> tuple[Any, list[str]]:
-    """Load the robot; returns ``(robot or None, problems)`` naming the parameter ``robot``."""
+    """Load the robot of the ``robot`` parameter and check it fits the FMU.
+
+    Parameters
+    ----------
+    name_or_path : str
+        Catalog name or ``.toml`` path (:func:`plant.catalog.load_robot`).
+    n : int
+        The FMU's number of joints.
+
+    Returns
+    -------
+    robot : plant.robot.Robot or None
+        The robot (``None`` when it cannot be loaded).
+    problems : list of str
+        Messages naming the parameter ``robot``: unloadable, wrong joint count, or no
+        ``[dynamics]``; empty when it fits.
+
+    Examples
+    --------
+    The ``robot`` parameter is checked when the parameters are: the FMU has 6 joints.
+
+    >>> robot, problems = check_robot("kr5_arc", PLANT_JOINTS)
+    >>> robot.name, problems
+    ('kr5_arc', [])
+    >>> check_robot("planar2", PLANT_JOINTS)[1]
+    ["robot = 'planar2' has 2 joints; this FMU has 6"]
+    """
     from plant.catalog import load_robot
 
     try:
@@ -93,7 +154,16 @@ def check_robot(name_or_path: str, n: int) -> tuple[Any, list[str]]:
 
 
 class RobotPlant(ComponentShell):
-    """FMU shell of the rigid-body robot plant (wraps PlantComponent 1:1, plus ``R_ee``)."""
+    """FMU shell of the rigid-body robot plant (wraps PlantComponent 1:1, plus ``R_ee``).
+
+    A ``q0`` outside the robot's joint limits is allowed and logged under ``logParameters``.
+
+    Parameters
+    ----------
+    **kwargs
+        pythonfmu's ``Fmi2Slave`` arguments (``instance_name``, ``resources``, ...; see
+        :class:`fmus.shell.Shell`).
+    """
 
     spec = ROBOT_PLANT
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)

@@ -53,6 +53,20 @@ caches of CasADi objects (:mod:`fmus.lifetime`): a host that is not Python final
 interpreter at process exit, after CasADi's library is gone.
 
 The native FMUs (``fmus/native/``) need neither Python nor the status layer.
+
+Examples
+--------
+A host that accumulates ``t += h`` ten times from 0 with ``h = 0.1`` reaches
+0.9999999999999999; the component is stepped from ``0 + 10 h = 1.0``, as a host that counts
+steps would give it:
+
+>>> t = 0.0
+>>> for _ in range(10):
+...     t += 0.1
+>>> t, model_time(0.0, t, 0.1)
+(0.9999999999999999, 1.0)
+>>> model_time(0.0, 0.95, 0.1)  # half a step off: not a communication point, kept
+0.95
 """
 
 from __future__ import annotations
@@ -87,7 +101,11 @@ _DTYPE = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_}
 
 
 class FmuParameterError(ValueError):
-    """Invalid parameter values found at initialisation (message names each parameter)."""
+    """Invalid parameter values found at initialisation (message names each parameter).
+
+    Raised by :meth:`Shell.exit_initialization_mode` only in-process (no C wrapper); under the
+    wrapper the same messages are logged instead (module docstring).
+    """
 
 
 def _encode(obj: Any) -> Any:
@@ -119,10 +137,27 @@ TIME_TOLERANCE = 1e-6
 
 
 def model_time(start: float, t: float, h: float) -> float:
-    """The time [s] a component is stepped from: the host's ``t`` rounded to ``start + n h``
-    (``n`` whole) when within :data:`TIME_TOLERANCE` ``h`` of it, else ``t``. A host that counts
-    steps (fmpy: ``t = start + n h``) and one that accumulates ``t += h`` then give the component
-    the same time, bit for bit (the native FMUs do the same, ``rcs_model_time``)."""
+    """The time a component is stepped from: the host's ``t`` snapped to the step grid.
+
+    A host that counts steps (fmpy: ``t = start + n h``) and one that accumulates ``t += h``
+    then give the component the same time, bit for bit (the native FMUs do the same,
+    ``rcs_model_time``).
+
+    Parameters
+    ----------
+    start : float
+        The experiment's start time [s].
+    t : float
+        The host's communication point [s].
+    h : float
+        The communication step [s], > 0.
+
+    Returns
+    -------
+    float
+        ``start + n h`` (``n`` whole) when within :data:`TIME_TOLERANCE` ``h`` of ``t``, else
+        ``t`` [s].
+    """
     n = round((t - start) / h)
     counted = start + n * h
     return counted if abs(counted - t) <= TIME_TOLERANCE * h else t
@@ -152,7 +187,20 @@ def _guarded(method):
 
 
 class Shell(Fmi2Slave):
-    """Base of the robocosim FMU shells: ports from the spec table, status and state handling."""
+    """Base of the robocosim FMU shells: ports from the spec table, status and state handling.
+
+    The constructor registers one FMI variable per scalar of ``spec`` (value references in
+    :meth:`fmus.ports.FmuSpec.scalar_names` order) and calls :meth:`setup`; it never raises (a
+    failed ``setup`` is logged and reported at initialisation like an invalid parameter).
+
+    Parameters
+    ----------
+    **kwargs
+        pythonfmu's ``Fmi2Slave`` arguments: ``instance_name`` (required), ``resources`` (the
+        FMU's resources folder, ``None`` in-process: pre-built functions are then built or
+        taken from the user cache), ``visible``; the C wrapper adds ``logger``, which tells the
+        shell it runs under the wrapper.
+    """
 
     spec: ClassVar[FmuSpec]
     log_categories = LOG_CATEGORIES
@@ -275,24 +323,59 @@ class Shell(Fmi2Slave):
         """Load pre-built functions (from ``self.resources``)."""
 
     def check_parameters(self) -> list[str]:
-        """Messages for invalid parameters, each naming the parameter and what is expected."""
+        """Check the parameters in ``self.values`` (default: all valid).
+
+        Returns
+        -------
+        list of str
+            One message per invalid parameter, each naming it and what is expected; empty
+            when all are valid.
+        """
         return []
 
     def initialize(self) -> None:
         """Set the internal state and outputs from the parameters."""
 
     def step(self, t: float, h: float) -> None:  # pragma: no cover - abstract
+        """Advance one communication step: read the inputs, write the outputs at ``t + h``.
+
+        Parameters
+        ----------
+        t : float
+            Time the step starts from [s] (:func:`model_time` of the host's time).
+        h : float
+            Communication step [s].
+
+        Raises
+        ------
+        ValueError
+            When the model rejects the step (:meth:`do_step` then logs it and refuses further
+            steps until a state is restored); ``ArithmeticError`` likewise.
+        """
         raise NotImplementedError
 
     def feedthrough(self) -> None:
         """Recompute direct-feedthrough outputs from the inputs (default: none)."""
 
     def internal_state(self) -> dict[str, Any]:
-        """State that is not a registered variable (copied by the caller)."""
+        """State that is not a registered variable.
+
+        Returns
+        -------
+        dict
+            Integrator state, buffers, counters, RNG state (deep-copied by the caller); empty
+            by default.
+        """
         return {}
 
     def set_internal_state(self, state: dict[str, Any]) -> None:
-        """Restore what :meth:`internal_state` returned."""
+        """Restore what :meth:`internal_state` returned.
+
+        Parameters
+        ----------
+        state : dict
+            A (copy of a) value returned by :meth:`internal_state`.
+        """
 
     # ----------------------------------------------------------------- logging helpers
     def log(
@@ -302,8 +385,23 @@ class Shell(Fmi2Slave):
         category: str | None = None,
         debug: Any = None,
     ) -> None:
-        """Queue a message for the FMI logger. FMI loggers treat the message as a printf format
-        (fmpy's proxy calls ``vsnprintf`` on it), so a literal ``%`` is escaped as ``%%``."""
+        """Queue a message for the FMI logger.
+
+        FMI loggers treat the message as a printf format (fmpy's proxy calls ``vsnprintf`` on
+        it), so a literal ``%`` is escaped as ``%%``.
+
+        Parameters
+        ----------
+        msg : str
+            The message.
+        status : pythonfmu.enums.Fmi2Status, optional
+            Its FMI status (default ``ok``).
+        category : str or None, optional
+            A log category of :data:`LOG_CATEGORIES` (default ``None``: derived from the
+            status by pythonfmu).
+        debug : object, optional
+            Accepted for the base's signature and not passed on (pythonfmu deprecates it).
+        """
         super().log(msg.replace("%", "%%"), status, category)
 
     def _guard_failure(self, name: str, exc: Exception) -> None:
@@ -317,29 +415,69 @@ class Shell(Fmi2Slave):
             _wrapper_incref(type(self), self, self.log_queue)
 
     def log_error(self, msg: str) -> None:
-        """Log ``msg`` under ``logStatusError`` with the instance name."""
+        """Log ``msg`` under ``logStatusError`` with the instance name (fmi2Error).
+
+        Parameters
+        ----------
+        msg : str
+            The message (prefixed ``<instance name>: ``).
+        """
         self.log(f"{self.instance_name}: {msg}", Fmi2Status.error, "logStatusError")
 
     def log_warning(self, msg: str) -> None:
-        """Log ``msg`` under ``logStatusWarning`` with the instance name (fmi2Warning)."""
+        """Log ``msg`` under ``logStatusWarning`` with the instance name (fmi2Warning).
+
+        Parameters
+        ----------
+        msg : str
+            The message (prefixed ``<instance name>: ``).
+        """
         self.log(f"{self.instance_name}: {msg}", Fmi2Status.warning, "logStatusWarning")
 
     def log_info(self, msg: str, category: str = "logAll") -> None:
-        """Log an informational message under ``category``."""
+        """Log an informational message under ``category`` (fmi2OK).
+
+        Parameters
+        ----------
+        msg : str
+            The message (prefixed ``<instance name>: ``).
+        category : str, optional
+            A log category of :data:`LOG_CATEGORIES` (default ``"logAll"``).
+        """
         self.log(f"{self.instance_name}: {msg}", Fmi2Status.ok, category)
 
     # ----------------------------------------------------------------- FMI life cycle
     @_guarded
     def setup_experiment(self, start_time: float, *args: Any) -> None:
+        """``fmi2SetupExperiment``: remember the start time (the step grid of :func:`model_time`).
+
+        Parameters
+        ----------
+        start_time : float
+            The experiment's start time [s].
+        *args
+            ``stop_time`` and ``tolerance`` (unused).
+        """
         self._start_time = float(start_time)
 
     @_guarded
     def enter_initialization_mode(self) -> None:
+        """``fmi2EnterInitializationMode``: outputs read from now on follow the parameters."""
         self._mode = "initialization"
         self._dirty = True
 
     @_guarded
     def exit_initialization_mode(self) -> None:
+        """``fmi2ExitInitializationMode``: check the parameters, initialise, enter step mode.
+
+        Invalid parameters are logged (``logStatusError``, one message each) and the instance
+        is marked failed; under the C wrapper nothing is raised (module docstring).
+
+        Raises
+        ------
+        FmuParameterError
+            In-process (no wrapper) when a parameter is invalid; the message names each.
+        """
         problems = [self._setup_error] if self._setup_error else self.check_parameters()
         if problems:
             for p in problems:
@@ -403,6 +541,24 @@ class Shell(Fmi2Slave):
 
     @_guarded
     def do_step(self, current_time: float, step_size: float) -> bool:
+        """``fmi2DoStep``: check inputs and changed tunables, call :meth:`step`, check outputs.
+
+        Parameters
+        ----------
+        current_time : float
+            The host's communication point [s].
+        step_size : float
+            The communication step [s].
+
+        Returns
+        -------
+        bool
+            True when the step was taken; False (logged, ``fmi2Error`` through the status
+            layer) when the instance is not initialised or failed, an input is not finite
+            (state unchanged), a changed tunable parameter is invalid (restored), the model
+            rejected the step or an output became non-finite (the instance then refuses
+            steps until a state is restored).
+        """
         if self._mode != "step":
             why = f": {self._setup_error}" if self._setup_error else ""
             self.log_error(
@@ -467,6 +623,21 @@ class Shell(Fmi2Slave):
         return idx
 
     def get_real(self, vrs: list[int]) -> list[float]:  # guarded inline (the hot path)
+        """``fmi2GetReal``: the values of the variables ``vrs``.
+
+        Outputs are brought up to date first when needed (initialisation mode, or direct
+        feedthrough after an input changed); a list of outputs is one numpy gather.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+
+        Returns
+        -------
+        list of float
+            Their values, in the order of ``vrs``.
+        """
         try:
             if not (self._dirty and (self._mode != "step" or self._has_feedthrough)):
                 idx = self._flat_index(vrs, "output")
@@ -483,17 +654,62 @@ class Shell(Fmi2Slave):
 
     @_guarded
     def get_integer(self, vrs: list[int]) -> list[int]:
+        """``fmi2GetInteger``: the values of the variables ``vrs``.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+
+        Returns
+        -------
+        list of int
+            Their values, in the order of ``vrs``.
+        """
         return super().get_integer(vrs)
 
     @_guarded
     def get_boolean(self, vrs: list[int]) -> list[bool]:
+        """``fmi2GetBoolean``: the values of the variables ``vrs``.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+
+        Returns
+        -------
+        list of bool
+            Their values, in the order of ``vrs``.
+        """
         return super().get_boolean(vrs)
 
     @_guarded
     def get_string(self, vrs: list[int]) -> list[str]:
+        """``fmi2GetString``: the values of the variables ``vrs``.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+
+        Returns
+        -------
+        list of str
+            Their values, in the order of ``vrs``.
+        """
         return super().get_string(vrs)
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:  # guarded inline
+        """``fmi2SetReal``: set the variables ``vrs`` (a list of inputs is one numpy scatter).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list of float
+            Their new values, in the order of ``vrs``.
+        """
         try:
             idx = self._flat_index(vrs, "input")
             if idx is not None and len(values) == idx.size:
@@ -513,14 +729,41 @@ class Shell(Fmi2Slave):
 
     @_guarded
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        """``fmi2SetInteger``: set the variables ``vrs``.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list of int
+            Their new values, in the order of ``vrs``.
+        """
         super().set_integer(vrs, values)
 
     @_guarded
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        """``fmi2SetBoolean``: set the variables ``vrs``.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list of bool
+            Their new values, in the order of ``vrs``.
+        """
         super().set_boolean(vrs, values)
 
     @_guarded
     def set_string(self, vrs: list[int], values: list[str]) -> None:
+        """``fmi2SetString``: set the variables ``vrs``.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list of str
+            Their new values, in the order of ``vrs``.
+        """
         super().set_string(vrs, values)
 
     # ----------------------------------------------------------------- FMU state

@@ -34,14 +34,38 @@ SHIPPED_IK_SUBSTEPS = (2,)
 
 
 def trajectory_step(ik_substeps: int, n: int = PLANT_JOINTS) -> ca.Function:
-    """``controllers.trajectory.trajectory_step_function(n, ik_substeps)``."""
+    """``controllers.trajectory.trajectory_step_function(n, ik_substeps)``.
+
+    Parameters
+    ----------
+    ik_substeps : int
+        IK integration substeps per communication step.
+    n : int, optional
+        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+
+    Returns
+    -------
+    casadi.Function
+        IK and NTSM in one step (shipped pre-built for :data:`SHIPPED_IK_SUBSTEPS`).
+    """
     from controllers.trajectory import trajectory_step_function
 
     return trajectory_step_function(n, ik_substeps)
 
 
 def ntsm(n: int = PLANT_JOINTS) -> ca.Function:
-    """``controllers.ntsm.ntsm_function(n)`` (the initial command at rest)."""
+    """``controllers.ntsm.ntsm_function(n)`` (the initial command at rest).
+
+    Parameters
+    ----------
+    n : int, optional
+        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+
+    Returns
+    -------
+    casadi.Function
+        The NTSM law: joint torques [N·m] and the sliding variables.
+    """
     from controllers.ntsm import ntsm_function
 
     return ntsm_function(n)
@@ -59,7 +83,26 @@ FUNCTIONS = {
 
 
 class TrajectoryController(ComponentShell):
-    """FMU shell of IK + NTSM."""
+    """FMU shell of IK + NTSM.
+
+    ``robot`` must be a 6-joint catalog robot (or ``.toml`` file); its masses and inertias
+    are scaled by ``mass_scale`` for the controller's model.
+
+    Parameters
+    ----------
+    **kwargs
+        pythonfmu's ``Fmi2Slave`` arguments (``instance_name``, ``resources``, ...; see
+        :class:`fmus.shell.Shell`).
+
+    Examples
+    --------
+    What the build ships pre-built, and the port table's "no direct feedthrough":
+
+    >>> sorted(FUNCTIONS)
+    ['ntsm', 'trajectory_step_2']
+    >>> [p.name for p in TRAJECTORY.by_causality("output") if p.depends_on]
+    []
+    """
 
     spec = TRAJECTORY
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
