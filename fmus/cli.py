@@ -2,6 +2,31 @@
 
 Handlers return the exit code: 0 ok, 1 the build failed, 2 bad input (missing or invalid FMU,
 unknown FMU name). User errors print one message, never a traceback.
+
+Examples
+--------
+The ports table of an extracted FMU folder (a spring's ``modelDescription.xml``, written in a
+temporary folder):
+
+>>> import tempfile
+>>> from fmus.native.tables import model_description
+>>> from fmus.ports import FmuSpec, Port
+>>> spec = FmuSpec("Spring", "A linear spring f = k x.", (
+...     Port("k", "parameter", "fixed", "N/m", 100.0, "Stiffness"),
+...     Port("x", "input", "continuous", "m", 0.0, "Elongation"),
+...     Port("f", "output", "continuous", "N", None, "Force",
+...          depends_on=("x",), init_depends_on=("k",)),
+... ))
+>>> with tempfile.TemporaryDirectory() as folder:
+...     xml = model_description(spec, "Spring", "{00000000-0000-0000-0000-000000000000}")
+...     _ = (Path(folder) / "modelDescription.xml").write_bytes(xml)
+...     print(format_ports(folder))
+Spring (2.0, robocosim fmus.native (CasADi-generated C)): A linear spring f = k x.
+name  causality  variability  type  unit  start  feedthrough  description
+k     parameter  fixed        Real  N/m   100.0               Stiffness
+x     input      continuous   Real  m     0.0                 Elongation
+f     output     continuous   Real  N            x            Force
+CoSimulation: needsExecutionTool=False canGetAndSetFMUstate=True canSerializeFMUstate=True
 """
 
 from __future__ import annotations
@@ -16,7 +41,13 @@ _STRUCTURED = re.compile(r"^(?P<base>.+)\[(?P<i>\d+)\]$")
 
 
 def register(subparsers) -> None:
-    """Add the ``inspect`` and ``build-fmus`` subcommands to an argparse subparsers object."""
+    """Add the ``inspect`` and ``build-fmus`` subcommands to an argparse subparsers object.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The robocosim parser's subparsers; each subcommand sets ``func`` to its handler.
+    """
     p = subparsers.add_parser(
         "inspect",
         help="print the ports table of an FMU",
@@ -96,7 +127,22 @@ def _base(name: str) -> str:
 
 
 def format_ports(fmu: str | Path) -> str:
-    """The ports table of an FMU's modelDescription.xml as aligned text."""
+    """The ports table of an FMU's modelDescription.xml as aligned text.
+
+    Consecutive vector elements ``v[1]..v[m]`` with equal attributes are one row ``v[1..m]``;
+    ``feedthrough`` lists the inputs an output depends on directly (``-`` for none).
+
+    Parameters
+    ----------
+    fmu : str or pathlib.Path
+        A ``.fmu`` file or an extracted FMU folder.
+
+    Returns
+    -------
+    str
+        The model name, FMI version and generation tool, the table, and the CoSimulation
+        capability flags.
+    """
     from fmpy import read_model_description
 
     md = read_model_description(str(fmu))
@@ -128,6 +174,18 @@ def format_ports(fmu: str | Path) -> str:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
+    """Handler of ``robocosim inspect FMU``: print :func:`format_ports`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``fmu``: the path given.
+
+    Returns
+    -------
+    int
+        0, or 2 when the file is missing or not a readable FMU (message on stderr).
+    """
     path = Path(args.fmu)
     if not path.exists():
         print(f"robocosim inspect: {path}: no such file; expected a .fmu file", file=sys.stderr)
@@ -145,6 +203,19 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def cmd_build_fmus(args: argparse.Namespace) -> int:
+    """Handler of ``robocosim build-fmus``: :func:`fmus.build.build_all`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out`` (folder), ``force`` and ``names`` (FMUs to build, empty for all).
+
+    Returns
+    -------
+    int
+        0 when built or up to date, 1 when the build failed, 2 for an unknown FMU name
+        (message on stderr).
+    """
     from fmus.build import SHELLS, build_all
 
     unknown = [n for n in args.names if n not in SHELLS]

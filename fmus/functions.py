@@ -16,6 +16,25 @@ Loading either is a few milliseconds, against the tens to hundreds of millisecon
 the symbolic model at every instantiation (and the seconds of importing what builds it).
 Loaded functions are cached per process by path: CasADi functions are stateless, each instance
 evaluates them through its own ``Function.buffer``, so instances stay independent.
+
+Examples
+--------
+A function written into a resources folder (in a temporary folder, serialised only) and
+loaded back; a missing one names the files tried.
+
+>>> import tempfile
+>>> x = ca.SX.sym("x")
+>>> square = ca.Function("square", [x], [x**2])
+>>> with tempfile.TemporaryDirectory() as resources:
+...     written = write_function(square, Path(resources) / SUBDIR, compile_c=False)
+...     loaded, how = load_function(resources, "square")
+...     try:
+...         load_function(resources, "cube")
+...     except FileNotFoundError as exc:
+...         print(exc)
+pre-built CasADi function 'cube' not found; tried ['.../casadi_functions/cube.so', '...cube.casadi']
+>>> [p.name for p in written], how, float(loaded(3.0))
+(['square.casadi'], 'casadi', 9.0)
 """
 
 from __future__ import annotations
@@ -38,8 +57,24 @@ def write_function(
     fn: ca.Function, folder: Path, key: str | None = None, compile_c: bool = True
 ) -> list[Path]:
     """Write ``fn`` as ``<key>.casadi`` and, where :mod:`plant.compiled` can compile (or has
-    cached) it, ``<key>.so``; record it in ``manifest.json``. ``key`` defaults to the function's
-    name. Returns the files written."""
+    cached) it, ``<key>.so``; record it in ``manifest.json``.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The function.
+    folder : pathlib.Path
+        The ``resources/casadi_functions`` folder (created).
+    key : str or None, optional
+        File key (default ``None``: the function's name).
+    compile_c : bool, optional
+        Also ship the compiled library where a compiler is found (default True).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The function files written (``.casadi``, and ``.so`` if compiled; not the manifest).
+    """
     key = key or fn.name()
     folder.mkdir(parents=True, exist_ok=True)
     serial = folder / f"{key}.casadi"
@@ -70,9 +105,29 @@ def load_function(
     """Load the shipped function ``key`` from ``<resources>/casadi_functions``.
 
     Tries the compiled ``.so``, then ``.casadi``, then ``fallback()`` (building the symbolic
-    model, slow; compiled from the user cache when it is there, never compiled here). Returns
-    ``(function, how)`` with ``how`` one of ``"so"``, ``"casadi"``, ``"cache"``, ``"built"``.
-    Raises FileNotFoundError naming the files tried when nothing works.
+    model, slow; compiled from the user cache when it is there, never compiled here).
+
+    Parameters
+    ----------
+    resources : str or pathlib.Path or None
+        The FMU's resources folder (``None`` in-process: only ``fallback``).
+    key : str
+        File key of the function.
+    fallback : callable or None, optional
+        Builds the function when no file is found (default ``None``).
+
+    Returns
+    -------
+    function : casadi.Function
+        The function (cached per process by path or key).
+    how : str
+        ``"so"``, ``"casadi"``, ``"cache"`` (the fallback found in the user's compiled
+        cache) or ``"built"``.
+
+    Raises
+    ------
+    FileNotFoundError
+        When nothing works; the message names the files tried.
     """
     folder = Path(resources) / SUBDIR if resources else None
     tried = []

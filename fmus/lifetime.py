@@ -25,6 +25,18 @@ Python FMU of the process. Two things follow:
 Importing this module (every shell does) checks that the host's Python has the third-party
 modules of the FMU's ``resources/requirements.txt``; without them the import fails with a
 message naming them, which pythonfmu reports as ``fmi2Fatal`` from ``fmi2Instantiate``.
+
+Examples
+--------
+A project module whose file is gone (its FMU's folder was deleted) is forgotten, so the next
+import finds the current one:
+
+>>> import sys, types
+>>> gone = types.ModuleType("plant._deleted_example")
+>>> gone.__file__ = "/nonexistent/plant/_deleted_example.py"
+>>> sys.modules["plant._deleted_example"] = gone
+>>> forget_stale_modules(), "plant._deleted_example" in sys.modules
+(['plant._deleted_example'], False)
 """
 
 from __future__ import annotations
@@ -77,7 +89,13 @@ def _project_modules() -> list[tuple[str, Any]]:
 
 def forget_stale_modules() -> list[str]:
     """Remove from ``sys.modules`` every project module whose source file no longer exists
-    (its FMU's extracted folder was deleted); returns their names."""
+    (its FMU's extracted folder was deleted).
+
+    Returns
+    -------
+    list of str
+        The names of the modules removed.
+    """
     stale = []
     for name, module in _project_modules():
         path = getattr(module, "__file__", None)
@@ -95,8 +113,13 @@ def _holds_casadi(value: Any) -> bool:
 
 def release_casadi() -> int:
     """Empty every module-level cache of the project that may hold CasADi objects
-    (``functools.cache`` functions and private dicts of CasADi values), then collect garbage;
-    returns the number of caches emptied."""
+    (``functools.cache`` functions and private dicts of CasADi values), then collect garbage.
+
+    Returns
+    -------
+    int
+        The number of caches emptied.
+    """
     emptied = 0
     for _, module in _project_modules():
         for attr, value in list(vars(module).items()):
@@ -116,14 +139,30 @@ def release_casadi() -> int:
 
 
 def register(instance: Any) -> None:
-    """Count ``instance`` as a live FMU instance of this process."""
+    """Count ``instance`` as a live FMU instance of this process (held weakly).
+
+    Parameters
+    ----------
+    instance : object
+        The shell instance (:class:`fmus.shell.Shell` registers itself at construction).
+    """
     _LIVE.add(instance)
 
 
 def retire(instance: Any) -> bool:
     """``instance`` has terminated: collect garbage (instances freed without terminating are
-    in cycles), and if no live instance is left, release the CasADi caches. Returns whether
-    they were released."""
+    in cycles), and if no live instance is left, release the CasADi caches.
+
+    Parameters
+    ----------
+    instance : object
+        The instance that terminated.
+
+    Returns
+    -------
+    bool
+        Whether the caches were released (:func:`release_casadi`).
+    """
     _LIVE.discard(instance)
     gc.collect()
     if len(_LIVE):
