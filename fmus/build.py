@@ -13,6 +13,35 @@ For each shell whose model packages import (:data:`SHELLS`), the build
 
 It is idempotent: an FMU whose inputs (sources, catalog, versions) hash to the value stored in its
 ``resources/build_hash.txt`` is left untouched.
+
+Examples
+--------
+No FMU is built here: the post-processing of a spring's model description (``f = k x``, the
+output fed through from ``x``) adds the units and the model structure, with FMI's 1-based
+indices (``f`` is variable 3, ``x`` variable 2, ``k`` variable 1):
+
+>>> from fmus.ports import FmuSpec, Port
+>>> spec = FmuSpec("Spring", "A linear spring f = k x.", (
+...     Port("k", "parameter", "fixed", "N/m", 100.0, "Stiffness"),
+...     Port("x", "input", "continuous", "m", 0.0, "Elongation"),
+...     Port("f", "output", "continuous", "N", None, "Force",
+...          depends_on=("x",), init_depends_on=("k",)),
+... ))
+>>> def variable(name, causality, variability, start):
+...     real = "<Real/>" if start is None else f'<Real start="{start}"/>'
+...     return (f'<ScalarVariable name="{name}" causality="{causality}" '
+...             f'variability="{variability}">{real}</ScalarVariable>')
+>>> xml = ('<fmiModelDescription fmiVersion="2.0"><CoSimulation/><ModelVariables>'
+...        + variable("k", "parameter", "fixed", 100.0)
+...        + variable("x", "input", "continuous", 0.0)
+...        + variable("f", "output", "continuous", None)
+...        + "</ModelVariables><ModelStructure/></fmiModelDescription>")
+>>> root = ET.fromstring(postprocess_model_description(xml.encode(), spec))
+>>> [u.get("name") for u in root.find("UnitDefinitions")]
+['N', 'N/m', 'm']
+>>> structure = root.find("ModelStructure")
+>>> [(part.tag, [(u.get("index"), u.get("dependencies")) for u in part]) for part in structure]
+[('Outputs', [('3', '2')]), ('InitialUnknowns', [('3', '1 2')])]
 """
 
 from __future__ import annotations
@@ -65,7 +94,23 @@ CAPABILITIES = {
 
 @dataclass(frozen=True)
 class ShellInfo:
-    """What the build needs to know about one shell module."""
+    """What the build needs to know about one shell module.
+
+    Parameters
+    ----------
+    name : str
+        Model name (the shell class's name, a key of :data:`SHELLS`).
+    module : module
+        The imported shell module.
+    spec : fmus.ports.FmuSpec
+        The shell's port table.
+    script : pathlib.Path
+        The shell module's file (pythonfmu's script).
+    packages : tuple of str
+        Project packages the FMU bundles (the module's ``PACKAGES``).
+    functions : dict
+        File key to builder of the functions shipped pre-built (the module's ``FUNCTIONS``).
+    """
 
     name: str
     module: object
@@ -76,7 +121,15 @@ class ShellInfo:
 
 
 def available_shells() -> tuple[dict[str, ShellInfo], dict[str, str]]:
-    """Import every shell module; returns (available shells, skipped name -> reason)."""
+    """Import every shell module of :data:`SHELLS`.
+
+    Returns
+    -------
+    found : dict of str to ShellInfo
+        The shells whose module imports, by model name.
+    skipped : dict of str to str
+        The others: model name to the reason (the ImportError).
+    """
     found, skipped = {}, {}
     for name, module_name in SHELLS.items():
         try:
@@ -106,7 +159,19 @@ def _package_files(package: str) -> list[Path]:
 
 
 def source_hash(info: ShellInfo) -> str:
-    """Hash of everything that goes into the FMU (so an unchanged FMU is not rebuilt)."""
+    """Hash of everything that goes into the FMU (so an unchanged FMU is not rebuilt).
+
+    Parameters
+    ----------
+    info : ShellInfo
+        The shell.
+
+    Returns
+    -------
+    str
+        SHA-256 (hex) of the bundled package files (paths and bytes), the pythonfmu and
+        CasADi versions, pythonfmu's ``fmi2slave.py``, the status layer and its header.
+    """
     h = hashlib.sha256()
     for pkg in info.packages:
         for f in _package_files(pkg):
@@ -145,7 +210,24 @@ def _indices(root: ET.Element) -> dict[str, int]:
 
 
 def postprocess_model_description(xml_text: bytes, spec: FmuSpec) -> bytes:
-    """Add units, UnitDefinitions, Outputs dependencies and InitialUnknowns from ``spec``."""
+    """Add units, UnitDefinitions, Outputs dependencies and InitialUnknowns from ``spec``.
+
+    Also sets the :data:`CAPABILITIES` flags on ``<CoSimulation>`` and rewrites Real start
+    values as the shortest round-trip ``repr`` (pythonfmu writes 16 significant digits).
+
+    Parameters
+    ----------
+    xml_text : bytes
+        A ``modelDescription.xml`` whose variables are ``spec``'s scalars.
+    spec : fmus.ports.FmuSpec
+        The port table.
+
+    Returns
+    -------
+    bytes
+        The pretty-printed, UTF-8 ``modelDescription.xml`` (InitialUnknowns in ascending
+        index order, as FMI 2.0 requires).
+    """
     root = ET.fromstring(xml_text)
     cosim = root.find("CoSimulation")
     for key, value in CAPABILITIES.items():
@@ -218,8 +300,24 @@ INNER_SUFFIX = "_pythonfmu.so"
 
 
 def compile_status_shim(out: Path) -> Path | None:
-    """Compile :data:`STATUS_SHIM` into ``out`` (a linux64 shared library); ``None`` when this
-    is not Linux or there is no C compiler (the FMU then ships pythonfmu's library alone)."""
+    """Compile :data:`STATUS_SHIM` into ``out`` (a linux64 shared library).
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The library to write.
+
+    Returns
+    -------
+    pathlib.Path or None
+        ``out``; ``None`` when this is not Linux or there is no C compiler (the FMU then ships
+        pythonfmu's library alone).
+
+    Raises
+    ------
+    RuntimeError
+        When the compiler fails; the message holds the command and its output.
+    """
     if not sys.platform.startswith("linux"):
         return None
     from fmus.native.build import BuildError, compiler, fmi_headers
@@ -255,7 +353,18 @@ def _rewrite_fmu(fmu: Path, spec: FmuSpec, build_hash: str, shim: Path | None = 
 
 
 def stored_hash(fmu: Path) -> str | None:
-    """The build hash stored in an FMU, or ``None``."""
+    """The build hash stored in an FMU.
+
+    Parameters
+    ----------
+    fmu : pathlib.Path
+        The ``.fmu`` file.
+
+    Returns
+    -------
+    str or None
+        The content of its :data:`HASH_FILE`, or ``None`` (missing file, not a zip, no hash).
+    """
     try:
         with zipfile.ZipFile(fmu) as z:
             return z.read(HASH_FILE).decode().strip()
@@ -264,7 +373,24 @@ def stored_hash(fmu: Path) -> str | None:
 
 
 def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bool]:
-    """Build one FMU into ``out``; returns ``(path, rebuilt)``."""
+    """Build one FMU into ``out`` unless it is up to date (:func:`source_hash`).
+
+    Parameters
+    ----------
+    info : ShellInfo
+        The shell.
+    out : pathlib.Path
+        Output folder (created).
+    force : bool, optional
+        Rebuild even if up to date (default False).
+
+    Returns
+    -------
+    path : pathlib.Path
+        ``<out>/<name>.fmu``.
+    rebuilt : bool
+        Whether it was built (False: up to date, untouched).
+    """
     out.mkdir(parents=True, exist_ok=True)
     fmu = out / f"{info.name}.fmu"
     digest = source_hash(info)
@@ -289,7 +415,13 @@ def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bo
 
 def precompile(infos: list[ShellInfo]) -> None:
     """Compile the shipped functions of ``infos`` missing from the :mod:`plant.compiled` cache,
-    in parallel (one compiler per CPU); no-op without a compiler."""
+    in parallel (one compiler per CPU); no-op without a compiler.
+
+    Parameters
+    ----------
+    infos : list of ShellInfo
+        The shells about to be built.
+    """
     from plant import compiled
 
     if compiled.library_suffix() is None or compiled.compiler() is None:
@@ -307,7 +439,23 @@ def precompile(infos: list[ShellInfo]) -> None:
 
 
 def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> int:
-    """Build every available FMU (or those in ``only``); prints one line each; returns 0/1."""
+    """Build every available FMU (or those in ``only``); prints one line each.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        Output folder.
+    force : bool, optional
+        Rebuild even if up to date (default False).
+    only : list of str or None, optional
+        Model names to build (default ``None``: all of :data:`SHELLS`).
+
+    Returns
+    -------
+    int
+        0, or 1 when a name is unknown (a skipped shell, whose module does not import, is not
+        an error).
+    """
     found, skipped = available_shells()
     status = 0
     stale = [
@@ -329,6 +477,18 @@ def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m fmus.build [--out DIR] [--force] [NAMES...]``.
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        The arguments (default ``None``: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The status of :func:`build_all`.
+    """
     parser = argparse.ArgumentParser(
         prog="python -m fmus.build", description=__doc__.split("\n")[0]
     )
