@@ -10,6 +10,21 @@
 - :func:`pack_table` finds how a packing function of the Python code (``pack_ntsm``,
   ``IkParameters.packed``) lays out its vector, by packing distinct marker values, so the C code
   fills the same vectors without restating the layout.
+
+Examples
+--------
+A renamed function computes the same numbers; a packer's layout is read from marker values
+(port ``gain`` in real slots 3-4, then the first joint's lower limit and a constant):
+
+>>> x = ca.SX.sym("x", 2)
+>>> f = ca.Function("f", [x], [ca.sin(x[0]) ** 2 + x[1]])
+>>> g = renamed(f, "f_renamed")
+>>> g.name(), float(g([0.3, 2.0])) == float(f([0.3, 2.0]))
+('f_renamed', True)
+>>> def pack(values, joint_min, joint_max):
+...     return np.concatenate([values["gain"], [joint_min[0], 0.5]])
+>>> pack_table(pack, {"gain": (3, 2)}, 1, constants={0.5: (SRC_SWITCHING, 0)})
+[(0, 3), (0, 4), (1, 0), (3, 0)]
 """
 
 from __future__ import annotations
@@ -27,7 +42,27 @@ from fmus.native.tables import c_double, c_string
 def renamed(fn: ca.Function, name: str) -> ca.Function:
     """``fn`` as ``name`` with common subexpressions merged (:func:`casadi.cse`): the same
     operations on the same operands, each computed once (about a quarter fewer instructions for
-    the plant step; bit-identical results, checked by the tests). Outputs are made dense."""
+    the plant step; bit-identical results, checked by the tests). Outputs are made dense.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function with dense inputs.
+    name : str
+        The new name.
+
+    Returns
+    -------
+    casadi.Function
+        The renamed function (same input and output names).
+
+    Raises
+    ------
+    TypeError
+        When ``fn`` is not an SX function.
+    ValueError
+        When an input is sparse.
+    """
     if not fn.is_a("SXFunction"):
         raise TypeError(f"{fn.name()}: only SX functions are generated, got {fn.class_name()}")
     for i in range(fn.n_in()):
@@ -45,8 +80,27 @@ GLIBC_HEADER = "rcs_glibc.h"
 
 def generate_function(fn: ca.Function, name: str, folder: Path) -> dict[str, int]:
     """Write ``<name>.c`` (including :data:`GLIBC_HEADER` first) and ``<name>.h`` into
-    ``folder``; returns the work sizes
-    (``SZ_ARG``, ``SZ_RES``, ``SZ_IW``, ``SZ_W``) read from the header."""
+    ``folder``.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The SX function (:func:`renamed` to ``name``).
+    name : str
+        C name of the function and its files.
+    folder : pathlib.Path
+        Output folder (created).
+
+    Returns
+    -------
+    dict of str to int
+        The work sizes ``SZ_ARG``, ``SZ_RES``, ``SZ_IW``, ``SZ_W`` read from the header.
+
+    Raises
+    ------
+    RuntimeError
+        When a size is missing from the header, or the function needs integer work.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_int": "int"})
     gen.add(renamed(fn, name))
@@ -70,7 +124,23 @@ def _array(ctype: str, name: str, values) -> str:
 
 
 def embedded_robots(n: int):
-    """The catalog robots a native FMU embeds: ``n`` joints and dynamics, sorted by name."""
+    """The catalog robots a native FMU embeds: ``n`` joints and dynamics, sorted by name.
+
+    Parameters
+    ----------
+    n : int
+        Joints.
+
+    Returns
+    -------
+    list of tuple
+        ``(name, robot)`` pairs.
+
+    Raises
+    ------
+    RuntimeError
+        When the catalog has no such robot.
+    """
     from plant.catalog import load_robot, robot_names
 
     robots = []
@@ -84,7 +154,26 @@ def embedded_robots(n: int):
 
 
 def robots_source(n: int) -> tuple[str, str]:
-    """``(robots.h, robots.c)``: the embedded catalog (see :func:`embedded_robots`)."""
+    """The embedded catalog (see :func:`embedded_robots`) as C.
+
+    Parameters
+    ----------
+    n : int
+        Joints.
+
+    Returns
+    -------
+    header : str
+        ``robots.h``: the sizes as macros.
+    source : str
+        ``robots.c``: per robot its packed dynamic parameters and joint limits
+        (round-trip-exact literals), and the table ``rcs_robots``.
+
+    Raises
+    ------
+    RuntimeError
+        When a robot's dynamic parameter vector has the wrong size.
+    """
     from plant.robot import n_dynamic_parameters, n_kinematic_parameters
 
     robots = embedded_robots(n)
@@ -135,11 +224,31 @@ def pack_table(
 ) -> list[tuple[int, int]]:
     """Layout of a packed vector as ``[(kind, index)]``.
 
-    ``pack(values, joint_min, joint_max)`` is the Python packer fed with marker values: each
-    element ``i`` of each port ``name`` in ``ports`` (``name -> (first real slot, length)``)
-    gets a distinct marker, as do the joint limits. Every packed entry must be a marker (kind
+    The packer is fed with marker values: each element ``i`` of each port gets a distinct
+    marker, as do the joint limits. Every packed entry must be a marker (kind
     :data:`SRC_REAL` with the real slot, :data:`SRC_JOINT_MIN`/``MAX`` with the joint) or one
-    of ``constants`` (value -> (kind, index)); anything else is an error.
+    of ``constants``; anything else is an error.
+
+    Parameters
+    ----------
+    pack : callable
+        ``pack(values, joint_min, joint_max) -> vector``, the Python packer.
+    ports : dict of str to tuple of int
+        Port name to (first real slot, length).
+    n : int
+        Joints (length of the joint limit vectors).
+    constants : dict of float to tuple of int or None, optional
+        Constant entries the packer may write: value to (kind, index) (default ``None``).
+
+    Returns
+    -------
+    list of tuple of int
+        ``(kind, index)`` per packed entry.
+
+    Raises
+    ------
+    RuntimeError
+        When a packed entry is neither a marker nor a constant.
     """
     marker = 1000.0
     where: dict[float, tuple[int, int]] = dict(constants or {})
@@ -166,14 +275,57 @@ def pack_table(
 
 
 def pack_table_source(name: str, table: list[tuple[int, int]]) -> str:
-    """C definition ``const int <name>[][2]`` and its length macro's value as a comment."""
+    """C definition of a layout table of :func:`pack_table`.
+
+    Parameters
+    ----------
+    name : str
+        C name of the table.
+    table : list of tuple of int
+        ``(kind, index)`` rows.
+
+    Returns
+    -------
+    str
+        ``const int <name>[<rows>][2] = {{kind, index}, ...};``
+
+    Examples
+    --------
+    >>> pack_table_source("layout", [(0, 3), (1, 0)])
+    'const int layout[2][2] = {{0, 3}, {1, 0}};'
+    """
     rows = ", ".join(f"{{{k}, {i}}}" for k, i in table)
     return f"const int {name}[{len(table)}][2] = {{{rows}}};"
 
 
 def scaled_indices(original: np.ndarray, scaled: np.ndarray, factor: float) -> list[int]:
     """Indices where ``scaled == original * factor`` differs from ``original`` (a scaling mask),
-    checking that every other entry is unchanged."""
+    checking that every other entry is unchanged.
+
+    Parameters
+    ----------
+    original : numpy.ndarray
+        The vector before scaling.
+    scaled : numpy.ndarray
+        The vector after scaling some entries by ``factor``.
+    factor : float
+        The scale factor.
+
+    Returns
+    -------
+    list of int
+        The scaled indices.
+
+    Raises
+    ------
+    RuntimeError
+        When a changed entry is not ``original * factor``.
+
+    Examples
+    --------
+    >>> scaled_indices(np.array([1.0, 2.0, 3.0]), np.array([1.0, 4.0, 3.0]), 2.0)
+    [1]
+    """
     idx = []
     for i, (a, b) in enumerate(zip(original, scaled, strict=True)):
         if a == b:
