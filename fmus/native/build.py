@@ -17,6 +17,20 @@ Idempotent and fast when up to date: the FMU stores a hash of everything that go
 alone without generating anything. Object files are cached by content in
 ``<out>/.native_cache`` so that a change in one file recompiles only that file. Needs only
 ``gcc`` and this virtualenv (the FMI 2.0 headers come from fmpy's ``c-code`` folder).
+
+Examples
+--------
+No FMU is built here: the GUID follows from the build hash, and the build description lists
+the sources with the base flags.
+
+>>> guid_of("0123456789abcdef" * 4)
+'{01234567-89ab-cdef-0123-456789abcdef}'
+>>> xml = build_description(MODELS["JointDisturbance"], {"model.c": True, "step.c": False})
+>>> config = ET.fromstring(xml).find("BuildConfiguration")
+>>> config.get("modelIdentifier"), [s.get("name") for s in config.iter("SourceFile")]
+('JointDisturbanceNative', ['model.c', 'step.c'])
+>>> config.find("SourceFileSet").get("compilerOptions") == " ".join(BASE_FLAGS)
+True
 """
 
 from __future__ import annotations
@@ -51,11 +65,25 @@ PLATFORM = "linux64"
 
 
 class BuildError(RuntimeError):
-    """A native build step failed (message names the file and the command)."""
+    """A native build step failed (message names the file and the command).
+
+    ``build_all`` reports it in one line and returns 1.
+    """
 
 
 def fmi_headers() -> Path:
-    """fmpy's folder with the FMI 2.0 headers (``fmi2Functions.h`` ...)."""
+    """fmpy's folder with the FMI 2.0 headers (``fmi2Functions.h`` ...).
+
+    Returns
+    -------
+    pathlib.Path
+        fmpy's ``c-code`` folder.
+
+    Raises
+    ------
+    BuildError
+        When the headers are not there.
+    """
     import fmpy
 
     folder = Path(fmpy.__file__).parent / "c-code"
@@ -65,7 +93,18 @@ def fmi_headers() -> Path:
 
 
 def compiler() -> str:
-    """The C compiler (``$CC``, else ``gcc``); BuildError when there is none."""
+    """The C compiler.
+
+    Returns
+    -------
+    str
+        ``$CC``, else the path of ``gcc``.
+
+    Raises
+    ------
+    BuildError
+        When there is none.
+    """
     cc = os.environ.get("CC") or shutil.which("gcc")
     if not cc:
         raise BuildError("no C compiler: install gcc or set CC")
@@ -73,6 +112,18 @@ def compiler() -> str:
 
 
 def compiler_version(cc: str) -> str:
+    """The first line of ``cc --version`` (part of every hash).
+
+    Parameters
+    ----------
+    cc : str
+        The compiler.
+
+    Returns
+    -------
+    str
+        The version line, or ``cc`` itself when it does not answer.
+    """
     proc = subprocess.run([cc, "--version"], capture_output=True, text=True)
     return proc.stdout.splitlines()[0] if proc.returncode == 0 and proc.stdout else cc
 
@@ -81,15 +132,27 @@ INPUTS_FILE = "extra/org.robocosim.native/inputs.txt"
 
 
 def fixed_inputs() -> list[Path]:
-    """Files every native FMU depends on besides the Python modules it imports: the C sources
-    of this folder, the build itself and the robot catalog."""
+    """Files every native FMU depends on besides the Python modules it imports.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The C sources and headers of this folder, its Python files (the build itself) and the
+        robot catalog, sorted.
+    """
     files = [p for p in HERE.iterdir() if p.suffix in (".c", ".h", ".py")]
     files += sorted((ROOT / "plant" / "robots").glob("*.toml"))
     return sorted(files)
 
 
 def imported_project_files() -> list[Path]:
-    """Project Python files imported in this process (those that generated the C code)."""
+    """Project Python files imported in this process (those that generated the C code).
+
+    Returns
+    -------
+    list of pathlib.Path
+        Sorted; files under ``tests``, ``build``, ``bench`` and dot folders are left out.
+    """
     found = set()
     for module in list(sys.modules.values()):
         f = getattr(module, "__file__", None)
@@ -105,8 +168,22 @@ def imported_project_files() -> list[Path]:
 
 
 def input_hash(model: NativeModel, cc: str, files: list[Path]) -> str | None:
-    """Hash of ``files`` (relative to the project) plus the tool versions and flags; ``None``
-    when a file is missing."""
+    """Hash of ``files`` (relative to the project) plus the tool versions and flags.
+
+    Parameters
+    ----------
+    model : fmus.native.models.NativeModel
+        The model (its identifier).
+    cc : str
+        The compiler (its version line).
+    files : list of pathlib.Path
+        The input files, inside the project.
+
+    Returns
+    -------
+    str or None
+        SHA-256 (hex), or ``None`` when a file is missing.
+    """
     h = hashlib.sha256()
     for f in sorted(set(files)):
         if not f.is_file():
@@ -128,14 +205,40 @@ def _read(fmu: Path, member: str) -> str | None:
 
 
 def stored_hash(fmu: Path) -> str | None:
-    """The build hash stored in a native FMU, or ``None``."""
+    """The build hash stored in a native FMU.
+
+    Parameters
+    ----------
+    fmu : pathlib.Path
+        The ``.fmu`` file.
+
+    Returns
+    -------
+    str or None
+        The content of its :data:`HASH_FILE`, or ``None`` (missing file, not a zip, no hash).
+    """
     text = _read(fmu, HASH_FILE)
     return text.strip() if text else None
 
 
 def current_hash(model: NativeModel, fmu: Path, cc: str | None = None) -> str | None:
-    """The hash the FMU would have if built now from its recorded inputs (``None`` if it has
-    none or one is gone): equal to :func:`stored_hash` when the FMU is up to date."""
+    """The hash the FMU would have if built now from its recorded inputs.
+
+    Parameters
+    ----------
+    model : fmus.native.models.NativeModel
+        The model.
+    fmu : pathlib.Path
+        The ``.fmu`` file (its :data:`INPUTS_FILE`).
+    cc : str or None, optional
+        The compiler (default ``None``: :func:`compiler`).
+
+    Returns
+    -------
+    str or None
+        Equal to :func:`stored_hash` when the FMU is up to date; ``None`` if it records no
+        inputs or one is gone.
+    """
     listed = _read(fmu, INPUTS_FILE)
     if listed is None:
         return None
@@ -144,19 +247,57 @@ def current_hash(model: NativeModel, fmu: Path, cc: str | None = None) -> str | 
 
 
 def up_to_date(model: NativeModel, fmu: Path) -> bool:
-    """True when ``fmu`` exists and was built from the current sources."""
+    """True when ``fmu`` exists and was built from the current sources.
+
+    Parameters
+    ----------
+    model : fmus.native.models.NativeModel
+        The model.
+    fmu : pathlib.Path
+        The ``.fmu`` file.
+
+    Returns
+    -------
+    bool
+        Whether its stored hash equals :func:`current_hash`.
+    """
     stored = stored_hash(fmu) if fmu.is_file() else None
     return stored is not None and current_hash(model, fmu) == stored
 
 
 def guid_of(digest: str) -> str:
-    """A GUID derived from the build hash (the same sources give the same GUID)."""
+    """A GUID derived from the build hash (the same sources give the same GUID).
+
+    Parameters
+    ----------
+    digest : str
+        A hex digest of at least 32 digits.
+
+    Returns
+    -------
+    str
+        ``{xxxxxxxx-xxxx-xxxx-xxxx-xxxxxxxxxxxx}`` from its first 32 digits.
+    """
     return "{" + str(uuid.UUID(digest[:32])) + "}"
 
 
 def generate_sources(model: NativeModel, folder: Path) -> dict[str, bool]:
     """Write every C source of ``model`` into ``folder`` except ``model_tables.h`` (it holds
-    the GUID, see :func:`write_guid_header`); returns ``{file.c: strict}``."""
+    the GUID, see :func:`write_guid_header`).
+
+    Parameters
+    ----------
+    model : fmus.native.models.NativeModel
+        The model.
+    folder : pathlib.Path
+        The ``sources`` folder (created).
+
+    Returns
+    -------
+    dict of str to bool
+        C file to compile -> whether it gets the strict flags (False for the CasADi-generated
+        files).
+    """
     from fmus.native.codegen import generate_function, robots_source
     from fmus.native.tables import tables_source
     from fmus.ports import PLANT_JOINTS
@@ -197,7 +338,17 @@ def generate_sources(model: NativeModel, folder: Path) -> dict[str, bool]:
 
 
 def write_guid_header(model: NativeModel, folder: Path, guid: str) -> None:
-    """Write ``model_tables.h`` (slot macros and the GUID)."""
+    """Write ``model_tables.h`` (slot macros and the GUID).
+
+    Parameters
+    ----------
+    model : fmus.native.models.NativeModel
+        The model.
+    folder : pathlib.Path
+        The ``sources`` folder.
+    guid : str
+        The GUID (:func:`guid_of`).
+    """
     from fmus.native.tables import tables_header
 
     (folder / "model_tables.h").write_text(tables_header(model.spec, model.identifier, guid))
@@ -224,7 +375,24 @@ def _compile(cc: str, src: Path, strict: bool, cache: Path, headers_digest: str)
 
 
 def compile_library(sources: Path, c_files: dict[str, bool], out_so: Path, cache: Path) -> None:
-    """Compile ``c_files`` (in ``sources``) in parallel and link ``out_so``."""
+    """Compile ``c_files`` (in ``sources``) in parallel and link ``out_so``.
+
+    Parameters
+    ----------
+    sources : pathlib.Path
+        The folder of the C files.
+    c_files : dict of str to bool
+        C file -> strict flags (:func:`generate_sources`).
+    out_so : pathlib.Path
+        The shared library to link.
+    cache : pathlib.Path
+        Object-file cache, by content, flags and compiler.
+
+    Raises
+    ------
+    BuildError
+        When compiling or linking fails (message holds the command and its output).
+    """
     cc = compiler()
     cache.mkdir(parents=True, exist_ok=True)
     headers = hashlib.sha256()
@@ -244,7 +412,21 @@ def compile_library(sources: Path, c_files: dict[str, bool], out_so: Path, cache
 
 
 def build_description(model: NativeModel, c_files: dict[str, bool]) -> bytes:
-    """``sources/buildDescription.xml`` (FMI 3.0 schema, as FMI 2.0.4 recommends)."""
+    """``sources/buildDescription.xml`` (FMI 3.0 schema, as FMI 2.0.4 recommends).
+
+    Parameters
+    ----------
+    model : fmus.native.models.NativeModel
+        The model (its identifier).
+    c_files : dict of str to bool
+        The C files to compile.
+
+    Returns
+    -------
+    bytes
+        The UTF-8 XML: the sources (sorted), :data:`BASE_FLAGS`, the preprocessor definition,
+        include folder and ``libm``.
+    """
     root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
     config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model.identifier)
     files = ET.SubElement(
@@ -265,8 +447,31 @@ def build_description(model: NativeModel, c_files: dict[str, bool]) -> bytes:
 def build_model(
     model: NativeModel, out: Path, force: bool = False, cache: Path | None = None
 ) -> tuple[Path, bool]:
-    """Build one native FMU into ``out``; returns ``(path, rebuilt)``. Object files are cached
-    in ``cache`` (default ``<out>/.native_cache``)."""
+    """Build one native FMU into ``out`` unless it is up to date (:func:`up_to_date`).
+
+    Parameters
+    ----------
+    model : fmus.native.models.NativeModel
+        The model.
+    out : pathlib.Path
+        Output folder (created).
+    force : bool, optional
+        Rebuild even if up to date (default False).
+    cache : pathlib.Path or None, optional
+        Object-file cache (default ``None``: ``<out>/.native_cache``).
+
+    Returns
+    -------
+    path : pathlib.Path
+        ``<out>/<modelIdentifier>.fmu``.
+    rebuilt : bool
+        Whether it was built.
+
+    Raises
+    ------
+    BuildError
+        When there is no compiler, or compiling or linking fails.
+    """
     from fmus.native.tables import model_description
 
     cc = compiler()
@@ -300,7 +505,22 @@ def build_model(
 
 
 def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> int:
-    """Build every native FMU (or those named in ``only``); one line each; returns 0/1/2."""
+    """Build every native FMU (or those named in ``only``); one line printed each.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        Output folder.
+    force : bool, optional
+        Rebuild even if up to date (default False).
+    only : list of str or None, optional
+        Model names (default ``None``: all of :data:`fmus.native.models.MODELS`).
+
+    Returns
+    -------
+    int
+        0, 1 when a build step failed (message on stderr), 2 for an unknown model name.
+    """
     names = only or list(MODELS)
     unknown = [n for n in names if n not in MODELS]
     if unknown:
@@ -317,6 +537,18 @@ def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m fmus.native.build [--out DIR] [--force] [NAMES...]``.
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        The arguments (default ``None``: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The status of :func:`build_all`.
+    """
     parser = argparse.ArgumentParser(
         prog="python -m fmus.native.build", description=__doc__.split("\n")[0]
     )
