@@ -56,23 +56,9 @@ PENDING: set[str] = {
     "controllers.trajectory",
     # calibration
     # fmus
-    "fmus.build",
-    "fmus.cli",
     "fmus.component_shell",
-    "fmus.disturbance_fmu",
-    "fmus.docs",
-    "fmus.functions",
-    "fmus.human_fmu",
-    "fmus.impedance_fmu",
-    "fmus.lifetime",
-    "fmus.native.build",
-    "fmus.native.codegen",
     "fmus.native.models",
-    "fmus.native.tables",
     "fmus.ports",
-    "fmus.robot_plant_fmu",
-    "fmus.shell",
-    "fmus.trajectory_fmu",
     # cosim
     "cosim.archive",
     "cosim.checks",
