@@ -420,7 +420,7 @@ class Shell(Fmi2Slave):
         Parameters
         ----------
         msg : str
-            The message (prefixed ``<instance name>: ``).
+            The message (prefixed ``<instance name>:``).
         """
         self.log(f"{self.instance_name}: {msg}", Fmi2Status.error, "logStatusError")
 
@@ -430,7 +430,7 @@ class Shell(Fmi2Slave):
         Parameters
         ----------
         msg : str
-            The message (prefixed ``<instance name>: ``).
+            The message (prefixed ``<instance name>:``).
         """
         self.log(f"{self.instance_name}: {msg}", Fmi2Status.warning, "logStatusWarning")
 
@@ -440,7 +440,7 @@ class Shell(Fmi2Slave):
         Parameters
         ----------
         msg : str
-            The message (prefixed ``<instance name>: ``).
+            The message (prefixed ``<instance name>:``).
         category : str, optional
             A log category of :data:`LOG_CATEGORIES` (default ``"logAll"``).
         """
