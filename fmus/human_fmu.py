@@ -59,7 +59,8 @@ def task_trajectory() -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``(t, c, A, omega, T_ramp) -> (x_d, v_d, a_d)`` [s, m, m, rad/s, s -> m, m/s, m/s²].
+        ``(t, c, A, omega, T_ramp) -> (x_d, v_d, a_d)``: at time ``t`` [s] the desired
+        task position [m], velocity [m/s] and acceleration [m/s²].
     """
     from controllers.components import task_trajectory_function
 
