@@ -17,8 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim.sweep import _local_cluster, run_sweep
-from cosim.sweep_spec import load_sweep
+from cosim.sweep.dask_sweep import _local_cluster, run_sweep
+from cosim.sweep.spec import load_sweep
 
 SWEEPS = {
     "calibration": """

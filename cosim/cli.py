@@ -34,7 +34,7 @@ from pathlib import Path
 from cosim.problems import ConfigError, SimulationError
 from plant.extras import MissingExtraError
 
-PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep_cli")
+PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli")
 log = logging.getLogger("cosim")
 
 

@@ -115,13 +115,6 @@ PENDING: set[str] = {
     "cosim.signals",
     "cosim.ssp",
     "cosim.validate",
-    # cosim sweep
-    "cosim.sweep",
-    "cosim.sweep_cli",
-    "cosim.sweep_plots",
-    "cosim.sweep_runs",
-    "cosim.sweep_spec",
-    "cosim.sweep_store",
 }
 
 #: Public modules without a runnable example, and why.

@@ -201,7 +201,7 @@ def test_toml_block_validates(snippet, workspace, tmp_path):
         assert cli.main(["run", str(config), "--stop-time", "0.01", "--out", str(out)]) == 0
         assert (out / "results.csv").is_file()
     elif "sweep" in data:
-        from cosim.sweep_spec import load_sweep
+        from cosim.sweep.spec import load_sweep
 
         path = tmp_path / "sweep.toml"
         path.write_text(snippet.text, encoding="utf-8")

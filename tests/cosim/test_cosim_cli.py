@@ -200,7 +200,7 @@ def test_arbitrary_text_never_raises(tmp_path, text, capsys):
     assert "x.toml" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["fmus.cli", "calibration.cli", "cosim.sweep_cli"])
+@pytest.mark.parametrize("name", ["fmus.cli", "calibration.cli", "cosim.sweep.cli"])
 def test_plugin_modules_are_optional(name):
     from cosim.cli import PLUGINS, build_parser
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.sweep import _local_cluster, run_sweep, worker_fmu_dirs
-from cosim.sweep_spec import load_sweep
+from cosim.sweep.dask_sweep import _local_cluster, run_sweep, worker_fmu_dirs
+from cosim.sweep.spec import load_sweep
 
 pytestmark = pytest.mark.slow
 

@@ -8,10 +8,10 @@ import os
 
 import pytest
 
-from cosim import sweep_store as store
+from cosim.sweep import store
 from cosim.cli import main
 from cosim.problems import ConfigError
-from cosim.sweep_spec import load_sweep
+from cosim.sweep.spec import load_sweep
 
 CAL = """
 [sweep]

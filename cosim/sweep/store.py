@@ -16,6 +16,26 @@ A run is written into ``runs/.tmp/<id>-<random>/`` and then renamed to ``runs/<i
 and is not empty: a run directory is complete or absent, and a second attempt at the same run
 (a task retried after its worker died after the rename) can never overwrite or mix with the
 first: it is discarded and the existing result stands.
+
+Examples
+--------
+A run committed twice: the second attempt finds the first one's directory and is discarded.
+
+>>> import tempfile
+>>> from pathlib import Path
+>>> out = Path(tempfile.mkdtemp())
+>>> first = new_temp_dir(out, "r1")
+>>> write_json(first / STATUS, {"id": "r1", "index": 0, "status": "ok", "params": {"a": 1},
+...                             "metrics": {"m": 0.5}})
+>>> commit(first, out, "r1")
+True
+>>> again = new_temp_dir(out, "r1")
+>>> write_json(again / STATUS, {"id": "r1", "status": "failed"})
+>>> commit(again, out, "r1"), again.exists(), read_status(out, "r1")["status"]
+(False, False, 'ok')
+>>> columns, rows = summary_rows([read_status(out, "r1")], ["a"])
+>>> columns
+['id', 'index', 'status', 'a', 'm', 'worker_pid', 'error']
 """
 
 from __future__ import annotations
@@ -36,15 +56,55 @@ TAIL_COLUMNS = ("worker_pid", "error")
 
 
 def runs_dir(out: Path) -> Path:
+    """The folder of the run directories.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+
+    Returns
+    -------
+    Path
+        ``out/runs``.
+    """
     return Path(out) / "runs"
 
 
 def run_dir(out: Path, run_id: str) -> Path:
+    """The directory of one finished run.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+    run_id : str
+        The run's id (:func:`cosim.sweep.spec.run_id`).
+
+    Returns
+    -------
+    Path
+        ``out/runs/<run_id>``.
+    """
     return runs_dir(out) / run_id
 
 
 def read_status(out: Path, run_id: str) -> dict[str, Any] | None:
-    """The status of a finished run, or None if it has not finished (no directory)."""
+    """The status of a finished run.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+    run_id : str
+        The run's id.
+
+    Returns
+    -------
+    dict or None
+        The run's ``status.json`` (keys ``id``, ``index``, ``status``, ``params``, ``error``,
+        ``metrics``, ...), or None when the run has not finished (no run directory).
+    """
     path = run_dir(out, run_id) / STATUS
     try:
         return json.loads(path.read_text(encoding="utf-8"))
@@ -68,19 +128,69 @@ def _json_default(o: Any) -> Any:
 
 
 def write_json(path: Path, data: Any) -> None:
-    # NaN/inf are kept as JSON's common extension (read back by json.loads)
+    """Write ``data`` as indented JSON.
+
+    NaN and infinities are written as JSON's common extension (``NaN``, ``Infinity``), which
+    :func:`json.loads` reads back; numpy scalars and arrays and paths are converted.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write.
+    data : Any
+        JSON-serialisable data (numpy values and :class:`~pathlib.Path` included).
+
+    Raises
+    ------
+    TypeError
+        When ``data`` holds a value of another type.
+    """
     path.write_text(json.dumps(data, indent=2, default=_json_default) + "\n", encoding="utf-8")
 
 
 def new_temp_dir(out: Path, run_id: str) -> Path:
+    """A new, empty directory for one attempt at a run, under ``runs/.tmp/``.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+    run_id : str
+        The run's id; a random suffix keeps two attempts at the same run apart.
+
+    Returns
+    -------
+    Path
+        ``out/runs/.tmp/<run_id>-<random>``, created.
+    """
     tmp = runs_dir(out) / ".tmp" / f"{run_id}-{uuid.uuid4().hex[:12]}"
     tmp.mkdir(parents=True)
     return tmp
 
 
 def commit(tmp: Path, out: Path, run_id: str) -> bool:
-    """Rename ``tmp`` to ``runs/<id>`` atomically. False (and ``tmp`` removed) if another
-    attempt of the same run got there first."""
+    """Rename ``tmp`` to ``runs/<id>`` atomically.
+
+    Parameters
+    ----------
+    tmp : Path
+        The attempt's directory (:func:`new_temp_dir`), complete.
+    out : Path
+        The sweep's output directory.
+    run_id : str
+        The run's id.
+
+    Returns
+    -------
+    bool
+        True when ``tmp`` became ``runs/<run_id>``; False when another attempt at the same run
+        got there first (then ``tmp`` is removed and the existing result stands).
+
+    Raises
+    ------
+    OSError
+        When the rename fails for another reason (e.g. ``tmp`` on another filesystem).
+    """
     final = run_dir(out, run_id)
     try:
         os.replace(tmp, final)
@@ -93,12 +203,29 @@ def commit(tmp: Path, out: Path, run_id: str) -> bool:
 
 
 def clear_temp(out: Path) -> None:
-    """Remove runs left half-written by an earlier, interrupted sweep."""
+    """Remove the runs left half-written by an interrupted sweep (``runs/.tmp/``).
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+    """
     shutil.rmtree(runs_dir(out) / ".tmp", ignore_errors=True)
 
 
 def discard(out: Path, run_id: str) -> None:
-    """Remove a finished run (``--retry-failed``): renamed away first, so it vanishes at once."""
+    """Remove a finished run (``--retry-failed``).
+
+    The run directory is renamed into ``runs/.tmp/`` first, so it vanishes at once and a
+    half-deleted run is never seen as finished.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+    run_id : str
+        The run's id; a run that has no directory is left alone.
+    """
     final = run_dir(out, run_id)
     if final.is_dir():
         trash = runs_dir(out) / ".tmp" / f"discard-{run_id}-{uuid.uuid4().hex[:8]}"
@@ -108,7 +235,23 @@ def discard(out: Path, run_id: str) -> None:
 
 
 def write_failed_status(out: Path, run: dict[str, Any], error: str) -> dict[str, Any]:
-    """Record a run that could not be run at all (e.g. it killed every worker it ran on)."""
+    """Record a run that could not be run at all (e.g. it killed every worker it ran on).
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+    run : dict
+        The resolved run (:meth:`cosim.sweep.spec.RunSpec.to_dict`).
+    error : str
+        Why it failed, e.g. ``"KilledWorker: ..."``.
+
+    Returns
+    -------
+    dict
+        The status recorded: ``status`` "failed", this ``error``, no metrics; or the status of
+        an attempt that finished first.
+    """
     status = {
         "id": run["id"],
         "index": run["index"],
@@ -129,8 +272,24 @@ def write_failed_status(out: Path, run: dict[str, Any], error: str) -> dict[str,
 
 # ---- the summary table -------------------------------------------------------------------------
 def summary_rows(statuses: list[dict[str, Any]], swept: list[str]) -> tuple[list[str], list]:
-    """Columns and rows: id, index, status, the swept parameters, every metric (wall time
-    among them), worker pid, error (metrics a run does not have are NaN)."""
+    """The summary table of a sweep, one row per run.
+
+    Parameters
+    ----------
+    statuses : list of dict
+        Every run's status, in sweep order.
+    swept : list of str
+        The swept parameters (:attr:`cosim.sweep.spec.SweepSpec.swept`).
+
+    Returns
+    -------
+    columns : list of str
+        ``id``, ``index``, ``status``, the swept parameters, every metric that some run has (in
+        order of first appearance; the wall time among them), ``worker_pid``, ``error``.
+    rows : list of dict
+        Column -> value per run; a metric that a run does not have is NaN, a list parameter
+        is its JSON text.
+    """
     metric_names: list[str] = []
     for s in statuses:
         for k in s.get("metrics") or {}:
@@ -159,7 +318,22 @@ def _cell(v: Any) -> Any:
 
 
 def write_summary(out: Path, statuses: list[dict[str, Any]], swept: list[str]) -> dict[str, Path]:
-    """Write ``summary.csv`` (and ``summary.parquet`` if pyarrow is importable)."""
+    """Write ``summary.csv`` (and ``summary.parquet`` if pyarrow is importable).
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's output directory.
+    statuses : list of dict
+        Every run's status, in sweep order.
+    swept : list of str
+        The swept parameters.
+
+    Returns
+    -------
+    dict of str to Path
+        ``"csv"`` and, with pyarrow, ``"parquet"`` -> the file written.
+    """
     columns, rows = summary_rows(statuses, swept)
     files = {}
     path = Path(out) / "summary.csv"

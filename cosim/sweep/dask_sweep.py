@@ -1,12 +1,12 @@
 """Parameter sweeps and Monte Carlo on Dask: many co-simulations, HRI runs or calibrations.
 
-``run_sweep(spec, out)`` runs every run of a :class:`cosim.sweep_spec.SweepSpec` on a Dask
+``run_sweep(spec, out)`` runs every run of a :class:`cosim.sweep.spec.SweepSpec` on a Dask
 cluster: a ``distributed.LocalCluster`` of ``workers`` processes (one thread each) by default,
 or the cluster at ``scheduler`` (``distributed.Client(address)``); ``client=`` reuses a client.
 
 - One Dask task per run, keyed by the run id. The task (:func:`execute`) first looks for a
   finished ``runs/<id>``; otherwise it runs into a temporary directory and renames it into place
-  (:mod:`cosim.sweep_store`), so each run is written once, completely, or not at all.
+  (:mod:`cosim.sweep.store`), so each run is written once, completely, or not at all.
 - Resumable: runs whose directory exists are not submitted again (failed ones neither, unless
   ``retry_failed``). A run that fails is recorded (status "failed", the error) and the sweep
   goes on. A worker that dies mid-run: the scheduler gives its task to another worker (up to
@@ -37,8 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from cosim import sweep_store as store
-from cosim.sweep_spec import RunSpec, SweepSpec
+from cosim.sweep import store
+from cosim.sweep.spec import RunSpec, SweepSpec
 from plant.extras import require_extra
 
 ALLOWED_FAILURES = 6
@@ -49,7 +49,7 @@ LOST_WORKER_TIMEOUT = "600s"  # how long a local cluster waits for a killed work
 def execute(run: dict[str, Any], out: str) -> dict[str, Any]:
     """Run one sweep run on this worker and record it under ``out/runs/<id>``; returns its
     status. Never raises for a failing run (its error is in the status)."""
-    from cosim.sweep_runs import RUNNERS
+    from cosim.sweep.runs import RUNNERS
 
     out_dir = Path(out)
     done = store.read_status(out_dir, run["id"])
@@ -164,7 +164,7 @@ def preflight(spec: SweepSpec) -> list[str]:
     if spec.kind != "cosim":
         return []
     from cosim.problems import Problems
-    from cosim.sweep_runs import load_cosim_system, signal
+    from cosim.sweep.runs import load_cosim_system, signal
 
     runs = spec.runs()
     system = load_cosim_system(runs[0].to_dict())
@@ -255,7 +255,7 @@ def run_sweep(
         )
     report.statuses = [store.read_status(out, r.id) or _missing(r) for r in runs]
     report.files = store.write_summary(out, report.statuses, spec.swept)
-    from cosim.sweep_plots import plot_metrics
+    from cosim.sweep.plots import plot_metrics
 
     if plots:
         report.plots = plot_metrics(out / "plots", report.statuses, spec.swept)

@@ -10,6 +10,35 @@ sample by sample, so raising ``random.count`` keeps the earlier samples (and the
 A run's id is the first 16 hex digits of the SHA-256 of its kind, its settings as written (the
 base with the run's parameters applied) and, for co-simulations, its metric definitions: equal
 settings give equal ids, in any process, so finished runs are found again (resumable sweeps).
+
+Examples
+--------
+A 2-point grid times 3 random samples is 6 runs, the grid's last key varying slowest of all
+(the samples vary fastest); the same file read again gives the same ids.
+
+>>> import tempfile
+>>> from pathlib import Path
+>>> path = Path(tempfile.mkdtemp()) / "study.toml"
+>>> _ = path.write_text('''
+... [sweep]
+... kind = "calibration"
+... [grid]
+... poses = [20, 40]
+... [random]
+... count = 3
+... seed = 7
+... [random.parameters]
+... sigma = { loguniform = [1e-6, 1e-4] }
+... ''')
+>>> spec = load_sweep(path)
+>>> spec.swept, len(spec.runs())
+(['poses', 'sigma'], 6)
+>>> [r.params["poses"] for r in spec.runs()]
+[20, 20, 20, 40, 40, 40]
+>>> all(1e-6 <= r.params["sigma"] <= 1e-4 for r in spec.runs())
+True
+>>> [r.id for r in spec.runs()] == [r.id for r in load_sweep(path).runs()]
+True
 """
 
 from __future__ import annotations
@@ -36,7 +65,22 @@ STATS = ("final", "initial", "max", "min", "mean", "rms", "max_abs")
 
 @dataclass(frozen=True)
 class Setting:
-    """One known setting of a run kind: its Python type, a check, what it means (with units)."""
+    """One known setting of a run kind: its Python type, a check, what it means (with units).
+
+    Parameters
+    ----------
+    type : type
+        The Python type of a value (``float`` also takes an integer, ``int`` an integral float).
+    default : Any
+        The value of a run that does not set it (None: the run kind's own default).
+    doc : str
+        What it means, with its unit in brackets; quoted in error messages.
+    check : callable, optional
+        ``check(value) -> bool``, False for values the kind cannot run at all (a value out of
+        range is a ConfigError); None: every value of the type.
+    choices : tuple, optional
+        The only values allowed; empty: any value that passes ``check``.
+    """
 
     type: type
     default: Any
@@ -104,6 +148,16 @@ class Metric:
 
     A vector name (``plant.x`` for ``plant.x[1..3]``) is reduced to its Euclidean norm per
     sample before the statistic is taken.
+
+    Parameters
+    ----------
+    name : str
+        The metric's column in the summary table.
+    of : tuple of str
+        One ``instance.variable`` or two (the metric is taken of their difference, per sample).
+    stat : str
+        One of :data:`STATS`: ``final``, ``initial``, ``max``, ``min``, ``mean``, ``rms``,
+        ``max_abs``, over the recorded samples.
     """
 
     name: str
@@ -111,12 +165,37 @@ class Metric:
     stat: str
 
     def to_dict(self) -> dict[str, Any]:
+        """The metric as plain data (run ids hash it; workers receive it).
+
+        Returns
+        -------
+        dict
+            ``{"name": ..., "of": [...], "stat": ...}``.
+        """
         return {"name": self.name, "of": list(self.of), "stat": self.stat}
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a sweep: ``params`` are the swept values, ``settings`` base + params."""
+    """One run of a sweep.
+
+    Parameters
+    ----------
+    id : str
+        16 hex digits (:func:`run_id`): the run's directory name and task key.
+    index : int
+        Position in the sweep, from 0.
+    kind : str
+        ``cosim``, ``hri`` or ``calibration``.
+    params : dict
+        The swept parameters' values of this run.
+    settings : dict
+        The base settings with ``params`` applied (robot TOML paths made absolute).
+    metrics : tuple of Metric, optional
+        The co-simulation metrics (empty for the other kinds, whose metrics are fixed).
+    config_path : str or None, optional
+        For ``cosim``, the absolute path of the base config; None otherwise.
+    """
 
     id: str
     index: int
@@ -127,7 +206,14 @@ class RunSpec:
     config_path: str | None = None  # cosim: absolute path of the base config
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved run, as written to ``runs/<id>/run.json`` and sent to a worker."""
+        """The resolved run as plain data.
+
+        Returns
+        -------
+        dict
+            ``id``, ``index``, ``kind``, ``params``, ``settings``, ``metrics`` (list of dicts),
+            ``config_path``: what is written to ``runs/<id>/run.json`` and sent to a worker.
+        """
         return {
             "id": self.id,
             "index": self.index,
@@ -141,7 +227,29 @@ class RunSpec:
 
 @dataclass
 class SweepSpec:
-    """A parsed, checked sweep file."""
+    """A parsed, checked sweep file (:func:`load_sweep`).
+
+    Parameters
+    ----------
+    path : Path
+        The sweep file, absolute; relative paths in it are relative to its folder.
+    name : str
+        ``sweep.name`` (default: the file's stem).
+    kind : str
+        ``cosim``, ``hri`` or ``calibration``.
+    base : dict
+        The base run's settings: the kind's defaults (:data:`SETTINGS`) updated by ``[base]``.
+    grid : dict of str to list, optional
+        ``[grid]``: parameter -> its values, in file order.
+    random_count : int, optional
+        ``random.count``: the number of random samples (0 without ``[random]``).
+    random_seed : int, optional
+        ``random.seed`` of :func:`numpy.random.default_rng`.
+    random : dict of str to tuple, optional
+        ``random.parameters``: parameter -> (distribution, its arguments).
+    metrics : tuple of Metric, optional
+        ``[metrics]`` of a co-simulation sweep.
+    """
 
     path: Path
     name: str
@@ -155,17 +263,39 @@ class SweepSpec:
 
     @property
     def swept(self) -> list[str]:
-        """Names of the swept parameters (grid first, then random), in file order."""
+        """Names of the swept parameters, grid first, then random, each in file order.
+
+        Returns
+        -------
+        list of str
+            The parameter names.
+        """
         return list(self.grid) + list(self.random)
 
     @property
     def config_path(self) -> Path | None:
+        """The base co-simulation config, absolute.
+
+        Returns
+        -------
+        Path or None
+            ``base.config`` resolved against the sweep file's folder; None for the kinds that
+            have no config.
+        """
         if self.kind != "cosim":
             return None
         return (self.path.parent / self.base["config"]).resolve()
 
     def samples(self) -> list[dict[str, Any]]:
-        """The random samples (``random.count`` dicts; one empty dict without ``[random]``)."""
+        """The random samples, drawn sample by sample from ``default_rng(random_seed)``.
+
+        Raising ``random.count`` keeps the earlier samples, so their runs keep their ids.
+
+        Returns
+        -------
+        list of dict
+            ``random_count`` dicts parameter -> value; one empty dict without ``[random]``.
+        """
         if not self.random:
             return [{}]
         rng = np.random.default_rng(self.random_seed)
@@ -175,7 +305,14 @@ class SweepSpec:
         ]
 
     def points(self) -> list[dict[str, Any]]:
-        """Every run's parameters: grid points x random samples."""
+        """Every run's parameters: grid points x random samples.
+
+        Returns
+        -------
+        list of dict
+            Parameter -> value per run, in sweep order: the grid's cartesian product (last
+            key fastest), each point combined with every random sample.
+        """
         keys = list(self.grid)
         grid = [
             dict(zip(keys, combo, strict=True))
@@ -185,7 +322,13 @@ class SweepSpec:
         return [{**g, **s} for g in grid for s in samples]
 
     def runs(self) -> list[RunSpec]:
-        """The sweep's runs, in order, with deterministic ids (see the module docstring)."""
+        """The sweep's runs, in order, with deterministic ids (see the module docstring).
+
+        Returns
+        -------
+        list of RunSpec
+            One per entry of :meth:`points`.
+        """
         out = []
         config = str(self.config_path) if self.config_path else None
         for index, params in enumerate(self.points()):
@@ -218,7 +361,23 @@ class SweepSpec:
 
 
 def run_id(kind: str, settings: dict[str, Any], metrics: tuple[Metric, ...] = ()) -> str:
-    """16 hex digits of SHA-256 over the canonical JSON of kind, settings and metrics."""
+    """The id of a run: 16 hex digits of SHA-256 over the canonical JSON of its definition.
+
+    Parameters
+    ----------
+    kind : str
+        The run kind.
+    settings : dict
+        The settings as written in the sweep file (base with the run's parameters applied,
+        paths not resolved, so a study moved elsewhere keeps its ids).
+    metrics : tuple of Metric, optional
+        The co-simulation metrics (a changed metric is another run).
+
+    Returns
+    -------
+    str
+        16 lowercase hex digits; equal for equal inputs in any process.
+    """
     blob = json.dumps(
         {"kind": kind, "settings": settings, "metrics": [m.to_dict() for m in metrics]},
         sort_keys=True,
@@ -455,7 +614,25 @@ def _load_metrics(t: dict, kind: str, p: Problems, instances) -> tuple[Metric, .
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
-    """Read and check a sweep TOML; raises ConfigError listing every problem."""
+    """Read and check a sweep TOML (schema in ``docs/sweeps.md``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The sweep file.
+
+    Returns
+    -------
+    SweepSpec
+        The checked sweep.
+
+    Raises
+    ------
+    cosim.problems.ConfigError
+        Listing every problem at once, each naming the file and the key (unknown keys with a
+        suggestion, wrong types, values out of range, a base config that is missing or has no
+        such instance); also when the file cannot be read or is not valid TOML.
+    """
     path = Path(path)
     p = Problems(path.name)
     try:

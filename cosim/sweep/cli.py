@@ -49,7 +49,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     """Handler of ``robocosim sweep``."""
     from cosim.cli import UserError
     from cosim.sweep import run_sweep
-    from cosim.sweep_spec import load_sweep
+    from cosim.sweep.spec import load_sweep
 
     path = Path(args.sweep)
     if not path.is_file():

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.sweep_spec import COSIM_SETTINGS
+from cosim.sweep.spec import COSIM_SETTINGS
 
 
 class RunError(Exception):
