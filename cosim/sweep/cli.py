@@ -5,6 +5,17 @@
 
 Exit codes: 0 every run ok, 1 some run failed (each is recorded with its error), 2 bad input
 (the sweep file, its base config, options; the message names the file and key).
+
+Examples
+--------
+The subcommand and its options, on a parser of its own:
+
+>>> import argparse
+>>> parser = argparse.ArgumentParser(prog="robocosim")
+>>> register(parser.add_subparsers())
+>>> args = parser.parse_args(["sweep", "study.toml", "--workers", "2", "--no-progress"])
+>>> args.sweep, args.workers, args.scheduler, args.progress, args.func is run_sweep_command
+('study.toml', 2, None, False, True)
 """
 
 from __future__ import annotations
@@ -16,6 +27,13 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``robocosim sweep`` to the command line (the hook of :data:`cosim.cli.PLUGINS`).
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``robocosim`` parser's subparsers.
+    """
     p = subparsers.add_parser(
         "sweep",
         help="run a parameter sweep / Monte Carlo study on Dask",
@@ -46,7 +64,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
-    """Handler of ``robocosim sweep``."""
+    """Run ``robocosim sweep`` and print what it did.
+
+    Prints the counts, the summary files and the plots on stdout, and each failed run with the
+    first line of its error on stderr.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of :func:`register` (and ``verbose`` of ``robocosim``).
+
+    Returns
+    -------
+    int
+        0 when every run is ok, 1 when some run failed.
+
+    Raises
+    ------
+    cosim.cli.UserError
+        For a missing sweep file, ``--workers`` below 1 or given with ``--scheduler``, or a
+        scheduler that cannot be reached (exit 2).
+    cosim.problems.ConfigError
+        For a bad sweep file or base config (exit 2).
+    """
     from cosim.cli import UserError
     from cosim.sweep import run_sweep
     from cosim.sweep.spec import load_sweep

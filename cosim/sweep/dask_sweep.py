@@ -21,6 +21,22 @@ or the cluster at ``scheduler`` (``distributed.Client(address)``); ``client=`` r
 
 Then ``summary.csv`` (and ``summary.parquet`` with pyarrow) and one PNG per metric and swept
 parameter are written from every run's ``status.json``.
+
+Examples
+--------
+The progress bar counts the statuses it is given (the rate depends on the machine):
+
+>>> import io
+>>> stream = io.StringIO()
+>>> bar = Progress(2, stream=stream, enabled=True)
+>>> bar.update({"status": "ok"})
+>>> bar.update({"status": "failed"})
+>>> print(stream.getvalue().split("\\r")[-1])
+[##############################] 2/2 runs, 1 failed, ... runs/s
+>>> report = SweepReport(Path("out"), total=2, submitted=2, skipped=0,
+...                      statuses=[{"status": "ok"}, {"status": "failed"}])
+>>> report.ok, report.failed
+(1, 1)
 """
 
 from __future__ import annotations
@@ -47,8 +63,27 @@ LOST_WORKER_TIMEOUT = "600s"  # how long a local cluster waits for a killed work
 
 # ---- the task, on a worker ---------------------------------------------------------------------
 def execute(run: dict[str, Any], out: str) -> dict[str, Any]:
-    """Run one sweep run on this worker and record it under ``out/runs/<id>``; returns its
-    status. Never raises for a failing run (its error is in the status)."""
+    """Run one sweep run on this worker and record it under ``out/runs/<id>`` (the Dask task).
+
+    A run already finished (its directory exists) is not run again. The run is written into a
+    temporary directory and renamed into place (:func:`cosim.sweep.store.commit`); when
+    another attempt got there first, that attempt's status stands.
+
+    Parameters
+    ----------
+    run : dict
+        The resolved run (:meth:`cosim.sweep.spec.RunSpec.to_dict`).
+    out : str
+        The sweep's output directory, at the same path on the client and every worker.
+
+    Returns
+    -------
+    dict
+        The run's status: ``status`` "ok" or "failed", ``error`` (None or ``"Type: message"``;
+        the traceback goes to ``error.txt``), ``metrics`` (``wall_time_s`` [s] among them),
+        ``info``, ``wall_time_s`` [s], ``finished_at`` [s since the epoch], ``worker`` (pid,
+        host). A failing run is a status, not an exception.
+    """
     from cosim.sweep.runs import RUNNERS
 
     out_dir = Path(out)
@@ -83,8 +118,17 @@ except ImportError:  # pragma: no cover - distributed is a dependency
 
 
 class FmuCache(WorkerPlugin):
-    """Extract the given FMUs once when a worker starts (per-process cache of
-    :func:`cosim.execution.extracted`; runs on the worker reuse the extraction)."""
+    """A Dask worker plugin that extracts the given FMUs once when a worker starts.
+
+    The extraction goes into the per-process cache of :func:`cosim.execution.extracted`, so
+    every run on that worker reuses it; a restarted worker extracts again. The plugin's name
+    is derived from the FMU list, so registering the same list twice is one plugin.
+
+    Parameters
+    ----------
+    fmus : list of str
+        Paths of the FMUs (duplicates are dropped; a path that is not a file is skipped).
+    """
 
     def __init__(self, fmus: list[str]):
         self.fmus = sorted(set(fmus))
@@ -92,6 +136,13 @@ class FmuCache(WorkerPlugin):
         self.name = f"robocosim-fmu-cache-{digest}"
 
     def setup(self, worker: Any) -> None:
+        """Extract the FMUs in this worker process (called by Dask when the worker starts).
+
+        Parameters
+        ----------
+        worker : distributed.Worker
+            The worker (unused: the cache is per process).
+        """
         from cosim.execution import extracted
 
         for f in self.fmus:
@@ -100,7 +151,13 @@ class FmuCache(WorkerPlugin):
 
 
 def worker_fmu_dirs() -> dict[str, str]:
-    """FMU path -> extraction directory in this process (for tests and diagnostics)."""
+    """The FMU extractions of this process, for tests and diagnostics.
+
+    Returns
+    -------
+    dict of str to str
+        FMU path -> its extraction directory.
+    """
     from cosim import execution
 
     return {k[0]: v for k, v in execution._EXTRACTED.items()}
@@ -108,7 +165,17 @@ def worker_fmu_dirs() -> dict[str, str]:
 
 # ---- progress ----------------------------------------------------------------------------------
 class Progress:
-    """A one-line progress bar on ``stream`` when it is a terminal; silent otherwise."""
+    """A one-line progress bar: runs done, failed, runs per second.
+
+    Parameters
+    ----------
+    total : int
+        The number of runs the bar counts up to.
+    stream : TextIO, optional
+        Where the bar is written (default: stderr).
+    enabled : bool, optional
+        Draw the bar; None (default): when ``stream`` is a terminal.
+    """
 
     def __init__(self, total: int, stream: TextIO | None = None, enabled: bool | None = None):
         self.total, self.done, self.failed = total, 0, 0
@@ -117,6 +184,13 @@ class Progress:
         self.t0 = time.perf_counter()
 
     def update(self, status: dict[str, Any]) -> None:
+        """Count one finished run and redraw the bar (a newline after the last run).
+
+        Parameters
+        ----------
+        status : dict
+            The run's status; any ``status`` other than "ok" counts as failed.
+        """
         self.done += 1
         self.failed += status.get("status") != "ok"
         if not self.enabled:
@@ -136,7 +210,29 @@ class Progress:
 # ---- the sweep, on the client ------------------------------------------------------------------
 @dataclass
 class SweepReport:
-    """What :func:`run_sweep` did. ``statuses`` are every run's, in sweep order."""
+    """What :func:`run_sweep` did.
+
+    Parameters
+    ----------
+    out : Path
+        The output directory, absolute.
+    total : int
+        The sweep's number of runs.
+    submitted : int
+        Runs given to the cluster this time.
+    skipped : int
+        Runs already finished in ``out`` (not run again).
+    statuses : list of dict, optional
+        Every run's status, in sweep order.
+    files : dict of str to Path, optional
+        The summary tables written (``"csv"``, ``"parquet"``).
+    plots : list of Path, optional
+        The PNGs written.
+    dashboard : str or None, optional
+        The Dask dashboard's address, None when nothing was submitted or there is none.
+    wall_time_s : float, optional
+        The sweep's wall time [s].
+    """
 
     out: Path
     total: int
@@ -150,17 +246,49 @@ class SweepReport:
 
     @property
     def ok(self) -> int:
+        """The number of successful runs.
+
+        Returns
+        -------
+        int
+            Statuses with ``status`` "ok".
+        """
         return sum(s["status"] == "ok" for s in self.statuses)
 
     @property
     def failed(self) -> int:
+        """The number of failed runs.
+
+        Returns
+        -------
+        int
+            Statuses with any other ``status`` (a run that recorded no result among them).
+        """
         return sum(s["status"] != "ok" for s in self.statuses)
 
 
 def preflight(spec: SweepSpec) -> list[str]:
-    """Check what can be checked before any run on the client: for co-simulations, the first
-    run's config against its FMUs (ConfigError naming the config and key) and that each metric's
-    variables are recorded (ConfigError naming the sweep file). Returns the FMU paths."""
+    """Check on the client what can be checked before any run.
+
+    For co-simulations: the first run's config against its FMUs, and that each metric's
+    variables are recorded; the other kinds have nothing to check here.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+
+    Returns
+    -------
+    list of str
+        The co-simulation's FMU paths, sorted (for :class:`FmuCache`); empty for other kinds.
+
+    Raises
+    ------
+    cosim.problems.ConfigError
+        Naming the config and key when it does not fit its FMUs, or the sweep file and
+        ``metrics.<name>.of`` when a metric's variable is not recorded.
+    """
     if spec.kind != "cosim":
         return []
     from cosim.problems import Problems
@@ -227,11 +355,50 @@ def run_sweep(
     plots: bool = True,
     log: TextIO | None = None,
 ) -> SweepReport:
-    """Run ``spec`` into ``out`` (see the module docstring); returns a :class:`SweepReport`.
+    """Run every run of ``spec`` into ``out`` on Dask (see the module docstring).
 
-    ``progress``: a Progress, True/False, or None (a bar when stderr is a terminal). ``log``
-    receives the dashboard address and short notices (default stderr). ``plots=False`` skips
-    the PNGs (the summary table is always written)."""
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep (:func:`cosim.sweep.spec.load_sweep`).
+    out : str or Path
+        The output directory (layout in :mod:`cosim.sweep.store`); runs finished in it are
+        not run again.
+    scheduler : str, optional
+        Address of a running Dask scheduler, e.g. ``tcp://host:8786``; None (default): a
+        ``LocalCluster`` of its own.
+    workers : int, optional
+        The local cluster's worker processes, one thread each (default: the number of CPUs).
+    client : distributed.Client, optional
+        A client to use (then ``scheduler`` and ``workers`` are not used, and the client is
+        left open).
+    retry_failed : bool, optional
+        Run the runs recorded as failed again (default: keep them).
+    progress : Progress or bool, optional
+        A bar to update, True / False to draw one or not; None (default): a bar when stderr
+        is a terminal.
+    dashboard_address : str or None, optional
+        The local cluster's dashboard address (``":8787"``; a busy port moves to a free one),
+        None for none.
+    plots : bool, optional
+        Write the PNGs (default); the summary table is always written.
+    log : TextIO, optional
+        Receives the cluster's and the dashboard's address (default: stderr).
+
+    Returns
+    -------
+    SweepReport
+        Every run's status, the files written, the counts and the wall time.
+
+    Raises
+    ------
+    cosim.problems.ConfigError
+        When :func:`preflight` finds a problem (before any run).
+    OSError
+        When the scheduler at ``scheduler`` cannot be reached.
+    plant.extras.MissingExtraError
+        When Dask (``robocosim[sweep]``) is not installed.
+    """
     t0 = time.perf_counter()
     log = log or sys.stderr
     out = Path(out).resolve()

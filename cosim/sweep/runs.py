@@ -11,6 +11,21 @@ summary table (SI units, see ``docs/sweeps.md``), ``info`` anything else worth k
 - ``hri``: the monolithic HRI reference simulation (``controllers.monolithic``).
 - ``calibration``: laser-tracker measurements simulated from the true robot, a held-out split,
   ``calibration.calibrate``.
+
+Examples
+--------
+Metrics of recorded samples: a vector variable is reduced to its norm per sample (a 3-4-5
+triangle here), a pair to its difference.
+
+>>> import numpy as np
+>>> names = ["plant.x[1]", "plant.x[2]", "human.x_d[1]", "human.x_d[2]"]
+>>> data = np.array([[0.0, 0.0, 0.0, 0.0], [3.0, 4.0, 3.0, 4.5]])
+>>> metric_value(names, data, ["plant.x"], "max")
+5.0
+>>> metric_value(names, data, ["human.x_d", "plant.x"], "final")
+0.5
+>>> cosim_sets({"stop_time": 2.0, "ramp.slope": 2.5, "gain.name": "a"})
+['ramp.slope=2.5', 'gain.name="a"']
 """
 
 from __future__ import annotations
@@ -25,7 +40,7 @@ from cosim.sweep.spec import COSIM_SETTINGS
 
 
 class RunError(Exception):
-    """A run that ran but failed (its partial results are kept); the message says why."""
+    """A run that ran but failed; its partial results are kept, the message says why."""
 
 
 # ---- metrics from sampled signals -------------------------------------------------------------
@@ -46,7 +61,23 @@ def _stat(values: np.ndarray, stat: str) -> float:
 
 
 def signal(names: list[str], data: np.ndarray, ref: str) -> np.ndarray | None:
-    """Samples of ``inst.var`` (N,) or of the vector ``inst.var[1..n]`` (N, n); None if absent."""
+    """The samples of one recorded variable or vector.
+
+    Parameters
+    ----------
+    names : list of str
+        The recorded columns, ``instance.variable`` (vector elements ``instance.v[k]``).
+    data : numpy.ndarray
+        The samples, shape (N, len(names)).
+    ref : str
+        ``instance.variable``, or a vector's name ``instance.v`` for its elements ``v[1..n]``.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        Shape (N,) for a scalar, (N, n) for a vector (elements in column order); None when
+        ``ref`` is not recorded.
+    """
     if ref in names:
         return data[:, names.index(ref)]
     cols = [j for j, n in enumerate(names) if n.startswith(ref + "[") and n.endswith("]")]
@@ -54,7 +85,30 @@ def signal(names: list[str], data: np.ndarray, ref: str) -> np.ndarray | None:
 
 
 def metric_value(names: list[str], data: np.ndarray, of: list[str], stat: str) -> float:
-    """``stat`` of ``of[0]`` (or ``of[0] - of[1]``); vectors reduced to their norm per sample."""
+    """One metric of recorded samples.
+
+    Parameters
+    ----------
+    names : list of str
+        The recorded columns.
+    data : numpy.ndarray
+        The samples, shape (N, len(names)).
+    of : list of str
+        One variable, or two (the metric is taken of ``of[0] - of[1]``, per sample); vectors
+        are reduced to their Euclidean norm per sample.
+    stat : str
+        One of :data:`cosim.sweep.spec.STATS`.
+
+    Returns
+    -------
+    float
+        The statistic in the variables' own unit; NaN when there are no samples.
+
+    Raises
+    ------
+    RunError
+        When a variable of ``of`` was not recorded.
+    """
     sig = [signal(names, data, r) for r in of]
     for r, s in zip(of, sig, strict=True):
         if s is None:
@@ -69,8 +123,21 @@ def metric_value(names: list[str], data: np.ndarray, of: list[str], stat: str) -
 
 
 def hri_signal_metrics(get) -> dict[str, float]:
-    """Tracking RMS ‖x_d − x‖ [m], peak ‖f‖ [N] and final mean M_d [kg], B_d [N·s/m],
-    K_d [N/m] from ``get(name) -> samples (N, 3) | None`` (names of docs/architecture.md)."""
+    """The HRI metrics of a run, from whichever of its signals are there.
+
+    Parameters
+    ----------
+    get : callable
+        ``get(name) -> samples (N, 3) or None`` for the names of ``docs/architecture.md``
+        (``human.x_d``, ``plant.x``, ``human.f``, ``ioic.M_d``, ``ioic.B_d``, ``ioic.K_d``).
+
+    Returns
+    -------
+    dict of str to float
+        ``tracking_rms`` RMS of ‖x_d − x‖ [m], ``peak_force`` max ‖f‖ [N], and the final
+        impedance averaged over the axes, ``M_d`` [kg], ``B_d`` [N·s/m], ``K_d`` [N/m]; a
+        metric whose signals are missing is left out.
+    """
     out: dict[str, float] = {}
     x_d, x, f = get("human.x_d"), get("plant.x"), get("human.f")
     if x_d is not None and x is not None:
@@ -93,12 +160,40 @@ def _literal(value: Any) -> str:
 
 
 def cosim_sets(settings: dict[str, Any]) -> list[str]:
-    """``inst.var=value`` overrides of a co-simulation run's settings."""
+    """The ``--set`` overrides of a co-simulation run's settings.
+
+    Parameters
+    ----------
+    settings : dict
+        The run's settings; the keys of :data:`cosim.sweep.spec.COSIM_SETTINGS` (config, stop
+        time, step) are not parameters and are left out.
+
+    Returns
+    -------
+    list of str
+        ``instance.variable=value`` with the value as a TOML literal.
+    """
     return [f"{k}={_literal(v)}" for k, v in settings.items() if k not in COSIM_SETTINGS]
 
 
 def load_cosim_system(run: dict[str, Any]):
-    """The validated System of a co-simulation run (raises ConfigError)."""
+    """The validated system of a co-simulation run.
+
+    Parameters
+    ----------
+    run : dict
+        The resolved run (:meth:`cosim.sweep.spec.RunSpec.to_dict`).
+
+    Returns
+    -------
+    cosim.validate.System
+        The base config with the run's stop time, step and parameters applied.
+
+    Raises
+    ------
+    cosim.problems.ConfigError
+        When the config, or a parameter the run sets, does not fit the FMUs.
+    """
     from cosim.validate import load_and_validate
 
     s = run["settings"]
@@ -111,6 +206,31 @@ def load_cosim_system(run: dict[str, Any]):
 
 
 def run_cosim(run: dict[str, Any], out: Path) -> tuple[dict[str, float], dict[str, Any]]:
+    """Run one co-simulation and write its results (``results.csv``, ...) into ``out``.
+
+    Parameters
+    ----------
+    run : dict
+        The resolved run.
+    out : Path
+        An empty directory for the run's files.
+
+    Returns
+    -------
+    metrics : dict of str to float
+        The HRI metrics (:func:`hri_signal_metrics`) of the signals that were recorded, the
+        sweep's own metrics, ``sim_wall_time_s`` [s].
+    info : dict
+        ``fmu_dirs`` (instance -> the extraction directory used), ``macro_steps``.
+
+    Raises
+    ------
+    RunError
+        When the co-simulation stops with an error (results up to it are written) or a
+        metric's variable was not recorded.
+    cosim.problems.ConfigError
+        When the run's config does not validate.
+    """
     from cosim.execution import extracted
     from cosim.master import run as run_master
     from cosim.results import write_results
@@ -132,7 +252,20 @@ def run_cosim(run: dict[str, Any], out: Path) -> tuple[dict[str, float], dict[st
 
 # ---- hri (monolithic reference) ---------------------------------------------------------------
 def hri_scenario(s: dict[str, Any]):
-    """The default HRI scenario with a sweep run's settings applied (see HRI_SETTINGS)."""
+    """The default HRI scenario with a sweep run's settings applied.
+
+    Parameters
+    ----------
+    s : dict
+        The run's settings (:data:`cosim.sweep.spec.HRI_SETTINGS`): step and stop time [s],
+        the human's ``K_c`` [N/m], ``K_h`` [s], ``K_f`` [-] on every axis, the disturbance's
+        amplitude factor, the controller model's mass factor.
+
+    Returns
+    -------
+    controllers.scenario.Scenario
+        :func:`controllers.scenario.default_scenario` with those applied.
+    """
     from controllers.ioic import AxisParameters
     from controllers.scenario import Disturbance, default_scenario, perturbed_dynamics
 
@@ -148,7 +281,21 @@ def hri_scenario(s: dict[str, Any]):
 
 
 def lqr_gain_error(scenario, learned: np.ndarray | None) -> float:
-    """Largest relative error ‖K − K*‖/‖K*‖ over the axes (python-control's K*), NaN if none."""
+    """How far the learned impedance gains are from the LQR optimum.
+
+    Parameters
+    ----------
+    scenario : controllers.scenario.Scenario
+        The run's scenario (its IOIC axes give A, B, Q, R).
+    learned : numpy.ndarray or None
+        The learned gain per axis, or None when nothing was learned.
+
+    Returns
+    -------
+    float
+        The largest relative error ‖K − K*‖ / ‖K*‖ [-] over the axes, K* from python-control;
+        NaN when ``learned`` is None.
+    """
     from controllers.lqr import learned_gain_report
 
     if learned is None:
@@ -161,6 +308,23 @@ def lqr_gain_error(scenario, learned: np.ndarray | None) -> float:
 
 
 def run_hri(run: dict[str, Any], out: Path) -> tuple[dict[str, float], dict[str, Any]]:
+    """Run the monolithic HRI reference simulation and write ``results.npz`` into ``out``.
+
+    Parameters
+    ----------
+    run : dict
+        The resolved run (settings of :data:`cosim.sweep.spec.HRI_SETTINGS`).
+    out : Path
+        An empty directory for the run's files.
+
+    Returns
+    -------
+    metrics : dict of str to float
+        The HRI metrics (:func:`hri_signal_metrics`), ``lqr_gain_error`` [-],
+        ``joint_error_rms`` [rad], ``sim_wall_time_s`` [s].
+    info : dict
+        ``learned`` (bool), ``learned_gain`` and ``optimal_gain`` (lists).
+    """
     from controllers.monolithic import run_monolithic
 
     s = run["settings"]
@@ -183,6 +347,27 @@ def run_hri(run: dict[str, Any], out: Path) -> tuple[dict[str, float], dict[str,
 
 # ---- calibration -------------------------------------------------------------------------------
 def run_calibration(run: dict[str, Any], out: Path) -> tuple[dict[str, float], dict[str, Any]]:
+    """Simulate laser-tracker measurements, calibrate on a training split, check the rest.
+
+    Writes ``measurements.csv`` and the calibrated robot's TOML into ``out``.
+
+    Parameters
+    ----------
+    run : dict
+        The resolved run (settings of :data:`cosim.sweep.spec.CALIBRATION_SETTINGS`).
+    out : Path
+        An empty directory for the run's files.
+
+    Returns
+    -------
+    metrics : dict of str to float
+        ``train_rms`` / ``holdout_rms`` (per axis) and ``train_max`` / ``holdout_max``
+        (largest position error) [m] after calibration, ``holdout_rms_before`` [m] with the
+        nominal robot, counts ``n_identified``, ``n_train``, ``n_holdout`` and
+        ``solver_iterations``.
+    info : dict
+        ``identified`` (the identified parameters' names), ``converged``.
+    """
     from calibration.calibrate import calibrate, pose_errors
     from calibration.measurements import write_csv
     from calibration.models import make_model
