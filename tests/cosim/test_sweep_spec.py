@@ -8,9 +8,9 @@ import os
 
 import pytest
 
-from cosim.sweep import store
 from cosim.cli import main
 from cosim.problems import ConfigError
+from cosim.sweep import store
 from cosim.sweep.spec import load_sweep
 
 CAL = """
