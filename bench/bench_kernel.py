@@ -311,7 +311,7 @@ def main() -> None:
     ap.add_argument("--hri-only", action="store_true", help="only the HRI figures")
     args = ap.parse_args()
     from cosim import kernel
-    from tests.cosim.c_fmus import build_c_fmu
+    from tests.cosim.c_fmus import build_all
 
     if kernel.library() is None:
         sys.exit("no compiled kernel (gcc missing?): nothing to compare")
@@ -321,7 +321,7 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory() as d:
         folder = Path(d)
-        fmus = {n: build_c_fmu(n, folder) for n in ("VanDerPol", "Feedthrough")}
+        fmus = build_all("small_fmu")
         work = fmu_work(fmus, args.steps)
         rows = {name: host_figures(name, code, fmus, folder, args.steps, args.repeat)
                 for name, code in HOSTS.items()}  # fmt: skip

@@ -2,7 +2,7 @@
 
 Cases, each one FMU recorded at every step:
 
-- **C, Real**: the C test FMU ``Feedthrough`` (tests/cosim/native_fmus.py), recording ``r_out``;
+- **C, Real**: the C test FMU ``Feedthrough`` (tests/cosim/c_fmus.py), recording ``r_out``;
 - **C, mixed types**: the same FMU, recording ``r_out``, ``i_out``, ``b_out`` and ``e_out``
   (Real, Integer, Boolean, Enumeration);
 - **C, mixed, fed back**: as before, and ``r_out -> r``, ``i_out -> i``, ``b_out -> b``
@@ -170,7 +170,7 @@ def slope(f, n1: int, n2: int, repeats: int = 5) -> float:
 
 
 def main() -> None:
-    from tests.cosim.native_fmus import build_all
+    from tests.cosim.c_fmus import build_all
 
     n2 = int(sys.argv[1]) if len(sys.argv) > 1 else 50_000
     n1 = n2 // 5

@@ -1,10 +1,33 @@
-"""Build the small C FMUs of ``fmu_c/small_fmu.c`` (VanDerPol, Feedthrough) with gcc.
+"""Build the small C test FMUs (FMI 2.0 co-simulation) with gcc, and cache them.
 
-One variable table per model (:data:`MODELS`) gives both the modelDescription.xml and the C
-header ``small_fmu_vars.h`` (slot macros, counts, start values), so the two cannot disagree.
-``build_c_fmu(name, out)`` compiles with ``-O2 -ffp-contract=off -Wall -Wextra -Werror`` against
-fmpy's FMI 2.0 headers and zips ``<out>/<name>.fmu`` (binary ``binaries/linux64``); an FMU
-already built from the same source and table is reused. Used by the tests and by bench/.
+Two C sources, several models each, one model per build (``-DMODEL_<name>``), listed in
+:data:`FAMILIES`:
+
+- ``small_fmu`` (``fmu_c/small_fmu.c``), for the stepping kernel's tests and bench:
+  ``VanDerPol`` (x1' = x2, x2' = mu (1 - x1^2) x2 - x1 + u) and ``Feedthrough`` (y, yi, yb =
+  u, ui, ub; an error, a terminate or a warning from a given time on).
+- ``testfmu`` (``native_src/testfmu.c``), FMUs of every kind for the master, with closed forms:
+
+  - ``Counter``: ``n(t_k) = k`` (Integer), ``odd = n % 2`` (Boolean); a step starting at or
+    after ``t_end`` (default 0.5 s) is refused with fmi2Discard + fmi2Terminated (no FMU state
+    get/set).
+  - ``Feedthrough``: ``r_out, i_out, b_out, s_out, e_out = r, i, b, s, e`` at once (every
+    type; ``r_out``'s unit comes from its declared type ``Length`` [m]; ``e`` is an
+    Enumeration ``Mode`` {A=1, B=2, C=3}).
+  - ``FirstOrder``: explicit Euler on ``dx/dt = (u - x)/tau``: for a constant ``u`` and steps
+    of ``H``: ``x_m = u + (x0 - u) (1 - H/tau)^m``.
+  - ``Affine``: ``y = a u + b (1 + t)`` (direct feedthrough): two of them in a loop solve
+    ``y1 = (a1 b2 + b1)(1 + t) / (1 - a1 a2)`` (with ``b2`` scaled likewise).
+  - ``Resource``: reads ``resources/value.txt`` ("42.5 héllo wörld") at instantiation:
+    ``value`` = 42.5, ``text`` = "héllo wörld".
+
+Each model's variables are listed here once; from them come ``modelDescription.xml`` and the C
+header ``model.h``. A source keeps each FMI type's values in one array (its ``layout``: letter
+``A`` per type); the header defines ``A_<variable>`` (the index in that array, which is also the
+value reference), ``NA`` (the array's size), ``A_START`` (the start values), ``MODEL_GUID`` and
+``CAN_GET_SET_STATE``. The FMUs are cached under ``build/test_fmus/<hash>/<family>/`` (hash of
+the sources, this file, fmpy's version, the compiler and its flags), so a session builds each
+at most once. Used by the tests and by bench/.
 """
 
 from __future__ import annotations
@@ -16,163 +39,289 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-SOURCE = Path(__file__).parent / "fmu_c" / "small_fmu.c"
-CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-Wall", "-Wextra", "-Werror")
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-D_POSIX_C_SOURCE=200809L")
+#: the warnings a source is held to, as errors
+STRICT = ("-Wall", "-Wextra", "-Werror")
+RESOURCE_TEXT = "42.5 héllo wörld"
+#: the Resource FMU is copied here: spaces and non-ASCII characters in the extracted path
+RESOURCE_NAME = "dir with spaces ü/Résource modèl.fmu"
+#: C type of each array letter of a layout
+C_TYPES = {"R": "double", "I": "int", "B": "int", "S": "const char *"}
 
-# (name, type, causality, start); outputs have start None (calculated)
-MODELS: dict[str, dict] = {
-    "VanDerPol": {
-        "define": "MODEL_VANDERPOL",
-        "vars": [
-            ("mu", "Real", "parameter", 1.0),
-            ("x1_0", "Real", "parameter", 2.0),
-            ("x2_0", "Real", "parameter", 0.0),
-            ("substeps", "Integer", "parameter", 1),
-            ("u", "Real", "input", 0.0),
-            ("x1", "Real", "output", None),
-            ("x2", "Real", "output", None),
-            ("positive", "Boolean", "output", None),
-            ("crossings", "Integer", "output", None),
-        ],
-        "feedthrough": {},  # outputs depend on the state only
-    },
-    "Feedthrough": {
-        "define": "MODEL_FEEDTHROUGH",
-        "vars": [
-            ("error_at", "Real", "parameter", -1.0),
-            ("terminate_at", "Real", "parameter", -1.0),
-            ("warn_at", "Real", "parameter", -1.0),
-            ("u", "Real", "input", 0.0),
-            ("ui", "Integer", "input", 0),
-            ("ub", "Boolean", "input", False),
-            ("y", "Real", "output", None),
-            ("yi", "Integer", "output", None),
-            ("yb", "Boolean", "output", None),
-        ],
-        "feedthrough": {"y": "u", "yi": "ui", "yb": "ub"},
-    },
+
+@dataclass(frozen=True)
+class Family:
+    """One C source and the models it builds.
+
+    ``layout``: FMI type -> the letter of the array that holds it. ``cflags``: flags besides
+    :data:`CFLAGS` (the warnings it is clean of). ``models``: name -> ``vars``
+    (name, type, causality, variability, start, attributes), ``deps`` (output -> the inputs it
+    depends on, space separated), ``state`` (FMU state get/set), and optionally
+    ``experiment`` (DefaultExperiment), ``resources`` (file -> text) and ``file`` (the FMU's
+    path below the family's folder, default ``<name>.fmu``).
+    """
+
+    source: Path
+    layout: dict[str, str]
+    cflags: tuple[str, ...]
+    models: dict[str, dict]
+
+
+def _parameter(name: str, typ: str, start, unit: str | None = None) -> tuple:
+    return (name, typ, "parameter", "fixed", start, {"unit": unit} if unit else {})
+
+
+FAMILIES: dict[str, Family] = {
+    "small_fmu": Family(
+        HERE / "fmu_c" / "small_fmu.c",
+        {"Real": "R", "Integer": "I", "Boolean": "B"},
+        STRICT,
+        {
+            "VanDerPol": {
+                "vars": [
+                    _parameter("mu", "Real", 1.0),
+                    _parameter("x1_0", "Real", 2.0),
+                    _parameter("x2_0", "Real", 0.0),
+                    _parameter("substeps", "Integer", 1),
+                    ("u", "Real", "input", "continuous", 0.0, {}),
+                    ("x1", "Real", "output", "continuous", None, {}),
+                    ("x2", "Real", "output", "continuous", None, {}),
+                    ("positive", "Boolean", "output", "discrete", None, {}),
+                    ("crossings", "Integer", "output", "discrete", None, {}),
+                ],
+                # the outputs depend on the state only
+                "deps": {"x1": "", "x2": "", "positive": "", "crossings": ""},
+                "state": True,
+            },
+            "Feedthrough": {
+                "vars": [
+                    _parameter("error_at", "Real", -1.0),
+                    _parameter("terminate_at", "Real", -1.0),
+                    _parameter("warn_at", "Real", -1.0),
+                    ("u", "Real", "input", "continuous", 0.0, {}),
+                    ("ui", "Integer", "input", "discrete", 0, {}),
+                    ("ub", "Boolean", "input", "discrete", False, {}),
+                    ("y", "Real", "output", "continuous", None, {}),
+                    ("yi", "Integer", "output", "discrete", None, {}),
+                    ("yb", "Boolean", "output", "discrete", None, {}),
+                ],
+                "deps": {"y": "u", "yi": "ui", "yb": "ub"},
+                "state": True,
+            },
+        },
+    ),
+    "testfmu": Family(
+        HERE / "native_src" / "testfmu.c",
+        {"Real": "R", "Integer": "I", "Boolean": "I", "Enumeration": "I", "String": "S"},
+        (),
+        {
+            "Counter": {
+                "vars": [
+                    _parameter("t_end", "Real", 0.5, "s"),
+                    ("n", "Integer", "output", "discrete", None, {}),
+                    ("odd", "Boolean", "output", "discrete", None, {}),
+                ],
+                "deps": {"n": "", "odd": ""},
+                "state": False,
+                "experiment": {"startTime": 0.0, "stopTime": 1.0, "stepSize": 0.1},
+            },
+            "Feedthrough": {
+                "vars": [
+                    ("r", "Real", "input", "continuous", 0.0, {"unit": "m"}),
+                    ("i", "Integer", "input", "discrete", 0, {}),
+                    ("b", "Boolean", "input", "discrete", False, {}),
+                    ("s", "String", "input", "discrete", "init", {}),
+                    ("e", "Enumeration", "input", "discrete", 1, {"declaredType": "Mode"}),
+                    ("r_out", "Real", "output", "continuous", None, {"declaredType": "Length"}),
+                    ("i_out", "Integer", "output", "discrete", None, {}),
+                    ("b_out", "Boolean", "output", "discrete", None, {}),
+                    ("s_out", "String", "output", "discrete", None, {}),
+                    ("e_out", "Enumeration", "output", "discrete", None, {"declaredType": "Mode"}),
+                ],
+                "deps": {"r_out": "r", "i_out": "i", "b_out": "b", "s_out": "s", "e_out": "e"},
+                "state": True,
+            },
+            "FirstOrder": {
+                "vars": [
+                    _parameter("tau", "Real", 0.5, "s"),
+                    _parameter("x0", "Real", 1.0),
+                    ("u", "Real", "input", "continuous", 0.0, {}),
+                    ("x", "Real", "output", "continuous", None, {}),
+                ],
+                "deps": {"x": ""},
+                "state": True,
+            },
+            "Affine": {
+                "vars": [
+                    _parameter("a", "Real", 0.5),
+                    _parameter("b", "Real", 1.0),
+                    ("u", "Real", "input", "continuous", 0.0, {}),
+                    ("y", "Real", "output", "continuous", None, {}),
+                ],
+                "deps": {"y": "u"},
+                "state": True,
+            },
+            "Resource": {
+                "vars": [
+                    ("value", "Real", "output", "discrete", None, {}),
+                    ("text", "String", "output", "discrete", None, {}),
+                ],
+                "deps": {"value": "", "text": ""},
+                "state": True,
+                "resources": {"value.txt": RESOURCE_TEXT + "\n"},
+                "file": RESOURCE_NAME,
+            },
+        },
+    ),
 }
-_PREFIX = {"Real": "R", "Integer": "I", "Boolean": "B"}
 
 
-def value_references(name: str) -> dict[str, tuple[str, int]]:
-    """variable -> (type, value reference) of model ``name`` (per-type counters)."""
-    counters = dict.fromkeys(_PREFIX, 0)
-    refs = {}
-    for var, typ, _caus, _start in MODELS[name]["vars"]:
-        refs[var] = (typ, counters[typ])
-        counters[typ] += 1
-    return refs
+def value_references(family: Family, model: dict) -> dict[str, tuple[str, int]]:
+    """variable -> (array letter, index = value reference) in the family's layout."""
+    count = dict.fromkeys(set(family.layout.values()), 0)
+    out = {}
+    for name, typ, *_ in model["vars"]:
+        arr = family.layout[typ]
+        out[name] = (arr, count[arr])
+        count[arr] += 1
+    return out
 
 
-def _c_value(typ: str, value) -> str:
-    if typ == "Real":
-        return repr(float(value or 0.0))
-    return str(int(value or 0))
+def _start_text(typ: str, start) -> str:
+    if typ == "Boolean":
+        return "true" if start else "false"
+    return repr(float(start)) if typ == "Real" else str(start)
 
 
-def header(name: str, guid: str) -> str:
-    refs = value_references(name)
-    lines = [f'#define MODEL_GUID "{guid}"']
-    starts: dict[str, list[str]] = {t: [] for t in _PREFIX}
-    for var, typ, _caus, start in MODELS[name]["vars"]:
-        lines.append(f"#define {_PREFIX[typ]}_{var} {refs[var][1]}")
-        starts[typ].append(_c_value(typ, start))
-    for typ, ctype in (("Real", "double"), ("Integer", "int"), ("Boolean", "int")):
-        vals = starts[typ] or ["0"]
-        lines.append(f"#define N_{typ.upper()} {len(starts[typ])}")
-        lines.append(f"static const {ctype} {typ.upper()}_START[] = {{{', '.join(vals)}}};")
+def model_description(family: Family, name: str, guid: str) -> str:
+    model = family.models[name]
+    vrs = value_references(family, model)
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{guid}" '
+        'generationTool="robocosim tests" variableNamingConvention="structured" '
+        'numberOfEventIndicators="0">',
+        f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" '
+        f'canGetAndSetFMUstate="{"true" if model["state"] else "false"}" '
+        'canNotUseMemoryManagementFunctions="true"/>',
+        '  <UnitDefinitions><Unit name="m"/><Unit name="s"/></UnitDefinitions>',
+        "  <TypeDefinitions>",
+        '    <SimpleType name="Length"><Real quantity="Length" unit="m"/></SimpleType>',
+        '    <SimpleType name="Mode"><Enumeration><Item name="A" value="1"/>'
+        '<Item name="B" value="2"/><Item name="C" value="3"/></Enumeration></SimpleType>',
+        "  </TypeDefinitions>",
+    ]
+    if "experiment" in model:
+        attrs = " ".join(f'{k}="{v!r}"' for k, v in model["experiment"].items())
+        lines.append(f"  <DefaultExperiment {attrs}/>")
+    lines.append("  <ModelVariables>")
+    index = {}
+    for k, (vname, typ, caus, var, start, attrs) in enumerate(model["vars"], start=1):
+        index[vname] = k
+        extra = "".join(f" {a}={quoteattr(str(v))}" for a, v in attrs.items())
+        st = "" if start is None else f" start={quoteattr(_start_text(typ, start))}"
+        lines.append(
+            f'    <ScalarVariable name="{vname}" valueReference="{vrs[vname][1]}" '
+            f'causality="{caus}" variability="{var}"><{typ}{st}{extra}/></ScalarVariable>'
+        )
+    lines.append("  </ModelVariables>")
+    lines.append("  <ModelStructure>")
+    outs = [v for v in model["vars"] if v[2] == "output"]
+    lines.append("    <Outputs>")
+    for v in outs:
+        deps = " ".join(str(index[d]) for d in model["deps"][v[0]].split())
+        lines.append(f'      <Unknown index="{index[v[0]]}" dependencies="{deps}"/>')
+    lines.append("    </Outputs>")
+    if outs:
+        lines.append("    <InitialUnknowns>")
+        lines += [f'      <Unknown index="{index[v[0]]}"/>' for v in outs]
+        lines.append("    </InitialUnknowns>")
+    lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(lines)
+
+
+def _c_start(arr: str, start) -> str:
+    if arr == "R":
+        return repr(float(start or 0.0))
+    if arr == "S":
+        return '"' + str(start or "").replace('"', '\\"') + '"'
+    return str(int(start or 0))
+
+
+def model_header(family: Family, name: str, guid: str) -> str:
+    model = family.models[name]
+    vrs = value_references(family, model)
+    letters = sorted(set(family.layout.values()), key="RIBS".index)
+    starts: dict[str, list[str]] = {a: [] for a in letters}
+    lines = ["/* generated by tests/cosim/c_fmus.py */", "#pragma once"]
+    for vname, _typ, _caus, _var, start, _attrs in model["vars"]:
+        arr, k = vrs[vname]
+        lines.append(f"#define {arr}_{vname} {k}")
+        starts[arr].append(_c_start(arr, start))
+    for arr in letters:
+        vals = starts[arr] or [_c_start(arr, None)]
+        lines.append(f"#define N{arr} {len(starts[arr])}")
+        lines.append(f"static const {C_TYPES[arr]} {arr}_START[] = {{{', '.join(vals)}}};")
+    lines.append(f'#define MODEL_GUID "{guid}"')
+    lines.append(f"#define CAN_GET_SET_STATE {1 if model['state'] else 0}")
     return "\n".join(lines) + "\n"
 
 
-def _start_attr(typ: str, start) -> str:
-    if typ == "Boolean":
-        return "true" if start else "false"
-    return repr(float(start)) if typ == "Real" else str(int(start))
+def compiler() -> str:
+    """``$CC``, else gcc, else cc."""
+    return os.environ.get("CC") or shutil.which("gcc") or "cc"
 
 
-def model_description(name: str, guid: str) -> str:
-    model = MODELS[name]
-    refs = value_references(name)
-    index = {var: k + 1 for k, (var, *_r) in enumerate(model["vars"])}
-    rows = []
-    for var, typ, caus, start in model["vars"]:
-        if caus == "output":
-            var_attr = "continuous" if typ == "Real" else "discrete"
-            head = f'causality="output" variability="{var_attr}" initial="calculated"'
-            elem = f"<{typ}/>"
-        else:
-            if caus == "parameter":
-                head = 'causality="parameter" variability="fixed" initial="exact"'
-            else:
-                var_attr = "continuous" if typ == "Real" else "discrete"
-                head = f'causality="input" variability="{var_attr}"'
-            elem = f'<{typ} start="{_start_attr(typ, start)}"/>'
-        rows.append(
-            f'    <ScalarVariable name={quoteattr(var)} valueReference="{refs[var][1]}" '
-            f"{head}>{elem}</ScalarVariable>"
-        )
-    outs = []
-    for var, _typ, caus, _start in model["vars"]:
-        if caus == "output":
-            src = model["feedthrough"].get(var)
-            deps = str(index[src]) if src else ""
-            kinds = ' dependenciesKind="dependent"' if src else ""
-            outs.append(f'      <Unknown index="{index[var]}" dependencies="{deps}"{kinds}/>')
-    return "\n".join(
-        [
-            '<?xml version="1.0" encoding="UTF-8"?>',
-            f'<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{guid}" '
-            'generationTool="tests/cosim/c_fmus.py" variableNamingConvention="flat">',
-            f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize='
-            '"true" canGetAndSetFMUstate="true"/>',
-            "  <ModelVariables>",
-            *rows,
-            "  </ModelVariables>",
-            "  <ModelStructure>",
-            "    <Outputs>",
-            *outs,
-            "    </Outputs>",
-            "  </ModelStructure>",
-            "</fmiModelDescription>",
-            "",
-        ]
-    )
-
-
-def build_c_fmu(name: str, out: Path) -> Path:
-    """Compile model ``name`` and zip ``out/<name>.fmu`` (reused when already up to date)."""
+def _hash(family: Family) -> str:
     import fmpy
 
+    h = hashlib.sha256()
+    h.update(family.source.read_bytes())
+    h.update(Path(__file__).read_bytes())
+    h.update(fmpy.__version__.encode())
+    proc = subprocess.run([compiler(), "--version"], capture_output=True, text=True)
+    h.update(proc.stdout.encode())
+    h.update(" ".join(CFLAGS + family.cflags).encode())
+    return h.hexdigest()[:16]
+
+
+def build_all(family: str = "testfmu", out_root: Path | None = None) -> dict[str, Path]:
+    """Build (or reuse) every model of ``family``; returns model name -> .fmu path."""
+    import fmpy
+
+    fam = FAMILIES[family]
+    digest = _hash(fam)
+    out = (out_root or ROOT / "build" / "test_fmus") / digest / family
+    paths = {name: out / m.get("file", f"{name}.fmu") for name, m in fam.models.items()}
+    if all(p.is_file() for p in paths.values()):
+        return paths
     include = Path(fmpy.__file__).parent / "c-code"
-    key = hashlib.sha256(SOURCE.read_bytes() + repr(MODELS[name]).encode())
-    key.update(" ".join(CFLAGS).encode())
-    digest = key.hexdigest()
-    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
-    out = Path(out)
-    fmu = out / f"{name}.fmu"
-    if fmu.is_file():
-        with zipfile.ZipFile(fmu) as z:
-            if guid in z.read("modelDescription.xml").decode():
-                return fmu
-    cc = os.environ.get("CC") or shutil.which("gcc") or "cc"
-    with tempfile.TemporaryDirectory(prefix="rcs_cfmu_") as tmp:
-        t = Path(tmp)
-        (t / "small_fmu_vars.h").write_text(header(name, guid))
-        lib = t / f"{name}.so"
-        cmd = [cc, *CFLAGS, f"-D{MODELS[name]['define']}", f"-I{t}", f"-I{include}"]
-        cmd += [str(SOURCE), "-o", str(lib)]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode:
-            raise RuntimeError(f"compiling {SOURCE} failed: {' '.join(cmd)}\n{proc.stderr}")
-        out.mkdir(parents=True, exist_ok=True)
-        staged = out / f".{name}.{os.getpid()}.fmu"
-        with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", model_description(name, guid))
-            z.write(lib, f"binaries/linux64/{name}.so")
-            z.write(SOURCE, "sources/small_fmu.c")
-        os.replace(staged, fmu)
-    return fmu
+    for name, model in fam.models.items():
+        if paths[name].is_file():
+            continue
+        guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"robocosim-tests/{family}/{name}/{digest}"))
+        with tempfile.TemporaryDirectory(prefix="rcs_cfmu_") as tmp:
+            d = Path(tmp)
+            (d / "model.h").write_text(model_header(fam, name, guid))
+            so = d / f"{name}.so"
+            cmd = [compiler(), *CFLAGS, *fam.cflags, f"-DMODEL_{name}", f"-I{d}", f"-I{include}"]
+            cmd += [str(fam.source), "-o", str(so), "-lm"]
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            if proc.returncode:
+                raise RuntimeError(f"compiling {fam.source} failed: {' '.join(cmd)}\n{proc.stderr}")
+            target = paths[name]
+            target.parent.mkdir(parents=True, exist_ok=True)
+            staged = target.with_name(f".{name}.{os.getpid()}.fmu")
+            with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as z:
+                z.writestr("modelDescription.xml", model_description(fam, name, guid))
+                z.write(so, f"binaries/linux64/{name}.so")
+                for fname, text in model.get("resources", {}).items():
+                    z.writestr(f"resources/{fname}", text.encode("utf-8"))
+            os.replace(staged, target)
+    return paths

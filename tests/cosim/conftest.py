@@ -57,9 +57,9 @@ def write(path: Path, text: str) -> Path:
 
 @pytest.fixture(scope="session")
 def cfmus() -> dict[str, Path]:
-    """name -> path of the C test FMUs of tests/cosim/native_fmus.py (built once, cached in
-    build/test_fmus/)."""
-    from tests.cosim.native_fmus import build_all
+    """name -> path of the C test FMUs of every kind (``testfmu`` of tests/cosim/c_fmus.py,
+    built once, cached in build/test_fmus/)."""
+    from tests.cosim.c_fmus import build_all
 
     if shutil.which("gcc") is None:
         pytest.skip("no C compiler (gcc) for the C test FMUs")

@@ -1,4 +1,4 @@
-"""The master with small C FMUs of every kind (tests/cosim/native_fmus.py), against closed forms
+"""The master with small C FMUs of every kind (tests/cosim/c_fmus.py), against closed forms
 and against fmpy.simulate_fmu: every FMI type, multi-rate holds, normal termination, loops,
 resources on odd paths, input files, shortened last steps, DefaultExperiment defaults."""
 

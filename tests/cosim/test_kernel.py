@@ -20,7 +20,7 @@ from cosim import kernel
 from cosim.master import Master
 from cosim.observers import Observer
 from cosim.validate import load_and_validate
-from tests.cosim.c_fmus import build_c_fmu
+from tests.cosim.c_fmus import build_all
 from tests.cosim.conftest import write
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -29,9 +29,8 @@ pytestmark = pytest.mark.skipif(kernel.library() is None, reason="no compiled ke
 
 
 @pytest.fixture(scope="module")
-def kfmus(tmp_path_factory) -> dict[str, Path]:
-    out = tmp_path_factory.mktemp("c_fmus")
-    return {name: build_c_fmu(name, out) for name in ("VanDerPol", "Feedthrough")}
+def kfmus() -> dict[str, Path]:
+    return build_all("small_fmu")
 
 
 def run_master(cfg: Path, use_kernel: bool, observers=None):
@@ -457,7 +456,7 @@ def test_the_kernel_is_compiled_into_the_cache_or_the_python_loop_runs(tmp_path,
     assert seen["compile"][0] == "kernel" and len(seen["compile"][1]) == 1
 
 
-# ---- the C test FMUs of every kind (tests/cosim/native_fmus.py) ---------------------------------
+# ---- the C test FMUs of every kind (tests/cosim/c_fmus.py) ---------------------------------
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
 def test_native_test_fmus_are_bit_identical(tmp_path, cfmus, algorithm):
     sim = f'algorithm = "{algorithm}"'

@@ -1,14 +1,14 @@
 /* Small FMI 2.0 co-simulation FMUs in C for the master's tests and benchmarks.
  *
  * One source, two models chosen at compile time (the build in tests/cosim/c_fmus.py also
- * generates "small_fmu_vars.h": the slot macros R_<name>, I_<name>, B_<name>, the counts and
+ * generates "model.h": the slot macros R_<name>, I_<name>, B_<name>, the counts NR, NI, NB and
  * the start values, from the same variable table as the modelDescription.xml):
  *
- *  - VanDerPol (-DMODEL_VANDERPOL): x1' = x2, x2' = mu (1 - x1^2) x2 - x1 + u, integrated by
+ *  - VanDerPol (-DMODEL_VanDerPol): x1' = x2, x2' = mu (1 - x1^2) x2 - x1 + u, integrated by
  *    `substeps` classical RK4 steps per doStep. Outputs x1, x2 (state only: no direct
  *    feedthrough), positive = (x1 > 0) and crossings = the number of doSteps that changed the
  *    sign of x1.
- *  - Feedthrough (-DMODEL_FEEDTHROUGH): y = u, yi = ui, yb = ub (direct feedthrough of a Real,
+ *  - Feedthrough (-DMODEL_Feedthrough): y = u, yi = ui, yb = ub (direct feedthrough of a Real,
  *    an Integer and a Boolean). Its doStep returns fmi2Error from t >= error_at, fmi2Discard
  *    with fmi2GetBooleanStatus(fmi2Terminated) = true from t >= terminate_at, and fmi2Warning
  *    (having stepped) from t >= warn_at (each off when < 0).
@@ -22,16 +22,16 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
-#include "small_fmu_vars.h"
+#include "model.h"
 
 typedef struct {
     fmi2CallbackFunctions cb;
     char name[64];
     double time;
     int terminated;
-    double reals[N_REAL > 0 ? N_REAL : 1];
-    int integers[N_INTEGER > 0 ? N_INTEGER : 1];
-    int booleans[N_BOOLEAN > 0 ? N_BOOLEAN : 1];
+    double reals[NR > 0 ? NR : 1];
+    int integers[NI > 0 ? NI : 1];
+    int booleans[NB > 0 ? NB : 1];
 } Instance;
 
 static void say(Instance *c, fmi2Status st, const char *fmt, ...) {
@@ -57,9 +57,9 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
 static void reset(Instance *c) {
     c->time = 0.0;
     c->terminated = 0;
-    for (int k = 0; k < N_REAL; k++) c->reals[k] = REAL_START[k];
-    for (int k = 0; k < N_INTEGER; k++) c->integers[k] = INTEGER_START[k];
-    for (int k = 0; k < N_BOOLEAN; k++) c->booleans[k] = BOOLEAN_START[k];
+    for (int k = 0; k < NR; k++) c->reals[k] = R_START[k];
+    for (int k = 0; k < NI; k++) c->integers[k] = I_START[k];
+    for (int k = 0; k < NB; k++) c->booleans[k] = B_START[k];
 }
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
@@ -86,7 +86,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_on, fmi2Real tol
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
 
-#ifdef MODEL_VANDERPOL
+#ifdef MODEL_VanDerPol
 static void initial_state(Instance *c) {
     c->reals[R_x1] = c->reals[R_x1_0];
     c->reals[R_x2] = c->reals[R_x2_0];
@@ -95,7 +95,7 @@ static void initial_state(Instance *c) {
 #endif
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-#ifdef MODEL_VANDERPOL
+#ifdef MODEL_VanDerPol
     Instance *s = (Instance *)c;
     initial_state(s);
     if (s->integers[I_substeps] < 1) {
@@ -113,7 +113,7 @@ fmi2Status fmi2Reset(fmi2Component c) { reset((Instance *)c); return fmi2OK; }
 
 /* Direct feedthrough: the outputs follow the inputs at every get. */
 static void outputs(Instance *c) {
-#ifdef MODEL_FEEDTHROUGH
+#ifdef MODEL_Feedthrough
     c->reals[R_y] = c->reals[R_u];
     c->integers[I_yi] = c->integers[I_ui];
     c->booleans[B_yb] = c->booleans[B_ub];
@@ -131,7 +131,7 @@ static void outputs(Instance *c) {
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Instance *s = (Instance *)c;
-    CHECK_VR(N_REAL)
+    CHECK_VR(NR)
     outputs(s);
     for (size_t k = 0; k < n; k++) v[k] = s->reals[vr[k]];
     return fmi2OK;
@@ -139,7 +139,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
     Instance *s = (Instance *)c;
-    CHECK_VR(N_INTEGER)
+    CHECK_VR(NI)
     outputs(s);
     for (size_t k = 0; k < n; k++) v[k] = s->integers[vr[k]];
     return fmi2OK;
@@ -147,7 +147,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
     Instance *s = (Instance *)c;
-    CHECK_VR(N_BOOLEAN)
+    CHECK_VR(NB)
     outputs(s);
     for (size_t k = 0; k < n; k++) v[k] = s->booleans[vr[k]];
     return fmi2OK;
@@ -165,7 +165,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Instance *s = (Instance *)c;
-    CHECK_VR(N_REAL)
+    CHECK_VR(NR)
     for (size_t k = 0; k < n; k++) s->reals[vr[k]] = v[k];
     return fmi2OK;
 }
@@ -173,7 +173,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                           const fmi2Integer v[]) {
     Instance *s = (Instance *)c;
-    CHECK_VR(N_INTEGER)
+    CHECK_VR(NI)
     for (size_t k = 0; k < n; k++) s->integers[vr[k]] = v[k];
     return fmi2OK;
 }
@@ -181,7 +181,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                           const fmi2Boolean v[]) {
     Instance *s = (Instance *)c;
-    CHECK_VR(N_BOOLEAN)
+    CHECK_VR(NB)
     for (size_t k = 0; k < n; k++) s->booleans[vr[k]] = v[k] != fmi2False;
     return fmi2OK;
 }
@@ -251,7 +251,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 }
 fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
 
-#ifdef MODEL_VANDERPOL
+#ifdef MODEL_VanDerPol
 static void rhs(double mu, double u, double x1, double x2, double *d1, double *d2) {
     *d1 = x2;
     *d2 = mu * (1.0 - x1 * x1) * x2 - x1 + u;
@@ -261,7 +261,7 @@ static void rhs(double mu, double u, double x1, double x2, double *d1, double *d
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set_prior) {
     Instance *s = (Instance *)c;
     (void)no_set_prior;
-#ifdef MODEL_VANDERPOL
+#ifdef MODEL_VanDerPol
     const double mu = s->reals[R_mu], u = s->reals[R_u];
     const int n = s->integers[I_substeps];
     const double dt = h / n;
