@@ -1,4 +1,4 @@
-"""Input that used to slip through: integers beyond int32, SSP values of the wrong kind,
+"""Input at the edges of the checks: integers beyond int32, SSP values of the wrong kind,
 duplicate SSP components, FMI 1.0 FMUs, output files outside ``--out``, unwritable ``--out``.
 
 Each case must exit 2 with the file and key (or SSD element) named, before anything runs.

@@ -151,7 +151,7 @@ def test_fmpy_simulates_every_fmu_twice_in_one_process(built_fmus, tmp_path):
     results = json.loads(line[len("RESULT ") :])
     for fmu, (first, second) in results.items():
         assert len(first) == 4 and first[-1][0] == pytest.approx(0.03), fmu
-        assert second == first, fmu  # the second run used to stop at t = 0 or fail
+        assert second == first, fmu  # state left by the first run must not stop it at t = 0
         assert any(v != 0.0 for v in first[-1][1:]), fmu
 
 
