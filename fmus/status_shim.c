@@ -297,38 +297,20 @@ fmi2Status fmi2Reset(fmi2Component c) {
     return inner.Reset(INNER(c));
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[]) {
-    RCS_PLAIN(inner.GetReal(INNER(c), vr, nvr, value));
-}
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[]) {
-    RCS_PLAIN(inner.GetInteger(INNER(c), vr, nvr, value));
-}
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[]) {
-    RCS_PLAIN(inner.GetBoolean(INNER(c), vr, nvr, value));
-}
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[]) {
-    RCS_PLAIN(inner.GetString(INNER(c), vr, nvr, value));
-}
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[]) {
-    RCS_PLAIN(inner.SetReal(INNER(c), vr, nvr, value));
-}
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[]) {
-    RCS_PLAIN(inner.SetInteger(INNER(c), vr, nvr, value));
-}
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[]) {
-    RCS_PLAIN(inner.SetBoolean(INNER(c), vr, nvr, value));
-}
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[]) {
-    RCS_PLAIN(inner.SetString(INNER(c), vr, nvr, value));
-}
+/* fmi2Get<Type> and fmi2Set<Type>: the inner FMU's, as they are. */
+#define RCS_VALUES(name, type)                                                                 \
+    fmi2Status fmi2##name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,          \
+                          type value[]) {                                                      \
+        RCS_PLAIN(inner.name(INNER(c), vr, nvr, value));                                       \
+    }
+RCS_VALUES(GetReal, fmi2Real)
+RCS_VALUES(GetInteger, fmi2Integer)
+RCS_VALUES(GetBoolean, fmi2Boolean)
+RCS_VALUES(GetString, fmi2String)
+RCS_VALUES(SetReal, const fmi2Real)
+RCS_VALUES(SetInteger, const fmi2Integer)
+RCS_VALUES(SetBoolean, const fmi2Boolean)
+RCS_VALUES(SetString, const fmi2String)
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     RCS_PLAIN(inner.GetFMUstate(INNER(c), state));
@@ -375,18 +357,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
 }
 fmi2Status fmi2CancelStep(fmi2Component c) { RCS_PLAIN(inner.CancelStep(INNER(c))); }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    RCS_PLAIN(inner.GetStatus(INNER(c), s, value));
-}
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    RCS_PLAIN(inner.GetRealStatus(INNER(c), s, value));
-}
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    RCS_PLAIN(inner.GetIntegerStatus(INNER(c), s, value));
-}
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    RCS_PLAIN(inner.GetBooleanStatus(INNER(c), s, value));
-}
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    RCS_PLAIN(inner.GetStringStatus(INNER(c), s, value));
-}
+/* fmi2Get<Type>Status: the inner FMU's, as they are. */
+#define RCS_STATUS(name, type)                                                                 \
+    fmi2Status fmi2##name(fmi2Component c, const fmi2StatusKind s, type *value) {              \
+        RCS_PLAIN(inner.name(INNER(c), s, value));                                             \
+    }
+RCS_STATUS(GetStatus, fmi2Status)
+RCS_STATUS(GetRealStatus, fmi2Real)
+RCS_STATUS(GetIntegerStatus, fmi2Integer)
+RCS_STATUS(GetBooleanStatus, fmi2Boolean)
+RCS_STATUS(GetStringStatus, fmi2String)

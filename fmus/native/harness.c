@@ -12,14 +12,13 @@
  * half of doSteps, inputs set every step) and exits 0 when every check passed, 1 otherwise.
  * Build: gcc -I<fmi2 headers> harness.c -ldl (tests add -fsanitize=address,undefined).
  */
-#include <dlfcn.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
 #include "fmi2Functions.h"
+#include "rcs_host.h"
 
 #define MAX_VARS 64
 
@@ -47,11 +46,8 @@ static int n_log_errors = 0;
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
     (void)env;
-    char text[2048];
-    va_list ap;
-    va_start(ap, message);
-    vsnprintf(text, sizeof text, message, ap);
-    va_end(ap);
+    char text[4096];
+    RCS_HOST_FORMAT(text, message);
     if (status >= fmi2Error) {
         n_log_errors++;
     }
@@ -65,15 +61,6 @@ static void check(int ok, const char *what) {
         fprintf(stderr, "CHECK FAILED: %s\n", what);
         failures++;
     }
-}
-
-static void *sym(void *lib, const char *name) {
-    void *p = dlsym(lib, name);
-    if (p == NULL) {
-        fprintf(stderr, "missing symbol %s: %s\n", name, dlerror());
-        exit(1);
-    }
-    return p;
 }
 
 typedef struct {
@@ -120,32 +107,28 @@ int main(int argc, char **argv) {
         r.in_value[r.n_in++] = atof(eq + 1);
     }
 
-    char path[4096], uri[4200];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, id);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (lib == NULL) {
-        fprintf(stderr, "dlopen %s: %s\n", path, dlerror());
-        return 1;
-    }
+    void *lib = rcs_host_open(dir, id);
+    if (lib == NULL) return 1;
     api f;
-    f.instantiate = (fmi2InstantiateTYPE *)sym(lib, "fmi2Instantiate");
-    f.free_instance = (fmi2FreeInstanceTYPE *)sym(lib, "fmi2FreeInstance");
-    f.setup = (fmi2SetupExperimentTYPE *)sym(lib, "fmi2SetupExperiment");
-    f.enter_init = (fmi2EnterInitializationModeTYPE *)sym(lib, "fmi2EnterInitializationMode");
-    f.exit_init = (fmi2ExitInitializationModeTYPE *)sym(lib, "fmi2ExitInitializationMode");
-    f.terminate = (fmi2TerminateTYPE *)sym(lib, "fmi2Terminate");
-    f.reset = (fmi2ResetTYPE *)sym(lib, "fmi2Reset");
-    f.set_real = (fmi2SetRealTYPE *)sym(lib, "fmi2SetReal");
-    f.get_real = (fmi2GetRealTYPE *)sym(lib, "fmi2GetReal");
-    f.do_step = (fmi2DoStepTYPE *)sym(lib, "fmi2DoStep");
-    f.get_state = (fmi2GetFMUstateTYPE *)sym(lib, "fmi2GetFMUstate");
-    f.set_state = (fmi2SetFMUstateTYPE *)sym(lib, "fmi2SetFMUstate");
-    f.free_state = (fmi2FreeFMUstateTYPE *)sym(lib, "fmi2FreeFMUstate");
-    f.state_size = (fmi2SerializedFMUstateSizeTYPE *)sym(lib, "fmi2SerializedFMUstateSize");
-    f.serialize = (fmi2SerializeFMUstateTYPE *)sym(lib, "fmi2SerializeFMUstate");
-    f.deserialize = (fmi2DeSerializeFMUstateTYPE *)sym(lib, "fmi2DeSerializeFMUstate");
+    f.instantiate = RCS_HOST_FN(lib, Instantiate);
+    f.free_instance = RCS_HOST_FN(lib, FreeInstance);
+    f.setup = RCS_HOST_FN(lib, SetupExperiment);
+    f.enter_init = RCS_HOST_FN(lib, EnterInitializationMode);
+    f.exit_init = RCS_HOST_FN(lib, ExitInitializationMode);
+    f.terminate = RCS_HOST_FN(lib, Terminate);
+    f.reset = RCS_HOST_FN(lib, Reset);
+    f.set_real = RCS_HOST_FN(lib, SetReal);
+    f.get_real = RCS_HOST_FN(lib, GetReal);
+    f.do_step = RCS_HOST_FN(lib, DoStep);
+    f.get_state = RCS_HOST_FN(lib, GetFMUstate);
+    f.set_state = RCS_HOST_FN(lib, SetFMUstate);
+    f.free_state = RCS_HOST_FN(lib, FreeFMUstate);
+    f.state_size = RCS_HOST_FN(lib, SerializedFMUstateSize);
+    f.serialize = RCS_HOST_FN(lib, SerializeFMUstate);
+    f.deserialize = RCS_HOST_FN(lib, DeSerializeFMUstate);
 
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    char uri[4200];
     snprintf(uri, sizeof uri, "file://%s/resources", dir);
 
     /* misuse must fail cleanly */

@@ -10,15 +10,14 @@
  * last step; exits 0 when every FMI call returned fmi2OK (or fmi2Warning), 1 otherwise. The
  * exit status of the process itself is what a test of a clean exit looks at: whatever the FMU
  * leaves behind (atexit handlers, static destructors of its libraries) runs after main returns.
- * Build: gcc -I<fmi2 headers> exit_host.c -ldl
+ * Build: gcc -I<fmi2 headers> -I fmus/native exit_host.c -ldl
  */
-#include <dlfcn.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "rcs_host.h"
 
 #define MAX_OUT 64
 
@@ -26,21 +25,9 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
                    fmi2String category, fmi2String message, ...) {
     (void)env;
     char text[4096];
-    va_list ap;
-    va_start(ap, message);
-    vsnprintf(text, sizeof text, message, ap);
-    va_end(ap);
+    RCS_HOST_FORMAT(text, message);
     fprintf(stderr, "[%s] %s (status %d): %s\n", category ? category : "", name ? name : "",
             (int)status, text);
-}
-
-static void *sym(void *lib, const char *name) {
-    void *p = dlsym(lib, name);
-    if (p == NULL) {
-        fprintf(stderr, "missing symbol %s: %s\n", name, dlerror());
-        exit(1);
-    }
-    return p;
 }
 
 static int ok(fmi2Status s, const char *what) {
@@ -67,24 +54,18 @@ int main(int argc, char **argv) {
             out[n_out++] = (fmi2ValueReference)strtoul(tok, NULL, 10);
         }
     }
-    char path[4096], uri[4200];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, id);
+    char uri[4200];
     snprintf(uri, sizeof uri, "file://%s/resources", dir);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (lib == NULL) {
-        fprintf(stderr, "dlopen %s: %s\n", path, dlerror());
-        return 1;
-    }
-    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)sym(lib, "fmi2Instantiate");
-    fmi2FreeInstanceTYPE *free_instance = (fmi2FreeInstanceTYPE *)sym(lib, "fmi2FreeInstance");
-    fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)sym(lib, "fmi2SetupExperiment");
-    fmi2EnterInitializationModeTYPE *enter =
-        (fmi2EnterInitializationModeTYPE *)sym(lib, "fmi2EnterInitializationMode");
-    fmi2ExitInitializationModeTYPE *leave =
-        (fmi2ExitInitializationModeTYPE *)sym(lib, "fmi2ExitInitializationMode");
-    fmi2DoStepTYPE *do_step = (fmi2DoStepTYPE *)sym(lib, "fmi2DoStep");
-    fmi2GetRealTYPE *get_real = (fmi2GetRealTYPE *)sym(lib, "fmi2GetReal");
-    fmi2TerminateTYPE *terminate = (fmi2TerminateTYPE *)sym(lib, "fmi2Terminate");
+    void *lib = rcs_host_open(dir, id);
+    if (lib == NULL) return 1;
+    fmi2InstantiateTYPE *instantiate = RCS_HOST_FN(lib, Instantiate);
+    fmi2FreeInstanceTYPE *free_instance = RCS_HOST_FN(lib, FreeInstance);
+    fmi2SetupExperimentTYPE *setup = RCS_HOST_FN(lib, SetupExperiment);
+    fmi2EnterInitializationModeTYPE *enter = RCS_HOST_FN(lib, EnterInitializationMode);
+    fmi2ExitInitializationModeTYPE *leave = RCS_HOST_FN(lib, ExitInitializationMode);
+    fmi2DoStepTYPE *do_step = RCS_HOST_FN(lib, DoStep);
+    fmi2GetRealTYPE *get_real = RCS_HOST_FN(lib, GetReal);
+    fmi2TerminateTYPE *terminate = RCS_HOST_FN(lib, Terminate);
 
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = instantiate("host", fmi2CoSimulation, guid, uri, &cb, fmi2False, fmi2False);

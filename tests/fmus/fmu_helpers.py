@@ -189,3 +189,14 @@ def run_libcosim(
     result = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
     assert result, proc.stdout[-3000:] + proc.stderr[-3000:]
     return json.loads(result[-1][len("RESULT ") :])
+
+
+def compile_exit_host(exe: Path) -> Path:
+    """Compile the C host ``tests/fmus/exit_host.c`` (it includes ``fmus/native/rcs_host.h``)."""
+    from fmus.native import build
+
+    cmd = [build.compiler(), "-Wall", "-Wextra", "-Werror", "-O1", "-I", str(build.fmi_headers())]
+    cmd += ["-I", str(build.HERE), str(Path(__file__).with_name("exit_host.c")), "-o", str(exe)]
+    proc = subprocess.run([*cmd, "-ldl"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return exe

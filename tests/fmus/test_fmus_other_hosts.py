@@ -19,12 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from fmus.native import build as native_build
-from tests.fmus.fmu_helpers import Extracted
+from tests.fmus.fmu_helpers import Extracted, compile_exit_host
 
 pytestmark = pytest.mark.fmu
 
-HOST = Path(__file__).with_name("exit_host.c")
 NAMES = ("Human", "RobotPlant", "ImpedanceController", "TrajectoryController", "JointDisturbance")
 
 
@@ -41,12 +39,7 @@ def _site_packages() -> str:
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("host") / "exit_host"
-    cmd = [native_build.compiler(), "-Wall", "-Wextra", "-Werror", "-O1"]
-    cmd += ["-I", str(native_build.fmi_headers()), str(HOST), "-o", str(exe), "-ldl"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return compile_exit_host(tmp_path_factory.mktemp("host") / "exit_host")
 
 
 @pytest.fixture(scope="module")

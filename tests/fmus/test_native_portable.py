@@ -18,12 +18,10 @@ import pytest
 
 from fmus.native import build
 from fmus.native.models import MODELS
-from tests.fmus.fmu_helpers import Extracted
+from tests.fmus.fmu_helpers import Extracted, compile_exit_host
 from tests.fmus.test_native import native_fmus
 
 pytestmark = pytest.mark.fmu
-
-EXIT_HOST = Path(__file__).with_name("exit_host.c")
 
 
 def _tool(name: str) -> str:
@@ -139,12 +137,7 @@ def test_library_compiled_from_sources_alone_gives_the_same_numbers(name, tmp_pa
 # ------------------------------------------------------------------------ time
 @pytest.fixture(scope="module")
 def exit_host(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("exit_host") / "exit_host"
-    cmd = [build.compiler(), "-Wall", "-Wextra", "-Werror", "-O1"]
-    cmd += ["-I", str(build.fmi_headers()), str(EXIT_HOST), "-o", str(exe), "-ldl"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return compile_exit_host(tmp_path_factory.mktemp("exit_host") / "exit_host")
 
 
 def _host_result(exe: Path, ex: Extracted, outs, steps: int, h: float, mode: str) -> list[float]:
