@@ -456,7 +456,7 @@ def test_the_kernel_is_compiled_into_the_cache_or_the_python_loop_runs(tmp_path,
     assert seen["compile"][0] == "kernel" and len(seen["compile"][1]) == 1
 
 
-# ---- the C test FMUs of every kind (tests/cosim/c_fmus.py) ---------------------------------
+# ---- the C test FMUs of every kind (testfmu of tests/cosim/c_fmus.py) ----------------------------
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
 def test_native_test_fmus_are_bit_identical(tmp_path, cfmus, algorithm):
     sim = f'algorithm = "{algorithm}"'
