@@ -93,28 +93,8 @@ PENDING: set[str] = {
     "fmus.shell",
     "fmus.trajectory_fmu",
     # cosim
-    "cosim.archive",
-    "cosim.checks",
-    "cosim.cli",
-    "cosim.compare",
     "cosim.components",
-    "cosim.config",
-    "cosim.demo",
-    "cosim.execution",
-    "cosim.graph",
-    "cosim.inputs",
-    "cosim.kernel",
-    "cosim.master",
     "cosim.mock",
-    "cosim.names",
-    "cosim.observers",
-    "cosim.outdir",
-    "cosim.probe",
-    "cosim.problems",
-    "cosim.results",
-    "cosim.signals",
-    "cosim.ssp",
-    "cosim.validate",
 }
 
 #: Public modules without a runnable example, and why.
