@@ -781,7 +781,7 @@ def apply_overrides(
 ) -> None:
     """Apply command-line overrides (``--stop-time``, ``--step``, ``--set inst.var=value``).
 
-    ``cfg`` is changed in place; a given stop time or step no longer comes from the FMUs'
+    ``cfg`` is changed in place; a given stop time or step is taken instead of the FMUs'
     DefaultExperiment. Bad values are collected in ``p`` under the option's name.
 
     Parameters
