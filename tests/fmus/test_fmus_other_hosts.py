@@ -19,12 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from fmus.native import build as native_build
-from tests.fmus.fmu_helpers import Extracted
+from tests.fmus.fmu_helpers import Extracted, compile_exit_host
 
 pytestmark = pytest.mark.fmu
 
-HOST = Path(__file__).with_name("exit_host.c")
 NAMES = ("Human", "RobotPlant", "ImpedanceController", "TrajectoryController", "JointDisturbance")
 
 
@@ -41,12 +39,7 @@ def _site_packages() -> str:
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("host") / "exit_host"
-    cmd = [native_build.compiler(), "-Wall", "-Wextra", "-Werror", "-O1"]
-    cmd += ["-I", str(native_build.fmi_headers()), str(HOST), "-o", str(exe), "-ldl"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return compile_exit_host(tmp_path_factory.mktemp("host") / "exit_host")
 
 
 @pytest.fixture(scope="module")
@@ -151,7 +144,7 @@ def test_fmpy_simulates_every_fmu_twice_in_one_process(built_fmus, tmp_path):
     results = json.loads(line[len("RESULT ") :])
     for fmu, (first, second) in results.items():
         assert len(first) == 4 and first[-1][0] == pytest.approx(0.03), fmu
-        assert second == first, fmu  # the second run used to stop at t = 0 or fail
+        assert second == first, fmu  # state left by the first run must not stop it at t = 0
         assert any(v != 0.0 for v in first[-1][1:]), fmu
 
 
