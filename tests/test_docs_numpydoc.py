@@ -1,10 +1,11 @@
 """The public API is documented in numpydoc style, checked by ``numpydoc.validate``.
 
 Public means: every module of the packages whose dotted path has no ``_``-prefixed part; in it,
-the names of ``__all__`` (or, without one, the functions and classes it defines whose names do not
-start with ``_``); in a public class, the methods and properties it defines whose names do not
-start with ``_``. A method with no docstring of its own that overrides a documented method of a
-base class inherits that documentation and is not checked again.
+the names of ``__all__`` (or, without one, the functions, including those wrapped by a decorator
+such as ``functools.cache``, and classes it defines whose names do not start with ``_``); in a
+public class, the methods and properties it defines whose names do not start with ``_``. A
+method with no docstring of its own that overrides a documented method of a base class inherits
+that documentation and is not checked again.
 
 Checked codes: GL08 (no docstring), PR01 (a parameter not documented), PR02 (a documented
 parameter that does not exist), RT01 (a function that returns a value has no Returns section),
@@ -83,7 +84,7 @@ def public_objects(module_name: str) -> list[str]:
             n
             for n, obj in vars(module).items()
             if not n.startswith("_")
-            and (inspect.isfunction(obj) or inspect.isclass(obj))
+            and (inspect.isfunction(inspect.unwrap(obj)) or inspect.isclass(obj))
             and getattr(obj, "__module__", None) == module_name
         ]
     found = []
