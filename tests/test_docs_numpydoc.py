@@ -1,10 +1,11 @@
 """The public API is documented in numpydoc style, checked by ``numpydoc.validate``.
 
 Public means: every module of the packages whose dotted path has no ``_``-prefixed part; in it,
-the names of ``__all__`` (or, without one, the functions and classes it defines whose names do not
-start with ``_``); in a public class, the methods and properties it defines whose names do not
-start with ``_``. A method with no docstring of its own that overrides a documented method of a
-base class inherits that documentation and is not checked again.
+the names of ``__all__`` (or, without one, the functions, including those wrapped by a decorator
+such as ``functools.cache``, and classes it defines whose names do not start with ``_``); in a
+public class, the methods and properties it defines whose names do not start with ``_``. A
+method with no docstring of its own that overrides a documented method of a base class inherits
+that documentation and is not checked again.
 
 Checked codes: GL08 (no docstring), PR01 (a parameter not documented), PR02 (a documented
 parameter that does not exist), RT01 (a function that returns a value has no Returns section),
@@ -31,49 +32,9 @@ PENDING: set[str] = {
     # plant
     # controllers
     # calibration
-    "calibration.calibrate",
-    "calibration.cli",
-    "calibration.experiments.seed000",
-    "calibration.experiments.seed001",
-    "calibration.handeye",
-    "calibration.identifiability",
-    "calibration.measurements",
-    "calibration.models",
-    "calibration.problem",
-    "calibration.provenance",
-    "calibration.registration",
-    "calibration.report",
-    "calibration.residual",
-    "calibration.simulate",
-    "calibration.solvers.ipopt",
-    "calibration.solvers.lm",
-    "calibration.solvers.swarm",
-    "calibration.stereo",
-    "calibration.validation",
     # fmus
-    "fmus.build",
-    "fmus.cli",
-    "fmus.disturbance_fmu",
-    "fmus.docs",
-    "fmus.functions",
-    "fmus.human_fmu",
-    "fmus.impedance_fmu",
-    "fmus.lifetime",
-    "fmus.native.build",
-    "fmus.native.codegen",
     "fmus.native.models",
-    "fmus.native.tables",
-    "fmus.robot_plant_fmu",
-    "fmus.shell",
-    "fmus.trajectory_fmu",
     # cosim
-    # cosim sweep
-    "cosim.sweep",
-    "cosim.sweep_cli",
-    "cosim.sweep_plots",
-    "cosim.sweep_runs",
-    "cosim.sweep_spec",
-    "cosim.sweep_store",
 }
 
 #: Public modules without a runnable example, and why.
@@ -116,7 +77,7 @@ def public_objects(module_name: str) -> list[str]:
             n
             for n, obj in vars(module).items()
             if not n.startswith("_")
-            and (inspect.isfunction(obj) or inspect.isclass(obj))
+            and (inspect.isfunction(inspect.unwrap(obj)) or inspect.isclass(obj))
             and getattr(obj, "__module__", None) == module_name
         ]
     found = []
