@@ -275,7 +275,7 @@ def preflight(spec: SweepSpec) -> list[str]:
 
     Parameters
     ----------
-    spec : SweepSpec
+    spec : cosim.sweep.spec.SweepSpec
         The sweep.
 
     Returns
@@ -359,7 +359,7 @@ def run_sweep(
 
     Parameters
     ----------
-    spec : SweepSpec
+    spec : cosim.sweep.spec.SweepSpec
         The sweep (:func:`cosim.sweep.spec.load_sweep`).
     out : str or Path
         The output directory (layout in :mod:`cosim.sweep.store`); runs finished in it are
