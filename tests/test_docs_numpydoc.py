@@ -27,16 +27,6 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("plant", "controllers", "calibration", "fmus", "cosim")
 CODES = ("GL08", "PR01", "PR02", "RT01", "YD01")
 
-#: Modules whose docstrings are still being brought to numpydoc style (checked once removed).
-PENDING: set[str] = {
-    # plant
-    # controllers
-    # calibration
-    # fmus
-    "fmus.native.models",
-    # cosim
-}
-
 #: Public modules without a runnable example, and why.
 WITHOUT_EXAMPLES: dict[str, str] = {
     # plant / controllers
@@ -101,12 +91,11 @@ def public_objects(module_name: str) -> list[str]:
 MODULES = public_modules()
 
 
-def test_pending_names_real_modules():
-    assert set(MODULES) >= PENDING, sorted(PENDING - set(MODULES))
+def test_exemptions_name_real_modules():
     assert set(MODULES) >= set(WITHOUT_EXAMPLES), sorted(set(WITHOUT_EXAMPLES) - set(MODULES))
 
 
-@pytest.mark.parametrize("module_name", [m for m in MODULES if m not in PENDING])
+@pytest.mark.parametrize("module_name", MODULES)
 def test_numpydoc_sections(module_name):
     problems = []
     for name in public_objects(module_name):
@@ -115,7 +104,7 @@ def test_numpydoc_sections(module_name):
     assert not problems, "\n".join(problems)
 
 
-@pytest.mark.parametrize("module_name", [m for m in MODULES if m not in PENDING])
+@pytest.mark.parametrize("module_name", MODULES)
 def test_module_has_an_example(module_name):
     if module_name in WITHOUT_EXAMPLES or not public_objects(module_name):
         return

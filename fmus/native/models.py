@@ -61,8 +61,37 @@ IK_SUBSTEPS = (1, 2, 4)
 
 @dataclass(frozen=True)
 class NativeModel:
-    """One native FMU: ``functions()`` maps a C name to its CasADi function; ``extra_source()``
-    returns C definitions (``model_data.c``) and ``extra_header()`` their declarations."""
+    """One native FMU: its ports, the CasADi functions it is generated from and its C files.
+
+    Parameters
+    ----------
+    spec : fmus.ports.FmuSpec
+        The FMU's interface (the same port table as the Python FMU of that model).
+    identifier : str
+        The FMI model identifier, also the name of the shared library.
+    source : str
+        The hand-written C model file of this folder (``fmus/native/``).
+    functions : callable
+        ``functions()`` maps a C name to the CasADi function generated under it.
+    extra_header : callable
+        ``extra_header()`` returns the C declarations of the tables in ``model_data.c``.
+    extra_source : callable
+        ``extra_source()`` returns the C definitions written to ``model_data.c``.
+    packages : tuple of str
+        Python packages whose code generates this FMU (hashed for the up-to-date check).
+    c_sources : tuple of str
+        Further hand-written C files of this folder the model is compiled with (``.c`` and
+        its ``.h``).
+
+    Examples
+    --------
+    >>> from fmus.native.models import MODELS
+    >>> sorted(MODELS)
+    ['Human', 'ImpedanceController', 'JointDisturbance', 'RobotPlant', 'TrajectoryController']
+    >>> plant = MODELS["RobotPlant"]
+    >>> plant.spec.name, plant.identifier, plant.source
+    ('RobotPlant', 'RobotPlantNative', 'robot_plant.c')
+    """
 
     spec: FmuSpec
     identifier: str
@@ -144,6 +173,27 @@ def ntsm_layout() -> tuple[list[tuple[int, int]], dict[str, float]]:
 
     Read from :data:`controllers.trajectory.NTSM_LAYOUT`: each gain is the TrajectoryController
     parameter of the same name, except ``sat``, the code of the ``switching`` string parameter.
+
+    Returns
+    -------
+    table : list of tuple of int
+        For each entry of the packed NTSM vector, ``(source, index)``: ``(SRC_REAL, k)`` for
+        the k-th Real variable of the FMU (0-based), ``(SRC_SWITCHING, 0)`` for the code of
+        ``switching``.
+    codes : dict of str to float
+        The code of each ``switching`` value (:data:`controllers.ntsm.SWITCHING`).
+
+    Raises
+    ------
+    RuntimeError
+        When a port's length differs from the gain's length in the layout.
+
+    Examples
+    --------
+    >>> from fmus.native.models import ntsm_layout
+    >>> table, codes = ntsm_layout()
+    >>> len(table), codes  # 5 n + 3 entries for the 6 joints
+    (33, {'sign': 0.0, 'sat': 1.0})
     """
     from controllers.ntsm import SWITCHING
     from controllers.trajectory import ntsm_slices
@@ -163,7 +213,14 @@ def ntsm_layout() -> tuple[list[tuple[int, int]], dict[str, float]]:
 
 
 def ik_layout() -> list[tuple[int, int]]:
-    """Layout of :meth:`controllers.ik.IkParameters.packed` over the TrajectoryController ports."""
+    """Layout of :meth:`controllers.ik.IkParameters.packed` over the TrajectoryController ports.
+
+    Returns
+    -------
+    list of tuple of int
+        For each entry of the packed IK vector, where the C code reads it
+        (:func:`fmus.native.codegen.pack_table`).
+    """
     from dataclasses import replace
 
     from controllers.ik import IkParameters
@@ -185,7 +242,14 @@ def ik_layout() -> list[tuple[int, int]]:
 
 
 def mass_scaled_indices() -> list[int]:
-    """Entries of ``p_dyn`` that :func:`controllers.scenario.perturbed_dynamics` scales."""
+    """Entries of ``p_dyn`` that :func:`controllers.scenario.perturbed_dynamics` scales.
+
+    Returns
+    -------
+    list of int
+        Sorted 0-based indices into the dynamic parameter vector of the embedded robots (the
+        entries multiplied by the TrajectoryController's ``mass_scale``).
+    """
     from controllers.scenario import perturbed_dynamics
 
     found: set[int] = set()
@@ -200,6 +264,22 @@ def ntsm_gain_offsets() -> list[int]:
 
     From :func:`controllers.trajectory.ntsm_slices`, checked against the sizes of the inputs
     of ``ntsm_function`` of the same names.
+
+    Returns
+    -------
+    list of int
+        The 0-based offset of each gain, in the order of ``ntsm_function``'s gain inputs.
+
+    Raises
+    ------
+    RuntimeError
+        When an input of ``ntsm_function`` and its slice of the layout differ in size.
+
+    Examples
+    --------
+    >>> from fmus.native.models import ntsm_gain_offsets
+    >>> ntsm_gain_offsets()  # lambda1[6], lambda2[6], ratio, mu, eta[6], beta[6], delta[6], sat
+    [0, 6, 12, 13, 14, 20, 26, 32]
     """
     from controllers.ntsm import ntsm_function
     from controllers.trajectory import ntsm_slices
@@ -284,7 +364,24 @@ DISTURBANCE_SEEDS = 1024
 def disturbance_function() -> ca.Function:
     """``disturbance(t, amplitude[n], omega[m], phases[n m]) -> tau_d[n]`` [N·m]: the expression of
     :meth:`controllers.scenario.Disturbance.__call__` on symbols (``phases`` row-major, as
-    ``Disturbance.phases.ravel()``), so the C code performs the same operations as numpy."""
+    ``Disturbance.phases.ravel()``), so the C code performs the same operations as numpy.
+
+    Returns
+    -------
+    casadi.Function
+        ``tau_d_i(t) = sum_j amplitude_i sin(omega_j t + phases_ij)`` for the 6 joints and
+        2 tones; ``t`` [s], ``amplitude`` [N·m], ``omega`` [rad/s], ``phases`` [rad].
+
+    Examples
+    --------
+    One tone at a quarter period (``sin(pi/2) = 1``) and one at zero frequency (``sin 0 = 0``):
+
+    >>> import numpy as np
+    >>> from fmus.native.models import disturbance_function
+    >>> tau = disturbance_function()(1.0, np.arange(1, 7), [np.pi / 2, 0.0], np.zeros(12))
+    >>> np.round(np.asarray(tau).ravel(), 12).tolist()
+    [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    """
     import numpy as np
 
     from controllers.scenario import Disturbance
@@ -317,7 +414,18 @@ def disturbance_function() -> ca.Function:
 
 
 def disturbance_phases(seeds: int = DISTURBANCE_SEEDS) -> list[list[float]]:
-    """``Disturbance(seed=k).phases.ravel()`` [rad] for ``k = 0 .. seeds - 1``."""
+    """``Disturbance(seed=k).phases.ravel()`` [rad] for ``k = 0 .. seeds - 1``.
+
+    Parameters
+    ----------
+    seeds : int
+        How many seeds (the C table's rows); default :data:`DISTURBANCE_SEEDS`.
+
+    Returns
+    -------
+    list of list of float
+        One row of ``6 x 2`` phases [rad] per seed, row-major (joint, tone).
+    """
     import numpy as np
 
     from controllers.scenario import Disturbance
@@ -357,7 +465,13 @@ IOIC_MAX_ITER = 100
 def ioic_functions() -> dict[str, ca.Function]:
     """The CasADi functions of the IOIC: the soft blend of 3 axes x 3 gains
     (:func:`controllers.blend.blend_function`, as ``IoicController`` evaluates it), the gain ->
-    impedance map and the nominal outer loop (:mod:`controllers.ioic_model`)."""
+    impedance map and the nominal outer loop (:mod:`controllers.ioic_model`).
+
+    Returns
+    -------
+    dict of str to casadi.Function
+        ``ioic_blend``, ``ioic_impedance`` and ``ioic_outer_loop``, by their C names.
+    """
     from controllers.blend import blend_function
     from controllers.ioic_model import impedance_functions, outer_loop_function
 
@@ -371,7 +485,25 @@ def ioic_functions() -> dict[str, ca.Function]:
 def ioic_streams(seeds: int = IOIC_SEEDS) -> list[list[float]]:
     """The first ``6 IOIC_MAX_TONES`` doubles of ``numpy.random.default_rng(seed)`` for each
     seed: :class:`controllers.ioic_data.Exploration` draws ``3 n_tones`` uniforms for the
-    frequencies, then ``3 n_tones`` for the phases (times 2 pi), from this stream."""
+    frequencies, then ``3 n_tones`` for the phases (times 2 pi), from this stream.
+
+    Parameters
+    ----------
+    seeds : int
+        How many exploration seeds (the C table's rows); default :data:`IOIC_SEEDS`.
+
+    Returns
+    -------
+    list of list of float
+        ``6 IOIC_MAX_TONES`` uniforms in [0, 1) per seed.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fmus.native.models import ioic_streams
+    >>> ioic_streams(2)[1][:3] == np.random.default_rng(1).random(3).tolist()
+    True
+    """
     import numpy as np
 
     n = 6 * IOIC_MAX_TONES
