@@ -34,7 +34,11 @@ CONFIG_GLOB = "configs/hri_kr5*.toml"
 #: The command that rewrites them (named in the error of a stale config).
 COMMAND = "make configs (python -m cosim.hri_configs)"
 
-_BLOCK = re.compile(r"^connections = \[\n.*?^\]\n", re.DOTALL | re.MULTILINE)
+#: The comment line the block starts with, so a reader of a config knows where to edit it.
+MARKER = "# connections: written by `make configs` from controllers.monolithic.CONNECTIONS"
+_BLOCK = re.compile(
+    r"^(?:" + re.escape(MARKER) + r"\n)?connections = \[\n.*?^\]\n", re.DOTALL | re.MULTILINE
+)
 
 
 def connection_text(connection: tuple) -> str:
@@ -66,7 +70,7 @@ def connection_text(connection: tuple) -> str:
 
 
 def connections_block() -> str:
-    """The ``connections = [...]`` block every HRI config carries.
+    """The ``connections = [...]`` block every HRI config carries, after its :data:`MARKER` line.
 
     Returns
     -------
@@ -74,7 +78,7 @@ def connections_block() -> str:
         TOML text, one quoted connection per line, ending with a newline.
     """
     lines = [f'    "{connection_text(c)}",' for c in CONNECTIONS]
-    return "connections = [\n" + "\n".join(lines) + "\n]\n"
+    return MARKER + "\nconnections = [\n" + "\n".join(lines) + "\n]\n"
 
 
 def render(text: str, path: Path | str = "<config>") -> str:
