@@ -240,7 +240,7 @@ class ImpedanceComponent(SampleHoldBlock):
         state : dict
             Plain data: numpy arrays, floats and the IOIC's own entries.
         """
-        return {**{f"ioic.{k}": v for k, v in self.ioic.get_state().items()}, **self._port_state()}
+        return {**{f"ioic.{k}": v for k, v in self.ioic.get_state().items()}, **super().get_state()}
 
     def set_state(self, state: dict) -> None:
         """Restore a :meth:`get_state` result.
@@ -256,5 +256,5 @@ class ImpedanceComponent(SampleHoldBlock):
             When a port entry is missing.
         """
         self.ioic.set_state({k[5:]: v for k, v in state.items() if k.startswith("ioic.")})
-        self._set_port_state(state)
+        super().set_state(state)
         self._gain_seen = None

@@ -322,7 +322,7 @@ class TrajectoryController(SampleHoldBlock):
         state : dict
             ``"q_ik"`` [rad], ``"s"`` [rad/s] and ``"in.<port>"`` / ``"out.<port>"`` arrays.
         """
-        return {"q_ik": self.q_ik.copy(), "s": self.s.copy(), **self._port_state()}
+        return {"q_ik": self.q_ik.copy(), "s": self.s.copy(), **super().get_state()}
 
     def set_state(self, state: dict) -> None:
         """Restore a :meth:`get_state` result.
@@ -342,4 +342,4 @@ class TrajectoryController(SampleHoldBlock):
             self.s = np.asarray(state["s"], dtype=float).copy()
         except KeyError as exc:
             raise ValueError(f"ntsm state is missing {exc}") from None
-        self._set_port_state(state)
+        super().set_state(state)

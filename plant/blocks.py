@@ -123,9 +123,10 @@ class SampleHoldBlock:
     """Base of the step-wise blocks: named float ports, input checking, the ports' state.
 
     A subclass declares ``input_signals`` and ``output_signals`` (tuples of
-    :class:`plant.signals.Signal`) and implements ``do_step(t, h)``, ``get_state()`` and
-    ``set_state(state)`` (module docstring). The inputs (and the outputs) are views of one flat
-    array in the declared order: one sum checks all inputs, one copy moves them.
+    :class:`plant.signals.Signal`) and implements ``do_step(t, h)``; one with state beyond its
+    ports extends ``get_state()`` and ``set_state(state)`` (module docstring). The inputs (and
+    the outputs) are views of one flat array in the declared order: one sum checks all inputs,
+    one copy moves them.
 
     Parameters
     ----------
@@ -194,12 +195,33 @@ class SampleHoldBlock:
             if not np.all(np.isfinite(value)):
                 raise ValueError(f"{self.name}.{port} at t = {t} s is not finite: {value}")
 
-    def _port_state(self) -> dict:
+    def get_state(self) -> dict:
+        """The ports' values: the whole state of a block whose outputs are its state.
+
+        A block with internal state beyond its ports extends this (``super().get_state()``).
+
+        Returns
+        -------
+        state : dict
+            ``"in.<port>"`` and ``"out.<port>"`` copies, as numpy arrays.
+        """
         s = {f"in.{k}": v.copy() for k, v in self.inputs.items()}
         s.update({f"out.{k}": v.copy() for k, v in self.outputs.items()})
         return s
 
-    def _set_port_state(self, state: dict) -> None:
+    def set_state(self, state: dict) -> None:
+        """Restore the ports from a :meth:`get_state` result (other entries are ignored).
+
+        Parameters
+        ----------
+        state : dict
+            A :meth:`get_state` result.
+
+        Raises
+        ------
+        ValueError
+            When a port's entry is missing (naming it).
+        """
         for prefix, ports in (("in.", self.inputs), ("out.", self.outputs)):
             for k, v in ports.items():
                 try:
@@ -247,31 +269,6 @@ class DisturbanceComponent(SampleHoldBlock):
             Step length [s].
         """
         self.outputs["tau_d"][:] = self.signal(t + h)
-
-    def get_state(self) -> dict:
-        """The ports' values.
-
-        Returns
-        -------
-        state : dict
-            ``"out.tau_d"`` and the (empty) inputs, as numpy arrays.
-        """
-        return self._port_state()
-
-    def set_state(self, state: dict) -> None:
-        """Restore the ports from :meth:`get_state`'s result.
-
-        Parameters
-        ----------
-        state : dict
-            A :meth:`get_state` result.
-
-        Raises
-        ------
-        ValueError
-            When an entry is missing.
-        """
-        self._set_port_state(state)
 
 
 # ---------------------------------------------------------------------------------- plant
@@ -404,7 +401,7 @@ class PlantComponent(SampleHoldBlock):
         state : dict
             ``"x"`` [rad, rad/s] and ``"in.<port>"`` / ``"out.<port>"`` arrays.
         """
-        return {"x": self.state.copy(), **self._port_state()}
+        return {"x": self.state.copy(), **super().get_state()}
 
     def set_state(self, state: dict) -> None:
         """Restore a :meth:`get_state` result.
@@ -422,7 +419,7 @@ class PlantComponent(SampleHoldBlock):
         if "x" not in state:
             raise ValueError("plant state is missing 'x' ([q; qd])")
         self.state = np.asarray(state["x"], dtype=float).copy()
-        self._set_port_state(state)
+        super().set_state(state)
 
 
 # ---------------------------------------------------------------------------------- human
@@ -541,28 +538,3 @@ class HumanComponent(SampleHoldBlock):
         b()
         self.outputs["f"][:] = b.res[0]
         self._set_trajectory(t + h)
-
-    def get_state(self) -> dict:
-        """The ports' values (the force is an output, so that is the whole state).
-
-        Returns
-        -------
-        state : dict
-            ``"in.x"`` and ``"out.<port>"`` arrays.
-        """
-        return self._port_state()
-
-    def set_state(self, state: dict) -> None:
-        """Restore a :meth:`get_state` result.
-
-        Parameters
-        ----------
-        state : dict
-            A :meth:`get_state` result.
-
-        Raises
-        ------
-        ValueError
-            When an entry is missing.
-        """
-        self._set_port_state(state)
