@@ -3,7 +3,7 @@ r"""The ``robocosim`` command line.
 Synopsis::
 
     robocosim run CONFIG [--stop-time T] [--step H] [--out DIR] [--set inst.var=value ...]
-                  [--junit FILE]
+                  [--junit FILE] [--call-timeout S] [--in-process]
     robocosim validate CONFIG
     robocosim export CONFIG OUT.ssp|OUT.ssd
     robocosim compare RESULTS REFERENCE [--rtol R] [--atol A] [--signals PATTERN ...]
@@ -146,7 +146,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     The folder is checked and locked before any FMU is read, marked ``"running"`` just before
     the run and written atomically after it (:mod:`cosim.outdir`); SIGINT / SIGTERM stop the
-    run at the next macro step (:mod:`cosim.signals`).
+    run at the next macro step (:mod:`cosim.signals`). The config, ``--out`` and ``--junit``
+    are made absolute first, so an FMU that changes the working directory cannot move them.
+    The FMUs run in a child process this one supervises (:mod:`cosim.supervisor`), unless
+    ``--in-process``.
 
     The output folder is ``--out``, by default ``out/<config stem>``; folders created for a run
     that did not start are removed again.
@@ -155,7 +158,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     ----------
     args : argparse.Namespace
         The parsed command line (``config``, ``stop_time``, ``step``, ``out``, ``set``,
-        ``junit``).
+        ``junit``, ``call_timeout``, ``in_process``).
 
     Returns
     -------
@@ -173,8 +176,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     from cosim.outdir import OutputDirError, RunLock, mark_running, prepare, remove_created
     from cosim.signals import stop_on_signals
 
-    config = Path(args.config)
-    out = Path(args.out) if args.out else Path("out") / config.stem
+    config = Path(args.config).absolute()
+    out = (Path(args.out) if args.out else Path("out") / Path(args.config).stem).absolute()
+    if getattr(args, "junit", None):
+        args.junit = str(Path(args.junit).absolute())
+    timeout = getattr(args, "call_timeout", None)
+    if timeout is not None and not (timeout > 0 and timeout < float("inf")):
+        raise UserError(f"robocosim run: --call-timeout {timeout}: expected a positive number")
     with stop_on_signals() as stop:
         try:
             created = prepare(out)
@@ -188,18 +196,15 @@ def cmd_run(args: argparse.Namespace) -> int:
             started.append(True)
 
         try:
-            return _run_locked(args, config, out, stop, mark)
+            return _run_locked(args, config, out, stop, mark, lock)
         finally:
             lock.release()
             if not started:  # nothing ran: leave no empty folders behind
                 remove_created(created)
 
 
-def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark) -> int:
-    from cosim.master import run
-    from cosim.observers import ProgressBar
-    from cosim.results import write_results
-    from cosim.signals import RunInterruptedError
+def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark, lock) -> int:
+    from cosim import supervisor
     from cosim.validate import load_and_validate
 
     system = load_and_validate(
@@ -214,7 +219,55 @@ def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark) -
         mark()
     except OSError as e:
         raise UserError(f"robocosim run: output folder {out}: cannot write there: {e}") from None
-    result = run(system, observers=[ProgressBar()])
+    if getattr(args, "in_process", False) or not supervisor.available():
+        return _run_and_write(args, system, config, out, stop)
+    _extract_first(system)
+    tty = bool(getattr(sys.stderr, "isatty", lambda: False)())
+    limit = getattr(args, "call_timeout", None) or system.config.simulation.call_timeout
+    return supervisor.supervise(
+        system,
+        out,
+        lambda progress, rows: _run_and_write(
+            args, system, config, out, stop, progress=progress, store=rows, tty=tty
+        ),
+        call_timeout=limit,
+        close_in_child=(lock.fd,) if lock.fd is not None else (),
+    )
+
+
+def _extract_first(system) -> None:
+    """Extract the FMUs in this process (the child finds them extracted), so that the
+    temporary folders are this process's, removed when it exits whatever the child does."""
+    from cosim.execution import extracted
+
+    for r in system.instances:
+        try:
+            extracted(r.config.fmu)
+        except Exception:  # the child reports it as it always has
+            log.debug("extracting %s failed", r.config.fmu, exc_info=True)
+
+
+def _run_and_write(
+    args: argparse.Namespace,
+    system,
+    config: Path,
+    out: Path,
+    stop,
+    progress=None,
+    store=None,
+    tty: bool | None = None,
+) -> int:
+    from cosim.master import Master
+    from cosim.observers import ProgressBar
+    from cosim.results import write_results
+    from cosim.signals import RunInterruptedError
+
+    bar = ProgressBar()
+    if tty is not None:
+        bar.enabled = tty
+    result = Master(system, observers=[bar], progress=progress, store=store).run()
+    if progress is not None:
+        progress.enter("writing")
     s = result.summary
     if isinstance(result.error, RunInterruptedError):
         s.update(status="interrupted", signal=stop.name, interrupted_at=s.get("final_time"))
@@ -331,6 +384,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--junit", metavar="FILE",
         help="write the [[checks]] results as JUnit XML to FILE (default: no XML)",
+    )
+    p.add_argument(
+        "--call-timeout", type=float, metavar="S",
+        help="wall time one FMI call may take, in s: a longer call ends the run (exit 1) "
+        "(default: the config's simulation.call_timeout, else no limit)",
+    )
+    p.add_argument(
+        "--in-process", action="store_true",
+        help="run the FMUs in this process, not in a supervised child (for debuggers); an "
+        "FMU that crashes then takes the run with it, and --call-timeout is not enforced",
     )
     p.set_defaults(func=cmd_run)
     p = sub.add_parser(

@@ -521,6 +521,7 @@ class FmuComponent(FmiInstance):
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks = cb  # keep alive while the FMU lives
         self._instantiated = False
+        self.instantiate_null = False  # True when fmi2Instantiate returned NULL
 
     def _logger(self, env, instance, status, category, message) -> None:
         text = message.decode("utf-8", "replace") if message else ""
@@ -543,6 +544,7 @@ class FmuComponent(FmiInstance):
         try:
             s.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception:
+            self.instantiate_null = s.component is None  # fmi2Instantiate returned NULL
             return 3
         self._instantiated = True
         c = s.component

@@ -10,6 +10,8 @@ Schema (all times in seconds; see docs/config.md for the long version)::
     order = ["human", "plant"]  # optional Gauss-Seidel order (default: from the graph)
     loop_tolerance = 1e-10      # algebraic loops: |change| <= tol * (1 + |value|)
     loop_max_iterations = 100
+    call_timeout = 10.0         # s of wall time one FMI call may take (default: no limit)
+    allow_non_finite = false    # true lets NaN / infinite outputs through (default: run fails)
 
     [instances.plant]           # instance name: a Python identifier
     fmu = "../build/fmus/RobotPlant.fmu"   # relative to this file
@@ -109,6 +111,8 @@ SIM_KEYS = (
     "order",
     "loop_tolerance",
     "loop_max_iterations",
+    "call_timeout",
+    "allow_non_finite",
 )
 INSTANCE_KEYS = ("fmu", "decimation", "feedthrough", "parameters")
 OUTPUT_KEYS = ("variables", "interval", "file")
@@ -253,6 +257,11 @@ class SimulationConfig:
         Algebraic loops converge when every ``|change| <= tol * (1 + |value|)``.
     loop_max_iterations : int, default 100
         Iterations allowed per algebraic loop and macro step.
+    call_timeout : float, optional
+        Wall time [s] one FMI call may take before ``robocosim run`` ends the run as failed;
+        None (default) sets no limit.
+    allow_non_finite : bool, default False
+        Let NaN and infinite Real outputs through; by default such a value fails the run.
     from_fmu : set of str
         The fields the config left out, to be taken from the FMUs' DefaultExperiment during
         validation (of ``"start"``, ``"stop"``, ``"step"``).
@@ -264,6 +273,8 @@ class SimulationConfig:
     order: list[str] | None = None
     loop_tolerance: float = 1e-10
     loop_max_iterations: int = 100
+    call_timeout: float | None = None
+    allow_non_finite: bool = False
     #: fields the config left out, to be taken from the FMUs' DefaultExperiment (validation)
     from_fmu: set[str] = field(default_factory=set)
 
@@ -430,6 +441,16 @@ def _parse_simulation(p: Problems, raw: Any) -> SimulationConfig:
             p.error("simulation.loop_max_iterations", f"expected an integer >= 1, got {v!r:.60}")
         else:
             sim.loop_max_iterations = v
+    if "call_timeout" in t:
+        v = _number(p, "simulation.call_timeout", t["call_timeout"], positive=True)
+        if v is not None:
+            sim.call_timeout = v
+    if "allow_non_finite" in t:
+        v = t["allow_non_finite"]
+        if not isinstance(v, bool):
+            p.error("simulation.allow_non_finite", f"expected true or false, got {v!r:.60}")
+        else:
+            sim.allow_non_finite = v
     stop_ok = "stop" in t and _finite(t["stop"])
     start_ok = "start" not in t or _finite(t["start"])
     if stop_ok and start_ok and sim.stop <= sim.start:

@@ -17,10 +17,15 @@ slot and an optional type conversion. Value references and ctypes views are reso
 the per-step work is a handful of C calls and copies.
 
 Any status above fmi2Warning raises :class:`cosim.problems.SimulationError` naming the instance,
-the FMI function, the time and the FMU's last log lines; warnings are logged. The exception is
-fmi2Discard from doStep with ``fmi2Terminated`` true: the FMU asks to end the simulation, which
-raises :class:`Terminated` (a normal end, not a failure), unless the FMU has logged a message of
-status fmi2Error or worse (then it stopped on a failure, and the run fails).
+the FMI function, the time and the FMU's last log lines; warnings are logged and counted per
+instance (``warnings``, with the first :data:`WARNINGS_KEPT` messages). A Real value read from
+an FMU that is NaN or infinite raises too, naming ``instance.variable`` and the time, unless
+``[simulation] allow_non_finite`` is set. After every FMI call made from Python the master's
+floating-point environment is put back (:meth:`Execution.keep_fenv`; the C kernel does the
+same). The exception to the status rule is fmi2Discard from doStep with ``fmi2Terminated``
+true: the FMU asks to end the simulation, which raises :class:`Terminated` (a normal end, not a
+failure), unless the FMU has logged a message of status fmi2Error or worse (then it stopped on a
+failure, and the run fails).
 
 Examples
 --------
@@ -61,6 +66,8 @@ from cosim.validate import System
 
 log = logging.getLogger("cosim")
 LOG_LINES = 20
+#: warning messages kept per instance in the summary (all are counted)
+WARNINGS_KEPT = 5
 
 
 _EXTRACTED: dict[tuple[str, int, int], str] = {}
@@ -226,6 +233,13 @@ class Execution:
         self.failed: set[int] = set()
         self.fatal: set[int] = set()  # fmi2Fatal: no further FMI calls at all
         self.initialized = False
+        self.progress: Any = None  # a cosim.progress.Progress the calls are noted in, if any
+        self.allow_non_finite = bool(
+            getattr(system.config.simulation, "allow_non_finite", False)
+        )
+        #: per instance name: {"count": fmi2Warning statuses, "first": the first messages}
+        self.warnings: dict[str, dict[str, Any]] = {}
+        self._fenv = _FloatEnvironment()
         for r in system.instances:
             if components is not None and r.name in components:
                 self.components.append(components[r.name])
@@ -378,6 +392,11 @@ class Execution:
         what = f"{call} at t = {t:.12g} s" + (f" (step {h:.12g} s)" if h is not None else "")
         if status == 1:
             log.warning("instance '%s': %s returned fmi2Warning", self.names[i], what)
+            seen = self.warnings.setdefault(self.names[i], {"count": 0, "first": []})
+            seen["count"] += 1
+            if len(seen["first"]) < WARNINGS_KEPT:
+                last = list(comp.log_lines)[-1:]
+                seen["first"].append(f"{what}" + (f": {last[0]}" if last else ""))
             return
         self.failed.add(i)
         if status >= 4:
@@ -389,6 +408,77 @@ class Execution:
         raise SimulationError(
             f"{where}: {what} returned {status_name(status)}\n  FMU log:\n{logtext}"
         )
+
+    def non_finite(self, i: int, port: Port, value: float, call: str, t: float) -> None:
+        """Fail the run on a NaN or infinite value read from instance ``i``.
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        port : cosim.components.Port
+            The variable read.
+        value : float
+            The value it gave.
+        call : str
+            The FMI call that read it.
+        t : float
+            The time of the value [s].
+
+        Raises
+        ------
+        SimulationError
+            Always, naming ``instance.variable``, the value, the call and the time.
+        """
+        self.failed.add(i)
+        raise SimulationError(
+            f"{self.names[i]}.{port.name} = {value!r} at t = {t:.12g} s ({call}): not a finite "
+            "number (set [simulation] allow_non_finite = true to let such values through)"
+        )
+
+    def check_finite(self, i: int, sl: Slots, call: str, t: float) -> None:
+        """:meth:`non_finite` for the first value of a Real read that is NaN or infinite.
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        sl : Slots
+            The Real slots just read (their ``view``).
+        call : str
+            The FMI call that read them.
+        t : float
+            The time of the values [s].
+
+        Raises
+        ------
+        SimulationError
+            When a value is not finite (and they are not allowed).
+        """
+        if self.allow_non_finite:
+            return
+        for j in range(sl.n):
+            v = sl.view[j]
+            if not math.isfinite(v):
+                self.non_finite(i, sl.ports[j], v, call, t)
+
+    def at(self, i: int, call: str) -> None:
+        """Note in the progress record (if any) that instance ``i`` makes ``call`` now.
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        call : str
+            The FMI call (:data:`cosim.progress.CALLS`).
+        """
+        if self.progress is not None:
+            self.progress.at(i, call)
+
+    def keep_fenv(self) -> None:
+        """Put the master's floating-point environment back after an FMU call (no-op without
+        the kernel library)."""
+        self._fenv.keep()
 
     # ---- value exchange (the slow, general path; the master compiles its own) ---------------
     def set_inputs(self, i: int, t: float) -> None:
@@ -417,7 +507,9 @@ class Execution:
             for j, (sk, slot, conv) in enumerate(sl.src):
                 v = self.buf[sk][slot]
                 view[j] = convert(v, conv) if conv is not None else cast(v)
+            self.at(i, f"fmi2Set{kind}")
             st = comp.setter(kind)(sl.vr, sl.n, view)
+            self._fenv.keep()
             if st:
                 self.fail(st, i, f"fmi2Set{kind}", t)
 
@@ -463,9 +555,14 @@ class Execution:
         sl = getattr(self, table)[kind][i]
         if not sl.n:
             return
+        call = f"fmi2Get{kind}" + (" (recording)" if table == "samp" else "")
+        self.at(i, call)
         st = self.components[i].getter(kind)(sl.vr, sl.n, sl.view)
+        self._fenv.keep()
         if st:
-            self.fail(st, i, f"fmi2Get{kind}" + (" (recording)" if table == "samp" else ""), t)
+            self.fail(st, i, call, t)
+        if kind == "Real":
+            self.check_finite(i, sl, call, t)
         if kind == "String":
             buf = self.buf["String"]
             for j in range(sl.n):
@@ -529,26 +626,38 @@ class Execution:
         """Instantiate, set up, set parameters, initialise with propagation, exit init."""
         sim = self.system.config.simulation
         t0 = sim.start
+        self._fenv.save()
         for i, comp in enumerate(self.components):
+            self.at(i, "fmi2Instantiate")
             st = comp.instantiate()
+            self._fenv.keep()
             if st:
-                self.fail(st, i, "fmi2Instantiate", t0)
+                null = getattr(comp, "instantiate_null", False)
+                self.fail(st, i, "fmi2Instantiate" + (" (it returned NULL)" if null else ""), t0)
         for i, comp in enumerate(self.components):
+            self.at(i, "fmi2SetupExperiment")
             st = comp.setup_experiment(t0, sim.stop)
+            self._fenv.keep()
             if st:
                 self.fail(st, i, "fmi2SetupExperiment", t0)
             for port, value, _key in self.system.instances[i].settings:
+                self.at(i, "setting a parameter")
                 st = comp.set_value(port, value)
+                self._fenv.keep()
                 if st:
                     self.fail(st, i, f"setting '{port.name}' = {value!r}", t0)
         for i, comp in enumerate(self.components):
+            self.at(i, "fmi2EnterInitializationMode")
             st = comp.enter_initialization_mode()
+            self._fenv.keep()
             if st:
                 self.fail(st, i, "fmi2EnterInitializationMode", t0)
         passes = sim.loop_max_iterations + len(self.components)
         self.propagate(t0, passes, sim.loop_tolerance, "initialization mode")
         for i, comp in enumerate(self.components):
+            self.at(i, "fmi2ExitInitializationMode")
             st = comp.exit_initialization_mode()
+            self._fenv.keep()
             if st:
                 self.fail(st, i, "fmi2ExitInitializationMode", t0)
         self.initialized = True
@@ -559,7 +668,9 @@ class Execution:
         for i, comp in enumerate(self.components):
             try:
                 if self.initialized and i not in self.failed:
+                    self.at(i, "fmi2Terminate")
                     st = comp.terminate()
+                    self._fenv.keep()
                     if st > 1:
                         log.warning(
                             "instance '%s': fmi2Terminate returned %s",
@@ -567,6 +678,32 @@ class Execution:
                             status_name(st),
                         )
                 if i not in self.fatal:
+                    self.at(i, "fmi2FreeInstance")
                     comp.free()
+                    self._fenv.keep()
             except Exception as e:  # freeing must never hide the run's own error
                 log.warning("instance '%s': cleanup failed: %s", self.names[i], e)
+        if self.progress is not None:
+            self.progress.idle()
+
+
+class _FloatEnvironment:
+    """The master's floating-point environment, saved once and put back after FMU calls
+    (through the kernel library's ``rk_fenv_save`` / ``rk_fenv_keep``; nothing without it)."""
+
+    def __init__(self) -> None:
+        from cosim import kernel
+
+        lib = kernel.library()
+        self._lib = lib
+        self.buffer = None if lib is None else ctypes.create_string_buffer(lib.rk_layout(5))
+        self.saved = False
+
+    def save(self) -> None:
+        if self._lib is not None:
+            self._lib.rk_fenv_save(self.buffer)
+            self.saved = True
+
+    def keep(self) -> None:
+        if self.saved:
+            self._lib.rk_fenv_keep(self.buffer)

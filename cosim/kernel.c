@@ -28,21 +28,35 @@
  *
  * rk_run stops at the first status other than fmi2OK and reports where (macro step, operation,
  * status); the caller handles it (a warning is logged and the run resumes at the next operation
- * with a0 = op + 1). No global state; nothing is allocated.
+ * with a0 = op + 1). With `check_finite`, a GET of Real values that returns a NaN or an infinity
+ * stops it too (RK_NONFINITE, `status` = the index of the first such value).
+ *
+ * Around the FMU: before every FMI call the site of the call (`sites[op]`) and k are stored in
+ * `progress` when given (shared with a supervising process: cosim/progress.py); after every call
+ * the floating-point environment is put back as it was when rk_run was entered, so an FMU that
+ * changes the rounding mode or leaves exception flags changes neither the master's arithmetic
+ * nor the other FMUs' (on x86 the SSE control/status register is compared, one instruction; the
+ * whole environment is restored when its control bits differ).
+ * No global state; nothing is allocated.
  */
+#include <fenv.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdint.h>
 #include <string.h>
+#if defined(__x86_64__) || defined(__i386__)
+#include <xmmintrin.h>
+#define RK_SSE 1
+#endif
 
 typedef int (*rk_do_step)(void *c, double t, double h, int no_set_prior);
 typedef int (*rk_values)(void *c, const unsigned *vr, size_t n, void *v);
 
 enum { OP_STEP = 0, OP_SET = 1, OP_GET = 2, OP_TABLE = 3, OP_ROW = 4 };
 enum { W_ALWAYS = 0, W_START = 1, W_END = 2, W_END_OR_LAST = 3, W_SAMPLE = 4 };
-enum { RK_DONE = 0, RK_STATUS = 1, RK_FULL = 2 };
+enum { RK_DONE = 0, RK_STATUS = 1, RK_FULL = 2, RK_NONFINITE = 3 };
 
 typedef struct {
     int32_t op, when;
@@ -78,6 +92,9 @@ typedef struct {
     double start, stop, h, h_last;
     double *times;
     int64_t capacity;
+    volatile int64_t *progress; /* NULL, or {site, k}: stored before every FMI call */
+    const int64_t *sites;       /* per operation: the site code of its FMI call */
+    int64_t check_finite;       /* 1: a Real GET with a NaN or infinity stops the run */
 } rk_plan;
 
 typedef struct {
@@ -122,15 +139,53 @@ static void gather(const rk_op *o, const rk_gather *g) {
     }
 }
 
+/* The floating-point environment as the master had it, and putting it back after an FMU. */
+typedef struct {
+    fenv_t env;
+    unsigned csr;
+} rk_fenv;
+
+static void fenv_save(rk_fenv *e) {
+    fegetenv(&e->env);
+#ifdef RK_SSE
+    e->csr = _mm_getcsr();
+#else
+    e->csr = 0;
+#endif
+}
+
+static void fenv_keep(const rk_fenv *e) {
+#ifdef RK_SSE
+    const unsigned now = _mm_getcsr();
+    if (now == e->csr) return;
+    if ((now ^ e->csr) & ~0x3Fu) fesetenv(&e->env); /* rounding, masks, FTZ/DAZ changed */
+    else _mm_setcsr(e->csr);                        /* only exception flags */
+#else
+    fesetenv(&e->env);
+#endif
+}
+
+/* The index of the first value of v[0..n-1] that is NaN or infinite, or -1. */
+static int64_t first_nonfinite(const double *v, int64_t n) {
+    for (int64_t j = 0; j < n; j++)
+        if (!isfinite(v[j])) return j;
+    return -1;
+}
+
 /* Run macro steps k0 .. k1-1, the first one from operation a0. */
 int rk_run(const rk_plan *p, rk_state *s, int64_t k0, int64_t k1, int64_t a0) {
     const int64_t N = p->N;
+    volatile int64_t *progress = p->progress;
+    rk_fenv fe;
+    fenv_save(&fe);
     for (int64_t k = k0; k < k1; k++) {
         const double t = p->start + (double)k * p->h;
+        if (progress) progress[1] = k;
         for (int64_t a = (k == k0 ? a0 : 0); a < p->n_ops; a++) {
             const rk_op *o = &p->ops[a];
             if (!due(o, k, N, p->every)) continue;
             int st = 0;
+            if (progress && o->op <= OP_GET) progress[0] = p->sites[a];
             switch (o->op) {
             case OP_STEP: {
                 const int64_t d = o->period;
@@ -139,14 +194,26 @@ int rk_run(const rk_plan *p, rk_state *s, int64_t k0, int64_t k1, int64_t a0) {
                 else if (p->exact) hk = k + d <= N ? (double)d * p->h : (double)(N - k) * p->h;
                 else hk = k + d < N ? (double)d * p->h : p->stop - t;
                 st = ((rk_do_step)o->fn)(o->component, t, hk, 1);
+                fenv_keep(&fe);
                 break;
             }
             case OP_SET:
                 gather(o, p->gathers + o->first);
                 st = ((rk_values)o->fn)(o->component, o->vr, (size_t)o->n, o->dst);
+                fenv_keep(&fe);
                 break;
             case OP_GET:
                 st = ((rk_values)o->fn)(o->component, o->vr, (size_t)o->n, o->dst);
+                fenv_keep(&fe);
+                if (st <= 1 && o->type == 0 && p->check_finite) {
+                    const int64_t j = first_nonfinite((const double *)o->dst, o->n);
+                    if (j >= 0) {
+                        s->k = k;
+                        s->op = a;
+                        s->status = j;
+                        return RK_NONFINITE;
+                    }
+                }
                 break;
             case OP_TABLE:
                 memcpy(o->dst, o->table + (k + 1) * o->stride, (size_t)o->n);
@@ -210,6 +277,12 @@ int64_t rk_layout(int which) {
     case 2: return (int64_t)sizeof(rk_run_t);
     case 3: return (int64_t)sizeof(rk_plan);
     case 4: return (int64_t)sizeof(rk_state);
+    case 5: return (int64_t)sizeof(rk_fenv);
     default: return -1;
     }
 }
+
+/* For the Python loop: save the master's floating-point environment into `e` (a buffer of
+ * rk_layout(5) bytes), and put it back after an FMU call. */
+void rk_fenv_save(void *e) { fenv_save((rk_fenv *)e); }
+void rk_fenv_keep(const void *e) { fenv_keep((const rk_fenv *)e); }

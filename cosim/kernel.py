@@ -76,7 +76,7 @@ MAX_BLOCK = 4096
 
 OP_STEP, OP_SET, OP_GET, OP_TABLE, OP_ROW = 0, 1, 2, 3, 4
 W_ALWAYS, W_START, W_END, W_END_OR_LAST, W_SAMPLE = 0, 1, 2, 3, 4
-RK_DONE, RK_STATUS, RK_FULL = 0, 1, 2
+RK_DONE, RK_STATUS, RK_FULL, RK_NONFINITE = 0, 1, 2, 3
 #: value types in the kernel, and the conversions of a gathered value
 TYPE_CODE = {"Real": 0, "Integer": 1, "Boolean": 2}
 NUMERIC = ("Real", "Integer", "Boolean")
@@ -149,7 +149,9 @@ class PlanStruct(ctypes.Structure):
 
     Fields: ``ops``/``n_ops``, ``gathers``, ``runs``, ``N`` (macro steps), ``every`` (output
     interval in macro steps), ``exact`` (1 when h divides the span), ``start``, ``stop``, ``h``
-    and ``h_last`` [s], ``times`` (the recorder's time array) and ``capacity`` (its rows).
+    and ``h_last`` [s], ``times`` (the recorder's time array), ``capacity`` (its rows),
+    ``progress`` (the cells of a :class:`cosim.progress.Progress`, or NULL), ``sites`` (per
+    operation, its site code) and ``check_finite`` (1: a non-finite Real read stops the run).
     """
 
     _fields_ = [
@@ -166,6 +168,9 @@ class PlanStruct(ctypes.Structure):
         ("h_last", ctypes.c_double),
         ("times", ctypes.c_void_p),
         ("capacity", ctypes.c_int64),
+        ("progress", ctypes.c_void_p),
+        ("sites", ctypes.c_void_p),
+        ("check_finite", ctypes.c_int64),
     ]
 
 
@@ -228,7 +233,7 @@ def build(path: Path) -> None:
         raise RuntimeError("no C compiler (gcc or cc) for the stepping kernel")
     path.parent.mkdir(parents=True, exist_ok=True)
     staged = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    cmd = [cc, *CFLAGS, str(SOURCE), "-o", str(staged)]
+    cmd = [cc, *CFLAGS, str(SOURCE), "-o", str(staged), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode:
         raise RuntimeError(f"compiling the stepping kernel failed: {' '.join(cmd)}\n{proc.stderr}")
@@ -265,6 +270,9 @@ def library() -> Any | None:
                 ]
                 lib.rk_layout.restype = ctypes.c_int64
                 lib.rk_layout.argtypes = [ctypes.c_int]
+                for name in ("rk_fenv_save", "rk_fenv_keep"):
+                    getattr(lib, name).restype = None
+                    getattr(lib, name).argtypes = [ctypes.c_void_p]
                 sizes = [ctypes.sizeof(s) for s in STRUCTS]
                 if [lib.rk_layout(i) for i in range(len(STRUCTS))] != sizes:
                     raise RuntimeError(f"{path}: struct layout differs from cosim/kernel.py")
@@ -391,18 +399,20 @@ class Plan:
         self._runs: list[tuple[int, int, int, int]] = []
         self._keep: list[Any] = []  # arrays whose addresses the kernel holds
         self.calls: list[tuple[int, str, bool]] = []  # per op: (instance, FMI call, at t_{k+1})
+        self.ports: list[list[Any]] = []  # per op: the variables it reads or writes
         self._handles = [c_functions(c) for c in self.ex.components]
         self._layout(actions)
         self._freeze()
 
     # ---- building the operations -------------------------------------------------------
     def _add(self, op, when, period, typ, n, first, i, fn, vr, dst, call, at_end, table=0,
-             stride=0) -> None:  # fmt: skip
+             stride=0, ports=()) -> None:  # fmt: skip
         handle, fns = self._handles[i] if i >= 0 else (0, {})
         self._ops.append(
             (op, when, period, typ, n, first, handle, fns.get(fn, 0), vr, dst, table, stride)
         )
         self.calls.append((i, call, at_end))
+        self.ports.append(list(ports))
 
     def _vr(self, vrs: Any) -> int:
         arr = vrs if isinstance(vrs, ctypes.Array) else (ctypes.c_uint * len(vrs))(*vrs)
@@ -424,7 +434,7 @@ class Plan:
         self._add(OP_STEP, when, d, 0, 0, 0, i, "fmi2DoStep", 0, 0, "fmi2DoStep", False)
 
     def get(self, i: int, kind: str, when: int, d: int, vrs: Any, n: int, dst: int,
-            recording: bool = False) -> None:  # fmt: skip
+            recording: bool = False, ports: Any = ()) -> None:  # fmt: skip
         """Add an fmi2Get<kind> of ``n`` values of instance ``i`` into ``dst``.
 
         Parameters
@@ -445,10 +455,12 @@ class Plan:
             Address of the first destination slot.
         recording : bool, default False
             A read for recording at an output point (named so in messages).
+        ports : sequence of cosim.components.Port, optional
+            The variables read (named when a value is not finite).
         """
         call = f"fmi2Get{kind}" + (" (recording)" if recording else "")
         self._add(OP_GET, when, d, TYPE_CODE[kind], n, 0, i, f"fmi2Get{kind}", self._vr(vrs),
-                  dst, call, recording)  # fmt: skip
+                  dst, call, recording, ports=ports)  # fmt: skip
 
     def set(self, i: int, kind: str, when: int, d: int, vrs: Any, dst: int,
             sources: list[tuple[int, str, str | None]]) -> None:  # fmt: skip
@@ -532,7 +544,8 @@ class Plan:
                 for K in NUMERIC:
                     sl = ex.out[K][i]
                     if sl.n:
-                        self.get(i, K, when, d, sl.vr, sl.n, addr(ex.buf[K], K, sl.lo))
+                        self.get(i, K, when, d, sl.vr, sl.n, addr(ex.buf[K], K, sl.lo),
+                                 ports=sl.ports)  # fmt: skip
             elif kind == "set":
                 when = (W_END if phase else W_START) if d > 1 else W_ALWAYS
                 for K in NUMERIC:
@@ -551,7 +564,8 @@ class Plan:
                 sl = ex.samp[K][i]
                 if sl.n:
                     dst = addr(ex.buf[K], K, sl.lo)
-                    self.get(i, K, W_SAMPLE, 1, sl.vr, sl.n, dst, recording=True)
+                    self.get(i, K, W_SAMPLE, 1, sl.vr, sl.n, dst, recording=True,
+                             ports=sl.ports)  # fmt: skip
         self.row(list(rec._runs), rec._times)
 
     def _inputs(self) -> None:
@@ -567,6 +581,10 @@ class Plan:
                 dst = ex.buf[K].ctypes.data + SIZE[K] * lo
                 self.table(dst, table, SIZE[K] * (hi - lo))
 
+    def _value(self, a: int, j: int) -> float:
+        """Value j of the Real GET operation a, as it was read."""
+        return ctypes.c_double.from_address(self._ops[a][9] + 8 * j).value
+
     def _freeze(self) -> None:
         ops, gathers, runs = self._ops, self._gathers, self._runs
         self._op_arr = (Op * len(ops))(*[Op(*o) for o in ops])
@@ -579,6 +597,15 @@ class Plan:
         p.exact = int(getattr(self.master, "exact", True))
         p.h_last = getattr(self.master, "h_last", self.h)
         p.times, p.capacity = self._times.ctypes.data, len(self._times)
+        progress = getattr(self.master, "progress", None)
+        if progress is not None:
+            from cosim.progress import site
+
+            self._sites = (ctypes.c_int64 * max(1, len(ops)))(
+                *[site(i, call, at_end) if i >= 0 else -1 for i, call, at_end in self.calls]
+            )
+            p.progress, p.sites = progress.address, ctypes.addressof(self._sites)
+        p.check_finite = int(not getattr(self.master, "allow_non_finite", False))
         self._plan = p
         self._state = State()
 
@@ -663,6 +690,13 @@ class Plan:
                     self.ex.fail(st.status, i, call, t, hk)  # raises unless a warning
                     k, a0 = st.k, st.op + 1
                     continue
+                if code == RK_NONFINITE:
+                    self.k = st.k
+                    i, call, at_end = self.calls[st.op]
+                    kk = st.k + 1 if at_end else st.k
+                    t = start + kk * h if kk < N else self.stop
+                    port = self.ports[st.op][st.status]
+                    self.ex.non_finite(i, port, self._value(st.op, st.status), call, t)
                 if code == RK_FULL:
                     self.k = st.k
                     raise RuntimeError(

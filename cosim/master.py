@@ -91,7 +91,7 @@ import numpy as np
 from cosim import kernel
 from cosim.components import KINDS, FmiInstance
 from cosim.execution import SIZE, Execution, Terminated, convert
-from cosim.observers import Observer, Recorder, Summary
+from cosim.observers import Observer, Recorder, Summary, row_times
 from cosim.problems import SimulationError
 from cosim.signals import STOP
 from cosim.validate import System
@@ -186,6 +186,11 @@ class Master:
     observers : list of Observer, optional
         Further observers (progress, live output), called after the master's own recorder
         and summary.
+    progress : cosim.progress.Progress, optional
+        A progress record to note every FMI call in (site and macro step) for a supervising
+        process (:mod:`cosim.supervisor`); None (default) notes nothing.
+    store : callable, optional
+        Where the recorder keeps its rows (:class:`cosim.observers.Recorder`'s ``store``).
     """
 
     def __init__(
@@ -193,10 +198,17 @@ class Master:
         system: System,
         components: dict[str, FmiInstance] | None = None,
         observers: list[Observer] | None = None,
+        progress: Any = None,
+        store: Any = None,
     ):
         self.system = system
+        self.progress = progress
+        if progress is not None:
+            progress.enter("loading")
         self.execution = Execution(system, components)
-        self.recorder = Recorder()
+        self.execution.progress = progress
+        self.allow_non_finite = self.execution.allow_non_finite
+        self.recorder = Recorder(store)
         self.summary = Summary()
         self.observers = [self.recorder, self.summary, *(observers or [])]
         sim = system.config.simulation
@@ -277,6 +289,20 @@ class Master:
             return [f"hd = H{a} if k + {d} <= N else (N - k) * h"], "hd"
         return [f"hd = H{a} if k + {d} < N else T_STOP - t"], "hd"
 
+    def _around(self, i: int, call: str, at_end: bool, env: dict[str, Any]) -> tuple[list, list]:
+        """Lines before and after an FMI call of instance i: note its site in the progress
+        record; put the floating-point environment back."""
+        before, after = [], []
+        if self.progress is not None:
+            from cosim.progress import site
+
+            before.append(f"PR[0] = {site(i, call, at_end)}")
+        fenv = self.execution._fenv
+        if fenv.saved:
+            env["FE"], env["FENV"] = fenv._lib.rk_fenv_keep, fenv.buffer
+            after.append("FE(FENV)")
+        return before, after
+
     def _call(self, i: int, fname: str, fallback: Any, name: str, env: dict[str, Any]) -> str:
         """Bind the FMI function ``fname`` of instance i as ``name`` in env; return the call's
         first argument(s): the C handle when the function is called directly, else ""."""
@@ -287,10 +313,13 @@ class Master:
         env[name], env[f"C{i}"] = direct
         return f"C{i}, "
 
-    def _get_lines(self, i: int, table: str, a: str, env: dict[str, Any]) -> list[str]:
+    def _get_lines(
+        self, i: int, table: str, a: str, env: dict[str, Any], at_end: bool = True
+    ) -> list[str]:
         ex = self.execution
         comp = ex.components[i]
         body: list[str] = []
+        when = "(T0 + (k + 1) * h if k + 1 < N else T_STOP)" if at_end else "t"
         for K in KINDS:
             sl = getattr(ex, table)[K][i]
             if not sl.n:
@@ -299,10 +328,21 @@ class Master:
             c = self._call(i, f"fmi2Get{K}", comp.getter(K), f"get{tag}", env)
             env[f"vr{tag}"], env[f"val{tag}"] = sl.vr, sl.view
             what = f"fmi2Get{K}" + (" (recording)" if table == "samp" else "")
+            before, after = self._around(i, what, at_end, env)
             body += [
+                *before,
                 f"st = get{tag}({c}vr{tag}, {sl.n}, val{tag})",
+                *after,
                 f"if st: fail(st, {i}, {what!r}, t)",
             ]
+            if K == "Real" and not self.allow_non_finite:
+                env["finite"] = ex.check_finite
+                env[f"sl{tag}"] = sl
+                total = f"val{tag}[0]" if sl.n == 1 else f"sum(val{tag})"
+                body += [  # x - x is 0.0 for a finite x, NaN for NaN and infinities
+                    f"v = {total}",
+                    f"if v - v: finite({i}, sl{tag}, {what!r}, {when})",
+                ]
             if K == "String":
                 body += [f"B_String[{sl.lo + j}] = val{tag}[{j}] or b''" for j in range(sl.n)]
         return body
@@ -401,13 +441,16 @@ class Master:
             if kind == "step":
                 c = self._call(i, "fmi2DoStep", comp.do_step, f"step{a}", env)
                 pre, hx = self._step_size(d, a, env)
+                before, after = self._around(i, "fmi2DoStep", False, env)
                 body += pre + [
+                    *before,
                     f"st = step{a}({c}t, {hx}, 1)",
+                    *after,
                     f"if st: fail(st, {i}, 'fmi2DoStep', t, {hx})",
                 ]
                 cond = f"k % {d} == 0"
             elif kind == "get":
-                body += self._get_lines(i, "out", str(a), env)
+                body += self._get_lines(i, "out", str(a), env, at_end=bool(phase))
                 cond = f"(k + 1) % {d} == 0 or k + 1 == N" if phase else f"k % {d} == 0"
             else:
                 for K in KINDS:
@@ -418,8 +461,11 @@ class Master:
                     c = self._call(i, f"fmi2Set{K}", comp.setter(K), f"set{tag}", env)
                     env[f"vr{tag}"], env[f"val{tag}"] = sl.vr, sl.view
                     body += self._copy_lines(K, sl, tag, env)
+                    before, after = self._around(i, f"fmi2Set{K}", False, env)
                     body += [
+                        *before,
                         f"st = set{tag}({c}vr{tag}, {sl.n}, val{tag})",
+                        *after,
                         f"if st: fail(st, {i}, 'fmi2Set{K}', t)",
                     ]
                 cond = f"(k + 1) % {d} == 0" if phase else f"k % {d} == 0"
@@ -445,6 +491,9 @@ class Master:
             "            if SIGNAL.signum:  # SIGINT/SIGTERM: stop between macro steps",
             "                SIGNAL.check(k, t)",
         ]
+        if self.progress is not None:
+            env["PR"] = self.progress.cells
+            head.append("            PR[1] = k")
         tail = [
             "    except BaseException as e:",
             "        e.macro_step = k",
@@ -593,21 +642,27 @@ class Master:
         error: SimulationError | None = None
         terminated: dict[str, Any] | None = None
         k, t = 0, start
-        compiled = False
+        compiled = False  # the first row is recorded: the loops' rows count from it
+        progress = self.progress
         self.summary.loop_iterations = self.loop_iterations
+        self.summary.warnings = ex.warnings
         try:
             for o in obs:
                 o.started(self.system, ex)
             if ex.source_pos:
                 self._inputs_op()(0)
+            if progress is not None:
+                progress.enter("initialising")
             ex.start()
             actions = self.schedule(sim.algorithm)
             loop = self.compile(actions)
-            compiled = True
             plan = kernel.plan_for(self, actions)
             self.stepping = "python" if plan is None else "kernel"
             for o in samplers:
                 o.sampled(0, start)
+            compiled = True
+            if progress is not None:
+                progress.enter("stepping")
             if plan is not None:  # blocks of macro steps in C (cosim.kernel), same results
                 try:
                     plan.run(samplers, obs, progress_every, between=STOP.check)
@@ -622,6 +677,9 @@ class Master:
                         for o in obs:
                             o.progressed(k1, start + k1 * h)
                 loop(last, N, self.h_last)
+            ex.keep_fenv()
+            if progress is not None:
+                progress.step(N)
             for o in obs:
                 o.progressed(N, stop)
             k, t = N, stop
@@ -644,6 +702,9 @@ class Master:
             )
             error.__cause__ = e
         finally:
+            ex.keep_fenv()
+            if progress is not None:
+                progress.enter("finishing")
             if compiled:
                 self._set_rows(k)
             if terminated is not None and self.recorder.last_time() < t:
@@ -676,12 +737,8 @@ class Master:
     def _set_rows(self, k: int) -> None:
         """After ``k`` completed macro steps: the rows the compiled loop wrote, and their times
         (row j at macro step j * every; the last step's row, if not a multiple, at stop)."""
-        every, N, sim = self.system.output_every, self.N, self.system.config.simulation
-        steps = [j * every for j in range(k // every + 1)]
-        if k == N and N % every:
-            steps.append(N)
-        times = [sim.start + j * self.h if j < N else sim.stop for j in steps]
-        self.recorder.set_rows(len(steps), times)
+        times = row_times(k, self.system)
+        self.recorder.set_rows(len(times), times)
 
 
 def _samples(o: Observer) -> bool:

@@ -116,35 +116,48 @@ class Recorder(Observer):
     (``rowbuf``: float64 / int32 / int32; ``strings``: text). ``sampled`` fills one row; the
     master's compiled loop fills the rows after the first itself (from ``slots``) and then
     calls ``set_rows``.
+
+    Parameters
+    ----------
+    store : callable, optional
+        ``store(n_samples, counts) -> (times, {kind: rows})`` supplies the row arrays (zeros;
+        :class:`cosim.progress.SharedRows` keeps them where a supervising process can read
+        them); None (default) allocates them privately.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, store: Any = None) -> None:
         self.names: list[str] = []
         self.units: list[str] = []
         self.types: list[str] = []
         self.rows = 0
+        self.store = store
 
     def started(self, system: Any, execution: Any) -> None:
         rec = system.recorded
         self.names = [f"{system.names[i]}.{p.name}" for i, p in rec]
         self.units = [p.unit or "" for _, p in rec]
         self.types = [p.type for _, p in rec]
-        n_samples = system.n_steps // system.output_every + 2
+        n_samples, self._cols = row_layout(system)
         self._execution = execution
         from cosim.execution import SIZE
 
-        self._cols: dict[str, list[int]] = {k: [] for k in KINDS}
         slots: dict[str, list[int]] = {k: [] for k in KINDS}
-        for col, (i, p) in enumerate(rec):
+        for i, p in rec:
             kind, slot = execution.pos[(i, p.name)]
-            self._cols[kind].append(col)
             slots[kind].append(slot)
-        self.rowbuf: dict[str, np.ndarray] = {}
+        counts = {k: len(slots[k]) for k in ("Real", "Integer", "Boolean")}
+        if self.store is not None:
+            self._times, self.rowbuf = self.store(n_samples, counts)
+        else:
+            self._times = np.zeros(n_samples)
+            self.rowbuf = {
+                k: np.zeros((n_samples, n), dtype=np.float64 if k == "Real" else np.int32)
+                for k, n in counts.items()
+            }
         self._runs: list[tuple[int, int, int, int]] = []  # (row base, stride, src addr, bytes)
         for kind in ("Real", "Integer", "Boolean"):
             n = len(slots[kind])
-            dtype = np.float64 if kind == "Real" else np.int32
-            self.rowbuf[kind] = rb = np.zeros((n_samples, n), dtype=dtype)
+            rb = self.rowbuf[kind]
             src, j, size = slots[kind], 0, SIZE[kind]
             addr = execution.buf[kind].ctypes.data
             while j < n:
@@ -162,7 +175,6 @@ class Recorder(Observer):
         self._reads = [
             (i, kind) for kind in KINDS for i, sl in enumerate(execution.samp[kind]) if sl.n
         ]
-        self._times = np.zeros(n_samples)
 
     def sampled(self, k: int, t: float) -> None:
         if self.rows >= len(self._times):  # never write past the preallocated rows
@@ -228,6 +240,54 @@ class Recorder(Observer):
         }
 
 
+def row_layout(system: Any) -> tuple[int, dict[str, list[int]]]:
+    """The recorder's rows for ``system``: how many at most, and the columns of each kind.
+
+    Parameters
+    ----------
+    system : System
+        The validated system (its ``recorded`` variables, steps and output interval).
+
+    Returns
+    -------
+    n_samples : int
+        Rows preallocated: one per output point, the start and a last partial step.
+    columns : dict of str to list of int
+        For each kind of :data:`cosim.components.KINDS`, the indices of its columns among the
+        recorded variables.
+    """
+    cols: dict[str, list[int]] = {k: [] for k in KINDS}
+    for col, (_i, p) in enumerate(system.recorded):
+        cols[p.kind].append(col)
+    return system.n_steps // system.output_every + 2, cols
+
+
+def row_times(k: int, system: Any) -> list[float]:
+    """The times of the rows recorded after ``k`` completed macro steps [s].
+
+    Row j is at macro step ``j * every``; after the last step (``k = N``) a last row at the
+    stop time when N is not a multiple of ``every``. Times are ``start + j*h`` (the stop time
+    at ``j = N``), the arithmetic of the stepping loops.
+
+    Parameters
+    ----------
+    k : int
+        Completed macro steps (0 .. N).
+    system : System
+        The validated system.
+
+    Returns
+    -------
+    times : list of float
+        One time per row.
+    """
+    every, N, sim = system.output_every, system.n_steps, system.config.simulation
+    steps = [j * every for j in range(k // every + 1)]
+    if k == N and N % every:
+        steps.append(N)
+    return [sim.start + j * sim.step if j < N else sim.stop for j in steps]
+
+
 class ProgressBar(Observer):
     """A one-line progress bar on ``stream`` (stderr), drawn only when it is a terminal and
     only for runs still going after ``delay`` seconds; redrawn at most every ``min_interval``.
@@ -280,7 +340,9 @@ class ProgressBar(Observer):
 
 class Summary(Observer):
     """Wall time, simulated time, macro steps, FMU steps (doStep calls, algebraic-loop
-    iterations included) and the real-time factor of a run; who ended it early, if anyone."""
+    iterations included) and the real-time factor of a run; who ended it early, if anyone;
+    the fmi2Warning statuses of each instance (``warnings_by_instance``: count and the first
+    messages, from the execution's ``warnings``)."""
 
     def __init__(self) -> None:
         self.info: dict[str, Any] = {}
@@ -299,6 +361,7 @@ class Summary(Observer):
         }
         simulated = t - self._t0
         ended = getattr(self, "terminated", None)
+        warned = getattr(self, "warnings", None) or {}
         self.info = {
             "status": "ok" if error is None else "failed",
             "error": None if error is None else str(error),
@@ -313,4 +376,5 @@ class Summary(Observer):
             "loop_iterations": sum(extra),
             "wall_time_s": wall,
             "real_time_factor": simulated / wall if wall > 0 else None,
+            "warnings_by_instance": {name: dict(w) for name, w in warned.items()},
         }

@@ -299,7 +299,15 @@ def _read_experiment(root, settings, cfg, p, step, stop_time) -> None:
     if not isinstance(s, dict):
         p.error(f"{ann} simulation", f"expected a JSON object, got {s!r:.60}")
         s = {}
-    for name in ("step", "algorithm", "order", "loop_tolerance", "loop_max_iterations"):
+    for name in (
+        "step",
+        "algorithm",
+        "order",
+        "loop_tolerance",
+        "loop_max_iterations",
+        "call_timeout",
+        "allow_non_finite",
+    ):
         if name in s:
             raw[name] = s[name]
     skip: set[str] = set()  # keys reported here or by apply_overrides
@@ -438,6 +446,8 @@ def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
             "loop_tolerance": sim.loop_tolerance,
             "loop_max_iterations": sim.loop_max_iterations,
             **({"order": sim.order} if sim.order else {}),
+            **({"call_timeout": sim.call_timeout} if sim.call_timeout else {}),
+            **({"allow_non_finite": True} if sim.allow_non_finite else {}),
         },
         "instances": {
             r.name: {

@@ -1,11 +1,15 @@
 """Build the small C test FMUs (FMI 2.0 co-simulation) with gcc, and cache them.
 
-Two C sources, several models each, one model per build (``-DMODEL_<name>``), listed in
+Three C sources, one or more models each, one model per build (``-DMODEL_<name>``), listed in
 :data:`FAMILIES`:
 
 - ``small_fmu`` (``fmu_c/small_fmu.c``), for the stepping kernel's tests and bench:
   ``VanDerPol`` (x1' = x2, x2' = mu (1 - x1^2) x2 - x1 + u) and ``Feedthrough`` (y, yi, yb =
   u, ui, ub; an error, a terminate or a warning from a given time on).
+- ``hostile`` (``fmu_c/hostile_fmu.c``): ``Hostile``, y' = 1 + u (explicit Euler), n = the
+  doSteps done, z = 2 y; parameter ``mode`` picks one way to misbehave (crash, abort, exit,
+  hang, NaN, chdir, rounding mode, a refused output, warnings, a flood of output) from doStep
+  ``at_step`` on, for the master's failure tests.
 - ``testfmu`` (``native_src/testfmu.c``), FMUs of every kind for the master, with closed forms:
 
   - ``Counter``: ``n(t_k) = k`` (Integer), ``odd = n % 2`` (Boolean); a step starting at or
@@ -113,6 +117,25 @@ FAMILIES: dict[str, Family] = {
                 ],
                 "deps": {"y": "u", "yi": "ui", "yb": "ub"},
                 "state": True,
+            },
+        },
+    ),
+    "hostile": Family(
+        HERE / "fmu_c" / "hostile_fmu.c",
+        {"Real": "R", "Integer": "I", "Boolean": "B"},
+        STRICT,
+        {
+            "Hostile": {
+                "vars": [
+                    _parameter("mode", "Integer", 0),
+                    _parameter("at_step", "Integer", 500),
+                    ("u", "Real", "input", "continuous", 0.0, {}),
+                    ("y", "Real", "output", "continuous", 0.0, {}),
+                    ("n", "Integer", "output", "discrete", 0, {}),
+                    ("z", "Real", "output", "continuous", 0.0, {}),
+                ],
+                "deps": {"y": "", "n": "", "z": ""},
+                "state": False,
             },
         },
     ),
