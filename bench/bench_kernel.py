@@ -17,6 +17,12 @@ Every host runs in its own process. A figure is the slope between a run of ``ste
 FMUs' own C work per step (a bare C loop over the same calls, fmus/native/harness-like, timed in
 the kernel process) is printed beside it.
 
+Second, the cost of two protections on the chain, measured in this process with the variants
+interleaved (so the ratios come from one run): the non-finite check of every Real read (the
+kernel's and the Python loop's per-step time with and without it, ``allow_non_finite``), and
+the progress record a supervised ``robocosim run`` writes before every FMI call
+(:mod:`cosim.progress`; with and without it).
+
 Third, configs/hri_kr5_1ms.toml with every FMU native where one exists (plant, trajectory
 controller, human, disturbance; the IOIC stays a Python FMU): the wall time per macro step
 through the kernel and through the Python loop, the time of the FMI calls alone (the kernel's
@@ -303,12 +309,60 @@ def hri(steps: int, repeat: int) -> dict[str, float] | None:
     return out
 
 
+def overheads(fmus: dict[str, Path], folder: Path, steps: int, repeat: int) -> dict:
+    """Seconds per macro step of the chain per (path, variant): "base" (as a run does it
+    in process: non-finite check on, no progress record), "unchecked" (check off) and
+    "recorded" (check on and the progress record of a supervised run)."""
+    from cosim.master import Master
+    from cosim.progress import Progress
+    from cosim.validate import load_and_validate
+
+    def once(path: str, variant: str, n: int) -> float:
+        system = load_and_validate(config(folder, fmus, "chain", n))
+        m = Master(system, progress=Progress() if variant == "recorded" else None)
+        m.kernel = path == "kernel"
+        if variant == "unchecked":
+            m.allow_non_finite = m.execution.allow_non_finite = True
+        t0 = time.perf_counter()
+        r = m.run()
+        dt = time.perf_counter() - t0
+        assert r.ok and m.stepping == path, (r.error, m.stepping)
+        return dt
+
+    best: dict[tuple[str, str, int], float] = {}
+    variants = [(p, v) for p in ("kernel", "python") for v in ("base", "unchecked", "recorded")]
+    for _ in range(repeat):
+        for path, variant in variants:
+            for n in (steps // 5, steps):
+                dt = once(path, variant, n)
+                key = (path, variant, n)
+                best[key] = min(best.get(key, dt), dt)
+    return {
+        (p, v): (best[(p, v, steps)] - best[(p, v, steps // 5)]) / (steps - steps // 5)
+        for p, v in variants
+    }
+
+
+def report_overheads(fig: dict, steps: int, repeat: int) -> None:
+    us = 1e6
+    print(f"protections on the 3-FMU chain, slope of {steps // 5} and {steps} steps, best of "
+          f"{repeat}, variants interleaved in one process:")  # fmt: skip
+    for path in ("kernel", "python"):
+        base, unchecked, recorded = (fig[(path, v)] for v in ("base", "unchecked", "recorded"))
+        check, record = base - unchecked, recorded - base
+        print(f"  {path:<7} {base * us:.3f} µs/step; non-finite check {check * us:+.3f} µs/step "
+              f"({100 * check / unchecked:+.1f} % of the step without it); progress record "
+              f"{record * us:+.3f} µs/step ({100 * record / base:+.1f} %)")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=100000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--hri-steps", type=int, default=5000)
     ap.add_argument("--hri-only", action="store_true", help="only the HRI figures")
+    ap.add_argument("--protections-only", action="store_true",
+                    help="only the cost of the non-finite check and the progress record")
     args = ap.parse_args()
     from cosim import kernel
     from tests.cosim.c_fmus import build_all
@@ -319,12 +373,18 @@ def main() -> None:
     if args.hri_only:
         report_hri(args)
         return
+    if args.protections_only:
+        with tempfile.TemporaryDirectory() as d:
+            costs = overheads(build_all("small_fmu"), Path(d), args.steps, args.repeat)
+        report_overheads(costs, args.steps, args.repeat)
+        return
     with tempfile.TemporaryDirectory() as d:
         folder = Path(d)
         fmus = build_all("small_fmu")
         work = fmu_work(fmus, args.steps)
         rows = {name: host_figures(name, code, fmus, folder, args.steps, args.repeat)
                 for name, code in HOSTS.items()}  # fmt: skip
+        costs = overheads(fmus, folder, args.steps, args.repeat)
     print(f"µs per macro step, 1 ms steps, every step recorded; slope of {args.steps // 5} and "
           f"{args.steps} steps, best of {args.repeat}")  # fmt: skip
     print(f"{'host':<24}{'one FMU':>10}{'3-FMU chain':>14}")
@@ -342,6 +402,7 @@ def main() -> None:
             if name != "robocosim kernel" and isinstance(fig, dict):
                 ratios = [f"{c}: {fig[c] / k[c]:.2f}x" for c in ("one", "chain") if c in fig]
                 print(f"  {name} / kernel: {', '.join(ratios)}")
+    report_overheads(costs, args.steps, args.repeat)
     report_hri(args)
 
 

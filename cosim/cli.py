@@ -281,9 +281,7 @@ def _run_and_write(
         return stop.exit_code
     if result.error is not None:
         print(f"robocosim: run failed: {result.error}", file=sys.stderr)
-        print(
-            f"results up to t = {s.get('final_time')} s written to {files['csv']}", file=sys.stderr
-        )
+        print(results_written(len(result.times), s.get("final_time"), files), file=sys.stderr)
         return stop.exit_code or 1
     rtf = s.get("real_time_factor")
     print(
@@ -301,6 +299,28 @@ def _run_and_write(
         code = run_checks(system.config, result, out, getattr(args, "junit", None))
         return stop.exit_code or code
     return stop.exit_code
+
+
+def results_written(rows: int, final_time: float | None, files: dict[str, Path]) -> str:
+    """The line saying what a failed run left: its rows up to a time, or none.
+
+    Parameters
+    ----------
+    rows : int
+        Result rows written.
+    final_time : float or None
+        The time the run reached [s].
+    files : dict of str to Path
+        What :func:`cosim.results.write_results` wrote (``"csv"``).
+
+    Returns
+    -------
+    line : str
+        For example ``"results up to t = 0.5 s written to out/results.csv"``.
+    """
+    if not rows:
+        return f"no result rows (the failure came first); summary in {files['csv'].parent}"
+    return f"results up to t = {final_time} s written to {files['csv']}"
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -366,11 +386,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("config", help="TOML config, .ssp or .ssd")
     p.add_argument(
-        "--stop-time", type=float, metavar="T",
+        "--stop-time",
+        type=float,
+        metavar="T",
         help="stop time in s (default: the config's simulation.stop)",
     )
     p.add_argument(
-        "--step", type=float, metavar="H",
+        "--step",
+        type=float,
+        metavar="H",
         help="macro step in s (default: the config's simulation.step)",
     )
     p.add_argument("--out", metavar="DIR", help="output directory (default: out/CONFIG_STEM)")
@@ -382,16 +406,20 @@ def build_parser() -> argparse.ArgumentParser:
         "the config's values)",
     )
     p.add_argument(
-        "--junit", metavar="FILE",
+        "--junit",
+        metavar="FILE",
         help="write the [[checks]] results as JUnit XML to FILE (default: no XML)",
     )
     p.add_argument(
-        "--call-timeout", type=float, metavar="S",
+        "--call-timeout",
+        type=float,
+        metavar="S",
         help="wall time one FMI call may take, in s: a longer call ends the run (exit 1) "
         "(default: the config's simulation.call_timeout, else no limit)",
     )
     p.add_argument(
-        "--in-process", action="store_true",
+        "--in-process",
+        action="store_true",
         help="run the FMUs in this process, not in a supervised child (for debuggers); an "
         "FMU that crashes then takes the run with it, and --call-timeout is not enforced",
     )

@@ -109,6 +109,33 @@ def extracted(fmu: Path) -> str:
     return _EXTRACTED[key]
 
 
+def call_name(call: str, ports: list[Port], recording: bool = False) -> str:
+    """An FMI get or set call with the variables it passes, for messages.
+
+    Parameters
+    ----------
+    call : str
+        The FMI function (``"fmi2GetReal"``).
+    ports : list of cosim.components.Port
+        The variables (the first four are named).
+    recording : bool, default False
+        A read for recording at an output point.
+
+    Returns
+    -------
+    name : str
+        For example ``"fmi2GetReal of y, z (recording)"``.
+
+    Examples
+    --------
+    >>> from cosim.components import Port
+    >>> call_name("fmi2GetReal", [Port("y", 0), Port("z", 1)], recording=True)
+    'fmi2GetReal of y, z (recording)'
+    """
+    names = ", ".join(p.name for p in ports[:4]) + (", ..." if len(ports) > 4 else "")
+    return f"{call} of {names}" + (" (recording)" if recording else "") if ports else call
+
+
 _CTYPE = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 _DTYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
 SIZE = {"Real": 8, "Integer": 4, "Boolean": 4}
@@ -401,13 +428,18 @@ class Execution:
         self.failed.add(i)
         if status >= 4:
             self.fatal.add(i)
-        src = getattr(comp, "fmu_path", None)
-        where = f"instance '{self.names[i]}'" + (f" ({Path(src).name})" if src else "")
-        lines = list(comp.log_lines)[-LOG_LINES:]
-        logtext = "\n".join("    " + s for s in lines) if lines else "    (no log messages)"
         raise SimulationError(
-            f"{where}: {what} returned {status_name(status)}\n  FMU log:\n{logtext}"
+            f"{self._where(i)}: {what} returned {status_name(status)}\n  FMU log:\n"
+            f"{self._log_text(i)}"
         )
+
+    def _where(self, i: int) -> str:
+        src = getattr(self.components[i], "fmu_path", None)
+        return f"instance '{self.names[i]}'" + (f" ({Path(src).name})" if src else "")
+
+    def _log_text(self, i: int) -> str:
+        lines = list(self.components[i].log_lines)[-LOG_LINES:]
+        return "\n".join("    " + s for s in lines) if lines else "    (no log messages)"
 
     def non_finite(self, i: int, port: Port, value: float, call: str, t: float) -> None:
         """Fail the run on a NaN or infinite value read from instance ``i``.
@@ -511,7 +543,7 @@ class Execution:
             st = comp.setter(kind)(sl.vr, sl.n, view)
             self._fenv.keep()
             if st:
-                self.fail(st, i, f"fmi2Set{kind}", t)
+                self.fail(st, i, call_name(f"fmi2Set{kind}", sl.ports), t)
 
     def get_outputs(self, i: int, t: float, table: str = "out") -> None:
         """Read instance ``i``'s slots of every kind from the FMU.
@@ -555,7 +587,7 @@ class Execution:
         sl = getattr(self, table)[kind][i]
         if not sl.n:
             return
-        call = f"fmi2Get{kind}" + (" (recording)" if table == "samp" else "")
+        call = call_name(f"fmi2Get{kind}", sl.ports, table == "samp")
         self.at(i, call)
         st = self.components[i].getter(kind)(sl.vr, sl.n, sl.view)
         self._fenv.keep()
@@ -632,8 +664,13 @@ class Execution:
             st = comp.instantiate()
             self._fenv.keep()
             if st:
-                null = getattr(comp, "instantiate_null", False)
-                self.fail(st, i, "fmi2Instantiate" + (" (it returned NULL)" if null else ""), t0)
+                if getattr(comp, "instantiate_null", False):
+                    self.failed.add(i)
+                    raise SimulationError(
+                        f"{self._where(i)}: fmi2Instantiate returned NULL (no instance was "
+                        f"created)\n  FMU log:\n{self._log_text(i)}"
+                    )
+                self.fail(st, i, "fmi2Instantiate", t0)
         for i, comp in enumerate(self.components):
             self.at(i, "fmi2SetupExperiment")
             st = comp.setup_experiment(t0, sim.stop)

@@ -458,12 +458,18 @@ class Plan:
         ports : sequence of cosim.components.Port, optional
             The variables read (named when a value is not finite).
         """
-        call = f"fmi2Get{kind}" + (" (recording)" if recording else "")
+        from cosim.execution import call_name
+
+        call = (
+            call_name(f"fmi2Get{kind}", list(ports), recording)
+            if ports
+            else (f"fmi2Get{kind}" + (" (recording)" if recording else ""))
+        )
         self._add(OP_GET, when, d, TYPE_CODE[kind], n, 0, i, f"fmi2Get{kind}", self._vr(vrs),
                   dst, call, recording, ports=ports)  # fmt: skip
 
     def set(self, i: int, kind: str, when: int, d: int, vrs: Any, dst: int,
-            sources: list[tuple[int, str, str | None]]) -> None:  # fmt: skip
+            sources: list[tuple[int, str, str | None]], ports: Any = ()) -> None:  # fmt: skip
         """Add a gather of input values into ``dst`` and an fmi2Set<kind> of instance ``i``.
 
         Parameters
@@ -483,11 +489,16 @@ class Plan:
         sources : list of (int, str, str or None)
             Per value: the source slot's address, its kind, and the FMI type to convert to
             (None for no conversion).
+        ports : sequence of cosim.components.Port, optional
+            The inputs set (named in messages).
         """
+        from cosim.execution import call_name
+
         first = len(self._gathers)
         self._gathers += [(a, TYPE_CODE[k], CONV_CODE[c]) for a, k, c in sources]
         self._add(OP_SET, when, d, TYPE_CODE[kind], len(sources), first, i, f"fmi2Set{kind}",
-                  self._vr(vrs), dst, f"fmi2Set{kind}", False)  # fmt: skip
+                  self._vr(vrs), dst, call_name(f"fmi2Set{kind}", list(ports)), False,
+                  ports=ports)  # fmt: skip
 
     def table(self, dst: int, table: np.ndarray, nbytes: int) -> None:
         """Copy ``nbytes`` of row k+1 of ``table`` (C-contiguous) to ``dst`` in every macro
@@ -552,7 +563,8 @@ class Plan:
                     sl = ex.inp[K][i]
                     if sl.n:
                         src = [(addr(ex.buf[sk], sk, slot), sk, c) for sk, slot, c in sl.src]
-                        self.set(i, K, when, d, sl.vr, addr(ex.inbuf[K], K, sl.lo), src)
+                        self.set(i, K, when, d, sl.vr, addr(ex.inbuf[K], K, sl.lo), src,
+                                 ports=sl.ports)  # fmt: skip
             else:
                 raise ValueError(f"the kernel has no operation for {kind!r}")
         rec = self.rec = self.master.recorder

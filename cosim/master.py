@@ -90,7 +90,7 @@ import numpy as np
 
 from cosim import kernel
 from cosim.components import KINDS, FmiInstance
-from cosim.execution import SIZE, Execution, Terminated, convert
+from cosim.execution import SIZE, Execution, Terminated, call_name, convert
 from cosim.observers import Observer, Recorder, Summary, row_times
 from cosim.problems import SimulationError
 from cosim.signals import STOP
@@ -327,7 +327,7 @@ class Master:
             tag = f"{a}{K[0]}"
             c = self._call(i, f"fmi2Get{K}", comp.getter(K), f"get{tag}", env)
             env[f"vr{tag}"], env[f"val{tag}"] = sl.vr, sl.view
-            what = f"fmi2Get{K}" + (" (recording)" if table == "samp" else "")
+            what = call_name(f"fmi2Get{K}", sl.ports, table == "samp")
             before, after = self._around(i, what, at_end, env)
             body += [
                 *before,
@@ -466,7 +466,7 @@ class Master:
                         *before,
                         f"st = set{tag}({c}vr{tag}, {sl.n}, val{tag})",
                         *after,
-                        f"if st: fail(st, {i}, 'fmi2Set{K}', t)",
+                        f"if st: fail(st, {i}, {call_name(f'fmi2Set{K}', sl.ports)!r}, t)",
                     ]
                 cond = f"(k + 1) % {d} == 0" if phase else f"k % {d} == 0"
             if d > 1:

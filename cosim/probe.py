@@ -3,7 +3,8 @@ r"""Load what can be loaded without simulating: the check behind ``robocosim val
 For every instance: the FMU must carry a binary for this platform
 (``binaries/<platform>/<modelIdentifier><ext>``); the binary is opened, instantiated, set up,
 given its parameters and start values, taken through initialization mode (entered and left, no
-step), terminated and freed. Every refusal (an error status, or an error message in the FMU's
+step), asked for each declared output once (one at a time, so a variable the binary refuses is
+named), terminated and freed. Every refusal (an error status, or an error message in the FMU's
 log) is reported with the FMU's own log messages, all instances being tried, so one run of
 ``validate`` lists every problem.
 
@@ -34,6 +35,7 @@ binaries at all)
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import zipfile
 from typing import Any
 
@@ -114,7 +116,10 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
         try:
             st = comp.instantiate()
             if st:
-                refused("fmi2Instantiate", st)
+                if comp.instantiate_null:
+                    p.error(key, "fmi2Instantiate returned NULL (no instance was created)")
+                else:
+                    refused("fmi2Instantiate", st)
                 continue
             if st := comp.setup_experiment(sim.start, sim.stop):
                 refused("fmi2SetupExperiment", st)
@@ -131,6 +136,8 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
             if (st := comp.exit_initialization_mode()) > 1:
                 refused("fmi2ExitInitializationMode (with the config's values)", st)
                 continue
+            if _refused_outputs(comp, r.info.ports("output"), key, p):
+                continue
             if comp.errors_logged:  # refused without saying so in the status
                 bad = [x for x in comp.log_lines if x.startswith(("[fmi2Error]", "[fmi2Fatal]"))]
                 p.error(
@@ -144,3 +151,31 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
         finally:
             with contextlib.suppress(Exception):
                 comp.free()
+
+
+_BUFFERS = {
+    "Real": ctypes.c_double,
+    "Integer": ctypes.c_int,
+    "Boolean": ctypes.c_int,
+    "String": ctypes.c_char_p,
+}
+
+
+def _refused_outputs(comp: FmuComponent, outputs: list, key: str, p: Problems) -> bool:
+    """Read every declared output once; report each one the binary refuses. True if any."""
+    bad = False
+    for port in outputs:
+        vr = (ctypes.c_uint * 1)(port.vr)
+        value = (_BUFFERS[port.kind] * 1)()
+        seen = len(comp.log_lines)
+        st = comp.getter(port.kind)(vr, 1, value)
+        if st > 1:
+            lines = list(comp.log_lines)[seen:][-LOG_LINES:]
+            log = ("; FMU log: " + " | ".join(lines)) if lines else ""
+            p.error(
+                key,
+                f"output '{port.name}' cannot be read after initialization: "
+                f"fmi2Get{port.kind} returned {status_name(st)}{log}",
+            )
+            bad = True
+    return bad

@@ -77,8 +77,8 @@ def site(instance: int, call: str, at_end: bool = False) -> int:
     instance : int
         The instance's index.
     call : str
-        One of :data:`CALLS`; a qualifier in parentheses (``"fmi2GetReal (recording)"``) and
-        anything after the first space of a setting are ignored.
+        One of :data:`CALLS`; anything after its first word (``"fmi2GetReal of y
+        (recording)"``) is ignored (``"setting ..."`` is ``"setting a parameter"``).
     at_end : bool, default False
         The call belongs to the end of the macro step (its time is ``t_{k+1}``).
 
@@ -87,8 +87,8 @@ def site(instance: int, call: str, at_end: bool = False) -> int:
     code : int
         ``(instance * 64 + call index) * 2 + at_end``.
     """
-    name = call.split(" (")[0]
-    if name.startswith("setting"):
+    name = call.split(" ")[0]
+    if name == "setting":
         name = "setting a parameter"
     return (instance * 64 + CALLS.index(name)) * 2 + int(at_end)
 

@@ -82,6 +82,8 @@ FMU_LOG = "fmu-output.log"
 #: lines of it printed when a run fails
 LOG_TAIL = 10
 _PR_SET_PDEATHSIG = 1
+#: phases before the first row is recorded
+_BEFORE_ROWS = ("loading", "initialising")
 
 
 def available() -> bool:
@@ -170,6 +172,9 @@ def _child(parent: int, log_fd: int, out_w: int, err_w: int, progress: Progress,
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
         if os.getppid() != parent:  # the parent died before we asked to follow it
             os._exit(1)
+        import faulthandler
+
+        faulthandler.disable()  # a crash is reported by the parent, not as a Python traceback
         os.dup2(log_fd, 1)
         os.dup2(log_fd, 2)
         os.close(log_fd)
@@ -357,9 +362,12 @@ def _conclude(system, out, progress, rows, status, outcome, log_path, limit, sta
         print(f"robocosim: run failed: {why}", file=sys.stderr)
         print(f"robocosim: cannot write the results in {out}: {e}", file=sys.stderr)
         return 1
+    from cosim.cli import results_written
+
     s = read_summary(out) or {}
     print(f"robocosim: run {'stopped' if interrupted else 'failed'}: {why}", file=sys.stderr)
-    print(f"results up to t = {s.get('final_time')} s written to {files['csv']}", file=sys.stderr)
+    rows = len(row_times(progress.k, system)) if progress.phase not in _BEFORE_ROWS else 0
+    print(results_written(rows, s.get("final_time"), files), file=sys.stderr)
     _keep_log(out, log_path, s, True)
     return code
 
@@ -372,7 +380,7 @@ def _write_recovered(system, out, progress, rows, why, crash, started, sig) -> d
 
     sim = system.config.simulation
     k = max(0, min(progress.k, system.n_steps))
-    recorded = progress.phase not in ("loading", "initialising")
+    recorded = progress.phase not in _BEFORE_ROWS
     times = row_times(k, system) if recorded else []
     _, columns = row_layout(system)
     rec = system.recorded

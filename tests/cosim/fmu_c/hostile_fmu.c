@@ -231,8 +231,9 @@ static void flood(void) {
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set_prior) {
     Instance *s = (Instance *)c;
+    const int misbehave = due(s);
     (void)no_set_prior;
-    if (due(s)) {
+    if (misbehave) {
         switch (mode(s)) {
         case 1: crash(); break;
         case 2: abort();
@@ -249,13 +250,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_se
         }
     }
     s->reals[R_y] += h * (1.0 + s->reals[R_u]);
-    if (due(s) && mode(s) == 8) s->reals[R_y] = NAN;
-    if (due(s) && mode(s) == 9) s->reals[R_y] = INFINITY;
+    if (misbehave && mode(s) == 8) s->reals[R_y] = NAN;
+    if (misbehave && mode(s) == 9) s->reals[R_y] = INFINITY;
     s->reals[R_z] = 2.0 * s->reals[R_y];
     s->steps += 1;
     s->integers[I_n] = s->steps;
     s->time = t + h;
-    if (due(s) && mode(s) == 13) {
+    if (misbehave && mode(s) == 13) {
         say(s, fmi2Warning, "doStep: a warning");
         return fmi2Warning;
     }
