@@ -504,5 +504,25 @@ def main(argv: list[str] | None = None) -> int:
         cosim_log.setLevel(level)
 
 
+def console() -> None:
+    """The ``robocosim`` console script: :func:`main`, then the process ends with its code.
+
+    Python's exit handlers run (temporary folders are removed), output is flushed, and the
+    process ends with ``os._exit``: a library an FMU left loaded cannot crash the interpreter's
+    teardown after every file has been written.
+    """
+    code = main()
+    import atexit
+    import contextlib
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):  # a closed pipe: nothing more can be said there
+            stream.flush()
+    atexit._run_exitfuncs()
+    logging.shutdown()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -432,8 +432,9 @@ def _previous_files(out: Path, summary: dict[str, Any]) -> list[str]:
 
 
 def mark_running(out: Path) -> None:
-    """Start a run in ``out`` (whose lock the caller holds): remove the previous run's files
-    and stale temporary files, then write the ``"running"`` summary.
+    """Start a run in ``out`` (whose lock the caller holds): write the ``"running"`` summary,
+    then remove the previous run's files and stale temporary files (when the summary cannot be
+    written, nothing is removed).
 
     Temporary files are stale when their pid is this process's or a dead one's.
 
@@ -444,6 +445,15 @@ def mark_running(out: Path) -> None:
     """
     out = Path(out)
     old = read_summary(out)
+    write_json(  # first: if even this cannot be written, the folder stays as it was
+        out / SUMMARY_NAME,
+        {
+            "status": "running",
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": now_iso(),
+        },
+    )
     if old is not None:
         for name in _previous_files(out, old):
             with contextlib.suppress(OutputDirError, OSError):
@@ -457,15 +467,6 @@ def mark_running(out: Path) -> None:
         ):
             with contextlib.suppress(OSError):
                 p.unlink()
-    write_json(
-        out / SUMMARY_NAME,
-        {
-            "status": "running",
-            "pid": os.getpid(),
-            "host": socket.gethostname(),
-            "started": now_iso(),
-        },
-    )
 
 
 def read_state(out: Path) -> str:

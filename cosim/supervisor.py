@@ -68,6 +68,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import cosim.progress
 from cosim.observers import Summary, row_layout, row_times
 from cosim.progress import IDLE, Progress, SharedRows, describe_site
 
@@ -108,7 +109,7 @@ class _Outcome:
 def supervise(
     system: Any,
     out: Path,
-    child: Callable[[Progress, SharedRows], int],
+    child: Callable[[cosim.progress.Progress, cosim.progress.SharedRows], int],
     *,
     call_timeout: float | None = None,
     close_in_child: tuple[int, ...] = (),
@@ -159,8 +160,13 @@ def supervise(
     os.close(log_fd)
     started = time.perf_counter()
     outcome = _Outcome()
-    status = _watch(pid, progress, (out_r, err_r), call_timeout, outcome)
-    return _conclude(system, out, progress, rows, status, outcome, log_path, call_timeout, started)
+    try:
+        status = _watch(pid, progress, (out_r, err_r), call_timeout, outcome)
+        return _conclude(
+            system, out, progress, rows, status, outcome, log_path, call_timeout, started
+        )
+    finally:
+        shutil.rmtree(log_path.parent, ignore_errors=True)
 
 
 def _child(parent: int, log_fd: int, out_w: int, err_w: int, progress: Progress, rows, run) -> None:
@@ -286,14 +292,14 @@ def _how_it_ended(status: int) -> str:
     return f"exited with status {os.WEXITSTATUS(status)}"
 
 
-def where(system: Any, progress: Progress) -> tuple[str, str, float, str]:
+def where(system: Any, progress: cosim.progress.Progress) -> tuple[str, str, float, str]:
     """``(instance, call, time, text)`` of the FMI call in progress, from the record.
 
     Parameters
     ----------
     system : System
         The system that runs (its names and time grid).
-    progress : Progress
+    progress : cosim.progress.Progress
         The record.
 
     Returns

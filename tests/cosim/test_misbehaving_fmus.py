@@ -142,32 +142,48 @@ def test_a_crashing_fmu_fails_the_run_and_keeps_its_rows(
 def test_a_call_over_call_timeout_fails_the_run(tmp_path, hostile, path, capsys, mode, call,
                                                 at, rows):  # fmt: skip
     out = tmp_path / "out"
-    assert run(config(tmp_path, hostile, mode), out, "--call-timeout", "0.2") == 1
+    assert run(config(tmp_path, hostile, mode), out, "--call-timeout", "0.5") == 1
     err = capsys.readouterr().err
     s = read_summary(out)
     assert s["status"] == "failed" and s["crash"]["call"] == call
     assert f"instance 'bad' (Hostile.fmu): {call} at t = {at:g} s" in err
-    assert "did not return within 0.2 s (call_timeout)" in s["error"]
+    assert "did not return within 0.5 s (call_timeout)" in s["error"]
     check_rows(out, rows)
     rerun_is_clean(tmp_path, hostile, out)
 
 
 def test_the_config_sets_the_call_timeout(tmp_path, hostile, path):
     out = tmp_path / "out"
-    assert run(config(tmp_path, hostile, 4, "call_timeout = 0.2"), out) == 1
-    assert "did not return within 0.2 s" in read_summary(out)["error"]
+    assert run(config(tmp_path, hostile, 4, "call_timeout = 0.5"), out) == 1
+    assert "did not return within 0.5 s" in read_summary(out)["error"]
     check_rows(out, AT + 1)
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_ends_a_run_whose_fmu_hangs(tmp_path, hostile, path, capsys, sig, code):
+    import glob
+    import tempfile
+    import time
+
     out = tmp_path / "out"
-    timer = threading.Timer(0.6, os.kill, (os.getpid(), sig))
-    timer.start()
+    done = threading.Event()
+
+    def signal_once_hung() -> None:  # the FMU says so on its stderr, which goes to the log
+        pattern = f"{tempfile.gettempdir()}/robocosim-log_{os.getpid()}_*/fmu-output.log"
+        t0 = time.monotonic()
+        while not done.is_set() and time.monotonic() - t0 < 60:
+            if any("never returns" in Path(p).read_text() for p in glob.glob(pattern)):
+                os.kill(os.getpid(), sig)
+                return
+            time.sleep(0.01)
+
+    watcher = threading.Thread(target=signal_once_hung)
+    watcher.start()
     try:
         assert run(config(tmp_path, hostile, 4), out) == code
     finally:
-        timer.cancel()
+        done.set()
+        watcher.join()
     s = read_summary(out)
     assert s["status"] == "interrupted" and s["signal"] == signal.Signals(sig).name
     assert s["interrupted_at"] == s["final_time"] == AT * H
@@ -295,3 +311,95 @@ def test_in_process_runs_behave_as_before(tmp_path, hostile, path):
     assert run(config(tmp_path, hostile, 8), out, "--in-process") == 1
     assert "bad.y = nan at t = 0.501 s" in read_summary(out)["error"]
     check_rows(out, AT + 1)
+
+
+def test_the_process_running_the_fmus_ends_without_its_exit_handlers(tmp_path, hostile, path):
+    # an FMU library that aborts at process exit (after every file is written) cannot turn a
+    # complete run into exit 134: the child ends with os._exit
+    out = tmp_path / "out"
+    assert run(config(tmp_path, hostile, 16), out) == 0
+    assert read_summary(out)["status"] == "ok"
+    check_rows(out, N + 1)
+
+
+@pytest.mark.parametrize("how", [[], ["--in-process"]])
+def test_the_command_exits_0_when_an_fmu_aborts_at_process_exit(tmp_path, hostile, how):
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    cfg = config(tmp_path, hostile, 16)
+    root = Path(__file__).resolve().parents[2]
+    cmd = [sys.executable, "-m", "cosim.cli", "run", str(cfg), "--out", str(out), *how]
+    proc = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert read_summary(out)["status"] == "ok"
+    check_rows(out, N + 1)
+
+
+def test_a_second_signal_ends_a_hung_run_at_once(tmp_path, hostile):
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    root = Path(__file__).resolve().parents[2]
+    cmd = [sys.executable, "-m", "cosim.cli", "run", str(config(tmp_path, hostile, 4)), "--out",
+           str(out)]  # fmt: skip
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp)}
+    p = subprocess.Popen(cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    # the FMU says on its stderr (the log, in a temporary folder) that it hangs
+    while not any("never returns" in f.read_text() for f in tmp.glob("*/fmu-output.log")):
+        assert time.monotonic() - t0 < 60 and p.poll() is None
+        time.sleep(0.01)
+    p.send_signal(signal.SIGTERM)
+    time.sleep(0.1)
+    p.send_signal(signal.SIGTERM)
+    p.communicate(timeout=10)
+    assert p.returncode == -signal.SIGTERM  # killed by the signal, as kill -9 would
+    time.sleep(0.2)  # the child follows its parent (PR_SET_PDEATHSIG)
+    assert read_state(out) == "killed"
+    rerun_is_clean(tmp_path, hostile, out)
+
+
+def test_a_disk_full_at_the_start_exits_2_leaving_the_folder_as_it_was(tmp_path, hostile):
+    import resource
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    cfg = config(tmp_path, hostile, 0)
+    assert run(cfg, out) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def tiny_disk():  # the folder's probe (6 bytes) fits, the "running" marker does not
+        resource.setrlimit(resource.RLIMIT_FSIZE, (50, 50))
+
+    root = Path(__file__).resolve().parents[2]
+    cmd = [sys.executable, "-m", "cosim.cli", "run", str(cfg), "--out", str(out)]
+    proc = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=120,
+                          preexec_fn=tiny_disk)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert f"output folder {out}: cannot write there" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_every_row_of_the_failure_modes_page_names_tests_that_exist():
+    import re
+
+    root = Path(__file__).resolve().parents[2]
+    page = (root / "docs" / "failure-modes.md").read_text()
+    lines = page.splitlines()
+    first = lines.index("| What happens | Exit | On disk in `--out` | Held by |") + 2
+    table = lines[first : lines.index("", first)]  # the outcome table, to its end
+    assert len(table) >= 25
+    for row in table:
+        held = re.findall(r"`(test_\w+\.py)::(test_\w+)`", row.split("|")[-2])
+        assert held, f"failure-modes row without a test: {row[:60]}"
+        for file, name in held:
+            source = (root / "tests" / "cosim" / file).read_text()
+            assert f"def {name}(" in source, f"{file}::{name} (failure-modes row: {row[:60]})"

@@ -15,11 +15,15 @@
  *   13    doStep returns fmi2Warning (every step)     14  doStep prints 1 MiB to stdout and a
  *                                                          line to stderr (at at_step)
  *   15    fmi2EnterInitializationMode dereferences NULL
+ *   16    the process aborts when it exits (an atexit handler registered at initialization),
+ *          as libraries that crash in the interpreter's teardown do
  *
  * fmi2Instantiate returns NULL when the environment variable HOSTILE_NULL_INSTANCE names the
  * instance (it runs before any parameter is set). Value references index per type (Real vr k
  * is reals[k], Integer vr k integers[k]); the values are dimensionless.
  */
+#define _GNU_SOURCE /* dladdr */
+#include <dlfcn.h>
 #include <fenv.h>
 #include <math.h>
 #include <stdarg.h>
@@ -53,6 +57,8 @@ static void crash(void) {
 
 static void hang(void) {
     const struct timespec a_while = {0, 10000000};
+    fputs("hostile: this call never returns\n", stderr);
+    fflush(stderr);
     for (;;) nanosleep(&a_while, NULL);
 }
 
@@ -107,8 +113,20 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
+static void abort_at_exit(void) { abort(); }
+
+/* Keep this library loaded to the end of the process (a host's dlclose would run the handler
+ * early), then abort in the process's exit handlers. */
+static void abort_when_the_process_exits(void) {
+    Dl_info self;
+    if (dladdr((void *)abort_at_exit, &self) && self.dli_fname)
+        dlopen(self.dli_fname, RTLD_NOW | RTLD_NODELETE);
+    atexit(abort_at_exit);
+}
+
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *s = (Instance *)c;
+    if (mode(s) == 16) abort_when_the_process_exits();
     s->reals[R_z] = 2.0 * s->reals[R_y];
     return fmi2OK;
 }
