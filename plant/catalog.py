@@ -53,7 +53,9 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from plant.chain_robot import ChainRobot
 from plant.robot import Robot, frame_to_vector, vector_to_frame
+from plant.urdf import read_urdf
 
 ROBOTS_DIR = Path(__file__).parent / "robots"
 _LENGTH = {"m": 1.0, "mm": 1e-3}
@@ -86,7 +88,7 @@ def resolve_robot_path(name_or_path: str | Path) -> Path:
     ----------
     name_or_path : str or pathlib.Path
         A name of :func:`robot_names` (it wins over a file of the same name) or the path of an
-        existing ``.toml`` file.
+        existing ``.toml`` robot file or ``.urdf`` file.
 
     Returns
     -------
@@ -96,38 +98,46 @@ def resolve_robot_path(name_or_path: str | Path) -> Path:
     Raises
     ------
     ValueError
-        Neither a catalog name nor an existing ``.toml`` file (the message lists the names).
+        Neither a catalog name nor an existing ``.toml`` or ``.urdf`` file (the message lists
+        the names).
     """
     text = str(name_or_path)
     if text in robot_names():
         return ROBOTS_DIR / f"{text}.toml"
     path = Path(text)
-    if path.suffix == ".toml" and path.is_file():
+    if path.suffix in (".toml", ".urdf") and path.is_file():
         return path
     raise ValueError(
         f"unknown robot {text!r}: not a catalog name ({', '.join(robot_names())}) "
-        "and not an existing .toml robot file"
+        "and not an existing .toml robot file or .urdf file"
     )
 
 
-def load_robot(name_or_path: str | Path) -> Robot:
-    """Load a robot by catalog name (e.g. ``"kr5_arc"``) or from a robot file path.
+def load_robot(name_or_path: str | Path, tip: str | None = None) -> Robot | ChainRobot:
+    """Load a robot by catalog name (e.g. ``"kr5_arc"``), from a robot file or from a URDF.
 
     Parameters
     ----------
     name_or_path : str or pathlib.Path
-        A name of :func:`robot_names` or the path of a robot ``.toml`` file.
+        A name of :func:`robot_names`, the path of a robot ``.toml`` file or of a ``.urdf``
+        file (read by :func:`plant.urdf.read_urdf`).
+    tip : str or None, optional
+        URDF only: the tip link of the chain; None (default) takes the only leaf of the
+        actuated tree.
 
     Returns
     -------
-    Robot
-        In SI units (the file may be written in mm and degrees and say so).
+    Robot or ChainRobot
+        In SI units (the file may be written in mm and degrees and say so): a
+        :class:`plant.robot.Robot` from a catalog name or ``.toml`` file, a
+        :class:`plant.chain_robot.ChainRobot` from a URDF.
 
     Raises
     ------
     ValueError
-        Neither a catalog name nor an existing ``.toml`` file, invalid TOML, or a bad value
-        (the message names the file and the key).
+        Neither a catalog name nor an existing ``.toml`` or ``.urdf`` file, invalid TOML, a bad
+        value (the message names the file and the key), ``tip`` given for a robot that is not a
+        URDF; :class:`plant.urdf.UrdfError` (a ``ValueError``) for a URDF that is refused.
 
     Examples
     --------
@@ -140,9 +150,13 @@ def load_robot(name_or_path: str | Path) -> Robot:
     >>> load_robot("kr5")
     Traceback (most recent call last):
     ...
-    ValueError: unknown robot 'kr5': not a catalog name (...) and not an existing .toml robot file
+    ValueError: unknown robot 'kr5': not a catalog name (...) and not an existing ... file
     """
     path = resolve_robot_path(name_or_path)
+    if path.suffix == ".urdf":
+        return read_urdf(path, tip)
+    if tip is not None:
+        raise ValueError(f"{path}: a tip link ({tip!r}) can be chosen only for a URDF robot")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:

@@ -25,6 +25,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from plant.structure import ChainStructure, dh_structure
+
 #: Entries of one joint in the packed kinematic parameter vector, in order.
 JOINT_PARAMETER_NAMES = ("theta_offset", "d", "a", "alpha", "beta")
 #: Entries of a frame (base or tool) in the packed vectors (rpy, R = Rz(yaw) Ry(pitch) Rx(roll)).
@@ -150,9 +152,16 @@ def matrix_to_rpy(R: np.ndarray) -> tuple[float, float, float]:
         ``(roll, pitch, yaw)`` [rad]; roll and yaw in [-pi, pi], pitch in [-pi/2, pi/2]
         (at pitch = ±pi/2 the split between roll and yaw is arbitrary).
     """
-    pitch = float(np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0])))
+    R = np.asarray(R, dtype=float)
     roll = float(np.arctan2(R[2, 1], R[2, 2]))
-    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+    # Yaw and pitch from R Rx(roll)^T = Rz(yaw) Ry(pitch), whose entries [0, 1] = -sin(yaw) and
+    # [1, 1] = cos(yaw) keep their size near pitch = ±pi/2: the three angles rebuild R to
+    # rounding even there (reading yaw from R[1, 0], R[0, 0] = cos(pitch) (...) would not).
+    cr, sr = np.cos(roll), np.sin(roll)
+    Rx_t = np.array([[1.0, 0.0, 0.0], [0.0, cr, sr], [0.0, -sr, cr]])
+    M = R @ Rx_t
+    yaw = float(np.arctan2(-M[0, 1], M[1, 1]))
+    pitch = float(np.arctan2(-M[2, 0], np.hypot(M[0, 0], M[1, 0])))
     return roll, pitch, yaw
 
 
@@ -201,8 +210,149 @@ def _inertia_to_vector(inertia: np.ndarray) -> np.ndarray:
     )
 
 
+class JointSpace:
+    """Joint-space behaviour shared by every robot model: joint map, limits and sampling.
+
+    Subclasses (:class:`Robot`, :class:`plant.chain_robot.ChainRobot`) are dataclasses with the
+    fields ``joint_min``, ``joint_max`` [rad or m], ``joint_coupling``, ``joint_direction`` and
+    ``mass`` and the property ``n``.
+    """
+
+    n: int
+    joint_min: np.ndarray
+    joint_max: np.ndarray
+    joint_coupling: np.ndarray | None
+    joint_direction: np.ndarray | None
+    mass: np.ndarray | None
+
+    @property
+    def has_joint_map(self) -> bool:
+        """True when controller angles differ from model angles (coupling or directions)."""
+        return self.joint_coupling is not None or self.joint_direction is not None
+
+    def joint_map(self) -> np.ndarray:
+        """``M`` (n, n) with ``q_model = M @ q_controller``: ``coupling @ diag(direction)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The joint map (identity without ``joint_coupling`` and ``joint_direction``).
+        """
+        C = np.eye(self.n) if self.joint_coupling is None else np.asarray(self.joint_coupling)
+        d = np.ones(self.n) if self.joint_direction is None else np.asarray(self.joint_direction)
+        return C * d[None, :]
+
+    def to_model_angles(self, q_controller: np.ndarray) -> np.ndarray:
+        """Model (DH) angles from controller angles, ``(..., n)``.
+
+        Parameters
+        ----------
+        q_controller : numpy.ndarray
+            Angles as the robot controller reports them [rad], shape (..., n).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``q = M @ q_c`` of :meth:`joint_map` [rad], same shape.
+        """
+        return np.asarray(q_controller, dtype=float) @ self.joint_map().T
+
+    def to_controller_angles(self, q_model: np.ndarray) -> np.ndarray:
+        """Controller angles from model (DH) angles, ``(..., n)``.
+
+        Parameters
+        ----------
+        q_model : numpy.ndarray
+            Model (DH) angles [rad], shape (..., n).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``q_c = M⁻¹ q`` of :meth:`joint_map` [rad], same shape.
+        """
+        return np.linalg.solve(self.joint_map(), np.asarray(q_model, dtype=float).T).T
+
+    @property
+    def has_dynamics(self) -> bool:
+        """True when inertial parameters are present."""
+        return self.mass is not None
+
+    def in_limits(self, q: np.ndarray) -> bool:
+        """True when every joint angle lies within its limits.
+
+        Parameters
+        ----------
+        q : numpy.ndarray
+            Model joint angles [rad], (n,); the limits are inclusive.
+
+        Returns
+        -------
+        bool
+            ``joint_min <= q <= joint_max`` for every joint.
+        """
+        q = np.asarray(q)
+        return bool(np.all(q >= self.joint_min) and np.all(q <= self.joint_max))
+
+    def random_configurations(self, count: int, rng: np.random.Generator,
+                              margin: float = 0.0) -> np.ndarray:
+        """``count`` joint vectors drawn uniformly within the limits shrunk by ``margin`` [rad].
+
+        Parameters
+        ----------
+        count : int
+            Number of configurations.
+        rng : numpy.random.Generator
+            Source of the draws.
+        margin : float, optional
+            Distance kept from each limit [rad]; default 0. An infinite limit (a continuous
+            joint) counts as ±pi.
+
+        Returns
+        -------
+        numpy.ndarray
+            Joint angles [rad], shape (count, n).
+        """
+        lo = np.where(np.isfinite(self.joint_min), self.joint_min, -np.pi) + margin
+        hi = np.where(np.isfinite(self.joint_max), self.joint_max, np.pi) - margin
+        return rng.uniform(lo, hi, size=(count, self.n))
+
+    def dynamic_parameters(self) -> np.ndarray:
+        """Packed ``[p_kin, mass(n), com(3n), inertia(6n), viscous(n), coulomb(n), armature(n),
+        gravity(3)]``.
+
+        Inertias are packed per link as ``[Ixx, Iyy, Izz, Ixy, Ixz, Iyz]``; ``p_kin`` is
+        ``kinematic_parameters()`` (its layout depends on the robot's
+        :class:`plant.structure.ChainStructure`).
+
+        Returns
+        -------
+        numpy.ndarray
+            The ``structure.n_dynamic_parameters`` entries (SI) that :mod:`plant.dynamics`
+            takes as ``p_dyn``.
+
+        Raises
+        ------
+        ValueError
+            When the robot has no inertial parameters (no ``[dynamics]`` table).
+        """
+        if not self.has_dynamics:
+            raise ValueError(f"robot {self.name!r} has no inertial parameters ([dynamics] table)")
+        return np.concatenate(
+            [
+                self.kinematic_parameters(),
+                self.mass,
+                self.com.ravel(),
+                _inertia_to_vector(self.inertia).ravel(),
+                self.viscous,
+                self.coulomb,
+                self.armature,
+                self.gravity,
+            ]
+        )
+
+
 @dataclass(frozen=True)
-class Robot:
+class Robot(JointSpace):
     """A serial robot with revolute joints, SI units; see the module docstring for conventions.
 
     Arrays of one entry per joint have shape (n,), in joint order from the base.
@@ -300,56 +450,9 @@ class Robot:
         return len(self.a)
 
     @property
-    def has_joint_map(self) -> bool:
-        """True when controller angles differ from model angles (coupling or directions)."""
-        return self.joint_coupling is not None or self.joint_direction is not None
-
-    def joint_map(self) -> np.ndarray:
-        """``M`` (n, n) with ``q_model = M @ q_controller``: ``coupling @ diag(direction)``.
-
-        Returns
-        -------
-        numpy.ndarray
-            The joint map (identity without ``joint_coupling`` and ``joint_direction``).
-        """
-        C = np.eye(self.n) if self.joint_coupling is None else np.asarray(self.joint_coupling)
-        d = np.ones(self.n) if self.joint_direction is None else np.asarray(self.joint_direction)
-        return C * d[None, :]
-
-    def to_model_angles(self, q_controller: np.ndarray) -> np.ndarray:
-        """Model (DH) angles from controller angles, ``(..., n)``.
-
-        Parameters
-        ----------
-        q_controller : numpy.ndarray
-            Angles as the robot controller reports them [rad], shape (..., n).
-
-        Returns
-        -------
-        numpy.ndarray
-            ``q = M @ q_c`` of :meth:`joint_map` [rad], same shape.
-        """
-        return np.asarray(q_controller, dtype=float) @ self.joint_map().T
-
-    def to_controller_angles(self, q_model: np.ndarray) -> np.ndarray:
-        """Controller angles from model (DH) angles, ``(..., n)``.
-
-        Parameters
-        ----------
-        q_model : numpy.ndarray
-            Model (DH) angles [rad], shape (..., n).
-
-        Returns
-        -------
-        numpy.ndarray
-            ``q_c = M⁻¹ q`` of :meth:`joint_map` [rad], same shape.
-        """
-        return np.linalg.solve(self.joint_map(), np.asarray(q_model, dtype=float).T).T
-
-    @property
-    def has_dynamics(self) -> bool:
-        """True when inertial parameters are present."""
-        return self.mass is not None
+    def structure(self) -> ChainStructure:
+        """The DH structure of ``n`` revolute joints (:func:`plant.structure.dh_structure`)."""
+        return dh_structure(self.n)
 
     def kinematic_parameters(self) -> np.ndarray:
         """Packed ``[per joint (theta_offset, d, a, alpha, beta); base xyz-rpy; tool xyz-rpy]``.
@@ -405,73 +508,3 @@ class Robot:
             base=vector_to_frame(p_kin[5 * n : 5 * n + 6]),
             tool=vector_to_frame(p_kin[5 * n + 6 : 5 * n + 12]),
         )
-
-    def dynamic_parameters(self) -> np.ndarray:
-        """Packed ``[p_kin, mass(n), com(3n), inertia(6n), viscous(n), coulomb(n), armature(n),
-        gravity(3)]``.
-
-        Inertias are packed per link as ``[Ixx, Iyy, Izz, Ixy, Ixz, Iyz]``.
-
-        Returns
-        -------
-        numpy.ndarray
-            The :func:`n_dynamic_parameters` entries (SI) that :mod:`plant.dynamics` takes as
-            ``p_dyn``.
-
-        Raises
-        ------
-        ValueError
-            When the robot has no inertial parameters (no ``[dynamics]`` table).
-        """
-        if not self.has_dynamics:
-            raise ValueError(f"robot {self.name!r} has no inertial parameters ([dynamics] table)")
-        return np.concatenate(
-            [
-                self.kinematic_parameters(),
-                self.mass,
-                self.com.ravel(),
-                _inertia_to_vector(self.inertia).ravel(),
-                self.viscous,
-                self.coulomb,
-                self.armature,
-                self.gravity,
-            ]
-        )
-
-    def in_limits(self, q: np.ndarray) -> bool:
-        """True when every joint angle lies within its limits.
-
-        Parameters
-        ----------
-        q : numpy.ndarray
-            Model joint angles [rad], (n,); the limits are inclusive.
-
-        Returns
-        -------
-        bool
-            ``joint_min <= q <= joint_max`` for every joint.
-        """
-        q = np.asarray(q)
-        return bool(np.all(q >= self.joint_min) and np.all(q <= self.joint_max))
-
-    def random_configurations(self, count: int, rng: np.random.Generator,
-                              margin: float = 0.0) -> np.ndarray:
-        """``count`` joint vectors drawn uniformly within the limits shrunk by ``margin`` [rad].
-
-        Parameters
-        ----------
-        count : int
-            Number of configurations.
-        rng : numpy.random.Generator
-            Source of the draws.
-        margin : float, optional
-            Distance kept from each limit [rad]; default 0.
-
-        Returns
-        -------
-        numpy.ndarray
-            Joint angles [rad], shape (count, n).
-        """
-        lo = self.joint_min + margin
-        hi = self.joint_max - margin
-        return rng.uniform(lo, hi, size=(count, self.n))
