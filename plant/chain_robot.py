@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from plant.robot import JointSpace, frame_to_vector, vector_to_frame
+from plant.robot import JointSpace, Robot, frame_to_vector, rpy_to_matrix, vector_to_frame
 from plant.structure import ChainStructure
 
 
@@ -220,3 +220,78 @@ def chain_kinematic_parameter_names(robot: ChainRobot) -> list[str]:
     keys = ("x", "y", "z", "roll", "pitch", "yaw")
     names = [f"{j}.{k}" for j in robot.joint_names for k in keys]
     return names + [f"base.{k}" for k in keys] + [f"tool.{k}" for k in keys]
+
+
+def chain_robot_from_dh(robot: Robot) -> ChainRobot:
+    """The same robot as a :class:`ChainRobot`: joint origins and z axes instead of DH numbers.
+
+    ``T_i = Rz(q_i) F_i`` with ``F_i = Rz(theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
+    Ry(beta_i)``, so the chain ``base Rz(q_1) F_1 ... Rz(q_n) F_n tool`` has the origins
+    ``X_1 = base``, ``X_i = F_{i-1}``, axes z and the tool ``F_n tool``. Body ``i``'s frame is
+    the DH frame ``i-1`` turned by ``q_i``; its COM and inertia are carried there by ``F_i``.
+
+    Parameters
+    ----------
+    robot : Robot
+        A DH (or Hayati) robot.
+
+    Returns
+    -------
+    ChainRobot
+        Joints ``joint1`` .. ``jointn`` between links ``link0`` .. ``linkn``, tip ``tool``; the
+        limits, friction, armature, gravity, joint map and targets of ``robot``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from plant.catalog import load_robot
+    >>> from plant.chain_robot import chain_robot_from_dh
+    >>> from plant.kinematics import fk_function
+    >>> dh = load_robot("kr5_arc")
+    >>> chain = chain_robot_from_dh(dh)
+    >>> q = np.array([0.1, -0.5, 0.7, 0.2, 0.9, -0.3])
+    >>> T_dh = np.array(fk_function(dh)(q, dh.kinematic_parameters()))
+    >>> T_chain = np.array(fk_function(chain)(q, chain.kinematic_parameters()))
+    >>> bool(np.allclose(T_dh, T_chain, rtol=0, atol=1e-14))
+    True
+    """
+    n = robot.n
+    fixed = []
+    for i in range(n):
+        Rz = rpy_to_matrix(0.0, 0.0, robot.theta_offset[i])
+        T = np.eye(4)
+        T[:3, :3] = Rz @ rpy_to_matrix(robot.alpha[i], 0.0, 0.0) @ rpy_to_matrix(
+            0.0, robot.beta[i], 0.0)
+        T[:3, 3] = Rz @ [robot.a[i], 0.0, robot.d[i]]
+        fixed.append(T)
+    origins = [frame_to_vector(robot.base)] + [frame_to_vector(F) for F in fixed[:-1]]
+    dynamics = {}
+    if robot.has_dynamics:
+        coms, inertias = [], []
+        for i, F in enumerate(fixed):
+            R = F[:3, :3]
+            coms.append(R @ robot.com[i] + F[:3, 3])
+            inertias.append(R @ robot.inertia[i] @ R.T)
+        dynamics = dict(mass=robot.mass.copy(), com=np.array(coms), inertia=np.array(inertias),
+                        viscous=robot.viscous.copy(), coulomb=robot.coulomb.copy(),
+                        armature=robot.armature.copy())
+    return ChainRobot(
+        name=robot.name,
+        joint_names=tuple(f"joint{i + 1}" for i in range(n)),
+        joint_types=("revolute",) * n,
+        origins=np.array(origins),
+        axes=np.tile([0.0, 0.0, 1.0], (n, 1)),
+        joint_min=robot.joint_min.copy(),
+        joint_max=robot.joint_max.copy(),
+        link_names=tuple(f"link{i}" for i in range(n + 1)),
+        tip="tool",
+        tool=fixed[-1] @ robot.tool,
+        gravity=robot.gravity.copy(),
+        description=robot.description,
+        source=robot.source,
+        joint_coupling=robot.joint_coupling,
+        joint_direction=robot.joint_direction,
+        targets=dict(robot.targets),
+        calibration=dict(robot.calibration),
+        **dynamics,
+    )

@@ -10,9 +10,13 @@
 - ``f_ext = [force; moment]`` [N, N m] in the world frame at the tool point, mapped by the
   geometric Jacobian; ``tau_d`` a joint-space disturbance [N m].
 
-Every function takes the packed dynamic parameter vector ``p_dyn`` of
-:meth:`plant.robot.Robot.dynamic_parameters` as a symbolic input, so one compiled function serves
-every robot with the same joint count. Built once per joint count and cached.
+The equations are those of :mod:`plant.chain` for every robot; the chain comes from the packed
+dynamic parameter vector ``p_dyn`` (:meth:`plant.robot.Robot.dynamic_parameters`: ``p_kin``
+then the inertial entries) through :func:`plant.kinematics.symbolic_chain`. Every function takes
+``p_dyn`` as a symbolic input, so one compiled function serves every robot of the same
+structure (:mod:`plant.structure`; a joint count means the DH structure). Built once per
+structure and cached. :func:`embed_parameters` fixes ``p_dyn`` to one robot's numbers, which
+CasADi folds into the expressions (zeros and ones simplify away) for the fastest code.
 """
 
 from __future__ import annotations
@@ -22,28 +26,23 @@ from functools import cache
 
 import casadi as ca
 
-from plant.kinematics import (
-    frame_transform,
-    geometric_jacobian,
-    joint_transform,
-    split_kinematic_parameters,
-)
-from plant.robot import n_dynamic_parameters, n_kinematic_parameters
+from plant.chain import ChainBodies, chain_jacobian, chain_mass_matrix, chain_rnea
+from plant.kinematics import symbolic_chain
+from plant.structure import ChainStructure, as_structure
 
 #: Velocity scale of the smooth Coulomb friction model [rad/s].
 COULOMB_SMOOTHING = 0.01
 
 
 @dataclass(frozen=True)
-class InertialParameters:
+class InertialParameters(ChainBodies):
     """Symbolic views into ``p_dyn``; see :meth:`plant.robot.Robot.dynamic_parameters`.
 
-    Built by :func:`split_dynamic_parameters`; every quantity of link ``i`` is in frame ``i``.
+    Built by :func:`split_dynamic_parameters`; every quantity of body ``i`` is in frame ``i``.
+    The fields of :class:`plant.chain.ChainBodies`, and:
 
     Parameters
     ----------
-    p_kin : casadi.SX
-        The packed kinematic parameters (``5 n + 12``) [m, rad].
     mass : list of casadi.SX
         Link masses [kg], one scalar per link.
     com : list of casadi.SX
@@ -58,34 +57,31 @@ class InertialParameters:
         Reflected rotor inertias [kg m^2], (n,).
     gravity : casadi.SX
         Gravity in the world frame [m/s^2], (3,).
+    p_kin : casadi.SX
+        The packed kinematic parameters of the structure [m, rad].
     """
 
     p_kin: ca.SX
-    mass: list[ca.SX]
-    com: list[ca.SX]
-    inertia: list[ca.SX]
-    viscous: ca.SX
-    coulomb: ca.SX
-    armature: ca.SX
-    gravity: ca.SX
 
 
-def split_dynamic_parameters(p_dyn: ca.SX, n: int) -> InertialParameters:
+def split_dynamic_parameters(p_dyn: ca.SX, n: object) -> InertialParameters:
     """Unpack the symbolic dynamic parameter vector.
 
     Parameters
     ----------
     p_dyn : casadi.SX
-        The packed dynamic parameters (:func:`plant.robot.n_dynamic_parameters` entries).
-    n : int
-        Number of joints.
+        The packed dynamic parameters (``structure.n_dynamic_parameters`` entries).
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: DH).
 
     Returns
     -------
     InertialParameters
         Views into ``p_dyn`` (no copies: expressions stay functions of ``p_dyn``).
     """
-    k = n_kinematic_parameters(n)
+    structure = as_structure(n)
+    n = structure.n
+    k = structure.n_kinematic_parameters
     mass = p_dyn[k : k + n]
     com = p_dyn[k + n : k + 4 * n]
     iv = p_dyn[k + 4 * n : k + 10 * n]
@@ -107,77 +103,42 @@ def split_dynamic_parameters(p_dyn: ca.SX, n: int) -> InertialParameters:
     )
 
 
-def rnea(q: ca.SX, qd: ca.SX, qdd: ca.SX, params: InertialParameters, n: int,
+def rnea(q: ca.SX, qd: ca.SX, qdd: ca.SX, params: InertialParameters, n: object,
          with_gravity: bool) -> ca.SX:
     """Joint torques of the rigid bodies (no armature, no friction) for ``(q, q', q'')``.
 
-    Luh–Walker–Paul recursion with every quantity of link ``i`` expressed in frame ``i``.
+    :func:`plant.chain.chain_rnea` on the chain of ``params.p_kin``.
 
     Parameters
     ----------
     q : casadi.SX
-        Joint angles [rad], (n,).
+        Joint positions [rad or m], (n,).
     qd : casadi.SX
-        Joint velocities [rad/s], (n,).
+        Joint velocities [rad/s or m/s], (n,).
     qdd : casadi.SX
-        Joint accelerations [rad/s^2], (n,).
+        Joint accelerations [rad/s^2 or m/s^2], (n,).
     params : InertialParameters
         The robot's parameters (:func:`split_dynamic_parameters`).
-    n : int
-        Number of joints.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: DH).
     with_gravity : bool
         Include gravity (as an upward acceleration of the base); False gives ``M q'' + C q'``.
 
     Returns
     -------
     casadi.SX
-        Joint torques [N m], (n,).
+        Joint torques [N m] or forces [N], (n,).
     """
-    joints, base, _tool = split_kinematic_parameters(params.p_kin, n)
-    R_base = frame_transform(base)[0:3, 0:3]
-    z = ca.vertcat(0, 0, 1)
-    omega = ca.SX.zeros(3)
-    omega_dot = ca.SX.zeros(3)
-    # Gravity as a fictitious upward acceleration of the base, in base coordinates.
-    accel = -R_base.T @ params.gravity if with_gravity else ca.SX.zeros(3)
-    rotations, offsets, forces, moments = [], [], [], []
-    for i in range(n):
-        T = joint_transform(q[i], *[joints[i][k] for k in range(5)])
-        R = T[0:3, 0:3]  # frame i -> frame i-1
-        p_star = R.T @ T[0:3, 3]  # origin i-1 -> origin i, in frame i
-        omega_prev = omega
-        omega = R.T @ (omega_prev + z * qd[i])
-        omega_dot = R.T @ (omega_dot + z * qdd[i] + ca.cross(omega_prev, z * qd[i]))
-        accel = (R.T @ accel + ca.cross(omega_dot, p_star)
-                 + ca.cross(omega, ca.cross(omega, p_star)))
-        r_c = params.com[i]
-        accel_com = accel + ca.cross(omega_dot, r_c) + ca.cross(omega, ca.cross(omega, r_c))
-        inertia = params.inertia[i]
-        forces.append(params.mass[i] * accel_com)
-        moments.append(inertia @ omega_dot + ca.cross(omega, inertia @ omega))
-        rotations.append(R)
-        offsets.append(p_star)
-    tau = []
-    f_next = ca.SX.zeros(3)
-    n_next = ca.SX.zeros(3)
-    R_next = ca.SX.eye(3)
-    for i in reversed(range(n)):
-        f_child = R_next @ f_next
-        f_i = f_child + forces[i]
-        n_i = (R_next @ n_next + ca.cross(offsets[i], f_child)
-               + ca.cross(offsets[i] + params.com[i], forces[i]) + moments[i])
-        axis = rotations[i].T @ z  # joint i's axis (z of frame i-1) in frame i
-        tau.insert(0, ca.dot(n_i, axis))
-        f_next, n_next, R_next = f_i, n_i, rotations[i]
-    return ca.vertcat(*tau)
+    return chain_rnea(symbolic_chain(n, q, params.p_kin), params, qd, qdd, with_gravity)
 
 
 @dataclass(frozen=True)
 class Dynamics:
-    """The CasADi functions of one joint count; all take ``p_dyn`` as the last argument.
+    """The CasADi functions of one structure; all take ``p_dyn`` as the last argument.
 
     Built by :func:`dynamics_functions`. Units: ``q`` [rad], ``qd`` [rad/s], ``qdd`` [rad/s^2],
-    torques [N m], ``f_ext = [force; moment]`` [N, N m] in the world frame at the tool point.
+    torques [N m] (m, m/s, m/s^2 and N for a prismatic joint), ``f_ext = [force; moment]``
+    [N, N m] in the world frame at the tool point.
 
     Parameters
     ----------
@@ -210,59 +171,53 @@ class Dynamics:
 
 
 def forward_dynamics_expression(q: ca.SX, qd: ca.SX, tau: ca.SX, f_ext: ca.SX, tau_d: ca.SX,
-                                p_dyn: ca.SX, n: int) -> ca.SX:
+                                p_dyn: ca.SX, n: object) -> ca.SX:
     """Symbolic ``q''`` of the equation in the module docstring.
 
     Parameters
     ----------
     q : casadi.SX
-        Joint angles [rad], (n,).
+        Joint positions [rad or m], (n,).
     qd : casadi.SX
-        Joint velocities [rad/s], (n,).
+        Joint velocities [rad/s or m/s], (n,).
     tau : casadi.SX
-        Joint torques [N m], (n,).
+        Joint torques [N m] or forces [N], (n,).
     f_ext : casadi.SX
         External wrench ``[force; moment]`` [N, N m] in the world frame at the tool point, (6,).
     tau_d : casadi.SX
-        Joint-space disturbance torques [N m], (n,).
+        Joint-space disturbance torques [N m] or forces [N], (n,).
     p_dyn : casadi.SX
         The packed dynamic parameters.
-    n : int
-        Number of joints.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: DH).
 
     Returns
     -------
     casadi.SX
-        Joint accelerations [rad/s^2], (n,), from a linear solve with ``M + diag(armature)``.
+        Joint accelerations [rad/s^2 or m/s^2], (n,), from a linear solve with
+        ``M + diag(armature)``.
     """
     params = split_dynamic_parameters(p_dyn, n)
-    M = _mass_matrix_expression(q, params, n)
-    bias = rnea(q, qd, ca.SX.zeros(n), params, n, with_gravity=True)
+    chain = symbolic_chain(n, q, params.p_kin)
+    M = chain_mass_matrix(chain, params)
+    bias = chain_rnea(chain, params, qd, ca.DM.zeros(chain.n), with_gravity=True)
     friction = _friction_expression(qd, params)
-    J = geometric_jacobian(q, params.p_kin, n)
+    J = chain_jacobian(chain)
     rhs = tau + J.T @ f_ext + tau_d - bias - friction
     return ca.solve(M, rhs)
-
-
-def _mass_matrix_expression(q: ca.SX, params: InertialParameters, n: int) -> ca.SX:
-    zeros = ca.SX.zeros(n)
-    columns = [rnea(q, zeros, ca.DM.eye(n)[:, j], params, n, with_gravity=False)
-               for j in range(n)]
-    return ca.horzcat(*columns) + ca.diag(params.armature)
 
 
 def _friction_expression(qd: ca.SX, params: InertialParameters) -> ca.SX:
     return params.viscous * qd + params.coulomb * ca.tanh(qd / COULOMB_SMOOTHING)
 
 
-@cache
-def dynamics_functions(n: int) -> Dynamics:
-    """Build (once per joint count) the dynamics functions of an ``n``-joint arm.
+def dynamics_functions(n: object) -> Dynamics:
+    """Build (once per structure) the dynamics functions of a serial arm.
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: the DH arm of ``n`` joints).
 
     Returns
     -------
@@ -291,18 +246,25 @@ def dynamics_functions(n: int) -> Dynamics:
     >>> round(float(dyn.mass_matrix(q, arm.dynamic_parameters())), 12)
     0.5
     """
+    return _dynamics_functions(as_structure(n))
+
+
+@cache
+def _dynamics_functions(structure: ChainStructure) -> Dynamics:
+    n = structure.n
     q = ca.SX.sym("q", n)
     qd = ca.SX.sym("qd", n)
     qdd = ca.SX.sym("qdd", n)
     tau = ca.SX.sym("tau", n)
     f_ext = ca.SX.sym("f_ext", 6)
     tau_d = ca.SX.sym("tau_d", n)
-    p_dyn = ca.SX.sym("p_dyn", n_dynamic_parameters(n))
-    params = split_dynamic_parameters(p_dyn, n)
+    p_dyn = ca.SX.sym("p_dyn", structure.n_dynamic_parameters)
+    params = split_dynamic_parameters(p_dyn, structure)
+    chain = symbolic_chain(structure, q, params.p_kin)
 
-    M = _mass_matrix_expression(q, params, n)
-    cqd = rnea(q, qd, ca.SX.zeros(n), params, n, with_gravity=False)
-    G = rnea(q, ca.SX.zeros(n), ca.SX.zeros(n), params, n, with_gravity=True)
+    M = chain_mass_matrix(chain, params)
+    cqd = chain_rnea(chain, params, qd, ca.DM.zeros(n), with_gravity=False)
+    G = chain_rnea(chain, params, ca.DM.zeros(n), ca.DM.zeros(n), with_gravity=True)
     friction = _friction_expression(qd, params)
     # Christoffel symbols: C_kj = sum_i 1/2 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) qd_i
     dM = [ca.jacobian(M[:, j], q) for j in range(n)]  # dM[j][k, i] = dM_kj / dq_i
@@ -312,7 +274,7 @@ def dynamics_functions(n: int) -> Dynamics:
             C[k, j] = 0.5 * sum(
                 (dM[j][k, i] + dM[i][k, j] - dM[j][i, k]) * qd[i] for i in range(n)
             )
-    qdd_expr = forward_dynamics_expression(q, qd, tau, f_ext, tau_d, p_dyn, n)
+    qdd_expr = forward_dynamics_expression(q, qd, tau, f_ext, tau_d, p_dyn, structure)
     tau_id = M @ qdd + cqd + G + friction
     return Dynamics(
         n=n,
@@ -330,3 +292,49 @@ def dynamics_functions(n: int) -> Dynamics:
         inverse_dynamics=ca.Function("inverse_dynamics", [q, qd, qdd, p_dyn], [tau_id],
                                      ["q", "qd", "qdd", "p_dyn"], ["tau"]),
     )
+
+
+def embed_parameters(fn: ca.Function, p: object, name: str | None = None) -> ca.Function:
+    """``fn`` with its last input (``p_dyn`` or ``p_kin``) fixed to the numbers ``p``.
+
+    The function is evaluated on symbols for its other inputs and on the constants ``p``, so
+    CasADi folds the constants into the expression graph (products with zero vanish, sums of
+    constants are computed): the result has fewer operations than ``fn`` and its generated C
+    embeds the robot (no parameter input).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX function whose last input is the parameter vector.
+    p : numpy.ndarray
+        The parameter values (``robot.dynamic_parameters()`` or ``kinematic_parameters()``).
+    name : str or None, optional
+        The new function's name; None (default) keeps ``fn``'s name.
+
+    Returns
+    -------
+    casadi.Function
+        The inputs of ``fn`` but the last, the same outputs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from plant.catalog import load_robot
+    >>> from plant.dynamics import dynamics_functions, embed_parameters
+    >>> robot = load_robot("planar2")
+    >>> M = dynamics_functions(robot).mass_matrix
+    >>> M_robot = embed_parameters(M, robot.dynamic_parameters(), "planar2_mass_matrix")
+    >>> q = np.array([0.3, 0.5])
+    >>> M_q = np.array(M(q, robot.dynamic_parameters()))
+    >>> bool(np.allclose(np.array(M_robot(q)), M_q, rtol=1e-14))
+    True
+    """
+    import numpy as np
+
+    n_in = fn.n_in()
+    symbols = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(n_in - 1)]
+    constants = ca.SX(ca.DM(np.asarray(p, dtype=float).reshape(-1, 1)))
+    outputs = fn.call([*symbols, constants])
+    return ca.Function(name or fn.name(), symbols, outputs,
+                       [fn.name_in(i) for i in range(n_in - 1)],
+                       [fn.name_out(i) for i in range(fn.n_out())])

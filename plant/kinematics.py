@@ -1,19 +1,30 @@
 """Forward kinematics, geometric Jacobian and POE, as CasADi functions of the joint angles *and*
 the kinematic parameters (so calibration can differentiate with respect to both).
 
-Parameters are the packed vector of :meth:`plant.robot.Robot.kinematic_parameters` (length
-``5n + 12``). One joint transform serves standard DH and Hayati's modified DH::
+Every robot goes through the one chain of :mod:`plant.chain`; this module holds the
+parametrisations that turn a packed kinematic parameter vector ``p_kin`` into the chain's joint
+transforms and screws (:func:`symbolic_chain`, layouts in :mod:`plant.structure`):
+
+- DH / Hayati (catalog robots, ``5n + 12`` parameters of
+  :meth:`plant.robot.Robot.kinematic_parameters`)::
 
     T_i = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i) Ry(beta_i)
+
+- URDF (:class:`plant.chain_robot.ChainRobot`, ``6n + 12``): ``T_i = X_i exp(S_i q_i)`` with
+  ``X_i`` the joint origin ``[x, y, z, roll, pitch, yaw]`` and ``S_i`` the rotation about or the
+  translation along the joint axis.
 
 Poses are 4x4 in the world frame: ``T(q) = base * T_1 ... T_n * tool``. The geometric Jacobian
 is taken at the tool point, rows ``[linear velocity (3); angular velocity (3)]`` in the world frame.
 
-POE (space frame): ``T(q) = exp([xi_1] q_1) ... exp([xi_n] q_n) M``, ``xi_i = [omega_i; v_i]``.
-The exponential is the general one for a twist whose ``omega`` is not unit length (needed by the
-minimal POE error model of seed 001, which never normalises twists).
+POE (space frame): ``T(q) = exp([xi_1] q_1) ... exp([xi_n] q_n) M``, ``xi_i = [omega_i; v_i]``,
+the same chain with identity origins and the twists as screws. The exponential is the general
+one for a twist whose ``omega`` is not unit length (needed by the minimal POE error model, which
+never normalises twists).
 
-Functions are built once per joint count and cached.
+Builders take a structure spec (:func:`plant.structure.as_structure`): a joint count ``n`` (the
+DH structure), a :class:`plant.structure.ChainStructure` or a robot; functions are built once
+per structure and cached.
 """
 
 from __future__ import annotations
@@ -23,7 +34,9 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from plant.robot import Robot, n_kinematic_parameters
+from plant.chain import ChainJoint, SymbolicChain, chain_jacobian
+from plant.chain import chain_frames as _chain_frames
+from plant.structure import ChainStructure, as_structure
 
 
 def _rot_x(angle: ca.SX) -> ca.SX:
@@ -111,7 +124,7 @@ def joint_transform(q: ca.SX, theta_offset: ca.SX, d: ca.SX, a: ca.SX, alpha: ca
 
 
 def split_kinematic_parameters(p_kin: ca.SX, n: int) -> tuple[list[ca.SX], ca.SX, ca.SX]:
-    """Packed vector to (per-joint 5-vectors, base 6-vector, tool 6-vector).
+    """Packed vector to (per-joint 5-vectors, base 6-vector, tool 6-vector), DH layout.
 
     Parameters
     ----------
@@ -133,46 +146,147 @@ def split_kinematic_parameters(p_kin: ca.SX, n: int) -> tuple[list[ca.SX], ca.SX
     return joints, p_kin[5 * n : 5 * n + 6], p_kin[5 * n + 6 : 5 * n + 12]
 
 
-def chain_frames(q: ca.SX, p_kin: ca.SX, n: int) -> list[ca.SX]:
+def dh_joint(q: ca.SX, parameters: ca.SX) -> ChainJoint:
+    """A DH / Hayati joint: :func:`joint_transform` and its screw in frame ``i``.
+
+    The joint turns about z of frame ``i-1`` through its origin: in frame ``i``,
+    ``omega = R^T z`` and ``v = R^T (z x p)`` (``R``, ``p`` of the transform).
+
+    Parameters
+    ----------
+    q : casadi.SX
+        Joint angle [rad].
+    parameters : casadi.SX
+        ``[theta_offset, d, a, alpha, beta]`` [rad, m, m, rad, rad].
+
+    Returns
+    -------
+    ChainJoint
+        Transform and screw of :mod:`plant.chain`.
+    """
+    T = joint_transform(q, *[parameters[k] for k in range(5)])
+    R, p = T[0:3, 0:3], T[0:3, 3]
+    z = ca.vertcat(0, 0, 1)
+    return ChainJoint(T, ca.vertcat(R.T @ z, R.T @ ca.cross(z, p)))
+
+
+def axis_rotation(axis: tuple[float, float, float], angle: ca.SX) -> ca.SX:
+    """Rotation by ``angle`` about a constant unit ``axis`` (Rodrigues; exact for ±x, ±y, ±z).
+
+    Parameters
+    ----------
+    axis : tuple of float
+        Unit axis (3 numbers).
+    angle : casadi.SX
+        Angle [rad].
+
+    Returns
+    -------
+    casadi.SX
+        The 3x3 rotation ``I + sin(angle) K + (1 - cos(angle)) K^2``, ``K`` the skew matrix of
+        ``axis``; for a coordinate axis ``Rx``, ``Ry`` or ``Rz`` of ``±angle``.
+    """
+    for k, rot in enumerate((_rot_x, _rot_y, _rot_z)):
+        unit = [0.0, 0.0, 0.0]
+        for sign in (1.0, -1.0):
+            unit[k] = sign
+            if tuple(axis) == tuple(unit):
+                return rot(sign * angle)
+    K = _skew(ca.DM(list(axis)))
+    return ca.SX.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
+
+
+def urdf_joint(q: ca.SX, origin: ca.SX, joint_type: str,
+               axis: tuple[float, float, float]) -> ChainJoint:
+    """A URDF joint: ``X exp(S q)``, with its screw ``[axis; 0]`` or ``[0; axis]``.
+
+    Parameters
+    ----------
+    q : casadi.SX
+        Joint angle [rad] or displacement [m].
+    origin : casadi.SX
+        ``[x, y, z, roll, pitch, yaw]`` of the joint origin ``X`` [m, rad].
+    joint_type : str
+        ``"revolute"`` or ``"prismatic"``.
+    axis : tuple of float
+        The unit joint axis in the joint frame.
+
+    Returns
+    -------
+    ChainJoint
+        Transform and screw of :mod:`plant.chain`.
+    """
+    X = frame_transform(origin)
+    a = ca.DM(list(axis))
+    if joint_type == "prismatic":
+        return ChainJoint(X @ homogeneous(ca.SX.eye(3), a * q), ca.vertcat(ca.DM.zeros(3), a))
+    return ChainJoint(X @ homogeneous(axis_rotation(axis, q), ca.SX.zeros(3)),
+                      ca.vertcat(a, ca.DM.zeros(3)))
+
+
+def symbolic_chain(spec: object, q: ca.SX, p_kin: ca.SX) -> SymbolicChain:
+    """The chain of :mod:`plant.chain` at ``q`` from the packed parameters of a structure.
+
+    Parameters
+    ----------
+    spec : int or ChainStructure or Robot or ChainRobot
+        The structure (:func:`plant.structure.as_structure`).
+    q : casadi.SX
+        Joint positions [rad or m], (n,).
+    p_kin : casadi.SX
+        Packed kinematic parameters of that structure.
+
+    Returns
+    -------
+    SymbolicChain
+        Base, joints and tool as expressions of ``q`` and ``p_kin``.
+    """
+    structure = as_structure(spec)
+    n, k = structure.n, structure.parameters_per_joint
+    if structure.kind == "dh":
+        joints = [dh_joint(q[i], p_kin[5 * i : 5 * i + 5]) for i in range(n)]
+    else:
+        joints = [urdf_joint(q[i], p_kin[6 * i : 6 * i + 6], structure.joint_types[i],
+                             structure.axes[i]) for i in range(n)]
+    base = frame_transform(p_kin[k * n : k * n + 6])
+    tool = frame_transform(p_kin[k * n + 6 : k * n + 12])
+    return SymbolicChain(base, tuple(joints), tool)
+
+
+def chain_frames(q: ca.SX, p_kin: ca.SX, n: object) -> list[ca.SX]:
     """World transforms ``[base, base*T_1, ..., base*T_1...T_n, ... * tool]`` (n + 2 entries).
 
     Parameters
     ----------
     q : casadi.SX
-        Joint angles [rad], (n,).
+        Joint positions [rad or m], (n,).
     p_kin : casadi.SX
-        Packed kinematic parameters (5n + 12).
-    n : int
-        Number of joints.
+        Packed kinematic parameters of the structure.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: DH).
 
     Returns
     -------
     list of casadi.SX
         4x4 world transforms of frames 0 .. n and of the tool point.
     """
-    joints, base, tool = split_kinematic_parameters(p_kin, n)
-    frames = [frame_transform(base)]
-    for i in range(n):
-        frames.append(frames[-1] @ joint_transform(q[i], *[joints[i][k] for k in range(5)]))
-    frames.append(frames[-1] @ frame_transform(tool))
-    return frames
+    return _chain_frames(symbolic_chain(n, q, p_kin))
 
 
-def _symbols(n: int) -> tuple[ca.SX, ca.SX]:
-    return ca.SX.sym("q", n), ca.SX.sym("p_kin", n_kinematic_parameters(n))
+def _symbols(structure: ChainStructure) -> tuple[ca.SX, ca.SX]:
+    return ca.SX.sym("q", structure.n), ca.SX.sym("p_kin", structure.n_kinematic_parameters)
 
 
-@cache
-def fk_function(n: int) -> ca.Function:
-    """``fk(q, p_kin) -> T``: the 4x4 tool pose in the world frame of an ``n``-joint robot.
+def fk_function(n: object) -> ca.Function:
+    """``fk(q, p_kin) -> T``: the 4x4 tool pose in the world frame.
 
-    ``q`` are the joint angles [rad] (n), ``p_kin`` the packed kinematic parameters
-    (:meth:`plant.robot.Robot.kinematic_parameters`, 5n + 12, SI). Built once per ``n``.
+    ``q`` are the joint positions [rad or m] (n), ``p_kin`` the packed kinematic parameters of
+    the structure (``robot.kinematic_parameters()``, SI). Built once per structure.
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: the DH robot of ``n`` joints).
 
     Returns
     -------
@@ -195,72 +309,75 @@ def fk_function(n: int) -> ca.Function:
     array([[ 0., -1.],
            [ 1.,  0.]])
     """
-    q, p = _symbols(n)
-    return ca.Function("fk", [q, p], [chain_frames(q, p, n)[-1]], ["q", "p_kin"], ["T"])
+    return _fk_function(as_structure(n))
 
 
 @cache
-def position_function(n: int) -> ca.Function:
+def _fk_function(structure: ChainStructure) -> ca.Function:
+    q, p = _symbols(structure)
+    T = chain_frames(q, p, structure)[-1]
+    return ca.Function("fk", [q, p], [T], ["q", "p_kin"], ["T"])
+
+
+def position_function(n: object) -> ca.Function:
     """``tool_position(q, p_kin) -> p`` (3, world frame).
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: DH).
 
     Returns
     -------
     casadi.Function
-        ``tool_position(q [rad], p_kin) -> p`` [m], the translation of :func:`fk_function`.
+        ``tool_position(q [rad or m], p_kin) -> p`` [m], the translation of :func:`fk_function`.
     """
-    q, p = _symbols(n)
-    T = chain_frames(q, p, n)[-1]
+    return _position_function(as_structure(n))
+
+
+@cache
+def _position_function(structure: ChainStructure) -> ca.Function:
+    q, p = _symbols(structure)
+    T = chain_frames(q, p, structure)[-1]
     return ca.Function("tool_position", [q, p], [T[0:3, 3]], ["q", "p_kin"], ["p"])
 
 
-def geometric_jacobian(q: ca.SX, p_kin: ca.SX, n: int) -> ca.SX:
+def geometric_jacobian(q: ca.SX, p_kin: ca.SX, n: object) -> ca.SX:
     """6xn geometric Jacobian at the tool point, world frame, rows [linear; angular].
 
-    Column ``i`` is ``[z_{i-1} x (p_tool - o_{i-1}); z_{i-1}]`` (revolute joints).
+    For a DH joint column ``i`` is ``[z_{i-1} x (p_tool - o_{i-1}); z_{i-1}]``; in general
+    :func:`plant.chain.chain_jacobian`.
 
     Parameters
     ----------
     q : casadi.SX
-        Joint angles [rad], (n,).
+        Joint positions [rad or m], (n,).
     p_kin : casadi.SX
-        Packed kinematic parameters (5n + 12).
-    n : int
-        Number of joints.
+        Packed kinematic parameters of the structure.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: DH).
 
     Returns
     -------
     casadi.SX
-        The 6xn Jacobian: linear rows [m/rad], angular rows [1].
+        The 6xn Jacobian: linear rows [m/rad or 1], angular rows [1 or 0].
     """
-    frames = chain_frames(q, p_kin, n)
-    p_tool = frames[-1][0:3, 3]
-    cols = []
-    for i in range(n):
-        z = frames[i][0:3, 2]
-        o = frames[i][0:3, 3]
-        cols.append(ca.vertcat(ca.cross(z, p_tool - o), z))
-    return ca.horzcat(*cols)
+    return chain_jacobian(symbolic_chain(n, q, p_kin))
 
 
-@cache
-def jacobian_function(n: int) -> ca.Function:
+def jacobian_function(n: object) -> ca.Function:
     """``jacobian(q, p_kin) -> J``: the 6xn geometric Jacobian at the tool point, world frame,
     rows ``[linear (m/rad); angular (1)]``.
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: DH).
 
     Returns
     -------
     casadi.Function
-        ``jacobian(q [rad], p_kin) -> J`` (6 x n) of :func:`geometric_jacobian`.
+        ``jacobian(q [rad or m], p_kin) -> J`` (6 x n) of :func:`geometric_jacobian`.
 
     Examples
     --------
@@ -277,28 +394,53 @@ def jacobian_function(n: int) -> ca.Function:
            [ 0.866,  0.   ],
            [ 1.   ,  1.   ]])
     """
-    q, p = _symbols(n)
-    return ca.Function("jacobian", [q, p], [geometric_jacobian(q, p, n)], ["q", "p_kin"], ["J"])
+    return _jacobian_function(as_structure(n))
 
 
 @cache
-def frames_function(n: int) -> ca.Function:
+def _jacobian_function(structure: ChainStructure) -> ca.Function:
+    q, p = _symbols(structure)
+    J = geometric_jacobian(q, p, structure)
+    return ca.Function("jacobian", [q, p], [J], ["q", "p_kin"], ["J"])
+
+
+def frames_function(n: object) -> ca.Function:
     """``frames(q, p_kin) -> (T_0, ..., T_n, T_tool)``: every frame of the chain in the world.
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (a joint count: DH).
 
     Returns
     -------
     casadi.Function
         Outputs ``T0`` .. ``Tn`` and ``T_tool``, 4x4 each (:func:`chain_frames`).
     """
-    q, p = _symbols(n)
-    frames = chain_frames(q, p, n)
-    names = [f"T{i}" for i in range(n + 1)] + ["T_tool"]
+    return _frames_function(as_structure(n))
+
+
+@cache
+def _frames_function(structure: ChainStructure) -> ca.Function:
+    q, p = _symbols(structure)
+    frames = chain_frames(q, p, structure)
+    names = [f"T{i}" for i in range(structure.n + 1)] + ["T_tool"]
     return ca.Function("frames", [q, p], frames, ["q", "p_kin"], names)
+
+
+@cache
+def _space_screws_function(structure: ChainStructure) -> ca.Function:
+    """``(q, p_kin) -> (S, T_tool)``: joint screws in the world frame (6 x n) and tool pose."""
+    q, p = _symbols(structure)
+    chain = symbolic_chain(structure, q, p)
+    frames = _chain_frames(chain)
+    cols = []
+    for i, joint in enumerate(chain.joints):
+        R, o = frames[i + 1][0:3, 0:3], frames[i + 1][0:3, 3]
+        w = R @ joint.screw[0:3]
+        cols.append(ca.vertcat(w, ca.cross(o, w) + R @ joint.screw[3:6]))
+    return ca.Function("space_screws", [q, p], [ca.horzcat(*cols), frames[-1]],
+                       ["q", "p_kin"], ["S", "T_tool"])
 
 
 # --------------------------------------------------------------------------- POE
@@ -307,7 +449,6 @@ def _skew(w: ca.SX) -> ca.SX:
     return ca.vertcat(
         ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]), ca.horzcat(-w[1], w[0], 0)
     )
-
 
 def twist_exponential(twist: ca.SX, theta: ca.SX) -> ca.SX:
     """``exp([xi] theta)`` for ``xi = [omega; v]``, omega of any length (series near zero).
@@ -344,9 +485,12 @@ def twist_exponential(twist: ca.SX, theta: ca.SX) -> ca.SX:
     return homogeneous(R, V @ v)
 
 
-@cache
 def poe_fk_function(n: int) -> ca.Function:
     """``poe_fk(q, twists, home) -> T``: the space-frame POE tool pose.
+
+    The chain of :mod:`plant.chain` with ``T_i = exp([xi_i] q_i)`` (identity origins: body
+    frame ``i`` is the world frame at ``q = 0``, so the screw in it is ``xi_i``) and
+    ``tool = home``.
 
     Parameters
     ----------
@@ -360,31 +504,41 @@ def poe_fk_function(n: int) -> ca.Function:
         ``[omega; v]``, ``v`` in m), home 16 (the 4x4 home pose flattened column-major, i.e.
         ``M.flatten(order="F")``) and ``T`` 4x4.
     """
+    return _poe_fk_function(int(n))
+
+
+@cache
+def _poe_fk_function(n: int) -> ca.Function:
     q = ca.SX.sym("q", n)
     twists = ca.SX.sym("twists", 6 * n)
     home = ca.SX.sym("home", 16)
-    T = ca.SX.eye(4)
-    for i in range(n):
-        T = T @ twist_exponential(twists[6 * i : 6 * i + 6], q[i])
-    T = T @ ca.reshape(home, 4, 4)
+    joints = tuple(
+        ChainJoint(twist_exponential(twists[6 * i : 6 * i + 6], q[i]), twists[6 * i : 6 * i + 6])
+        for i in range(n)
+    )
+    chain = SymbolicChain(ca.SX.eye(4), joints, ca.reshape(home, 4, 4))
+    T = _chain_frames(chain)[-1]
     return ca.Function("poe_fk", [q, twists, home], [T], ["q", "twists", "home"], ["T"])
 
 
-def dh_to_poe(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """Space-frame twists ``(n, 6)`` and home pose ``(4, 4)`` of the same robot as its DH model.
+def dh_to_poe(robot: object) -> tuple[np.ndarray, np.ndarray]:
+    """Space-frame twists ``(n, 6)`` and home pose ``(4, 4)`` of the same robot as its model.
 
-    At ``q = 0`` joint ``i`` turns about the z axis of frame ``i-1``: ``omega_i = z_{i-1}``,
-    ``v_i = -omega_i x o_{i-1}``; the home pose is the tool pose at ``q = 0``.
+    At ``q = 0`` each joint's screw is carried to the world frame: for a DH joint
+    ``omega_i = z_{i-1}``, ``v_i = -omega_i x o_{i-1}``; for a URDF joint the axis through the
+    joint frame's origin (revolute) or the direction (prismatic, ``omega = 0``). The home pose
+    is the tool pose at ``q = 0``.
 
     Parameters
     ----------
-    robot : Robot
-        The robot (its DH parameters, base and tool).
+    robot : Robot or ChainRobot
+        The robot (its kinematic parameters, base and tool).
 
     Returns
     -------
     twists : numpy.ndarray
-        ``[omega; v]`` per joint, shape (n, 6), unit ``omega``, ``v`` in m.
+        ``[omega; v]`` per joint, shape (n, 6), unit ``omega`` (zero for a prismatic joint),
+        ``v`` in m.
     home : numpy.ndarray
         The 4x4 tool pose at ``q = 0``.
 
@@ -403,12 +557,7 @@ def dh_to_poe(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     >>> bool(np.allclose(T_poe, T_dh, atol=1e-12))
     True
     """
-    n = robot.n
-    frames = frames_function(n)(np.zeros(n), robot.kinematic_parameters())
-    frames = [np.array(T) for T in frames]
-    twists = np.zeros((n, 6))
-    for i in range(n):
-        omega = frames[i][:3, 2]
-        twists[i, :3] = omega
-        twists[i, 3:] = -np.cross(omega, frames[i][:3, 3])
-    return twists, frames[-1]
+    structure = as_structure(robot)
+    S, home = _space_screws_function(structure)(np.zeros(structure.n),
+                                                robot.kinematic_parameters())
+    return np.array(S).T.copy(), np.array(home)

@@ -9,7 +9,7 @@ import casadi as ca
 
 from plant.dynamics import forward_dynamics_expression
 from plant.integrators import rk4_step_function
-from plant.robot import n_dynamic_parameters
+from plant.structure import ChainStructure, as_structure
 
 
 def input_size(n: int) -> int:
@@ -28,41 +28,46 @@ def input_size(n: int) -> int:
     return 2 * n + 6
 
 
-@cache
-def plant_ode_function(n: int) -> ca.Function:
+def plant_ode_function(n: object) -> ca.Function:
     """``plant_ode(x, u, p) -> xdot`` with ``xdot = [qd; qdd]``.
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (:func:`plant.structure.as_structure`; a joint count: DH).
 
     Returns
     -------
     casadi.Function
         ``x = [q (rad); qd (rad/s)]`` (2n), ``u = [tau (N m); f_ext (N, N m, world frame at the
         tool); tau_d (N m)]`` (:func:`input_size`), ``p = p_dyn``; ``xdot`` (2n) with ``qdd``
-        [rad/s^2] from :func:`plant.dynamics.forward_dynamics_expression`. Built once per ``n``.
+        [rad/s^2] from :func:`plant.dynamics.forward_dynamics_expression`. Built once per
+        structure.
     """
-    x = ca.SX.sym("x", 2 * n)
-    u = ca.SX.sym("u", input_size(n))
-    p = ca.SX.sym("p", n_dynamic_parameters(n))
-    q, qd = x[:n], x[n:]
-    tau, f_ext, tau_d = u[:n], u[n : n + 6], u[n + 6 :]
-    qdd = forward_dynamics_expression(q, qd, tau, f_ext, tau_d, p, n)
-    return ca.Function("plant_ode", [x, u, p], [ca.vertcat(qd, qdd)], ["x", "u", "p"], ["xdot"])
+    return _plant_ode_function(as_structure(n))
 
 
 @cache
-def plant_step_function(n: int, substeps: int = 1) -> ca.Function:
+def _plant_ode_function(structure: ChainStructure) -> ca.Function:
+    n = structure.n
+    x = ca.SX.sym("x", 2 * n)
+    u = ca.SX.sym("u", input_size(n))
+    p = ca.SX.sym("p", structure.n_dynamic_parameters)
+    q, qd = x[:n], x[n:]
+    tau, f_ext, tau_d = u[:n], u[n : n + 6], u[n + 6 :]
+    qdd = forward_dynamics_expression(q, qd, tau, f_ext, tau_d, p, structure)
+    return ca.Function("plant_ode", [x, u, p], [ca.vertcat(qd, qdd)], ["x", "u", "p"], ["xdot"])
+
+
+def plant_step_function(n: object, substeps: int = 1) -> ca.Function:
     """``plant_step(x, u, p, h) -> x_next``: RK4 over one communication step ``h`` [s].
 
     ``u`` and ``p`` are held over the step (:func:`plant.integrators.rk4_step_function`).
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or ChainStructure or Robot or ChainRobot
+        The structure spec (:func:`plant.structure.as_structure`; a joint count: DH).
     substeps : int, optional
         RK4 substeps per communication step (default 1).
 
@@ -70,7 +75,7 @@ def plant_step_function(n: int, substeps: int = 1) -> ca.Function:
     -------
     casadi.Function
         ``plant_step(x, u, p, h) -> x_next`` on the state and inputs of
-        :func:`plant_ode_function`. Built once per ``(n, substeps)``.
+        :func:`plant_ode_function`. Built once per ``(structure, substeps)``.
 
     Examples
     --------
@@ -97,4 +102,9 @@ def plant_step_function(n: int, substeps: int = 1) -> ca.Function:
     >>> bool(np.allclose(qd / h, np.linalg.solve(M, [1.0, 0.0]), rtol=1e-3))
     True
     """
-    return rk4_step_function(plant_ode_function(n), substeps, name="plant_step")
+    return _plant_step_function(as_structure(n), int(substeps))
+
+
+@cache
+def _plant_step_function(structure: ChainStructure, substeps: int) -> ca.Function:
+    return rk4_step_function(_plant_ode_function(structure), substeps, name="plant_step")
