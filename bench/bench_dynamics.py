@@ -12,7 +12,9 @@ given to Pinocchio joint by joint), without joint friction (Pinocchio has none):
   and is subtracted (this over-estimates the overhead a little, so it favours Pinocchio).
 
 Also printed: the largest difference of our accelerations from Pinocchio's at the 64 states.
-Run: ``.venv/bin/python bench/bench_dynamics.py``.
+Run: ``.venv/bin/python bench/bench_dynamics.py [--cpp]``; ``--cpp`` also times
+``pinocchio::aba`` in a C++ loop (bench/pinocchio_aba_loop.cpp, compiled against the headers of
+the pin and cmeel-eigen wheels: minutes of compiling), the fair C-against-C++ comparison.
 """
 
 from __future__ import annotations
@@ -122,12 +124,53 @@ def pinocchio_model_of_chain(robot):
     for i in range(robot.n):
         o = robot.origins[i]
         placement = pin.SE3(rpy_to_matrix(*o[3:]), o[:3])
-        joint = pin.JointModelRevoluteUnaligned(*robot.axes[i])
+        aligned = {(1.0, 0.0, 0.0): pin.JointModelRX, (0.0, 1.0, 0.0): pin.JointModelRY,
+                   (0.0, 0.0, 1.0): pin.JointModelRZ}.get(tuple(robot.axes[i]))
+        joint = aligned() if aligned else pin.JointModelRevoluteUnaligned(*robot.axes[i])
         parent = model.addJoint(parent, joint, placement, robot.joint_names[i])
         model.appendBodyToJoint(
             parent, pin.Inertia(robot.mass[i], robot.com[i], robot.inertia[i]), pin.SE3.Identity()
         )
     return model
+
+
+CPP_DEFINES = ["-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+               "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30", "-DNDEBUG"]
+
+
+def build_cpp_aba(folder: Path) -> Path:
+    """Compile bench/pinocchio_aba_loop.cpp against the headers of the pin and cmeel-eigen
+    wheels (header-only algorithms: no library is linked). Takes minutes."""
+    prefix = Path(importlib.metadata.distribution("pin").locate_file("cmeel.prefix"))
+    include = prefix / "include"
+    if not (include / "eigen3").is_dir():
+        raise SystemExit("--cpp needs the Eigen headers of the cmeel-eigen wheel (dev extra)")
+    source = Path(__file__).with_name("pinocchio_aba_loop.cpp")
+    exe = folder / "aba_loop"
+    subprocess.run(["g++", "-std=c++17", "-O3", *CPP_DEFINES, f"-I{include}",
+                    f"-I{include / 'eigen3'}", str(source), "-o", str(exe)], check=True)
+    return exe
+
+
+def cpp_aba_us(exe: Path, model, states: np.ndarray) -> tuple[float, np.ndarray]:
+    """µs per ``pinocchio::aba`` call in C++ and the accelerations at the first state."""
+    lines = [str(model.njoints - 1)]
+    kinds = {"JointModelRX": "RX", "JointModelRY": "RY", "JointModelRZ": "RZ"}
+    for i in range(1, model.njoints):
+        joint = model.joints[i]
+        kind = kinds.get(joint.shortname(), "U")
+        axis = np.zeros(3) if kind != "U" else joint.extract().axis
+        M, inertia = model.jointPlacements[i], model.inertias[i]
+        Ic = inertia.inertia
+        values = [*axis, *M.rotation.ravel(), *M.translation, inertia.mass, *inertia.lever,
+                  Ic[0, 0], Ic[0, 1], Ic[1, 1], Ic[0, 2], Ic[1, 2], Ic[2, 2]]
+        lines.append(" ".join([kind, *(repr(float(v)) for v in values)]))
+    folder = exe.parent
+    (folder / "model.txt").write_text("\n".join(lines) + "\n")
+    states.astype(np.float64).tofile(folder / "states.bin")
+    out = subprocess.run([str(exe), str(CALLS)], cwd=folder, check=True, capture_output=True,
+                         text=True).stdout.split()
+    return float(out[0]), np.array(out[2:], dtype=float)
 
 
 def per_call_us(call, repeats: int = 20_000) -> float:
@@ -140,50 +183,67 @@ def per_call_us(call, repeats: int = 20_000) -> float:
     return best * 1e6
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    import argparse
+
     import pinocchio as pin
 
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cpp", action="store_true",
+                        help="also time pinocchio::aba in a C++ loop (compiles for minutes)")
+    args = parser.parse_args(argv)
     ur5 = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
     panda = example_robot_urdf("panda_description/urdf/panda.urdf")
+    full = pin.buildModelFromUrdf(str(panda))
+    fingers = [full.getJointId(nm) for nm in full.names[1:] if "finger" in nm]
     kr5 = frictionless(chain_robot_from_dh(load_robot("kr5_arc")))
     cases = {
         "UR5 (6)": (frictionless(load_robot(ur5)), pin.buildModelFromUrdf(str(ur5))),
-        "Panda (7)": (frictionless(load_robot(panda, tip="panda_hand")), None),
+        "Panda (7)": (frictionless(load_robot(panda, tip="panda_hand")),
+                      pin.buildReducedModel(full, fingers, pin.neutral(full))),
         "KR5 arc (6)": (kr5, pinocchio_model_of_chain(kr5)),
     }
-    full = pin.buildModelFromUrdf(str(panda))
-    fingers = [full.getJointId(nm) for nm in full.names[1:] if "finger" in nm]
-    cases["Panda (7)"] = (cases["Panda (7)"][0], pin.buildReducedModel(full, fingers,
-                                                                         pin.neutral(full)))
     rng = np.random.default_rng(0)
-    print(f"forward dynamics, µs per evaluation (C loop of {CALLS} calls over {STATES} states; "
-          "Pinocchio from Python minus a trivial call); best of 5")
-    header = (f"{'robot':12s} {'ours -O2':>9s} {'ours -O3':>9s} {'pin aba':>8s} "
-              f"{'trivial':>8s} {'pin net':>8s} {'ratio':>6s} {'max |dqdd|':>11s}")
-    print(header)
-    for label, (robot, model) in cases.items():
-        n = robot.n
-        data = model.createData()
-        t0 = time.perf_counter()
-        fd = forward_dynamics(robot, "fd_" + label.split()[0].lower())
-        build_s = time.perf_counter() - t0
-        q = robot.random_configurations(STATES, rng, margin=0.01)
-        qd = rng.uniform(-2, 2, (STATES, n))
-        tau = rng.uniform(-20, 20, (STATES, n))
-        states = np.concatenate([q, qd, tau], axis=1)
-        ours = np.array(fd.map(STATES)(q.T, qd.T, tau.T)).T
-        theirs = np.array([pin.aba(model, data, q[k], qd[k], tau[k]) for k in range(STATES)])
-        diff = float(np.abs(ours - theirs).max())
-        t_o2 = c_loop_us(fd, states, ["-O2", "-ffp-contract=off"])
-        t_o3 = c_loop_us(fd, states, ["-O3"])
-        qk, vk, tk = q[0].copy(), qd[0].copy(), tau[0].copy()
-        t_aba = per_call_us(lambda m=model, d=data, a=qk, b=vk, c=tk: pin.aba(m, d, a, b, c))
-        t_triv = per_call_us(lambda m=model, a=qk: pin.difference(m, a, a))
-        net = t_aba - t_triv
-        print(f"{label:12s} {t_o2:9.3f} {t_o3:9.3f} {t_aba:8.3f} {t_triv:8.3f} {net:8.3f} "
-              f"{min(t_o2, t_o3) / net:6.2f} {diff:11.2e}   "
-              f"(symbolic build {build_s:.1f} s, {fd.n_instructions()} instructions)")
-    print("ratio = best of ours / Pinocchio net; target <= 1.5")
+    with tempfile.TemporaryDirectory(prefix="bench_aba_") as tmp:
+        exe = None
+        if args.cpp:
+            t0 = time.perf_counter()
+            exe = build_cpp_aba(Path(tmp))
+            print(f"compiled the C++ ABA loop in {time.perf_counter() - t0:.0f} s")
+        print(f"forward dynamics, µs per evaluation: ours in a C loop of {CALLS} calls over "
+              f"{STATES} states; Pinocchio's aba from Python minus a trivial call"
+              + (" and in a C++ loop" if exe else "") + "; best of 5")
+        print(f"{'robot':12s} {'ours -O2':>9s} {'ours -O3':>9s} {'pin py':>8s} {'trivial':>8s} "
+              f"{'pin net':>8s} {'ratio':>6s} {'pin C++':>8s} {'ratio':>6s} {'max |dqdd|':>11s}")
+        for label, (robot, model) in cases.items():
+            n = robot.n
+            data = model.createData()
+            t0 = time.perf_counter()
+            fd = forward_dynamics(robot, "fd_" + label.split()[0].lower())
+            build_s = time.perf_counter() - t0
+            q = robot.random_configurations(STATES, rng, margin=0.01)
+            qd = rng.uniform(-2, 2, (STATES, n))
+            tau = rng.uniform(-20, 20, (STATES, n))
+            states = np.concatenate([q, qd, tau], axis=1)
+            ours = np.array(fd.map(STATES)(q.T, qd.T, tau.T)).T
+            theirs = np.array([pin.aba(model, data, q[k], qd[k], tau[k]) for k in range(STATES)])
+            diff = float(np.abs(ours - theirs).max())
+            t_o2 = c_loop_us(fd, states, ["-O2", "-ffp-contract=off"])
+            t_o3 = c_loop_us(fd, states, ["-O3"])
+            best = min(t_o2, t_o3)
+            qk, vk, tk = q[0].copy(), qd[0].copy(), tau[0].copy()
+            t_aba = per_call_us(lambda m=model, d=data, a=qk, b=vk, c=tk: pin.aba(m, d, a, b, c))
+            t_triv = per_call_us(lambda m=model, a=qk: pin.difference(m, a, a))
+            net = t_aba - t_triv
+            cpp = "" if exe is None else "n/a"
+            if exe is not None:
+                t_cpp, first = cpp_aba_us(exe, model, states)
+                diff = max(diff, float(np.abs(first - theirs[0]).max()))
+                cpp = f"{t_cpp:8.3f} {best / t_cpp:6.2f}"
+            print(f"{label:12s} {t_o2:9.3f} {t_o3:9.3f} {t_aba:8.3f} {t_triv:8.3f} {net:8.3f} "
+                  f"{best / net:6.2f} {cpp:>15s} {diff:11.2e}   "
+                  f"(symbolic build {build_s:.1f} s, {fd.n_instructions()} instructions)")
+    print("ratio = best of ours / Pinocchio's; target <= 1.5")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ the world frame: column ``i`` is ``[R_i v_i + w_i x (p_tool - o_i); w_i]`` with
 ``w_i = R_i omega_i`` (``R_i``, ``o_i`` the rotation and origin of ``F_i``).
 
 Dynamics: the recursive Newton–Euler algorithm in body frames (Lynch and Park 2017, sec. 8.3),
-with twists ``V_i = [omega_i; v_i]`` (``v_i`` the velocity of the frame origin):
+with twists ``V_i = [omega_i; v_i]`` (``v_i`` the velocity of the frame origin)::
 
     V_i  = Ad(T_i^-1) V_{i-1} + A_i qd_i
     dV_i = Ad(T_i^-1) dV_{i-1} + ad(V_i) A_i qd_i + A_i qdd_i

@@ -228,3 +228,35 @@ def test_catalog_dh_robot_dynamics_equal_pinocchio(name):
         close(dyn.inverse_dynamics(q, v, a, p), pin.rnea(model, data, q, v, a))
         close(dyn.forward_dynamics(q, v, tau, np.zeros(6), np.zeros(dh.n), p),
               pin.aba(model, data, q, v, tau))
+
+
+def test_plant_step_trajectory_equals_solve_ivp_on_pinocchio_aba():
+    """The plant's RK4 communication step (plant_step_function of the URDF robot) over 0.3 s of
+    a UR5 driven by held torques stays within 1e-6 rad of scipy's solve_ivp on Pinocchio's ABA
+    with the same held torques."""
+    from scipy.integrate import solve_ivp
+
+    from plant.plant_model import input_size, plant_step_function
+
+    path = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+    robot = frictionless(load_robot(path))
+    twin = PinocchioTwin(path, robot)
+    step = plant_step_function(robot, 2)
+    p, n, h = robot.dynamic_parameters(), robot.n, 0.005
+    x = np.concatenate([np.array([0.3, -1.2, 1.0, -0.5, 0.8, 0.1]), np.zeros(n)])
+    x_ref = x.copy()
+    u = np.zeros(input_size(n))
+    worst = 0.0
+    for k in range(60):
+        t = k * h
+        u[:n] = 5.0 * np.sin(2 * np.pi * 1.5 * t + np.arange(n)) + [0, -40, -10, 0, 0, 0]
+        x = np.asarray(step(x, u, p, h)).ravel()
+        tau = u[:n].copy()
+
+        def ode(_t, s, tau=tau):
+            return np.concatenate([s[n:], pin.aba(twin.model, twin.data, s[:n], s[n:], tau)])
+
+        x_ref = solve_ivp(ode, (t, t + h), x_ref, rtol=1e-11, atol=1e-12).y[:, -1]
+        worst = max(worst, float(np.abs(x[:n] - x_ref[:n]).max()))
+    assert np.abs(x_ref[:n] - np.array([0.3, -1.2, 1.0, -0.5, 0.8, 0.1])).max() > 0.05  # it moved
+    assert worst < 1e-6, worst
