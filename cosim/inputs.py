@@ -8,8 +8,9 @@ File format (the same style as our results CSV)::
 
 The first column is the time in seconds (``time`` or ``time [s]``), non-decreasing (two rows at
 the same time make a step change: the later row holds from then on). Every other column names
-one input variable ``instance.variable``, optionally with its unit in brackets, which must then
-equal the FMU's unit. Values: Real numbers; Integer and Enumeration integers; Boolean ``0``/``1``
+one input variable ``instance.variable`` (a vector element as ``plant.f_ext[1]``), optionally
+followed by a space and its unit in brackets (``plant.f_ext[1] [N]``), which must then equal the
+FMU's unit. Values: Real numbers; Integer and Enumeration integers; Boolean ``0``/``1``
 or ``true``/``false``; String any text.
 
 At every communication point ``t_k`` the value is the last row at or before ``t_k``
@@ -61,8 +62,10 @@ import numpy as np
 from cosim.components import KINDS, Port
 from cosim.names import article, no_variable
 from cosim.problems import Problems, suggest
+from cosim.results import split_header
 
-_HEAD = re.compile(r"^\s*(.*?)\s*(?:\[(.*)\])?\s*$")
+#: ``f_ext[1][N]``: an element with its unit glued on (the unit needs a space before it).
+_GLUED_UNIT = re.compile(r"^(.*\])\[([^\[\]]*)\]$")
 
 
 @dataclass
@@ -198,7 +201,7 @@ def load_inputs(cfg: Any, insts: list, links: list, n_steps: int, p: Problems) -
         if len(rows) < 2:
             p.error(where, f"{spec.file.name}: expected a header and at least one row")
             continue
-        head = [_HEAD.match(h).groups() for h in rows[0]]
+        head = [split_header(h) for h in rows[0]]
         if head[0][0].lower() != "time" or head[0][1] not in (None, "s"):
             p.error(
                 where, f"{spec.file.name}: the first column must be 'time [s]', got {rows[0][0]!r}"
@@ -246,7 +249,13 @@ def load_inputs(cfg: Any, insts: list, links: list, n_steps: int, p: Problems) -
             if info is None:
                 continue
             if var not in info.variables:
-                p.error(ckey, f"'{name}': {no_variable(info, var)}")
+                glued = _GLUED_UNIT.match(var)
+                hint = (
+                    f" (a unit goes after a space: '{inst}.{glued[1]} [{glued[2]}]')"
+                    if glued and glued[1] in info.variables
+                    else ""
+                )
+                p.error(ckey, f"'{name}': {no_variable(info, var)}{hint}")
                 continue
             port = info.variables[var]
             if port.causality != "input":

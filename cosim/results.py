@@ -62,11 +62,42 @@ import numpy as np
 from cosim.outdir import atomic_path, inside, write_json
 from plant.extras import require_extra
 
-_HEAD = re.compile(r"^(.*?)(?: \[(.*)\])?$")
+_HEAD = re.compile(r"^(.*?)(?:\s+\[([^\[\]]*)\])?$")
 
 
 def _header(name: str, unit: str) -> str:
     return f"{name} [{unit}]" if unit else name
+
+
+def split_header(text: str) -> tuple[str, str | None]:
+    """A column header's name and unit: ``"name [unit]"`` or ``"name"``.
+
+    The unit is the last bracketed group after white space; brackets that follow the name
+    directly are part of it (an FMI vector element such as ``f_ext[1]``).
+
+    Parameters
+    ----------
+    text : str
+        The header cell (surrounding white space is ignored).
+
+    Returns
+    -------
+    name : str
+        The variable name (``"plant.f_ext[1]"``).
+    unit : str or None
+        The unit (``"N"``), or None when the header has none.
+
+    Examples
+    --------
+    >>> split_header("time [s]")
+    ('time', 's')
+    >>> split_header("plant.f_ext[1] [N]")
+    ('plant.f_ext[1]', 'N')
+    >>> split_header("plant.tau_d[1]")
+    ('plant.tau_d[1]', None)
+    """
+    name, unit = _HEAD.match(text.strip()).groups()
+    return name, unit
 
 
 def _column_text(values: np.ndarray, typ: str) -> list[str]:
@@ -178,7 +209,7 @@ def read_csv_text(path: Path) -> tuple[list[str], list[str], np.ndarray, np.ndar
         rows = [r for r in csv.reader(f) if r]
     if not rows:
         raise ValueError(f"{path.name}: empty file")
-    parsed = [_HEAD.match(h.strip()).groups() for h in rows[0]]
+    parsed = [split_header(h) for h in rows[0]]
     body = rows[1:]
     width = len(parsed)
     for j, r in enumerate(body):

@@ -54,3 +54,57 @@ variables = ["plant.q", "plant.x", "human.f", "human.x", "plant.f_ext"]
     assert np.array_equal(cols("human.x", (1, 2, 3)), cols("plant.x", (1, 2, 3)))
     assert np.array_equal(cols("plant.f_ext", (1, 2, 3)), cols("human.f", (1, 2, 3)))
     assert np.array_equal(cols("plant.f_ext", (4, 5, 6)), np.zeros((21, 3)))
+
+
+def test_an_input_file_drives_vector_elements_with_and_without_units(tmp_path):
+    # the header of docs/config.md: vector elements, with a unit after a space or without one
+    write(
+        tmp_path / "u.csv",
+        "time [s],plant.f_ext[1] [N],plant.tau_d[1],plant.tau_d[2] [N.m]\n"
+        "0.0,1.5,0.25,-0.5\n"
+        "0.01,3.0,0.75,0.5\n",
+    )
+    cfg = write(
+        tmp_path / "u.toml",
+        f"""
+[simulation]
+stop = 0.02
+step = 0.005
+[instances.plant]
+fmu = "{BUILD / "RobotPlant.fmu"}"
+[[inputs]]
+file = "u.csv"
+[outputs]
+variables = ["plant.f_ext[1]", "plant.tau_d[1..2]"]
+""",
+    )
+    system = load_and_validate(cfg)
+    r = run(system)
+    assert r.ok, r.error
+    # held: the first row's values until 0.01 s, the second row's from then on
+    first = [1.5, 0.25, -0.5]
+    second = [3.0, 0.75, 0.5]
+    expected = np.array([first, first, second, second, second])
+    names = ["plant.f_ext[1]", "plant.tau_d[1]", "plant.tau_d[2]"]
+    got = r.data[:, [r.names.index(n) for n in names]]
+    assert np.array_equal(got, expected)
+
+
+def test_an_input_file_unit_glued_to_an_element_is_named_in_the_error(tmp_path):
+    write(tmp_path / "u.csv", "time [s],plant.tau_d[1][N.m]\n0.0,1.0\n")
+    cfg = write(
+        tmp_path / "u.toml",
+        f"""
+[simulation]
+stop = 0.01
+step = 0.005
+[instances.plant]
+fmu = "{BUILD / "RobotPlant.fmu"}"
+[[inputs]]
+file = "u.csv"
+""",
+    )
+    from cosim.problems import ConfigError
+
+    with pytest.raises(ConfigError, match=r"'plant\.tau_d\[1\] \[N\.m\]'"):
+        load_and_validate(cfg)
