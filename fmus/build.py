@@ -3,7 +3,8 @@
 For each shell whose model packages import (:data:`SHELLS`), the build
 
 1. stages the project packages the shell imports (``PACKAGES`` of its module: ``*.py`` files and
-   the robot catalog ``plant/robots/*.toml``), the pre-built CasADi functions (``FUNCTIONS``,
+   the robot catalog ``plant/robots/*.toml``) under a package of the FMU's own with an entry
+   script for pythonfmu (:mod:`fmus.vendor`), the pre-built CasADi functions (``FUNCTIONS``,
    see :mod:`fmus.functions`) and a ``requirements.txt`` of the third-party dependencies;
 2. runs pythonfmu's ``FmuBuilder`` with ``needsExecutionTool=false`` and FMU-state support;
 3. post-processes ``modelDescription.xml`` from the port table: units and
@@ -65,6 +66,7 @@ from pythonfmu.builder import FmuBuilder
 
 from fmus.functions import SUBDIR, write_function
 from fmus.ports import UNITS, FmuSpec
+from fmus.vendor import entry_script, rewrite_imports, vendor_name
 
 ROOT = Path(__file__).resolve().parent.parent
 HASH_FILE = "resources/build_hash.txt"
@@ -184,15 +186,22 @@ def source_hash(info: ShellInfo) -> str:
     return h.hexdigest()
 
 
-def _stage(info: ShellInfo, stage: Path) -> list[Path]:
-    """Copy the packages, write functions and requirements; returns the project files."""
-    project = []
+def _stage(info: ShellInfo, stage: Path, package: str) -> list[Path]:
+    """Copy the packages under ``package`` (:mod:`fmus.vendor`), write functions and
+    requirements; returns the project files."""
+    vendored = stage / package
+    vendored.mkdir(parents=True)
+    (vendored / "__init__.py").write_text(f'"""robocosim, as bundled in the {info.name} FMU."""\n')
     for pkg in info.packages:
         for f in _package_files(pkg):
-            dest = stage / f.relative_to(ROOT)
+            dest = vendored / f.relative_to(ROOT)
             dest.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(f, dest)
-        project.append(stage / pkg)
+            if f.suffix == ".py":
+                text = rewrite_imports(f.read_text(encoding="utf-8"), package, info.packages)
+                dest.write_text(text, encoding="utf-8")
+            else:
+                shutil.copy2(f, dest)
+    project = [vendored]
     if info.functions:
         casadi_dir = stage / SUBDIR
         for key, builder in info.functions.items():
@@ -399,14 +408,22 @@ def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bo
     precompile([info])  # missing libraries compiled in parallel (staging copies them)
     with tempfile.TemporaryDirectory(prefix=f"rcs_{info.name}_") as tmp:
         stage = Path(tmp) / "stage"
-        project = _stage(info, stage)
-        script = stage / "fmus" / info.script.name
-        built = FmuBuilder.build_FMU(
-            script,
-            dest=Path(tmp) / f"{info.name}.fmu",
-            project_files=project,
-            **CAPABILITIES,
-        )
+        package = vendor_name(info.name, digest)
+        project = _stage(info, stage, package)
+        script = stage / f"{package}_fmu.py"
+        script.write_text(entry_script(package, info.module.__name__, info.name))
+        try:
+            built = FmuBuilder.build_FMU(
+                script,
+                dest=Path(tmp) / f"{info.name}.fmu",
+                project_files=project,
+                **CAPABILITIES,
+            )
+        finally:  # pythonfmu imported the staged copy to describe it: forget it
+            for name in [n for n in sys.modules if n.split(".")[0] in (package, script.stem)]:
+                del sys.modules[name]
+            if str(stage) in sys.path:
+                sys.path.remove(str(stage))
         shim = compile_status_shim(Path(tmp) / "status_shim.so")
         _rewrite_fmu(Path(built), info.spec, digest, shim)
         shutil.move(str(built), fmu)

@@ -14,13 +14,15 @@ Python FMU of the process. Two things follow:
   dropping their own model objects (a shell is in a reference cycle with its registered
   getters, so it is otherwise freed only by the collector, too late). Building a function
   again after that costs milliseconds (loading the shipped library) to a second (building it).
-- **Imported modules point at the FMU's resources folder.** A host such as
-  ``fmpy.simulate_fmu`` extracts each FMU to a temporary folder and deletes it afterwards; the
-  next FMU of the same process would find the project packages already imported, with their
-  data files (the robot catalog) and not-yet-imported submodules in a folder that is gone.
-  :func:`forget_stale_modules` drops project modules whose file no longer exists, so that the
-  next import takes them from the resources of the FMU being instantiated (first on
-  ``sys.path``: pythonfmu inserts it at every instantiation).
+- **Imported modules point at the FMU's resources folder.** Each FMU imports its bundled code
+  under a package of its own (:mod:`fmus.vendor`), so no other FMU and no installed robocosim
+  shares it. But a host such as ``fmpy.simulate_fmu`` extracts an FMU to a temporary folder and
+  deletes it afterwards; the same FMU simulated again in that process would find its modules
+  already imported, with their data files (the robot catalog) and not-yet-imported submodules
+  in a folder that is gone. :func:`forget_stale_modules` (and the FMU's entry script, before
+  it imports anything) drops project modules whose file no longer exists, so that the next
+  import takes them from the resources of the FMU being instantiated (first on ``sys.path``:
+  pythonfmu inserts it at every instantiation).
 
 Importing this module (every shell does) checks that the host's Python has the third-party
 modules of the FMU's ``resources/requirements.txt``; without them the import fails with a
@@ -50,6 +52,9 @@ from typing import Any
 
 #: The project packages an FMU bundles (and whose modules this module manages).
 PROJECT_PACKAGES = ("plant", "controllers", "fmus")
+#: The package they are staged under in a Python FMU (``"robocosim_human_<hash>."``, see
+#: :mod:`fmus.vendor`); ``""`` where robocosim is imported as itself.
+VENDOR_PREFIX = __name__[: -len("fmus.lifetime")]
 
 _LIVE: weakref.WeakSet = weakref.WeakSet()
 
@@ -83,7 +88,9 @@ def _project_modules() -> list[tuple[str, Any]]:
     return [
         (name, module)
         for name, module in list(sys.modules.items())
-        if module is not None and name.split(".")[0] in PROJECT_PACKAGES
+        if module is not None
+        and name.startswith(VENDOR_PREFIX)
+        and name[len(VENDOR_PREFIX) :].split(".")[0] in PROJECT_PACKAGES
     ]
 
 

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import settings
 
 from fmus import build
+from tests.installed import Installed, install_wheel
 
 # Property tests draw the same examples on every run (CI must not be flaky); set
 # HYPOTHESIS_PROFILE=explore to search new examples locally.
@@ -32,3 +33,11 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
         else:
             paths[name], _ = build.build_fmu(info, out)
     return paths
+
+
+@pytest.fixture(scope="session")
+def installed(tmp_path_factory) -> Installed:
+    """robocosim's wheel installed into a fresh venv outside the repository (tests/installed.py)."""
+    if shutil.which("git") is None or not (build.ROOT / ".git").exists():
+        pytest.skip("not a git checkout: the files of the wheel are unknown")
+    return install_wheel(tmp_path_factory.mktemp("installed"))

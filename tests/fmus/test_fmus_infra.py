@@ -14,6 +14,7 @@ from fmpy.validation import validate_fmu
 
 from fmus import build
 from fmus.ports import SPECS, UNITS, FmuSpec, Port
+from fmus.vendor import vendor_name
 
 PY = sys.executable
 
@@ -78,9 +79,13 @@ def test_build_is_idempotent(built_fmus, tmp_path):
 def test_fmu_bundles_project_code_and_prebuilt_functions(built_fmus):
     with zipfile.ZipFile(built_fmus["RobotPlant"]) as z:
         names = set(z.namelist())
-    assert "resources/fmus/shell.py" in names
-    assert "resources/plant/dynamics.py" in names
-    assert "resources/plant/robots/kr5_arc_true.toml" in names
+        entry = z.read("resources/slavemodule.txt").decode()
+    package = vendor_name("RobotPlant", build.stored_hash(built_fmus["RobotPlant"]))
+    assert entry == f"{package}_fmu" and f"resources/{entry}.py" in names
+    assert f"resources/{package}/fmus/shell.py" in names
+    assert f"resources/{package}/plant/dynamics.py" in names
+    assert f"resources/{package}/plant/robots/kr5_arc_true.toml" in names
+    assert not any(n.startswith(("resources/plant/", "resources/fmus/")) for n in names)
     for key in ("plant_step_1", "plant_step_4", "plant_output", "plant_orientation"):
         assert f"resources/casadi_functions/{key}.casadi" in names
         assert f"resources/casadi_functions/{key}.so" in names
