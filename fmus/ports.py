@@ -415,54 +415,85 @@ def scenario_x0() -> tuple[float, float, float]:
     return tuple(float(v) for v in x0.full().ravel())
 
 
-ROBOT_PLANT = FmuSpec(
-    name="RobotPlant",
-    description=(
-        "Rigid-body robot plant (plant.plant_model): x = [q; qd], inputs tau, f_ext (wrench at "
-        "the tool point, base frame), tau_d; RK4 over each communication step, inputs held."
+def robot_plant_spec(
+    n: int = PLANT_JOINTS,
+    robot: str = defaults.PLANT_ROBOT,
+    q0: tuple[float, ...] = SCENARIO_Q0,
+    robot_description: str = (
+        "Robot catalog name (plant/robots); RobotPlant.fmu also reads a robot .toml path"
     ),
-    ports=(
-        _p(
-            "robot",
-            None,
-            defaults.PLANT_ROBOT,
-            "Robot catalog name (plant/robots); RobotPlant.fmu also reads a robot .toml path",
-            type="String",
+) -> FmuSpec:
+    """The RobotPlant port table for an ``n``-joint robot (:data:`ROBOT_PLANT` for the catalog).
+
+    Parameters
+    ----------
+    n : int, optional
+        Joints: the length of ``q0``, ``qd0``, ``tau``, ``tau_d``, ``q`` and ``qd`` (default
+        :data:`PLANT_JOINTS`).
+    robot : str, optional
+        Start value of the ``robot`` parameter (default the scenario's plant robot).
+    q0 : tuple of float, optional
+        Start value of ``q0`` [rad], ``n`` entries (default :data:`SCENARIO_Q0`).
+    robot_description : str, optional
+        Description of the ``robot`` parameter.
+
+    Returns
+    -------
+    FmuSpec
+        The ports in the order of :data:`ROBOT_PLANT`.
+
+    Examples
+    --------
+    >>> spec = robot_plant_spec(2, "planar2", (0.0, 0.5))
+    >>> spec.port("tau").scalar_names(), spec.port("f_ext").length
+    (['tau[1]', 'tau[2]'], 6)
+    """
+    return FmuSpec(
+        name="RobotPlant",
+        description=(
+            "Rigid-body robot plant (plant.plant_model): x = [q; qd], inputs tau, f_ext (wrench at "
+            "the tool point, base frame), tau_d; RK4 over each communication step, inputs held."
         ),
-        _p("q0", "rad", SCENARIO_Q0, "Initial joint angles", size=PLANT_JOINTS),
-        _p("qd0", "rad/s", _vec(PLANT_JOINTS, 0.0), "Initial joint velocities", size=PLANT_JOINTS),
-        _p(
-            "substeps",
-            None,
-            defaults.substeps_for_step(defaults.STEP),
-            "RK4 substeps per communication step (>= 1)",
-            type="Integer",
+        ports=(
+            _p("robot", None, robot, robot_description, type="String"),
+            _p("q0", "rad", tuple(q0), "Initial joint angles", size=n),
+            _p("qd0", "rad/s", _vec(n, 0.0), "Initial joint velocities", size=n),
+            _p(
+                "substeps",
+                None,
+                defaults.substeps_for_step(defaults.STEP),
+                "RK4 substeps per communication step (>= 1)",
+                type="Integer",
+            ),
+            *signal_ports(PLANT_INPUTS, "input", n),
+            *signal_ports(
+                PLANT_OUTPUTS,
+                "output",
+                n,
+                init={
+                    "q": ("q0",),
+                    "qd": ("qd0",),
+                    "x": ("robot", "q0"),
+                    "v": ("robot", "q0", "qd0"),
+                },
+            ),
+            # the FMU's own output (not the block's): the tool orientation
+            Port(
+                "R_ee",
+                "output",
+                "continuous",
+                "1",
+                None,
+                "Tool orientation matrix (world), row-major (R11, R12, ..., R33)",
+                size=9,
+                init_depends_on=("robot", "q0"),
+            ),
         ),
-        *signal_ports(PLANT_INPUTS, "input", PLANT_JOINTS),
-        *signal_ports(
-            PLANT_OUTPUTS,
-            "output",
-            PLANT_JOINTS,
-            init={
-                "q": ("q0",),
-                "qd": ("qd0",),
-                "x": ("robot", "q0"),
-                "v": ("robot", "q0", "qd0"),
-            },
-        ),
-        # the FMU's own output (not the block's): the tool orientation
-        Port(
-            "R_ee",
-            "output",
-            "continuous",
-            "1",
-            None,
-            "Tool orientation matrix (world), row-major (R11, R12, ..., R33)",
-            size=9,
-            init_depends_on=("robot", "q0"),
-        ),
-    ),
-)
+    )
+
+
+#: The RobotPlant of the catalog's 6-joint robots.
+ROBOT_PLANT = robot_plant_spec()
 
 
 # --------------------------------------------------------------------------------------------
@@ -598,56 +629,139 @@ def _impedance_spec() -> FmuSpec:
 # TrajectoryController: DLS resolved-rate IK + NTSM (seed 002 eqs. 11-26) on the controller's
 # own robot model. Defaults: controllers.defaults (the 10 ms NTSM set).
 # --------------------------------------------------------------------------------------------
-_J = PLANT_JOINTS
 _NT = defaults.NTSM
 _IK = defaults.IK
-TRAJECTORY = FmuSpec(
-    name="TrajectoryController",
-    description=(
-        "Inverse kinematics (damped least squares, resolved rate) from the Cartesian reference to "
-        "the joint reference, then the nonsingular terminal sliding-mode torque law (NTSM, seed "
-        "002) on the controller's robot model."
-    ),
-    ports=(
-        _p(
-            "robot",
-            None,
-            defaults.PLANT_ROBOT,
-            "Controller robot model: catalog name or .toml path",
-            type="String",
+
+
+def trajectory_spec(
+    n: int = PLANT_JOINTS,
+    robot: str = defaults.PLANT_ROBOT,
+    q0: tuple[float, ...] = SCENARIO_Q0,
+    q_rest: tuple[float, ...] = SCENARIO_Q0,
+    robot_description: str = "Controller robot model: catalog name or .toml path",
+) -> FmuSpec:
+    """The TrajectoryController port table for an ``n``-joint robot (:data:`TRAJECTORY` for the
+    catalog).
+
+    Parameters
+    ----------
+    n : int, optional
+        Joints: the length of ``q0``, the per-joint NTSM gains, ``ik_q_rest``, ``q``, ``qd``,
+        ``tau``, ``q_r`` and ``e`` (default :data:`PLANT_JOINTS`).
+    robot : str, optional
+        Start value of the ``robot`` parameter (default the scenario's plant robot).
+    q0 : tuple of float, optional
+        Start value of ``q0`` [rad], ``n`` entries (default :data:`SCENARIO_Q0`).
+    q_rest : tuple of float, optional
+        Start value of ``ik_q_rest`` [rad], ``n`` entries (default :data:`SCENARIO_Q0`).
+    robot_description : str, optional
+        Description of the ``robot`` parameter.
+
+    Returns
+    -------
+    FmuSpec
+        The ports in the order of :data:`TRAJECTORY`.
+
+    Examples
+    --------
+    >>> trajectory_spec(2, "planar2", (0.0, 0.5), (0.0, 0.5)).port("eta").scalar_names()
+    ['eta[1]', 'eta[2]']
+    """
+    return FmuSpec(
+        name="TrajectoryController",
+        description=(
+            "Inverse kinematics (damped least squares, resolved rate) from the Cartesian reference "
+            "to the joint reference, then the nonsingular terminal sliding-mode torque law (NTSM, "
+            "seed 002) on the controller's robot model."
         ),
-        _p("mass_scale", "1", defaults.MASS_SCALE,
-           "Model error: masses and inertias times this factor (> 0)"),
-        _p(
-            "q0", "rad", SCENARIO_Q0, "Initial IK state (the plant's initial joint angles)", size=_J
+        ports=(
+            _p("robot", None, robot, robot_description, type="String"),
+            _p("mass_scale", "1", defaults.MASS_SCALE,
+               "Model error: masses and inertias times this factor (> 0)"),
+            _p("q0", "rad", tuple(q0), "Initial IK state (the plant's initial joint angles)",
+               size=n),
+            _p("lambda1", "1/s", _vec(n, _NT["lambda1"]),
+               "Sliding surface gain lambda1 (> 0)", size=n),
+            _p("lambda2", "1", _vec(n, _NT["lambda2"]), "Terminal term gain lambda2 (> 0)", size=n),
+            _p("ratio", "1", _NT["ratio"], "Exponent b/a, 1/2 < b/a < 1"),
+            _p("mu", "rad", _NT["mu"], "Band |e| <= mu of the nonsingular extension (> 0)"),
+            _p("eta", "rad/s2", _vec(n, _NT["eta"]), "Switching gain eta (> 0)", size=n),
+            _p("beta", "1/s", _vec(n, _NT["beta"]), "Proportional reaching gain beta (> 0)",
+               size=n),
+            _p("delta", "rad/s", _vec(n, _NT["delta"]),
+               "Saturation boundary layer delta (> 0)", size=n),
+            _p("switching", None, _NT["switching"],
+               "Switching function: 'sat' or 'sign'", type="String"),
+            _p("ik_damping", "m", _IK["damping"], "IK damping lambda (> 0)"),
+            _p("ik_gain", "1/s", _IK["gain"], "IK position gain (> 0)"),
+            _p("ik_k_null", "1/s", _IK["k_null"], "IK null-space gain towards q_rest (>= 0)"),
+            _p("ik_k_limit", "1/s", _IK["k_limit"], "IK joint-limit repulsion gain (>= 0)"),
+            _p("ik_margin", "rad", _IK["margin"], "IK joint-limit margin (>= 0)"),
+            _p("ik_q_rest", "rad", tuple(q_rest), "IK rest posture", size=n),
+            _p("ik_substeps", None, _IK["substeps"], "IK RK4 substeps per step (>= 1)",
+               type="Integer"),
+            *signal_ports(TRAJECTORY_INPUTS, "input", n),
+            *signal_ports(
+                TRAJECTORY_OUTPUTS,
+                "output",
+                n,
+                init={"tau": ("robot", "mass_scale", "q0"), "q_r": ("q0",), "e": ("q0",)},
+            ),
         ),
-        _p("lambda1", "1/s", _vec(_J, _NT["lambda1"]),
-           "Sliding surface gain lambda1 (> 0)", size=_J),
-        _p("lambda2", "1", _vec(_J, _NT["lambda2"]), "Terminal term gain lambda2 (> 0)", size=_J),
-        _p("ratio", "1", _NT["ratio"], "Exponent b/a, 1/2 < b/a < 1"),
-        _p("mu", "rad", _NT["mu"], "Band |e| <= mu of the nonsingular extension (> 0)"),
-        _p("eta", "rad/s2", _vec(_J, _NT["eta"]), "Switching gain eta (> 0)", size=_J),
-        _p("beta", "1/s", _vec(_J, _NT["beta"]), "Proportional reaching gain beta (> 0)", size=_J),
-        _p("delta", "rad/s", _vec(_J, _NT["delta"]),
-           "Saturation boundary layer delta (> 0)", size=_J),
-        _p("switching", None, _NT["switching"],
-           "Switching function: 'sat' or 'sign'", type="String"),
-        _p("ik_damping", "m", _IK["damping"], "IK damping lambda (> 0)"),
-        _p("ik_gain", "1/s", _IK["gain"], "IK position gain (> 0)"),
-        _p("ik_k_null", "1/s", _IK["k_null"], "IK null-space gain towards q_rest (>= 0)"),
-        _p("ik_k_limit", "1/s", _IK["k_limit"], "IK joint-limit repulsion gain (>= 0)"),
-        _p("ik_margin", "rad", _IK["margin"], "IK joint-limit margin (>= 0)"),
-        _p("ik_q_rest", "rad", SCENARIO_Q0, "IK rest posture", size=_J),
-        _p("ik_substeps", None, _IK["substeps"], "IK RK4 substeps per step (>= 1)", type="Integer"),
-        *signal_ports(TRAJECTORY_INPUTS, "input", _J),
-        *signal_ports(
-            TRAJECTORY_OUTPUTS,
-            "output",
-            _J,
-            init={"tau": ("robot", "mass_scale", "q0"), "q_r": ("q0",), "e": ("q0",)},
-        ),
-    ),
-)
+    )
+
+
+#: The TrajectoryController of the catalog's 6-joint robots.
+TRAJECTORY = trajectory_spec()
+
+def robot_start_posture(robot) -> tuple[float, ...]:
+    """Default ``q0`` of a robot's FMUs: zero, moved into the joint limits where it is outside.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The robot (its ``joint_min`` and ``joint_max`` [rad]).
+
+    Returns
+    -------
+    tuple of float
+        ``clip(0, joint_min, joint_max)`` [rad], one per joint.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> robot_start_posture(SimpleNamespace(joint_min=[-1.0, 0.5], joint_max=[1.0, 2.0]))
+    (0.0, 0.5)
+    """
+    limits = zip(robot.joint_min, robot.joint_max, strict=True)
+    return tuple(float(min(max(0.0, lo), hi)) for lo, hi in limits)
+
+
+def robot_specs(robot) -> tuple[FmuSpec, FmuSpec]:
+    """The RobotPlant and TrajectoryController port tables of the FMUs built for one robot.
+
+    Sized to its ``n`` joints; the ``robot`` parameter starts at the robot's name, ``q0`` and
+    ``ik_q_rest`` at :func:`robot_start_posture`.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The robot embedded in the FMUs.
+
+    Returns
+    -------
+    plant : FmuSpec
+        :func:`robot_plant_spec` for the robot.
+    trajectory : FmuSpec
+        :func:`trajectory_spec` for the robot.
+    """
+    q0 = robot_start_posture(robot)
+    about = f"Robot embedded in this FMU ({robot.name!r})"
+    return (
+        robot_plant_spec(robot.n, robot.name, q0, about + "; RobotPlant.fmu also reads a path"),
+        trajectory_spec(robot.n, robot.name, q0, q0, about + "; the Python FMU also reads a path"),
+    )
+
 
 # --------------------------------------------------------------------------------------------
 # JointDisturbance: a bounded joint-torque disturbance signal for the plant's tau_d input,

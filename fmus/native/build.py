@@ -191,6 +191,7 @@ def input_hash(model: NativeModel, cc: str, files: list[Path]) -> str | None:
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())
     h.update(f"casadi {ca.__version__} | {compiler_version(cc)} | {model.identifier}".encode())
+    h.update(model.data_digest.encode())
     h.update(" ".join(BASE_FLAGS + STRICT_FLAGS + CASADI_FLAGS).encode())
     h.update((fmi_headers() / "fmi2FunctionTypes.h").read_bytes())
     return h.hexdigest()
@@ -300,7 +301,6 @@ def generate_sources(model: NativeModel, folder: Path) -> dict[str, bool]:
     """
     from fmus.native.codegen import generate_function, robots_source
     from fmus.native.tables import tables_source
-    from fmus.ports import PLANT_JOINTS
 
     folder.mkdir(parents=True, exist_ok=True)
     extra = [h for c in model.c_sources for h in (c, Path(c).with_suffix(".h").name)]
@@ -313,7 +313,7 @@ def generate_sources(model: NativeModel, folder: Path) -> dict[str, bool]:
         generate_function(fn, name, folder)
         c_files[f"{name}.c"] = False
         fn_headers.append(f'#include "{name}.h"')
-    robots_h, robots_c = robots_source(PLANT_JOINTS)
+    robots_h, robots_c = robots_source(model.joints, model.embedded())
     files = {
         "robots.h": robots_h,
         "robots.c": robots_c,

@@ -32,6 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from fmus.native.codegen import (
     SRC_REAL,
@@ -104,14 +105,35 @@ class NativeModel:
     #: Further hand-written C files of this folder the model is compiled with (``.c`` and
     #: its ``.h``).
     c_sources: tuple[str, ...] = ()
+    #: ``robots()`` returns the ``(name, robot)`` pairs embedded (default ``None``: the catalog
+    #: robots with the spec's joint count, :func:`fmus.native.codegen.embedded_robots`).
+    robots: Callable[[], list] | None = None
+    #: Digest of data that goes into the FMU besides the project files (an embedded robot).
+    data_digest: str = ""
+
+    @property
+    def joints(self) -> int:
+        """Joints of the robot interface (``tau`` of the plant or controller; 6 otherwise)."""
+        names = [p.name for p in self.spec.ports]
+        return self.spec.port("tau").length if "tau" in names else PLANT_JOINTS
+
+    def embedded(self) -> list:
+        """The ``(name, robot)`` pairs this FMU embeds (:attr:`robots`).
+
+        Returns
+        -------
+        list of tuple
+            ``(name, plant.robot.Robot)``, sorted by name for the catalog.
+        """
+        return self.robots() if self.robots is not None else embedded_robots(self.joints)
 
 
-def _plant_functions() -> dict[str, ca.Function]:
+def _plant_functions(n: int = PLANT_JOINTS) -> dict[str, ca.Function]:
     from fmus.robot_plant_fmu import plant_orientation, plant_output, plant_step
 
-    fns = {f"plant_step_{k}": plant_step(k) for k in PLANT_SUBSTEPS}
-    fns["plant_output"] = plant_output()
-    fns["plant_orientation"] = plant_orientation()
+    fns = {f"plant_step_{k}": plant_step(k, n) for k in PLANT_SUBSTEPS}
+    fns["plant_output"] = plant_output(n)
+    fns["plant_orientation"] = plant_orientation(n)
     return fns
 
 
@@ -146,12 +168,12 @@ def _plant_source() -> str:
     return _variants("plant_step", PLANT_SUBSTEPS)
 
 
-def _trajectory_functions() -> dict[str, ca.Function]:
+def _trajectory_functions(n: int = PLANT_JOINTS) -> dict[str, ca.Function]:
     from controllers.ntsm import ntsm_function
     from controllers.trajectory import trajectory_step_function
 
-    fns = {f"trajectory_step_{k}": trajectory_step_function(PLANT_JOINTS, k) for k in IK_SUBSTEPS}
-    fns["ntsm"] = ntsm_function(PLANT_JOINTS)
+    fns = {f"trajectory_step_{k}": trajectory_step_function(n, k) for k in IK_SUBSTEPS}
+    fns["ntsm"] = ntsm_function(n)
     return fns
 
 
@@ -168,11 +190,16 @@ def _real_ports(spec: FmuSpec, names) -> dict[str, tuple[int, int]]:
 _IK_PORTS = ("ik_damping", "ik_gain", "ik_k_null", "ik_k_limit", "ik_margin", "ik_q_rest")
 
 
-def ntsm_layout() -> tuple[list[tuple[int, int]], dict[str, float]]:
+def ntsm_layout(spec: FmuSpec = TRAJECTORY) -> tuple[list[tuple[int, int]], dict[str, float]]:
     """Layout of ``pack_ntsm`` over the TrajectoryController ports, and the switching codes.
 
     Read from :data:`controllers.trajectory.NTSM_LAYOUT`: each gain is the TrajectoryController
     parameter of the same name, except ``sat``, the code of the ``switching`` string parameter.
+
+    Parameters
+    ----------
+    spec : fmus.ports.FmuSpec, optional
+        The TrajectoryController's ports (default :data:`fmus.ports.TRAJECTORY`, 6 joints).
 
     Returns
     -------
@@ -198,8 +225,8 @@ def ntsm_layout() -> tuple[list[tuple[int, int]], dict[str, float]]:
     from controllers.ntsm import SWITCHING
     from controllers.trajectory import ntsm_slices
 
-    slices = ntsm_slices(PLANT_JOINTS)
-    place = _real_ports(TRAJECTORY, [name for name in slices if name != "sat"])
+    slices = ntsm_slices(spec.port("tau").length)
+    place = _real_ports(spec, [name for name in slices if name != "sat"])
     table: list[tuple[int, int]] = []
     for name, sl in slices.items():
         if name == "sat":
@@ -212,8 +239,16 @@ def ntsm_layout() -> tuple[list[tuple[int, int]], dict[str, float]]:
     return table, dict(SWITCHING)
 
 
-def ik_layout() -> list[tuple[int, int]]:
+def ik_layout(spec: FmuSpec = TRAJECTORY, robot=None) -> list[tuple[int, int]]:
     """Layout of :meth:`controllers.ik.IkParameters.packed` over the TrajectoryController ports.
+
+    Parameters
+    ----------
+    spec : fmus.ports.FmuSpec, optional
+        The TrajectoryController's ports (default :data:`fmus.ports.TRAJECTORY`, 6 joints).
+    robot : plant.robot.Robot or None, optional
+        A robot of the spec's joint count (default ``None``: the first embedded catalog robot);
+        only its joint count matters, the limits are markers.
 
     Returns
     -------
@@ -225,7 +260,8 @@ def ik_layout() -> list[tuple[int, int]]:
 
     from controllers.ik import IkParameters
 
-    robot = embedded_robots(PLANT_JOINTS)[0][1]
+    n = spec.port("tau").length
+    robot = robot if robot is not None else embedded_robots(n)[0][1]
 
     def pack(values, lo, hi):
         ik = IkParameters(
@@ -238,11 +274,16 @@ def ik_layout() -> list[tuple[int, int]]:
         )
         return ik.packed(replace(robot, joint_min=lo, joint_max=hi))
 
-    return pack_table(pack, _real_ports(TRAJECTORY, _IK_PORTS), PLANT_JOINTS)
+    return pack_table(pack, _real_ports(spec, _IK_PORTS), n)
 
 
-def mass_scaled_indices() -> list[int]:
+def mass_scaled_indices(robots: list | None = None) -> list[int]:
     """Entries of ``p_dyn`` that :func:`controllers.scenario.perturbed_dynamics` scales.
+
+    Parameters
+    ----------
+    robots : list of tuple or None, optional
+        ``(name, robot)`` pairs (default ``None``: the embedded 6-joint catalog robots).
 
     Returns
     -------
@@ -253,17 +294,22 @@ def mass_scaled_indices() -> list[int]:
     from controllers.scenario import perturbed_dynamics
 
     found: set[int] = set()
-    for _, robot in embedded_robots(PLANT_JOINTS):
+    for _, robot in robots if robots is not None else embedded_robots(PLANT_JOINTS):
         p = robot.dynamic_parameters()
         found |= set(scaled_indices(p, perturbed_dynamics(robot, 2.0).dynamic_parameters(), 2.0))
     return sorted(found)
 
 
-def ntsm_gain_offsets() -> list[int]:
+def ntsm_gain_offsets(n: int = PLANT_JOINTS) -> list[int]:
     """Offsets in the packed NTSM vector of the gain inputs of ``ntsm_function`` (7 ..).
 
     From :func:`controllers.trajectory.ntsm_slices`, checked against the sizes of the inputs
     of ``ntsm_function`` of the same names.
+
+    Parameters
+    ----------
+    n : int, optional
+        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
 
     Returns
     -------
@@ -284,18 +330,18 @@ def ntsm_gain_offsets() -> list[int]:
     from controllers.ntsm import ntsm_function
     from controllers.trajectory import ntsm_slices
 
-    fn = ntsm_function(PLANT_JOINTS)
-    slices = ntsm_slices(PLANT_JOINTS)
+    fn = ntsm_function(n)
+    slices = ntsm_slices(n)
     for name, sl in slices.items():
         if fn.nnz_in(fn.index_in(name)) != sl.stop - sl.start:
             raise RuntimeError(f"ntsm input {name}: size differs from the packed layout {sl}")
     return [sl.start for sl in slices.values()]
 
 
-def _trajectory_header() -> str:
-    ntsm, switching = ntsm_layout()
-    ik = ik_layout()
-    scaled = mass_scaled_indices()
+def _trajectory_header(spec: FmuSpec = TRAJECTORY, robots: list | None = None) -> str:
+    ntsm, switching = ntsm_layout(spec)
+    ik = ik_layout(spec, robots[0][1] if robots else None)
+    scaled = mass_scaled_indices(robots)
     return "\n".join(
         [
             _FN_TYPEDEF,
@@ -304,7 +350,7 @@ def _trajectory_header() -> str:
             f"#define RCS_N_PIK {len(ik)}",
             f"#define RCS_N_MASS_SCALED {len(scaled)}",
             f"#define RCS_N_SWITCHING {len(switching)}",
-            f"#define RCS_N_NTSM_GAINS {len(ntsm_gain_offsets())}",
+            f"#define RCS_N_NTSM_GAINS {len(ntsm_gain_offsets(spec.port('tau').length))}",
             "extern const int rcs_pack_ntsm[RCS_N_PNTSM][2];",
             "extern const int rcs_pack_ik[RCS_N_PIK][2];",
             "extern const int rcs_mass_scaled[RCS_N_MASS_SCALED];",
@@ -315,22 +361,22 @@ def _trajectory_header() -> str:
     )
 
 
-def _trajectory_source() -> str:
-    ntsm, switching = ntsm_layout()
+def _trajectory_source(spec: FmuSpec = TRAJECTORY, robots: list | None = None) -> str:
+    ntsm, switching = ntsm_layout(spec)
     names = ", ".join(c_string(k) for k in switching)
     values = ", ".join(c_double(v) for v in switching.values())
     return "\n".join(
         [
             _variants("trajectory_step", IK_SUBSTEPS),
             pack_table_source("rcs_pack_ntsm", ntsm),
-            pack_table_source("rcs_pack_ik", ik_layout()),
+            pack_table_source("rcs_pack_ik", ik_layout(spec, robots[0][1] if robots else None)),
             "const int rcs_mass_scaled[RCS_N_MASS_SCALED] = {"
-            + ", ".join(map(str, mass_scaled_indices()))
+            + ", ".join(map(str, mass_scaled_indices(robots)))
             + "};",
             f"const char *const rcs_switching_names[RCS_N_SWITCHING] = {{{names}}};",
             f"const double rcs_switching_values[RCS_N_SWITCHING] = {{{values}}};",
             "const int rcs_ntsm_gain_offsets[RCS_N_NTSM_GAINS] = {"
-            + ", ".join(map(str, ntsm_gain_offsets()))
+            + ", ".join(map(str, ntsm_gain_offsets(spec.port("tau").length)))
             + "};",
         ]
     )
@@ -570,3 +616,68 @@ MODELS: dict[str, NativeModel] = {
         c_sources=("rcs_linalg.c",),
     ),
 }
+
+
+def robot_models(robot) -> dict[str, NativeModel]:
+    """The native RobotPlant and TrajectoryController built for one robot (any joint count).
+
+    The FMUs embed this robot alone (its packed dynamic parameters and joint limits, see
+    :func:`fmus.native.codegen.robots_source`), under its name; their ports are
+    :func:`fmus.ports.robot_specs`. They read no file at run time.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot
+        The robot, with dynamics.
+
+    Returns
+    -------
+    dict of str to NativeModel
+        ``RobotPlant`` and ``TrajectoryController``, as in :data:`MODELS`.
+
+    Raises
+    ------
+    ValueError
+        When the robot has no dynamics.
+
+    Examples
+    --------
+    >>> from plant.catalog import load_robot
+    >>> models = robot_models(load_robot("planar2"))
+    >>> models["RobotPlant"].joints, [name for name, _ in models["TrajectoryController"].embedded()]
+    (2, ['planar2'])
+    """
+    import hashlib
+    from functools import partial
+
+    from fmus.ports import robot_specs
+
+    if not robot.has_dynamics:
+        raise ValueError(f"robot {robot.name!r} has no dynamics (masses, inertias)")
+    plant_spec, trajectory_spec = robot_specs(robot)
+    robots = [(robot.name, robot)]
+    digest = hashlib.sha256(robot.name.encode())
+    for values in (robot.dynamic_parameters(), robot.joint_min, robot.joint_max):
+        digest.update(np.asarray(values, dtype=float).tobytes())
+    common = {"robots": lambda: robots, "data_digest": digest.hexdigest()}
+    n = robot.n
+    return {
+        "RobotPlant": NativeModel(
+            spec=plant_spec,
+            identifier="RobotPlantNative",
+            source="robot_plant.c",
+            functions=partial(_plant_functions, n),
+            extra_header=_plant_header,
+            extra_source=_plant_source,
+            **common,
+        ),
+        "TrajectoryController": NativeModel(
+            spec=trajectory_spec,
+            identifier="TrajectoryControllerNative",
+            source="trajectory_controller.c",
+            functions=partial(_trajectory_functions, n),
+            extra_header=partial(_trajectory_header, trajectory_spec, robots),
+            extra_source=partial(_trajectory_source, trajectory_spec, robots),
+            **common,
+        ),
+    }
