@@ -7,6 +7,9 @@ r"""`make demo`: the three seeds joined in one experiment, written up under ``ou
    the true KR5; the trajectory controller uses the nominal, the calibrated or the true kinematics.
    The main run (true kinematics) is ``configs/hri_kr5_native.toml``, all five FMUs native C; the
    same run on the Python FMUs (``configs/hri_kr5.toml``) is compared with it signal by signal.
+   The calibrated run is native C too: its trajectory controller is built for the calibrated
+   robot (``robocosim build-fmus --robot``, into ``out/demo/fmus/``, the robot compiled in), and
+   its config, ``configs/hri_kr5_native.toml`` pointing at that FMU, is written beside it.
 3. A Markdown report with plots: calibration before/after, Cartesian accuracy of each controller
    model, tracking error, interaction force, learned impedance and the LQR check of the learned
    gain (python-control).
@@ -70,6 +73,9 @@ class Run:
         The TOML config run.
     robot : str
         The trajectory controller's kinematics: a catalog name or a robot file.
+    robot_parameter : str, optional
+        The trajectory controller's ``robot`` parameter when it is not ``robot`` (the name of
+        the robot compiled into its native FMU).
     result : RunResult, optional
         The run's result, once run.
     out : Path, optional
@@ -81,6 +87,7 @@ class Run:
     label: str
     config: Path
     robot: str
+    robot_parameter: str | None = None
     result: object = None
     out: Path | None = None
     model_error: np.ndarray | None = None  # |x_true - fk_model(q)| per sample [m]
@@ -129,6 +136,54 @@ def calibrate(out: Path, poses: int, sigma: float, seed: int) -> tuple[Path, Pat
     if robocosim(args) != 0:
         raise RuntimeError("calibrate failed")
     return cal / "kr5_arc_calibrated.toml", cal / "report.md"
+
+
+def native_config_for(robot_file: Path, out: Path) -> tuple[Path, str]:
+    """Build the native trajectory controller of a robot file and a config that uses it.
+
+    The FMU goes to ``out/fmus/`` (:func:`fmus.robot_fmus.build_robot_fmus`); the config is
+    ``configs/hri_kr5_native.toml`` with every FMU path made absolute and the trajectory
+    controller's replaced by that FMU, written as ``out/hri_kr5_calibrated_native.toml``.
+
+    Parameters
+    ----------
+    robot_file : Path
+        The robot (``.toml``).
+    out : Path
+        The demo's output folder.
+
+    Returns
+    -------
+    config : Path
+        The config written.
+    name : str
+        The robot's name: the value of the controller's ``robot`` parameter.
+
+    Raises
+    ------
+    fmus.native.build.BuildError
+        When the FMU does not compile.
+    """
+    import tomllib
+
+    import tomli_w
+
+    from fmus.robot_fmus import build_robot_fmus, load_robot_file
+
+    robot = load_robot_file(robot_file)
+    [(fmu, _)] = build_robot_fmus(robot, out / "fmus", ("native",), ["TrajectoryController"])
+    source = CONFIGS / "hri_kr5_native.toml"
+    data = tomllib.loads(source.read_text())
+    for instance in data["instances"].values():
+        instance["fmu"] = str((source.parent / instance["fmu"]).resolve())
+    data["instances"]["ntsm"]["fmu"] = str(fmu.resolve())
+    data["instances"]["ntsm"].setdefault("parameters", {})["robot"] = robot.name
+    config = out / "hri_kr5_calibrated_native.toml"
+    config.write_text(
+        f"# {source.name} with the trajectory controller built for {robot_file.name}"
+        " (written by the demo)\n" + tomli_w.dumps(data)
+    )
+    return config, robot.name
 
 
 def tool_position(robot, q: np.ndarray) -> np.ndarray:
@@ -204,7 +259,7 @@ def co_simulate(run: Run, out: Path) -> None:
     from plant.catalog import load_robot
 
     x0 = tool_position(load_robot(run.robot), Q0[None, :])[0]
-    sets = [f'ntsm.robot="{run.robot}"', f"ioic.x0={x0.tolist()}"]
+    sets = [f'ntsm.robot="{run.robot_parameter or run.robot}"', f"ioic.x0={x0.tolist()}"]
     system = load_and_validate(run.config, sets=sets)
     t0 = time.perf_counter()
     run.result = run_system(system)
@@ -525,13 +580,18 @@ def main(argv: list[str] | None = None) -> int:
     except (RuntimeError, ValueError) as exc:
         print(f"demo: calibration failed: {exc}", file=sys.stderr)
         return 1
+    try:
+        calibrated_config, calibrated_name = native_config_for(robot_file, out)
+    except Exception as exc:  # a compiler error: the message says which file and command
+        print(f"demo: building the calibrated robot's FMUs failed: {exc}", file=sys.stderr)
+        return 1
     true_robot = load_robot("kr5_arc_true")
     models = {"nominal": load_robot("kr5_arc"), "calibrated": load_robot(robot_file),
               "true": true_robot}
     accuracy = accuracy_table(models, true_robot, 500, args.seed + 1)
     runs = [
         Run("nominal (Tab. 1)", CONFIGS / "hri_kr5_nominal.toml", "kr5_arc"),
-        Run("calibrated (LM, DH)", CONFIGS / "hri_kr5_calibrated.toml", str(robot_file)),
+        Run("calibrated (LM, DH)", calibrated_config, str(robot_file), calibrated_name),
         Run("true (perfect calibration)", CONFIGS / "hri_kr5_native.toml", "kr5_arc_true"),
     ]
     failed = False

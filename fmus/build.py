@@ -54,7 +54,7 @@ import subprocess
 import sys
 import tempfile
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree import ElementTree as ET
@@ -110,6 +110,9 @@ class ShellInfo:
         Project packages the FMU bundles (the module's ``PACKAGES``).
     functions : dict
         File key to builder of the functions shipped pre-built (the module's ``FUNCTIONS``).
+    extra_files : dict of str to bytes, optional
+        Further files written into the FMU's resources, by name (the embedded robot of an FMU
+        built for one robot, :mod:`fmus.embedded`); default none.
     """
 
     name: str
@@ -118,6 +121,7 @@ class ShellInfo:
     script: Path
     packages: tuple[str, ...]
     functions: dict
+    extra_files: dict = field(default_factory=dict)
 
 
 def available_shells() -> tuple[dict[str, ShellInfo], dict[str, str]]:
@@ -181,7 +185,57 @@ def source_hash(info: ShellInfo) -> str:
     h.update(Path(pythonfmu.__file__).parent.joinpath("fmi2slave.py").read_bytes())
     h.update(STATUS_SHIM.read_bytes())
     h.update((ROOT / "fmus" / "native" / "rcs_glibc.h").read_bytes())
+    for name, data in sorted(info.extra_files.items()):
+        h.update(name.encode())
+        h.update(data)
     return h.hexdigest()
+
+
+#: The shells that are built for one robot (``robocosim build-fmus --robot``).
+ROBOT_SHELLS = ("RobotPlant", "TrajectoryController")
+
+
+def robot_shells(robot) -> dict[str, ShellInfo]:
+    """The RobotPlant and TrajectoryController shells built for one robot.
+
+    Each carries the robot in its resources (:func:`fmus.embedded.embedded_files`), has the
+    ports of :func:`fmus.ports.robot_specs` and ships the functions for the robot's chain.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot or plant.chain_robot.ChainRobot
+        The robot, with dynamics.
+
+    Returns
+    -------
+    dict of str to ShellInfo
+        By model name (:data:`ROBOT_SHELLS`).
+
+    Raises
+    ------
+    ValueError
+        When the robot has no dynamics.
+    """
+    from fmus.embedded import chain_spec, embedded_files
+    from fmus.ports import robot_specs
+
+    if not robot.has_dynamics:
+        raise ValueError(f"robot {robot.name!r} has no dynamics (masses, inertias)")
+    files = embedded_files(robot)
+    found, skipped = available_shells()
+    missing = [name for name in ROBOT_SHELLS if name not in found]
+    if missing:
+        raise ValueError(f"cannot build {missing}: {[skipped[m] for m in missing]}")
+    specs = dict(zip(ROBOT_SHELLS, robot_specs(robot), strict=True))
+    return {
+        name: replace(
+            found[name],
+            spec=specs[name],
+            functions=found[name].module.functions_for(chain_spec(robot)),
+            extra_files=files,
+        )
+        for name in ROBOT_SHELLS
+    }
 
 
 def _stage(info: ShellInfo, stage: Path) -> list[Path]:
@@ -198,6 +252,9 @@ def _stage(info: ShellInfo, stage: Path) -> list[Path]:
         for key, builder in info.functions.items():
             write_function(builder(), casadi_dir, key)
         project.append(casadi_dir)
+    for name, data in info.extra_files.items():
+        (stage / name).write_bytes(data)
+        project.append(stage / name)
     req = stage / "requirements.txt"
     req.write_text("\n".join(REQUIREMENTS) + "\n")
     project.append(req)
@@ -407,6 +464,9 @@ def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bo
             project_files=project,
             **CAPABILITIES,
         )
+        # pythonfmu imported the staged script under its bare name; an FMU instantiated later in
+        # this process must import its own (an FMU built for a robot has other ports)
+        sys.modules.pop(info.script.stem, None)
         shim = compile_status_shim(Path(tmp) / "status_shim.so")
         _rewrite_fmu(Path(built), info.spec, digest, shim)
         shutil.move(str(built), fmu)

@@ -58,14 +58,26 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_inspect)
     p = subparsers.add_parser(
         "build-fmus",
-        help="build the robocosim FMUs (idempotent)",
-        description="Build the robocosim FMUs into the output folder; an FMU whose sources "
-        "are unchanged is not rebuilt unless --force is given.",
+        help="build the FMUs, Python and native C (idempotent), or those of one robot",
+        description="Build the robocosim FMUs into the output folder: the pythonfmu FMUs and "
+        "the native C ones (both unless --python or --native is given). With --robot FILE "
+        "(a robot .toml, calibrated ones included) build that robot's RobotPlant and "
+        "TrajectoryController instead, sized to its joints, with the robot embedded. An FMU "
+        "whose sources are unchanged is not rebuilt unless --force is given.",
     )
     p.add_argument("--out", type=Path, default=Path("build/fmus"), help="output folder")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    kind = p.add_mutually_exclusive_group()
+    kind.add_argument("--python", action="store_true", help="only the pythonfmu FMUs")
+    kind.add_argument("--native", action="store_true", help="only the native C FMUs")
     p.add_argument(
-        "names", nargs="*", help="names of the FMUs to build (default: all available)"
+        "--robot", type=Path, help="robot file (.toml) whose plant and controller FMUs to build"
+    )
+    p.add_argument("--tip", help="tip link of a URDF robot (default: its only leaf link)")
+    p.add_argument(
+        "names",
+        nargs="*",
+        help="models to build, e.g. RobotPlant or RobotPlantNative (default: all available)",
     )
     p.set_defaults(func=cmd_build_fmus)
 
@@ -202,32 +214,91 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _requested(names: list[str], python: bool, native: bool) -> tuple[list[str], list[str]]:
+    """Model names per kind: a ``...Native`` name is a native FMU, any other both kinds."""
+    py, nat = [], []
+    for name in names:
+        if name.endswith("Native"):
+            nat.append(name[: -len("Native")])
+        else:
+            py.append(name)
+            nat.append(name)
+    return ([] if native else py), ([] if python else nat)
+
+
 def cmd_build_fmus(args: argparse.Namespace) -> int:
-    """Handler of ``robocosim build-fmus``: :func:`fmus.build.build_all`.
+    """Handler of ``robocosim build-fmus``: all FMUs, or those of one robot (``--robot``).
+
+    Without ``--robot``: the pythonfmu FMUs (:func:`fmus.build.build_all`) and the native ones
+    (:func:`fmus.native.build.build_all`). With it: :func:`fmus.robot_fmus.build_robot_fmus`.
 
     Parameters
     ----------
     args : argparse.Namespace
-        ``out`` (folder), ``force`` and ``names`` (FMUs to build, empty for all).
+        ``out`` (folder), ``force``, ``python`` / ``native`` (one kind only), ``robot`` and
+        ``tip`` (a robot file) and ``names`` (models to build, empty for all).
 
     Returns
     -------
     int
-        0 when built or up to date, 1 when the build failed, 2 for an unknown FMU name
-        (message on stderr).
+        0 when built or up to date, 1 when a build failed, 2 for bad input: an unknown FMU
+        name, an unreadable robot file (message on stderr).
     """
-    from fmus.build import SHELLS, build_all
+    from fmus.build import ROBOT_SHELLS, SHELLS
+    from fmus.native.models import MODELS
 
-    unknown = [n for n in args.names if n not in SHELLS]
+    def fail(message: str, code: int) -> int:
+        print(f"robocosim build-fmus: {message}", file=sys.stderr)
+        return code
+
+    if args.tip is not None and args.robot is None:
+        return fail("--tip needs --robot FILE", 2)
+    known = list(ROBOT_SHELLS) if args.robot is not None else list(SHELLS)
+    python, native = _requested(args.names, args.python, args.native)
+    unknown = [n for n in python + native if n not in known or (n in native and n not in MODELS)]
     if unknown:
-        print(
-            f"robocosim build-fmus: unknown FMU {unknown[0]!r}; expected one of "
-            f"{', '.join(SHELLS)}",
-            file=sys.stderr,
-        )
-        return 2
+        choices = [*known, *(f"{n}Native" for n in known if n in MODELS)]
+        return fail(f"unknown FMU {unknown[0]!r}; expected one of {', '.join(choices)}", 2)
+    if args.robot is not None:
+        return _build_robot(args, python, native, fail)
     try:
-        return build_all(args.out, args.force, args.names or None)
+        status = 0
+        if not args.native:
+            status = _build_python(args, python)
+        if not args.python and status == 0:
+            from fmus.native.build import build_all as build_native
+
+            status = build_native(args.out, args.force, native or None)
+        return status
     except Exception as exc:
-        print(f"robocosim build-fmus: build failed: {exc}", file=sys.stderr)
-        return 1
+        return fail(f"build failed: {exc}", 1)
+
+
+def _build_python(args: argparse.Namespace, names: list[str]) -> int:
+    from fmus.build import build_all
+
+    if args.names and not names:
+        return 0  # only native names asked for
+    return build_all(args.out, args.force, names or None)
+
+
+def _build_robot(args: argparse.Namespace, python: list[str], native: list[str], fail) -> int:
+    from fmus.robot_fmus import build_robot_fmus, load_robot_file
+
+    try:
+        robot = load_robot_file(args.robot, args.tip)
+    except (ValueError, OSError) as exc:
+        return fail(str(exc), 2)
+    plan = []
+    if not args.native and (python or not args.names):
+        plan.append(("python", python))
+    if not args.python and (native or not args.names):
+        plan.append(("native", native))
+    try:
+        for kind, names in plan:
+            for path, rebuilt in build_robot_fmus(robot, args.out, (kind,), names or None,
+                                                  args.force):
+                print(f"{'built' if rebuilt else 'ok   '} {path}")
+    except Exception as exc:
+        return fail(f"{args.robot}: build failed: {exc}", 1)
+    return 0

@@ -4,7 +4,9 @@
 simulation steps, with its functions loaded pre-built from the FMU's resources.
 
 Ports: :data:`fmus.ports.ROBOT_PLANT` (a 6-joint robot; docs/architecture.md, "The HRI
-scenario"). Parameters ``robot`` (catalog name or ``.toml`` path, :func:`plant.catalog.load_robot`),
+scenario"), or those of the robot the FMU was built for (:mod:`fmus.embedded`, sized to its
+joints). Parameters ``robot`` (the embedded robot's name, a catalog name or a ``.toml`` path,
+:func:`fmus.embedded.resolve_robot`),
 ``q0``, ``qd0``, ``substeps``. Inputs ``tau``, ``f_ext``, ``tau_d`` are held over the step; the
 step is ``plant_step_function(6, substeps)``, shipped compiled for ``substeps`` 1 and 4 (the HRI
 scenario at 1 ms and 10 ms; other values build it at initialisation, ~0.2 s, and run it
@@ -21,6 +23,7 @@ import fmus.lifetime  # noqa: F401
 
 # isort: split
 from functools import cache, partial
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -28,25 +31,34 @@ import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 
 from fmus.component_shell import ComponentShell
+from fmus.embedded import chain_spec, embedded_robot, resolve_robot
 from fmus.functions import load_function
-from fmus.ports import PLANT_JOINTS, ROBOT_PLANT
+from fmus.ports import PLANT_JOINTS, ROBOT_PLANT, robot_specs
 
 #: Packages of the project this FMU imports (bundled in its resources by the build).
 PACKAGES = ("plant", "controllers", "fmus")
 DEFAULT_SUBSTEPS = 4
 #: Substeps whose plant step is shipped pre-built (10 ms and 1 ms HRI scenarios).
 SHIPPED_SUBSTEPS = (1, 4)
+#: The robot this FMU was built for (``None``: the catalog's 6-joint FMU).
+EMBEDDED = embedded_robot(Path(__file__).parent)
+#: The FMU's ports.
+SPEC = ROBOT_PLANT if EMBEDDED is None else robot_specs(EMBEDDED)[0]
+#: The FMU's joints.
+JOINTS = SPEC.port("tau").length
+#: The chain the functions are built for: the joint count (DH) or the embedded robot's structure.
+CHAIN = chain_spec(EMBEDDED) if EMBEDDED is not None else JOINTS
 
 
-def plant_step(substeps: int, n: int = PLANT_JOINTS) -> ca.Function:
+def plant_step(substeps: int, n: Any = PLANT_JOINTS) -> ca.Function:
     """``plant_step_function(n, substeps)`` (plant.plant_model), named by its substeps.
 
     Parameters
     ----------
     substeps : int
         Integrator substeps per communication step.
-    n : int, optional
-        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+    n : int or plant.structure.ChainStructure, optional
+        The chain: a joint count (DH) or a structure (default :data:`fmus.ports.PLANT_JOINTS`).
 
     Returns
     -------
@@ -58,13 +70,13 @@ def plant_step(substeps: int, n: int = PLANT_JOINTS) -> ca.Function:
     return plant_step_function(n, substeps)
 
 
-def plant_output(n: int = PLANT_JOINTS) -> ca.Function:
+def plant_output(n: Any = PLANT_JOINTS) -> ca.Function:
     """``plant_output(x=[q; qd], p_kin) -> (x_tool, v_tool)`` of plant.blocks.
 
     Parameters
     ----------
-    n : int, optional
-        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+    n : int or plant.structure.ChainStructure, optional
+        The chain: a joint count (DH) or a structure (default :data:`fmus.ports.PLANT_JOINTS`).
 
     Returns
     -------
@@ -77,13 +89,13 @@ def plant_output(n: int = PLANT_JOINTS) -> ca.Function:
 
 
 @cache
-def plant_orientation(n: int = PLANT_JOINTS) -> ca.Function:
+def plant_orientation(n: Any = PLANT_JOINTS) -> ca.Function:
     """``plant_orientation(q, p_kin) -> R (9, row-major)`` from plant.kinematics.fk_function.
 
     Parameters
     ----------
-    n : int, optional
-        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+    n : int or plant.structure.ChainStructure, optional
+        The chain: a joint count (DH) or a structure (default :data:`fmus.ports.PLANT_JOINTS`).
 
     Returns
     -------
@@ -91,10 +103,11 @@ def plant_orientation(n: int = PLANT_JOINTS) -> ca.Function:
         The tool rotation, row by row, from model angles [rad] and the packed ``p_kin``.
     """
     from plant.kinematics import fk_function
-    from plant.robot import n_kinematic_parameters
+    from plant.structure import as_structure
 
-    q = ca.SX.sym("q", n)
-    p_kin = ca.SX.sym("p_kin", n_kinematic_parameters(n))
+    chain = as_structure(n)
+    q = ca.SX.sym("q", chain.n)
+    p_kin = ca.SX.sym("p_kin", chain.n_kinematic_parameters)
     R_rows = ca.densify(ca.vec(fk_function(n)(q, p_kin)[0:3, 0:3].T))
     return ca.Function("plant_orientation", [q, p_kin], [R_rows], ["q", "p_kin"], ["R"])
 
@@ -103,23 +116,42 @@ def _step_name(substeps: int) -> str:
     return f"plant_step_{substeps}"
 
 
+def functions_for(n: Any) -> dict:
+    """The functions a RobotPlant FMU of a chain ships pre-built.
+
+    Parameters
+    ----------
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure.
+
+    Returns
+    -------
+    dict
+        File key -> builder of the CasADi function.
+    """
+    return {
+        **{_step_name(k): partial(plant_step, k, n) for k in SHIPPED_SUBSTEPS},
+        "plant_output": partial(plant_output, n),
+        "plant_orientation": partial(plant_orientation, n),
+    }
+
+
 #: Functions shipped pre-built in the FMU's resources (file key -> builder).
-FUNCTIONS = {
-    **{_step_name(k): partial(plant_step, k) for k in SHIPPED_SUBSTEPS},
-    "plant_output": plant_output,
-    "plant_orientation": plant_orientation,
-}
+FUNCTIONS = functions_for(CHAIN)
 
 
-def check_robot(name_or_path: str, n: int) -> tuple[Any, list[str]]:
+def check_robot(name_or_path: str, n: int, embedded: Any = None) -> tuple[Any, list[str]]:
     """Load the robot of the ``robot`` parameter and check it fits the FMU.
 
     Parameters
     ----------
     name_or_path : str
-        Catalog name or ``.toml`` path (:func:`plant.catalog.load_robot`).
+        The embedded robot's name, a catalog name or a ``.toml`` path
+        (:func:`fmus.embedded.resolve_robot`).
     n : int
         The FMU's number of joints.
+    embedded : plant.robot.Robot or None, optional
+        The FMU's embedded robot (default ``None``: none).
 
     Returns
     -------
@@ -139,10 +171,8 @@ def check_robot(name_or_path: str, n: int) -> tuple[Any, list[str]]:
     >>> check_robot("planar2", PLANT_JOINTS)[1]
     ["robot = 'planar2' has 2 joints; this FMU has 6"]
     """
-    from plant.catalog import load_robot
-
     try:
-        robot = load_robot(name_or_path)
+        robot = resolve_robot(name_or_path, embedded)
     except Exception as exc:  # unknown name, unreadable or invalid file (negative mass, ...)
         return None, [f"robot = {name_or_path!r}: {exc}"]
     problems = []
@@ -165,23 +195,25 @@ class RobotPlant(ComponentShell):
         :class:`fmus.shell.Shell`).
     """
 
-    spec = ROBOT_PLANT
+    spec = SPEC
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
 
     def setup(self) -> None:
         from plant.compiled import BufferedCall
 
-        self._out_fn, self.loaded_how = load_function(self.resources, "plant_output", plant_output)
-        rot, _ = load_function(self.resources, "plant_orientation", plant_orientation)
+        self._out_fn, self.loaded_how = load_function(
+            self.resources, "plant_output", FUNCTIONS["plant_output"]
+        )
+        rot, _ = load_function(self.resources, "plant_orientation", FUNCTIONS["plant_orientation"])
         self._rot = BufferedCall(rot)
         self._steps: dict[int, ca.Function] = {}
         self._robot = None
 
     def extra_checks(self) -> list[str]:
         v = self.values
-        robot, problems = check_robot(v["robot"][0], PLANT_JOINTS)
+        robot, problems = check_robot(v["robot"][0], JOINTS, EMBEDDED)
         for name in ("q0", "qd0"):
-            for scalar, value in zip(ROBOT_PLANT.port(name).scalar_names(), v[name], strict=True):
+            for scalar, value in zip(SPEC.port(name).scalar_names(), v[name], strict=True):
                 if not np.isfinite(value):
                     problems.append(f"{scalar} = {float(value)!r}, expected a finite number")
         if v["substeps"][0] < 1:
@@ -198,7 +230,7 @@ class RobotPlant(ComponentShell):
     def _step_function(self, substeps: int) -> ca.Function:
         if substeps not in self._steps:
             fn, how = load_function(
-                self.resources, _step_name(substeps), partial(plant_step, substeps)
+                self.resources, _step_name(substeps), partial(plant_step, substeps, CHAIN)
             )
             self._steps[substeps] = fn
             self.log_info(f"plant step ({substeps} substeps) {how}", "logParameters")
@@ -225,7 +257,7 @@ class RobotPlant(ComponentShell):
     def _copy_outputs(self) -> None:
         super()._copy_outputs()
         r = self._rot
-        r.args[0][:] = self.component.state[:PLANT_JOINTS]
+        r.args[0][:] = self.component.state[:JOINTS]
         r.args[1][:] = self.component._out.args[1]
         r()
         self.values["R_ee"][:] = r.res[0]

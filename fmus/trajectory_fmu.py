@@ -5,7 +5,8 @@ IK is part of this FMU, not an FMU of its own: the IK integrates its joint refer
 lock-step with the NTSM that differentiates it (``qd_r``, ``qdd_r`` come from the same call),
 so splitting them would put a communication delay and a zero-order hold inside one control law.
 
-Ports: :data:`fmus.ports.TRAJECTORY` (docs/architecture.md, "The HRI scenario"). The
+Ports: :data:`fmus.ports.TRAJECTORY` (docs/architecture.md, "The HRI scenario"), or those of
+the robot the FMU was built for (:mod:`fmus.embedded`, sized to its joints). The
 controller's robot model is ``robot`` with masses and inertias scaled by ``mass_scale``
 (:func:`controllers.scenario.perturbed_dynamics`). Commands are computed from the ``t_k``
 samples, held, and output at ``t_k + h`` (no direct feedthrough). State: the IK joint state and
@@ -19,29 +20,40 @@ import fmus.lifetime  # noqa: F401
 
 # isort: split
 from functools import partial
+from pathlib import Path
+from typing import Any
 
 import casadi as ca
 from pythonfmu.default_experiment import DefaultExperiment
 
 from fmus.component_shell import ComponentShell
+from fmus.embedded import chain_spec, embedded_robot, resolve_robot
 from fmus.functions import load_function
-from fmus.ports import PLANT_JOINTS, TRAJECTORY
+from fmus.ports import PLANT_JOINTS, TRAJECTORY, robot_specs
 
 #: Packages of the project this FMU imports (bundled in its resources by the build).
 PACKAGES = ("plant", "controllers", "fmus")
 #: IK substeps whose step function is shipped pre-built (the port default).
 SHIPPED_IK_SUBSTEPS = (2,)
+#: The robot this FMU was built for (``None``: the catalog's 6-joint FMU).
+EMBEDDED = embedded_robot(Path(__file__).parent)
+#: The FMU's ports.
+SPEC = TRAJECTORY if EMBEDDED is None else robot_specs(EMBEDDED)[1]
+#: The FMU's joints.
+JOINTS = SPEC.port("tau").length
+#: The chain the functions are built for: the joint count (DH) or the embedded robot's structure.
+CHAIN = chain_spec(EMBEDDED) if EMBEDDED is not None else JOINTS
 
 
-def trajectory_step(ik_substeps: int, n: int = PLANT_JOINTS) -> ca.Function:
+def trajectory_step(ik_substeps: int, n: Any = PLANT_JOINTS) -> ca.Function:
     """``controllers.trajectory.trajectory_step_function(n, ik_substeps)``.
 
     Parameters
     ----------
     ik_substeps : int
         IK integration substeps per communication step.
-    n : int, optional
-        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+    n : int or plant.structure.ChainStructure, optional
+        The chain: a joint count (DH) or a structure (default :data:`fmus.ports.PLANT_JOINTS`).
 
     Returns
     -------
@@ -53,13 +65,13 @@ def trajectory_step(ik_substeps: int, n: int = PLANT_JOINTS) -> ca.Function:
     return trajectory_step_function(n, ik_substeps)
 
 
-def ntsm(n: int = PLANT_JOINTS) -> ca.Function:
+def ntsm(n: Any = PLANT_JOINTS) -> ca.Function:
     """``controllers.ntsm.ntsm_function(n)`` (the initial command at rest).
 
     Parameters
     ----------
-    n : int, optional
-        Joints (default :data:`fmus.ports.PLANT_JOINTS`).
+    n : int or plant.structure.ChainStructure, optional
+        The chain: a joint count (DH) or a structure (default :data:`fmus.ports.PLANT_JOINTS`).
 
     Returns
     -------
@@ -75,18 +87,35 @@ def _step_name(ik_substeps: int) -> str:
     return f"trajectory_step_{ik_substeps}"
 
 
+def functions_for(n: Any) -> dict:
+    """The functions a TrajectoryController FMU of a chain ships pre-built.
+
+    Parameters
+    ----------
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure.
+
+    Returns
+    -------
+    dict
+        File key -> builder of the CasADi function.
+    """
+    return {
+        **{_step_name(k): partial(trajectory_step, k, n) for k in SHIPPED_IK_SUBSTEPS},
+        "ntsm": partial(ntsm, n),
+    }
+
+
 #: Functions shipped pre-built in the FMU's resources (file key -> builder).
-FUNCTIONS = {
-    **{_step_name(k): partial(trajectory_step, k) for k in SHIPPED_IK_SUBSTEPS},
-    "ntsm": ntsm,
-}
+FUNCTIONS = functions_for(CHAIN)
 
 
 class TrajectoryController(ComponentShell):
     """FMU shell of IK + NTSM.
 
-    ``robot`` must be a 6-joint catalog robot (or ``.toml`` file); its masses and inertias
-    are scaled by ``mass_scale`` for the controller's model.
+    ``robot`` must have the FMU's joints (6 for the catalog FMU): the embedded robot, a catalog
+    robot or a ``.toml`` file; its masses and inertias are scaled by ``mass_scale`` for the
+    controller's model.
 
     Parameters
     ----------
@@ -104,17 +133,18 @@ class TrajectoryController(ComponentShell):
     []
     """
 
-    spec = TRAJECTORY
+    spec = SPEC
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
 
     def setup(self) -> None:
-        self._ntsm_fn, self.loaded_how = load_function(self.resources, "ntsm", ntsm)
+        self._ntsm_fn, self.loaded_how = load_function(self.resources, "ntsm", FUNCTIONS["ntsm"])
         self._steps: dict[int, ca.Function] = {}
 
     def _step_function(self, ik_substeps: int) -> ca.Function:
         if ik_substeps not in self._steps:
             fn, how = load_function(
-                self.resources, _step_name(ik_substeps), partial(trajectory_step, ik_substeps)
+                self.resources, _step_name(ik_substeps),
+                partial(trajectory_step, ik_substeps, CHAIN),
             )
             self._steps[ik_substeps] = fn
             self.log_info(f"trajectory step ({ik_substeps} IK substeps) {how}", "logParameters")
@@ -125,16 +155,14 @@ class TrajectoryController(ComponentShell):
         from controllers.ntsm import NtsmParameters
         from controllers.scenario import perturbed_dynamics
         from controllers.trajectory import TrajectoryController as Controller
-        from plant.catalog import load_robot
-
         v = self.values
         name = v["robot"][0]
         try:
-            robot = load_robot(name)
+            robot = resolve_robot(name, EMBEDDED)
         except Exception as exc:
             raise ValueError(f"robot = {name!r}: {exc}") from None
-        if robot.n != PLANT_JOINTS:
-            raise ValueError(f"robot = {name!r} has {robot.n} joints; this FMU has {PLANT_JOINTS}")
+        if robot.n != JOINTS:
+            raise ValueError(f"robot = {name!r} has {robot.n} joints; this FMU has {JOINTS}")
         scale = float(v["mass_scale"][0])
         if scale != 1.0:
             try:
@@ -142,7 +170,7 @@ class TrajectoryController(ComponentShell):
             except ValueError as exc:
                 raise ValueError(f"mass_scale = {scale!r}: {exc}") from None
         params = NtsmParameters(
-            PLANT_JOINTS,
+            JOINTS,
             lambda1=v["lambda1"].copy(),
             lambda2=v["lambda2"].copy(),
             ratio=float(v["ratio"][0]),

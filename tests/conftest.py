@@ -32,3 +32,37 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
         else:
             paths[name], _ = build.build_fmu(info, out)
     return paths
+
+
+#: Changes a calibration might make to the KR5's DH values (model error of a few mm / mrad).
+CALIBRATION_CHANGES = {"a1": 1.5e-3, "d2": -0.8e-3, "alpha3": 2e-3, "theta_offset4": -1e-3,
+                       "a3": 0.7e-3, "beta2": 0.5e-3}
+
+
+@pytest.fixture(scope="session")
+def calibrated_kr5(tmp_path_factory) -> Path:
+    """A calibrated KR5 robot file (``kr5_arc`` with :data:`CALIBRATION_CHANGES`), written by
+    ``plant.catalog.save_robot`` into a temporary folder, as ``robocosim calibrate`` writes
+    one."""
+    from plant.catalog import load_robot, save_robot
+    from plant.robot import kinematic_parameter_names
+
+    nominal = load_robot("kr5_arc")
+    p = nominal.kinematic_parameters()
+    names = kinematic_parameter_names(nominal.n)
+    for name, change in CALIBRATION_CHANGES.items():
+        p[names.index(name)] += change
+    robot = nominal.with_kinematic_parameters(p, name="kr5_arc_calibrated")
+    folder = tmp_path_factory.mktemp("calibration")
+    return save_robot(robot, folder / "kr5_arc_calibrated.toml")
+
+
+@pytest.fixture(scope="session")
+def calibrated_kr5_fmus(calibrated_kr5, tmp_path_factory) -> dict[str, Path]:
+    """FMU stem -> path of the four FMUs ``robocosim build-fmus --robot`` builds for
+    :func:`calibrated_kr5`."""
+    from cosim.cli import main
+
+    out = tmp_path_factory.mktemp("calibrated_fmus")
+    assert main(["build-fmus", "--robot", str(calibrated_kr5), "--out", str(out)]) == 0
+    return {p.stem: p for p in out.glob("*.fmu")}

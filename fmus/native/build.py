@@ -313,7 +313,7 @@ def generate_sources(model: NativeModel, folder: Path) -> dict[str, bool]:
         generate_function(fn, name, folder)
         c_files[f"{name}.c"] = False
         fn_headers.append(f'#include "{name}.h"')
-    robots_h, robots_c = robots_source(model.joints, model.embedded())
+    robots_h, robots_c = robots_source(model.chain, model.embedded())
     files = {
         "robots.h": robots_h,
         "robots.c": robots_c,

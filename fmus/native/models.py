@@ -117,6 +117,14 @@ class NativeModel:
         names = [p.name for p in self.spec.ports]
         return self.spec.port("tau").length if "tau" in names else PLANT_JOINTS
 
+    @property
+    def chain(self):
+        """The chain the functions are built for (:func:`fmus.embedded.chain_spec` of the first
+        embedded robot; the joint count for the catalog)."""
+        from fmus.embedded import chain_spec
+
+        return chain_spec(self.embedded()[0][1]) if self.robots is not None else self.joints
+
     def embedded(self) -> list:
         """The ``(name, robot)`` pairs this FMU embeds (:attr:`robots`).
 
@@ -654,13 +662,15 @@ def robot_models(robot) -> dict[str, NativeModel]:
 
     if not robot.has_dynamics:
         raise ValueError(f"robot {robot.name!r} has no dynamics (masses, inertias)")
+    from fmus.embedded import chain_spec
+
     plant_spec, trajectory_spec = robot_specs(robot)
     robots = [(robot.name, robot)]
     digest = hashlib.sha256(robot.name.encode())
     for values in (robot.dynamic_parameters(), robot.joint_min, robot.joint_max):
         digest.update(np.asarray(values, dtype=float).tobytes())
     common = {"robots": lambda: robots, "data_digest": digest.hexdigest()}
-    n = robot.n
+    n = chain_spec(robot)
     return {
         "RobotPlant": NativeModel(
             spec=plant_spec,

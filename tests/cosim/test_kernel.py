@@ -262,16 +262,25 @@ NATIVE = {
 }
 
 
-def hri_config(path: Path, built: dict[str, Path], tmp_path: Path, native: bool, steps: int):
+def hri_config(path: Path, built: dict[str, Path], tmp_path: Path, native: bool, steps: int,
+               calibrated: tuple[Path, dict[str, Path]]):
+    """``path`` on the FMUs of ``built``; a robot file (the calibration `make demo` writes
+    under out/) is replaced by the test's own calibrated robot: its file for a Python FMU, its
+    own native FMU for a native one. Nothing under out/ is read."""
     data = tomllib.loads(path.read_text())
+    robot_file, robot_fmus = calibrated
     for name, inst in data["instances"].items():
         model = NATIVE.get(name, FMU_OF[name]) if native else FMU_OF[name]
         if model not in built:
             pytest.skip(f"{model} not built")
         inst["fmu"] = str(built[model])
         robot = inst.get("parameters", {}).get("robot", "")
-        if robot.endswith(".toml") and not Path(robot).is_file():
-            inst["parameters"]["robot"] = "kr5_arc"  # a calibration written by `make demo`
+        if robot.endswith(".toml"):
+            if native:
+                inst["fmu"] = str(robot_fmus[model])
+                inst["parameters"]["robot"] = "kr5_arc_calibrated"
+            else:
+                inst["parameters"]["robot"] = str(robot_file)
     data["simulation"]["stop"] = steps * data["simulation"]["step"]
     data["outputs"].pop("variables", None)
     data["outputs"].pop("interval", None)
@@ -296,11 +305,45 @@ def project_fmus(built_fmus) -> dict[str, Path]:
 @pytest.mark.fmu
 @pytest.mark.parametrize("native", [False, True], ids=["python-fmus", "native-fmus"])
 @pytest.mark.parametrize("config", sorted(p.name for p in CONFIGS.glob("hri_*.toml")))
-def test_hri_configs_are_bit_identical(project_fmus, tmp_path, config, native):
-    cfg = hri_config(CONFIGS / config, project_fmus, tmp_path, native, steps=30)
+def test_hri_configs_are_bit_identical(project_fmus, tmp_path, config, native, calibrated_kr5,
+                                       calibrated_kr5_fmus):
+    calibrated = (calibrated_kr5, calibrated_kr5_fmus)
+    cfg = hri_config(CONFIGS / config, project_fmus, tmp_path, native, 30, calibrated)
     r = both(cfg)
     assert r.ok, r.error
     assert len(r.names) > 20 and np.ptp(r.data, axis=0).max() > 0
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("native", [False, True], ids=["python-fmus", "native-fmus"])
+def test_hri_calibrated_config_ignores_what_the_demo_left(project_fmus, tmp_path, monkeypatch,
+                                                          native, calibrated_kr5,
+                                                          calibrated_kr5_fmus):
+    # `make demo` first: the demo's calibrated robot file exists where the config points (a
+    # relative path, from the working directory), with other kinematics than the test's own
+    demo_file = tmp_path / "clone" / "out" / "demo" / "calibration" / "kr5_arc_calibrated.toml"
+    from plant.catalog import load_robot, save_robot
+
+    robot = load_robot(calibrated_kr5)
+    p = robot.kinematic_parameters()
+    p[2] += 0.01  # a1 one centimetre longer
+    save_robot(robot.with_kinematic_parameters(p), demo_file)
+    monkeypatch.chdir(tmp_path / "clone")
+    path = CONFIGS / "hri_kr5_calibrated.toml"
+    demo_robot = tomllib.loads(path.read_text())["instances"]["ntsm"]["parameters"]["robot"]
+    assert Path(demo_robot).resolve() == demo_file.resolve()
+    cfg = hri_config(path, project_fmus, tmp_path, native, 30,
+                     (calibrated_kr5, calibrated_kr5_fmus))
+    assert "out/demo" not in cfg.read_text()
+    r = both(cfg)
+    assert r.ok, r.error
+    # the controller ran on the test's calibrated robot: its torques are those of the run
+    # without the demo's file
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "again").mkdir()
+    again = both(hri_config(path, project_fmus, tmp_path / "again", native, 30,
+                            (calibrated_kr5, calibrated_kr5_fmus)))
+    assert np.array_equal(r.data, again.data)
 
 
 # ---- every numeric type, conversions, termination, short last step, input files ------------
