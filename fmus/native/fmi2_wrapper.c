@@ -126,8 +126,8 @@ const rcs_robot *rcs_find_robot(rcs_instance *c, const char *param, const char *
     }
     rcs_log_error(c,
                   "%s = \"%s\": not a robot embedded in this native FMU; expected one of: %s "
-                  "(robot .toml files cannot be read by a native FMU: add the robot to "
-                  "plant/robots and rebuild)",
+                  "(a native FMU reads no robot file: build one for it with "
+                  "`robocosim build-fmus --robot FILE --out DIR`)",
                   param, name, names);
     return NULL;
 }
