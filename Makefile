@@ -30,8 +30,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)  ## create .venv (newest Python 3.11-3.13 found) and install robocosim with all extras (re-runs only when pyproject.toml changes)
 
 fmus: setup  ## build the FMUs (Python and native C) into build/fmus/
-	$(PY) -m fmus.build --out $(FMU_DIR)
-	$(PY) -m fmus.native.build --out $(FMU_DIR)
+	$(VENV)/bin/robocosim build-fmus --out $(FMU_DIR)
 
 test: setup fmus  ## run the test suite (builds the FMUs first)
 	@# one BLAS thread: the suite's small QR/SVD calls run far slower with threads on a busy machine

@@ -83,6 +83,12 @@ class NativeModel:
     c_sources : tuple of str
         Further hand-written C files of this folder the model is compiled with (``.c`` and
         its ``.h``).
+    robots : callable or None
+        ``robots()`` returns the ``(name, robot)`` pairs embedded; ``None`` (default): the
+        catalog robots with the spec's joint count.
+    data_digest : str
+        Digest of data built into the FMU besides the project files (an embedded robot);
+        default empty.
 
     Examples
     --------
