@@ -10,6 +10,7 @@ import pytest
 from hypothesis import settings
 
 from fmus import build
+from tests.installed import Installed, install_wheel
 
 # Property tests draw the same examples on every run (CI must not be flaky); set
 # HYPOTHESIS_PROFILE=explore to search new examples locally.
@@ -66,3 +67,11 @@ def calibrated_kr5_fmus(calibrated_kr5, tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("calibrated_fmus")
     assert main(["build-fmus", "--robot", str(calibrated_kr5), "--out", str(out)]) == 0
     return {p.stem: p for p in out.glob("*.fmu")}
+
+
+@pytest.fixture(scope="session")
+def installed(tmp_path_factory) -> Installed:
+    """robocosim's wheel installed into a fresh venv outside the repository (tests/installed.py)."""
+    if shutil.which("git") is None or not (build.ROOT / ".git").exists():
+        pytest.skip("not a git checkout: the files of the wheel are unknown")
+    return install_wheel(tmp_path_factory.mktemp("installed"))
