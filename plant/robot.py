@@ -149,10 +149,25 @@ def matrix_to_rpy(R: np.ndarray) -> tuple[float, float, float]:
     tuple of float
         ``(roll, pitch, yaw)`` [rad]; roll and yaw in [-pi, pi], pitch in [-pi/2, pi/2]
         (at pitch = ±pi/2 the split between roll and yaw is arbitrary).
+
+    Notes
+    -----
+    Roll is taken from ``Ry(pitch)^T Rz(yaw)^T R`` rather than from ``R[2, 1], R[2, 2]``: near
+    pitch = ±pi/2 those two entries are tiny and yaw loses digits, but the roll computed after
+    yaw makes up for it, so ``rpy_to_matrix`` of the result gives back ``R`` to rounding
+    (1e-16) at any pitch, e.g. the ``pitch = 1.570796325`` joints of the UR5 URDF.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> R = rpy_to_matrix(0.3, 1.570796325, -0.2)
+    >>> bool(np.abs(rpy_to_matrix(*matrix_to_rpy(R)) - R).max() < 1e-15)
+    True
     """
     pitch = float(np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0])))
-    roll = float(np.arctan2(R[2, 1], R[2, 2]))
     yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+    X = rpy_to_matrix(0.0, pitch, yaw).T @ R  # Rx(roll) up to rounding
+    roll = float(np.arctan2(X[2, 1], X[1, 1]))
     return roll, pitch, yaw
 
 
