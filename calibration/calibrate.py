@@ -15,9 +15,11 @@
    beyond :data:`STD_WARN_LENGTH` / :data:`STD_WARN_ANGLE`, a condition number beyond
    :data:`COND_WARN`, a swarm result on its search box, a final orientation error beyond
    :data:`ORIENTATION_WARN` (a wrong basin, e.g. 180 degrees off);
-6. the calibrated robot: for DH models the parameters directly; for the POE model the catalog
-   parameters (all 5n+12, Hayati beta included) are fitted by LM to the calibrated POE poses over
-   random configurations, and the fit residual is kept.
+6. the calibrated robot: for DH models the parameters directly; for the POE model of a catalog
+   robot the catalog parameters (all 5n+12, Hayati beta included) are fitted by LM to the
+   calibrated POE poses over random configurations, and the fit residual is kept; for the POE
+   model of a URDF robot the joint origins follow exactly
+   (:func:`calibration.poe_origins.calibrated_chain_robot`).
 
 Examples
 --------
@@ -68,6 +70,7 @@ from calibration.solvers import (
     solve_lm,
     solve_pso,
 )
+from plant.chain_robot import ChainRobot
 from plant.robot import Robot, kinematic_parameter_names
 
 METHODS = ("lm", "ipopt", "pso", "ldpso-bt")
@@ -568,6 +571,49 @@ def robot_from_poe(
     return fitted, (float(np.sqrt(np.mean(np.sum(dp**2, 1)))), float(np.sqrt(np.mean(dr**2))))
 
 
+def chain_robot_from_poe(
+    result_model: ErrorModel, x: np.ndarray, name: str | None = None, n_samples: int = 60,
+    seed: int = 7,
+) -> tuple[ChainRobot, tuple[float, float]]:
+    """The URDF chain robot of a calibrated POE model: new joint origins, exact.
+
+    The origins come from :func:`calibration.poe_origins.calibrated_chain_robot` (no fit); the
+    returned RMS compares the plant's forward kinematics of the new robot with the POE poses
+    at random configurations, a check of the conversion (rounding, about 1e-15 m).
+
+    Parameters
+    ----------
+    result_model : calibration.models.ErrorModel
+        The POE model of a :class:`plant.chain_robot.ChainRobot`.
+    x : numpy.ndarray
+        Its calibrated error vector.
+    name : str or None, optional
+        Name of the calibrated robot (default ``None``: ``<name>_calibrated``).
+    n_samples : int, optional
+        Random configurations of the check (default 60).
+    seed : int, optional
+        Their seed (default 7).
+
+    Returns
+    -------
+    robot : plant.chain_robot.ChainRobot
+        The calibrated robot.
+    rms : tuple of float
+        RMS of the difference: position [m], orientation [rad].
+    """
+    from calibration.poe_origins import calibrated_chain_robot
+    from calibration.simulate import true_poses
+
+    twists, home = (np.asarray(v) for v in result_model.screws(np.asarray(x, dtype=float)))
+    robot = calibrated_chain_robot(result_model.robot, twists.reshape(-1, 6), home, name)
+    q = random_controller_angles(robot, n_samples, np.random.default_rng(seed))
+    meas = Measurements.from_poses(q, result_model.predict(q, x), orientation=True)
+    T = true_poses(robot, robot.to_model_angles(q))
+    dp = T[:, :3, 3] - meas.position
+    dr = rotation_angle(np.einsum("nji,njk->nik", meas.rotations(), T[:, :3, :3]))
+    return robot, (float(np.sqrt(np.mean(np.sum(dp**2, 1)))), float(np.sqrt(np.mean(dr**2))))
+
+
 def _on_bound(
     model: ErrorModel, free: list[str], x: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]
 ) -> list[str]:
@@ -870,6 +916,8 @@ def calibrate(
     conversion = None
     if model.selection is not None:
         robot = model.calibrated_robot(x, name=name or f"{model.robot.name}_calibrated")
+    elif isinstance(model.robot, ChainRobot):
+        robot, conversion = chain_robot_from_poe(model, x, name)
     else:
         robot, conversion = robot_from_poe(model, x)
         if name:

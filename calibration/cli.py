@@ -33,6 +33,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import tomli_w
 
 from calibration.calibrate import METHODS, calibrate, select_poses
 from calibration.identifiability import UnidentifiableError
@@ -44,6 +45,7 @@ from calibration.measurements import (
     write_csv,
 )
 from calibration.models import MODEL_KINDS, make_model
+from calibration.poe_origins import check_tool_joint, urdf_chain, write_calibrated_urdf
 from calibration.provenance import provenance
 from calibration.report import error_summary, write_report
 from calibration.simulate import (
@@ -57,6 +59,8 @@ from calibration.simulate import (
 from calibration.solvers import LdpsoBtOptions, PsoOptions
 from calibration.stereo import StereoCamera
 from calibration.validation import cross_validate, group_splits, kfold_splits
+from plant.chain_robot import ChainRobot
+from plant.robot import Robot
 
 
 def _floats(text: str, option: str) -> np.ndarray:
@@ -74,6 +78,46 @@ SIGMA_POSITION = 5e-5
 SIGMA_ROTATION = 2e-4
 
 
+TIP_HELP = (
+    "URDF robots: the tip link, whose frame is the measured tool frame (default: the only leaf "
+    "of the moving joints; calibrate needs a link fixed to the last moving link, e.g. a tool "
+    "or flange link)"
+)
+
+
+def error_model_kind(robot: Robot | ChainRobot, kind: str | None, source: str) -> str:
+    """The error model for ``--model`` (``None``: the default) and this robot.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot or plant.chain_robot.ChainRobot
+        The nominal robot.
+    kind : str or None
+        The ``--model`` option; ``None`` when not given.
+    source : str
+        The ``--robot`` option, named in the message.
+
+    Returns
+    -------
+    str
+        ``kind``, or its default: ``"poe"`` for a URDF robot, ``"dh"`` otherwise.
+
+    Raises
+    ------
+    ValueError
+        For ``dh`` or ``mdh`` with a URDF robot (it has no DH parameters).
+    """
+    if not isinstance(robot, ChainRobot):
+        return kind or "dh"
+    if kind not in (None, "poe"):
+        raise ValueError(
+            f"option --model {kind}: {source} is a URDF robot, which has joint origins and "
+            "axes rather than DH parameters; use --model poe (the URDF's joint axes are its "
+            "twists)"
+        )
+    return "poe"
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``calibrate``, ``simulate-measurements`` and ``select-poses`` subcommands.
 
@@ -87,12 +131,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="identify kinematic parameters from measurements",
         description="Identify a robot's kinematic parameter errors from measured positions "
         "(or poses) and write the calibrated robot file and a report to --out; the fit is "
-        "validated on held-out poses, a test file or cross-validation folds.",
+        "validated on held-out poses, a test file or cross-validation folds. A URDF robot is "
+        "calibrated with the POE model and written back as a URDF whose only changes are the "
+        "<origin> of the chain's joints.",
     )
-    c.add_argument("--robot", required=True, help="nominal robot: catalog name or .toml file")
     c.add_argument(
-        "--model", choices=MODEL_KINDS, default="dh",
-        help="kinematic error model: DH, modified DH or product of exponentials",
+        "--robot", required=True, help="nominal robot: catalog name, .toml file or .urdf file"
+    )
+    c.add_argument("--tip", default=None, help=TIP_HELP)
+    c.add_argument(
+        "--model", choices=MODEL_KINDS, default=None,
+        help="kinematic error model: DH, modified DH or product of exponentials (default: dh; "
+        "poe, the only one, for a URDF robot)",
     )
     c.add_argument(
         "--method", choices=METHODS, default="lm",
@@ -102,7 +152,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--measurements", required=True,
         help="measurement CSV (q1..qn,x,y,z[,orientation][,target][,pose]; docs/calibration.md)",
     )
-    c.add_argument("--out", required=True, help="output directory (robot file + report)")
+    c.add_argument(
+        "--out", required=True,
+        help="output directory (robot file + report; for a URDF robot the calibrated URDF)",
+    )
     c.add_argument(
         "--holdout", type=float, default=None,
         help="held-out fraction of the poses, random, in [0, 1) (default: 0.3; 0 with --test, "
@@ -181,7 +234,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Write the measurement CSV that a laser tracker or a stereo camera rig "
         "would record of the TRUE robot at random poses, with Gaussian noise.",
     )
-    s.add_argument("--robot", required=True, help="the TRUE robot: catalog name or .toml file")
+    s.add_argument(
+        "--robot", required=True, help="the TRUE robot: catalog name, .toml file or .urdf file"
+    )
+    s.add_argument("--tip", default=None, help=TIP_HELP)
     s.add_argument("--out", required=True, help="CSV file to write")
     s.add_argument("--poses", type=int, default=50, help="number of measured poses")
     s.add_argument(
@@ -222,10 +278,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "random ones), greedily maximising log det J^T J of the identifiable parameters "
         "(D-optimal); writes their joint angles [rad].",
     )
-    p.add_argument("--robot", required=True, help="nominal robot: catalog name or .toml file")
     p.add_argument(
-        "--model", choices=MODEL_KINDS, default="dh",
-        help="kinematic error model: DH, modified DH or product of exponentials",
+        "--robot", required=True, help="nominal robot: catalog name, .toml file or .urdf file"
+    )
+    p.add_argument("--tip", default=None, help=TIP_HELP)
+    p.add_argument(
+        "--model", choices=MODEL_KINDS, default=None,
+        help="kinematic error model: DH, modified DH or product of exponentials (default: dh; "
+        "poe for a URDF robot)",
     )
     p.add_argument(
         "--base", action="store_true", help="plan for identifying the base frame too (DH models)"
@@ -296,7 +356,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from plant.catalog import load_robot, save_robot
 
     try:
-        robot = load_robot(args.robot)
+        robot = load_robot(args.robot, tip=args.tip)
+        args.model = error_model_kind(robot, args.model, args.robot)
+        if isinstance(robot, ChainRobot):
+            check_tool_joint(urdf_chain(robot.urdf_path, robot.tip), source=robot.urdf_path)
         targets = read_targets(args.targets) if args.targets else (robot.targets or None)
         meas = read_csv(args.measurements, n_joints=robot.n, targets=targets)
         test_file = read_csv(args.test, n_joints=robot.n, targets=targets) if args.test else None
@@ -366,9 +429,18 @@ def run_calibrate(args: argparse.Namespace) -> int:
         extra = {"test_file": Path(args.test).name, "test_sha256": test_file.sha256}
     if cv is not None:
         extra["cross_validation"] = cv.description
-    cal_robot = replace(result.robot, calibration=provenance(result, meas, summary, extra))
-    robot_file = out / f"{result.robot.name}.toml"
-    save_robot(cal_robot, robot_file)
+    table = provenance(result, meas, summary, extra)
+    if isinstance(robot, ChainRobot):
+        twists, home = (np.asarray(v) for v in result.model.screws(result.x))
+        robot_file = write_calibrated_urdf(
+            robot, twists.reshape(-1, 6), home, out / f"{result.robot.name}.urdf"
+        )
+        table = {**table, "urdf": robot_file.name, "tip": robot.tip}
+        with (out / f"{result.robot.name}.calibration.toml").open("wb") as fh:
+            tomli_w.dump({"calibration": table}, fh)
+    else:
+        robot_file = out / f"{result.robot.name}.toml"
+        save_robot(replace(result.robot, calibration=table), robot_file)
     report = write_report(
         result, train, test, out, robot_file=robot_file, truth=truth, test_file=test_file, cv=cv
     )
@@ -398,7 +470,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
             f"cross-validation ({cv.description}): held-out position RMS "
             f"{pb['pos_rms_mm']:.4g} -> {pa['pos_rms_mm']:.4g} mm"
         )
-    print(f"calibrated robot: {robot_file}\nreport: {report}")
+    if isinstance(robot, ChainRobot):
+        print(f"calibrated URDF: {robot_file} (tip {robot.tip})\nreport: {report}")
+    else:
+        print(f"calibrated robot: {robot_file}\nreport: {report}")
     return 0
 
 
@@ -418,7 +493,8 @@ def run_select(args: argparse.Namespace) -> int:
     from plant.catalog import load_robot
 
     try:
-        robot = load_robot(args.robot)
+        robot = load_robot(args.robot, tip=args.tip)
+        args.model = error_model_kind(robot, args.model, args.robot)
         if (args.candidates is None) == (args.random is None):
             raise ValueError("options --candidates / --random: give exactly one of them")
         if args.candidates:
@@ -475,7 +551,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from plant.catalog import load_robot
 
     try:
-        true = load_robot(args.robot)
+        true = load_robot(args.robot, tip=args.tip)
         rng = np.random.default_rng(args.seed)
         if args.poses < 1:
             raise ValueError(f"option --poses: expected a positive count, got {args.poses}")

@@ -10,8 +10,9 @@ gives the exact identification Jacobian.
   (``theta_offset_i, d_i, a_i, alpha_i`` per joint; base and tool frames optional). Units: m, rad.
 - ``mdh``: Hayati's modified DH for nearly parallel consecutive axes (``|sin alpha_i| < 0.05``,
   joint ``i < n``; KR5 joints 2–3): ``beta_i`` is freed and ``d_i`` fixed, the rest as ``dh``.
-- ``poe``: the minimal POE error model of seed 001, 4 per revolute joint + 6 for the home pose
-  (no redundant parameters). Joint ``i`` keeps its twist as a unit axis and a point:
+- ``poe``: the minimal POE error model, 4 per revolute joint (2 per prismatic joint) + 6 for the
+  home pose (no redundant parameters); for DH and URDF robots alike (a URDF's joint axes are its
+  twists). Joint ``i`` keeps its twist as a unit axis and a point:
   ``omega_i = exp([phi_a u_i + phi_b w_i]) omega0_i`` (rotation of the nominal unit axis about
   the two directions ``u_i, w_i`` orthogonal to it), ``r_i = r0_i + s_a u_i + s_b w_i`` (the axis
   point moved in the plane orthogonal to ``omega0_i``), ``v_i = -omega_i x r_i``; the home pose is
@@ -53,6 +54,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from calibration.poe_origins import nominal_twists, robot_chain
+from plant.chain_robot import ChainRobot
 from plant.kinematics import dh_to_poe, fk_function, poe_fk_function, twist_exponential
 from plant.robot import Robot, kinematic_parameter_names
 
@@ -87,6 +90,9 @@ class ErrorModel:
     cache : dict, optional
         Derived results kept with the model (e.g. the structural identifiability of
         :func:`calibration.calibrate.structural_identifiability`); empty by default.
+    screws : casadi.Function or None, optional
+        POE models: ``screws(x) -> (twists, home)``, the space twists (6n, joint-major
+        ``[omega; v]``) and the 4x4 home pose for errors ``x``; ``None`` (default) for DH.
     """
 
     kind: str
@@ -97,6 +103,7 @@ class ErrorModel:
     selection: np.ndarray | None = None  # (5n+12, nx) map x -> p_kin increment (DH models)
     frames: dict = field(default_factory=dict)  # extra frames (calibration.handeye)
     cache: dict = field(default_factory=dict, repr=False, compare=False)  # derived results
+    screws: ca.Function | None = None  # POE: x -> (twists, home)
 
     @property
     def nx(self) -> int:
@@ -298,45 +305,104 @@ def _orthonormal_pair(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(w, u)
 
 
-def poe_model(robot: Robot) -> ErrorModel:
-    """The minimal POE error model (4 per revolute joint + 6) around ``robot``'s nominal twists.
+def nominal_screws(robot: Robot | ChainRobot) -> tuple[np.ndarray, np.ndarray]:
+    """Space-frame twists ``(n, 6)`` and home pose ``(4, 4)`` of a DH or a URDF robot.
 
     Parameters
     ----------
-    robot : plant.robot.Robot
-        The nominal robot (its twists from :func:`plant.kinematics.dh_to_poe`).
+    robot : plant.robot.Robot or plant.chain_robot.ChainRobot
+        The robot: DH through :func:`plant.kinematics.dh_to_poe`; a URDF chain from its joint
+        origins and axes (:func:`calibration.poe_origins.nominal_twists`: the URDF's joint axes
+        are its twists).
+
+    Returns
+    -------
+    twists : numpy.ndarray
+        ``[omega; v]`` per joint, (n, 6): unit ``omega`` for a revolute joint, ``omega = 0``
+        and a unit ``v`` for a prismatic one.
+    home : numpy.ndarray
+        The 4x4 tool pose at ``q = 0`` in the world.
+    """
+    if isinstance(robot, ChainRobot):
+        return nominal_twists(robot_chain(robot), robot.base)
+    return dh_to_poe(robot)
+
+
+def joint_kinds(robot: Robot | ChainRobot) -> list[str]:
+    """``"revolute"`` or ``"prismatic"`` per joint (a DH robot's joints are all revolute).
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot or plant.chain_robot.ChainRobot
+        The robot.
+
+    Returns
+    -------
+    list of str
+        One entry per joint, from the base.
+    """
+    return list(getattr(robot, "joint_types", ("revolute",) * robot.n))
+
+
+def poe_model(robot: Robot | ChainRobot) -> ErrorModel:
+    """The minimal POE error model (4 per revolute joint, 2 per prismatic joint, + 6) around
+    ``robot``'s nominal twists.
+
+    A prismatic joint's twist ``[0; d]`` has only a direction: ``d = exp([a u + b w]) d0``
+    (``u, w`` orthogonal to ``d0``); where it slides from is absorbed by the next joints and
+    the home pose.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot or plant.chain_robot.ChainRobot
+        The nominal robot (its twists from :func:`nominal_screws`).
 
     Returns
     -------
     ErrorModel
-        Kind ``"poe"``, names ``omega<i>.a, omega<i>.b, axis<i>.a, axis<i>.b`` per joint
-        [rad, rad, m, m] and ``home.rx .. home.dz`` [rad, m]; no ``selection``.
+        Kind ``"poe"``, names ``omega<i>.a, omega<i>.b, axis<i>.a, axis<i>.b`` per revolute
+        joint [rad, rad, m, m], ``direction<i>.a, direction<i>.b`` per prismatic joint [rad]
+        and ``home.rx .. home.dz`` [rad, m]; no ``selection``; ``screws(x) -> (twists, home)``
+        gives the calibrated twists (6n, joint-major) and the home pose (4x4).
     """
     n = robot.n
-    twists0, home0 = dh_to_poe(robot)
+    twists0, home0 = nominal_screws(robot)
+    kinds = joint_kinds(robot)
     names, units = [], []
-    for i in range(n):
-        names += [f"omega{i + 1}.a", f"omega{i + 1}.b", f"axis{i + 1}.a", f"axis{i + 1}.b"]
-        units += ["rad", "rad", "m", "m"]
+    for i, kind in enumerate(kinds):
+        if kind == "prismatic":
+            names += [f"direction{i + 1}.a", f"direction{i + 1}.b"]
+            units += ["rad", "rad"]
+        else:
+            names += [f"omega{i + 1}.a", f"omega{i + 1}.b", f"axis{i + 1}.a", f"axis{i + 1}.b"]
+            units += ["rad", "rad", "m", "m"]
     names += ["home.rx", "home.ry", "home.rz", "home.dx", "home.dy", "home.dz"]
     units += ["rad"] * 3 + ["m"] * 3
     q = ca.SX.sym("q", n)
     x = ca.SX.sym("x", len(names))
     twists = []
-    for i in range(n):
-        w0 = twists0[i, :3] / np.linalg.norm(twists0[i, :3])
-        r0 = np.cross(w0, twists0[i, 3:])  # point on the axis closest to the origin
+    k = 0  # first entry of joint i in x
+    for i, kind in enumerate(kinds):
+        prismatic = kind == "prismatic"
+        w0 = twists0[i, 3:] if prismatic else twists0[i, :3]
+        w0 = w0 / np.linalg.norm(w0)
         u, w = _orthonormal_pair(w0)
-        xi = x[4 * i : 4 * i + 4]
+        xi = x[k : k + (2 if prismatic else 4)]
         rot = twist_exponential(ca.vertcat(xi[0] * u + xi[1] * w, ca.DM.zeros(3)), 1.0)[0:3, 0:3]
-        omega = rot @ ca.DM(w0)
-        r = ca.DM(r0) + xi[2] * u + xi[3] * w
-        twists.append(ca.vertcat(omega, -ca.cross(omega, r)))
-    dM = twist_exponential(x[4 * n : 4 * n + 6], 1.0)
+        direction = rot @ ca.DM(w0)
+        if prismatic:
+            twists.append(ca.vertcat(ca.DM.zeros(3), direction))
+        else:
+            r0 = np.cross(w0, twists0[i, 3:])  # point on the axis closest to the origin
+            r = ca.DM(r0) + xi[2] * u + xi[3] * w
+            twists.append(ca.vertcat(direction, -ca.cross(direction, r)))
+        k += xi.numel()
+    dM = twist_exponential(x[k : k + 6], 1.0)
     M = ca.DM(home0) @ dM
     T = poe_fk_function(n)(model_angles(robot, q), ca.vertcat(*twists), ca.reshape(M, 16, 1))
     pose = ca.Function("pose", [q, x], [T], ["q", "x"], ["T"])
-    return ErrorModel("poe", robot, names, units, pose, None)
+    screws = ca.Function("screws", [x], [ca.vertcat(*twists), M], ["x"], ["twists", "home"])
+    return ErrorModel("poe", robot, names, units, pose, None, screws=screws)
 
 
 def make_model(kind: str, robot: Robot, base: bool = False, tool: bool = False) -> ErrorModel:

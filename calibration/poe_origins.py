@@ -30,9 +30,15 @@ refused otherwise (:class:`NoToolJointError`).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
+
+from calibration.urdf_writer import write_joint_origins
+from plant.chain_robot import ChainRobot
+from plant.robot import frame_to_vector, vector_to_frame
+from plant.urdf import path_joints
 
 #: Joint types that move (URDF ``type``), revolute-like and prismatic.
 REVOLUTE_TYPES = ("revolute", "continuous")
@@ -275,3 +281,144 @@ def calibrated_origins(
         )
     origins[last.name] = origins[last.name] @ miss
     return origins
+
+
+#: Name of the tool frame in :func:`robot_chain` (angle brackets: never a URDF joint's name).
+TOOL = "<tool>"
+
+
+def robot_chain(robot: ChainRobot) -> list[ChainJoint]:
+    """A chain robot's joints as a :class:`ChainJoint` list, its tool frame as a last fixed joint.
+
+    Parameters
+    ----------
+    robot : plant.chain_robot.ChainRobot
+        The robot (fixed joints of its URDF already composed into the origins and the tool).
+
+    Returns
+    -------
+    list of ChainJoint
+        One per moving joint (origin ``X_i``, axis), then the tool frame named :data:`TOOL`.
+    """
+    joints = [
+        ChainJoint(name, kind, X, np.asarray(axis, dtype=float))
+        for name, kind, X, axis in zip(
+            robot.joint_names, robot.joint_types, robot.origin_matrices(), robot.axes,
+            strict=True,
+        )
+    ]
+    return [*joints, ChainJoint(TOOL, "fixed", np.asarray(robot.tool, dtype=float), np.zeros(3))]
+
+
+def urdf_chain(path: str | Path, tip: str | None = None) -> list[ChainJoint]:
+    """The joints from the root link to ``tip`` of a URDF file, fixed ones included.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``.urdf`` file (read by :func:`plant.urdf.path_joints`).
+    tip : str or None, optional
+        The tip link (default ``None``: the only leaf of the actuated tree).
+
+    Returns
+    -------
+    list of ChainJoint
+        In order from the root, with the file's origins and axes.
+
+    Raises
+    ------
+    plant.urdf.UrdfError
+        For a URDF the reader refuses.
+    """
+    return [ChainJoint(j.name, j.type, vector_to_frame(j.origin), j.axis)
+            for j in path_joints(path, tip)]
+
+
+def check_tool_joint(chain: Sequence[ChainJoint], source: str = "URDF") -> None:
+    """Refuse, before any fit, a chain with no fixed joint after its last moving joint.
+
+    Parameters
+    ----------
+    chain : Sequence of ChainJoint
+        The joints from the root link to the tip.
+    source : str, optional
+        The file named in the message (default ``"URDF"``).
+
+    Raises
+    ------
+    NoToolJointError
+        When the tip is the child link of the last moving joint: a calibrated tool pose off
+        that joint's axis could not be written into the file.
+    """
+    if chain and chain[-1].moves:
+        raise NoToolJointError(
+            f"{source}: the tip is the child link of moving joint {chain[-1].name!r}: the "
+            "calibrated URDF needs a fixed joint after the last moving joint to carry the "
+            "calibrated tool pose; choose as tip (--tip) a link fixed to the last moving link "
+            "(e.g. a tool or flange link), or add one to the URDF"
+        )
+
+
+def calibrated_chain_robot(robot: ChainRobot, twists: np.ndarray, home: np.ndarray,
+                           name: str | None = None) -> ChainRobot:
+    """The chain robot whose kinematics are the calibrated POE model, exactly.
+
+    Parameters
+    ----------
+    robot : plant.chain_robot.ChainRobot
+        The nominal robot.
+    twists : numpy.ndarray
+        Calibrated space twists, (n, 6) or (6n,).
+    home : numpy.ndarray
+        Calibrated home pose, 4x4.
+    name : str or None, optional
+        Name of the calibrated robot (default ``None``: ``<name>_calibrated``).
+
+    Returns
+    -------
+    plant.chain_robot.ChainRobot
+        ``robot`` with new joint origins and tool frame (:func:`calibrated_origins`); axes,
+        limits and inertias unchanged.
+    """
+    origins = calibrated_origins(robot_chain(robot), twists, home, robot.base, robot.name)
+    return replace(
+        robot,
+        name=name or f"{robot.name}_calibrated",
+        origins=np.array([frame_to_vector(origins[j]) for j in robot.joint_names]),
+        tool=origins[TOOL],
+    )
+
+
+def write_calibrated_urdf(robot: ChainRobot, twists: np.ndarray, home: np.ndarray,
+                          out: str | Path) -> Path:
+    """Copy the robot's URDF to ``out`` with the joint origins of the calibrated POE model.
+
+    Only the ``<origin>`` of the chain's moving joints and of the first fixed joint after the
+    last one change (:func:`calibrated_origins`, :mod:`calibration.urdf_writer`); read back
+    with the same tip, the file gives the calibrated poses.
+
+    Parameters
+    ----------
+    robot : plant.chain_robot.ChainRobot
+        The nominal robot, read from ``robot.urdf_path`` with tip ``robot.tip``.
+    twists : numpy.ndarray
+        Calibrated space twists, (n, 6) or (6n,).
+    home : numpy.ndarray
+        Calibrated home pose, 4x4.
+    out : str or pathlib.Path
+        The URDF file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out``.
+
+    Raises
+    ------
+    NoToolJointError
+        When the chain has no fixed joint after its last moving joint and the calibrated home
+        pose is off that joint's axis.
+    """
+    chain = urdf_chain(robot.urdf_path, robot.tip)
+    origins = calibrated_origins(chain, twists, home, robot.base, robot.urdf_path)
+    return write_joint_origins(robot.urdf_path, origins, out)

@@ -529,3 +529,54 @@ def _check_last_body(path: Path, joint: _Joint, body: _Inertial) -> None:
             f"to it) has no inertial that joint {joint.name!r} moves: the mass matrix would be "
             "singular; give it an <inertial>"
         )
+
+
+@dataclass(frozen=True)
+class PathJoint:
+    """A joint on the path from the root link to the tip, as the URDF file writes it.
+
+    Parameters
+    ----------
+    name : str
+        The joint's ``name``.
+    type : str
+        Its URDF ``type``: ``revolute``, ``continuous``, ``prismatic`` or ``fixed``.
+    origin : numpy.ndarray
+        ``[x, y, z, roll, pitch, yaw]`` [m, rad] of its ``<origin>`` in the parent link frame.
+    axis : numpy.ndarray
+        Its unit ``<axis xyz>`` in the joint frame, (3,).
+    """
+
+    name: str
+    type: str
+    origin: np.ndarray
+    axis: np.ndarray
+
+
+def path_joints(path: str | Path, tip: str | None = None) -> list[PathJoint]:
+    """Every joint from the root link to ``tip``, fixed ones included, as the file has them.
+
+    :func:`read_urdf` composes the fixed joints into the moving joints' origins and the tool;
+    a tool that writes origins back into the file (a calibrated URDF) needs them one by one.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``.urdf`` file.
+    tip : str or None, optional
+        The tip link, as for :func:`read_urdf` (default ``None``: the only leaf).
+
+    Returns
+    -------
+    list of PathJoint
+        The joints in order from the root.
+
+    Raises
+    ------
+    UrdfError
+        As :func:`read_urdf`.
+    """
+    robot = read_urdf(path, tip)
+    model = _parse(Path(path))
+    return [PathJoint(j.name, j.type, j.origin.copy(), j.axis.copy())
+            for j in _path_to(model, robot.tip)]
