@@ -54,7 +54,6 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from calibration.poe_origins import nominal_twists, robot_chain
 from plant.chain_robot import ChainRobot
 from plant.kinematics import dh_to_poe, fk_function, poe_fk_function, twist_exponential
 from plant.robot import Robot, kinematic_parameter_names
@@ -305,29 +304,6 @@ def _orthonormal_pair(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(w, u)
 
 
-def nominal_screws(robot: Robot | ChainRobot) -> tuple[np.ndarray, np.ndarray]:
-    """Space-frame twists ``(n, 6)`` and home pose ``(4, 4)`` of a DH or a URDF robot.
-
-    Parameters
-    ----------
-    robot : plant.robot.Robot or plant.chain_robot.ChainRobot
-        The robot: DH through :func:`plant.kinematics.dh_to_poe`; a URDF chain from its joint
-        origins and axes (:func:`calibration.poe_origins.nominal_twists`: the URDF's joint axes
-        are its twists).
-
-    Returns
-    -------
-    twists : numpy.ndarray
-        ``[omega; v]`` per joint, (n, 6): unit ``omega`` for a revolute joint, ``omega = 0``
-        and a unit ``v`` for a prismatic one.
-    home : numpy.ndarray
-        The 4x4 tool pose at ``q = 0`` in the world.
-    """
-    if isinstance(robot, ChainRobot):
-        return nominal_twists(robot_chain(robot), robot.base)
-    return dh_to_poe(robot)
-
-
 def joint_kinds(robot: Robot | ChainRobot) -> list[str]:
     """``"revolute"`` or ``"prismatic"`` per joint (a DH robot's joints are all revolute).
 
@@ -355,7 +331,8 @@ def poe_model(robot: Robot | ChainRobot) -> ErrorModel:
     Parameters
     ----------
     robot : plant.robot.Robot or plant.chain_robot.ChainRobot
-        The nominal robot (its twists from :func:`nominal_screws`).
+        The nominal robot; its twists from :func:`plant.kinematics.dh_to_poe` (for a URDF
+        robot, its joint axes carried to the world at ``q = 0``).
 
     Returns
     -------
@@ -366,7 +343,7 @@ def poe_model(robot: Robot | ChainRobot) -> ErrorModel:
         gives the calibrated twists (6n, joint-major) and the home pose (4x4).
     """
     n = robot.n
-    twists0, home0 = nominal_screws(robot)
+    twists0, home0 = dh_to_poe(robot)
     kinds = joint_kinds(robot)
     names, units = [], []
     for i, kind in enumerate(kinds):

@@ -116,29 +116,6 @@ def smallest_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + W + W @ W / (1.0 + c)
 
 
-def joint_twist(kind: str, frame: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Space-frame twist of a joint whose frame at ``q = 0`` is ``frame``.
-
-    Parameters
-    ----------
-    kind : str
-        URDF joint type (:data:`REVOLUTE_TYPES` or :data:`PRISMATIC_TYPES`).
-    frame : numpy.ndarray
-        The joint frame in the world at ``q = 0``, 4x4.
-    axis : numpy.ndarray
-        The joint axis in the joint frame, (3,) (normalised here).
-
-    Returns
-    -------
-    numpy.ndarray
-        ``[omega; v]``, (6,): revolute ``[R a; -(R a) x p]``, prismatic ``[0; R a]``.
-    """
-    direction = frame[:3, :3] @ _unit(axis)
-    if kind in PRISMATIC_TYPES:
-        return np.concatenate([np.zeros(3), direction])
-    return np.concatenate([direction, -np.cross(direction, frame[:3, 3])])
-
-
 def frame_on_twist(kind: str, nominal: np.ndarray, axis: np.ndarray,
                    twist: np.ndarray) -> np.ndarray:
     """The joint frame nearest to ``nominal`` whose twist is ``twist``.
@@ -159,7 +136,7 @@ def frame_on_twist(kind: str, nominal: np.ndarray, axis: np.ndarray,
     numpy.ndarray
         4x4 frame ``F``: ``nominal`` turned by :func:`smallest_rotation` from its direction to
         the calibrated one and, revolute, moved to the nearest point of the calibrated axis;
-        :func:`joint_twist` of ``F`` is ``twist`` (normalised) to rounding.
+        the twist of a joint at ``F`` (module docstring) is ``twist`` (normalised) to rounding.
     """
     twist = np.asarray(twist, dtype=float)
     direction = twist[3:] if kind in PRISMATIC_TYPES else twist[:3]
@@ -172,33 +149,6 @@ def frame_on_twist(kind: str, nominal: np.ndarray, axis: np.ndarray,
         point = np.cross(omega, twist[3:]) / s  # the axis point closest to the origin
         F[:3, 3] = point + w * float(w @ (nominal[:3, 3] - point))
     return F
-
-
-def nominal_twists(chain: Sequence[ChainJoint],
-                   base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Space-frame twists and home pose of a URDF chain.
-
-    Parameters
-    ----------
-    chain : Sequence of ChainJoint
-        The joints from the root link to the tip, fixed ones included.
-    base : numpy.ndarray or None, optional
-        World pose of the root link, 4x4 (default ``None``: identity).
-
-    Returns
-    -------
-    twists : numpy.ndarray
-        ``[omega; v]`` per moving joint, (n, 6) (:func:`joint_twist`).
-    home : numpy.ndarray
-        The tip pose at ``q = 0``, 4x4.
-    """
-    T = np.eye(4) if base is None else np.array(base, dtype=float)
-    twists = []
-    for joint in chain:
-        T = T @ joint.origin
-        if joint.moves:
-            twists.append(joint_twist(joint.kind, T, joint.axis))
-    return np.array(twists).reshape(-1, 6), T
 
 
 def calibrated_origins(

@@ -213,11 +213,10 @@ def nominal_flange_poses(model: ErrorModel, q_controller: np.ndarray) -> np.ndar
         ``F_k``, shape (N, 4, 4) [m].
     """
     robot = model.robot
-    n = robot.n
     p = robot.kinematic_parameters().copy()
-    p[5 * n :] = 0.0
+    p[-12:] = 0.0  # identity base and tool (the last 12 entries of every layout)
     q = robot.to_model_angles(np.atleast_2d(q_controller))
-    T = np.asarray(fk_function(n).map(q.shape[0])(q.T, p))
+    T = np.asarray(fk_function(robot).map(q.shape[0])(q.T, p))
     return T.reshape(4, q.shape[0], 4).transpose(1, 0, 2)
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from calibration.calibrate import CalibrationResult, pose_errors
 from calibration.measurements import Measurements
 from calibration.validation import CrossValidation
+from plant.chain_robot import ChainRobot
 from plant.extras import lazy_extra
 
 plt = lazy_extra("plots", "matplotlib.pyplot")  # Agg backend
@@ -388,8 +389,9 @@ def write_report(
     if robot_file is not None:
         lines.append(f"- calibrated robot file: `{robot_file.name}`")
     if result.conversion_rms is not None:
+        how = "joint origins (exact)" if isinstance(result.robot, ChainRobot) else "fit"
         lines.append(
-            f"- POE -> robot-file fit: pose RMS {result.conversion_rms[0] * 1e3:.3g} mm, "
+            f"- POE -> robot-file {how}: pose RMS {result.conversion_rms[0] * 1e3:.3g} mm, "
             f"{result.conversion_rms[1] * 1e3:.3g} mrad"
         )
     sets = {"training": train, "held-out": test}

@@ -62,7 +62,7 @@ def true_poses(robot: Robot, q: np.ndarray) -> np.ndarray:
         Tool poses in the world, shape (N, 4, 4) [m].
     """
     q = np.atleast_2d(q)
-    T = np.asarray(fk_function(robot.n).map(q.shape[0])(q.T, robot.kinematic_parameters()))
+    T = np.asarray(fk_function(robot).map(q.shape[0])(q.T, robot.kinematic_parameters()))
     return T.reshape(4, q.shape[0], 4).transpose(1, 0, 2)
 
 

@@ -16,8 +16,6 @@ from calibration.poe_origins import (
     NoToolJointError,
     calibrated_origins,
     frame_on_twist,
-    joint_twist,
-    nominal_twists,
     smallest_rotation,
 )
 from calibration.urdf_writer import set_joint_origins
@@ -25,6 +23,24 @@ from plant.robot import frame_to_vector, rpy_to_matrix
 
 KINDS = ["fixed", "revolute", "continuous", "fixed", "prismatic", "revolute", "revolute",
          "fixed", "fixed"]
+
+
+def joint_twist(kind: str, frame: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Space twist of a joint whose frame at q = 0 is ``frame`` (Lynch and Park 2017, 4.1)."""
+    direction = frame[:3, :3] @ (axis / np.linalg.norm(axis))
+    if kind == "prismatic":
+        return np.concatenate([np.zeros(3), direction])
+    return np.concatenate([direction, -np.cross(direction, frame[:3, 3])])
+
+
+def nominal_twists(chain: list[ChainJoint]) -> tuple[np.ndarray, np.ndarray]:
+    """Twists of the moving joints and the tip pose at q = 0 of a chain."""
+    T, twists = np.eye(4), []
+    for joint in chain:
+        T = T @ joint.origin
+        if joint.moves:
+            twists.append(joint_twist(joint.kind, T, joint.axis))
+    return np.array(twists), T
 
 
 def _random_origin(rng) -> np.ndarray:
