@@ -54,19 +54,24 @@ interpreter at process exit, after CasADi's library is gone.
 
 The native FMUs (``fmus/native/``) need neither Python nor the status layer.
 
+Time: each ``doStep`` is checked against the instance's clock and the model is stepped by
+:func:`fmus.host_time.model_step` of the host's time (the native FMUs do the same): a host
+that counts steps, one that accumulates ``t += h`` and OMSimulator's running sum give the same
+numbers, a communication point off by more than the host's rounding is an error naming both
+times, and a rounding-residue step moves the clock only.
+
 Examples
 --------
-A host that accumulates ``t += h`` ten times from 0 with ``h = 0.1`` reaches
-0.9999999999999999; the component is stepped from ``0 + 10 h = 1.0``, as a host that counts
-steps would give it:
+What ``doStep`` answers a host whose time is a whole step off the instance's clock (logged as
+an error, ``fmi2Error``, nothing done):
 
->>> t = 0.0
->>> for _ in range(10):
-...     t += 0.1
->>> t, model_time(0.0, t, 0.1)
-(0.9999999999999999, 1.0)
->>> model_time(0.0, 0.95, 0.1)  # half a step off: not a communication point, kept
-0.95
+>>> from fmus.host_time import HostClock
+>>> clock = HostClock(0.0)
+>>> clock.advance(0.0, 0.01, stepped=True)
+>>> clock.check(0.02, 0.01)  # doctest: +ELLIPSIS
+Traceback (most recent call last):
+...
+ValueError: currentCommunicationPoint = 0.02 s, but the instance is at t = 0.01 s ...
 """
 
 from __future__ import annotations
@@ -84,6 +89,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from pythonfmu.variables import Boolean, Integer, Real, String
 
 from fmus import lifetime
+from fmus.host_time import HostClock
 from fmus.ports import FmuSpec, Port
 
 LOG_CATEGORIES: dict[str, str] = {
@@ -130,37 +136,6 @@ def _decode(obj: Any) -> Any:
     if isinstance(obj, list):
         return [_decode(v) for v in obj]
     return obj
-
-
-#: A communication point within this fraction of the step of ``start + n h`` is taken as that.
-TIME_TOLERANCE = 1e-6
-
-
-def model_time(start: float, t: float, h: float) -> float:
-    """The time a component is stepped from: the host's ``t`` snapped to the step grid.
-
-    A host that counts steps (fmpy: ``t = start + n h``) and one that accumulates ``t += h``
-    then give the component the same time, bit for bit (the native FMUs do the same,
-    ``rcs_model_time``).
-
-    Parameters
-    ----------
-    start : float
-        The experiment's start time [s].
-    t : float
-        The host's communication point [s].
-    h : float
-        The communication step [s], > 0.
-
-    Returns
-    -------
-    float
-        ``start + n h`` (``n`` whole) when within :data:`TIME_TOLERANCE` ``h`` of ``t``, else
-        ``t`` [s].
-    """
-    n = round((t - start) / h)
-    counted = start + n * h
-    return counted if abs(counted - t) <= TIME_TOLERANCE * h else t
 
 
 def _wrapper_incref(*objects: Any) -> None:
@@ -215,7 +190,7 @@ class Shell(Fmi2Slave):
         self.values: dict[str, Any] = {}
         self._mode = "instantiated"  # -> "initialization" -> "step" (or "failed")
         self._step_index = 0
-        self._start_time = 0.0
+        self._clock = HostClock()
         self._dirty = True
         # pythonfmu's C wrapper passes a "logger" argument; direct (in-process) use does not.
         self._under_wrapper = "logger" in kwargs
@@ -342,7 +317,8 @@ class Shell(Fmi2Slave):
         Parameters
         ----------
         t : float
-            Time the step starts from [s] (:func:`model_time` of the host's time).
+            Time the step starts from [s] (:func:`fmus.host_time.model_step` of the host's
+            time).
         h : float
             Communication step [s].
 
@@ -449,7 +425,7 @@ class Shell(Fmi2Slave):
     # ----------------------------------------------------------------- FMI life cycle
     @_guarded
     def setup_experiment(self, start_time: float, *args: Any) -> None:
-        """``fmi2SetupExperiment``: remember the start time (the step grid of :func:`model_time`).
+        """``fmi2SetupExperiment``: start the instance's clock (:mod:`fmus.host_time`).
 
         Parameters
         ----------
@@ -458,7 +434,7 @@ class Shell(Fmi2Slave):
         *args
             ``stop_time`` and ``tolerance`` (unused).
         """
-        self._start_time = float(start_time)
+        self._clock = HostClock(float(start_time))
 
     @_guarded
     def enter_initialization_mode(self) -> None:
@@ -566,17 +542,26 @@ class Shell(Fmi2Slave):
                 f" or a step failed{why}"
             )
             return False
+        try:
+            model_t, model_h = self._clock.check(current_time, step_size)
+        except ValueError as exc:  # the instance stays usable: nothing was done
+            self.log_error(f"doStep: {exc}")
+            return False
+        if model_h == 0.0:  # a rounding residue of the host's time (fmus.host_time)
+            self._clock.advance(current_time, step_size, stepped=False)
+            return True
         if not self._inputs_finite(current_time):
             return False
         if self._tunable and not self._tunables_ok(current_time):
             return False
         try:
-            self.step(model_time(self._start_time, current_time, step_size), step_size)
+            self.step(model_t, model_h)
         except (ValueError, ArithmeticError) as exc:  # the model rejected the step
             return self._reject(
                 f"step from t = {current_time:.9g} s (h = {step_size:.9g} s) rejected: {exc}; "
                 "restore an earlier FMU state or reset the instance"
             )
+        self._clock.advance(current_time, step_size, stepped=True)
         if math.isfinite(self._flat["output"].sum()):
             self._step_index += 1
             self._dirty = False
@@ -775,6 +760,7 @@ class Shell(Fmi2Slave):
             "internal": copy.deepcopy(self.internal_state()),
             "mode": self._mode,
             "step_index": self._step_index,
+            "clock": self._clock.get_state(),
             "tunable_snapshot": copy.deepcopy(getattr(self, "_tunable_snapshot", [])),
             "setup_error": self._setup_error,
         }
@@ -797,6 +783,8 @@ class Shell(Fmi2Slave):
         self.set_internal_state(copy.deepcopy(state["internal"]))
         self._mode = state["mode"]
         self._step_index = state["step_index"]
+        if "clock" in state:
+            self._clock.set_state(state["clock"])
         self._tunable_snapshot = copy.deepcopy(state.get("tunable_snapshot", []))
         self._setup_error = state.get("setup_error")
         self._dirty = False

@@ -22,6 +22,7 @@
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "rcs_fmu.h"
@@ -202,6 +203,7 @@ static int set_start_values(rcs_instance *c) {
     memset(c->x, 0, m->n_state * sizeof(double));
     c->time = 0.0;
     c->start_time = 0.0;
+    c->grid_step = 0.0;
     c->outputs_stale = 1;
     return 0;
 }
@@ -415,6 +417,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
     }
     c->time = startTime;
     c->start_time = startTime;
+    c->grid_step = 0.0;
     return fmi2OK;
 }
 
@@ -658,10 +661,37 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 
 /* ------------------------------------------------------------------------------ stepping */
 
-double rcs_model_time(double start, double t, double h) {
-    double n = nearbyint((t - start) / h);
-    double counted = start + n * h;
-    return fabs(counted - t) <= RCS_TIME_TOLERANCE * h ? counted : t;
+double rcs_time_tolerance(double grid, double t) {
+    return RCS_TIME_TOLERANCE * grid + RCS_TIME_RESOLUTION * fabs(t);
+}
+
+double rcs_grid_step(double h) {
+    char digits[32];
+    snprintf(digits, sizeof digits, "%.12g", h);
+    double rounded = strtod(digits, NULL);
+    return fabs(rounded - h) <= RCS_TIME_TOLERANCE * h ? rounded : h;
+}
+
+/* `t` rounded to the grid start + n grid when within the tolerance; *n = that n, or NAN. */
+static double on_grid(double start, double grid, double t, double *n) {
+    *n = nearbyint((t - start) / grid);
+    double counted = start + *n * grid;
+    if (fabs(counted - t) <= rcs_time_tolerance(grid, t)) return counted;
+    *n = NAN;
+    return t;
+}
+
+void rcs_model_step(double start, double grid, double t, double h, double *model_t,
+                    double *model_h) {
+    double n0, n1;
+    *model_t = on_grid(start, grid, t, &n0);
+    double end = on_grid(start, grid, t + h, &n1);
+    if (h <= rcs_time_tolerance(grid, t) || !(end > *model_t)) {
+        *model_h = 0.0;
+    } else {
+        /* off the grid at the end: the host's step, from the rounded start */
+        *model_h = n1 == n0 + 1 ? grid : isnan(n1) ? h + (t - *model_t) : end - *model_t;
+    }
 }
 
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
@@ -677,19 +707,28 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
                       "%g; expected finite values and a step > 0", t, h);
         return fmi2Error;
     }
-    double tol = RCS_TIME_TOLERANCE * h;
+    double grid = c->grid_step > 0 ? c->grid_step : rcs_grid_step(h);
+    double tol = rcs_time_tolerance(grid, t);
     if (fabs(t - c->time) > tol) {
         rcs_log_error(c, "fmi2DoStep: currentCommunicationPoint = %.16g s, but the instance is "
                       "at t = %.16g s (tolerance %.3g s); nothing was done", t, c->time, tol);
         return fmi2Error;
     }
-    t = rcs_model_time(c->start_time, t, h);
-    if (c->model->do_step(c, t, h) != 0) {
+    double model_t, model_h;
+    rcs_model_step(c->start_time, grid, t, h, &model_t, &model_h);
+    if (model_h == 0.0) {
+        rcs_log_info(c, "fmi2DoStep: the step of %.3g s from t = %.16g s is within the time "
+                     "tolerance (%.3g s); the clock moves, the model stays", h, t, tol);
+        c->time = t + h;
+        return fmi2OK;
+    }
+    if (c->model->do_step(c, model_t, model_h) != 0) {
         rcs_log_error(c, "fmi2DoStep: the step from t = %.9g s (h = %.9g s) was rejected; the "
-                      "state is that before the step", t, h);
+                      "state is that before the step", model_t, model_h);
         c->phase = PHASE_ERROR;
         return fmi2Error;
     }
+    if (c->grid_step == 0.0) c->grid_step = grid;
     c->time = t + h;
     return fmi2OK;
 }
@@ -791,6 +830,7 @@ typedef struct {
     int outputs_stale;
     double time;
     double start_time;
+    double grid_step;
     double *reals;
     int *integers;
     char **strings;
@@ -833,6 +873,7 @@ static int capture(rcs_instance *c, rcs_state *s) {
     s->outputs_stale = c->outputs_stale;
     s->time = c->time;
     s->start_time = c->start_time;
+    s->grid_step = c->grid_step;
     memcpy(s->reals, c->reals, m->n_real * sizeof(double));
     memcpy(s->integers, c->integers, m->n_integer * sizeof(int));
     memcpy(s->x, c->x, m->n_state * sizeof(double));
@@ -906,6 +947,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate) {
     c->outputs_stale = s->outputs_stale;
     c->time = s->time;
     c->start_time = s->start_time;
+    c->grid_step = s->grid_step;
     return fmi2OK;
 }
 
@@ -921,11 +963,11 @@ fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
 
 /* Serialised layout (native byte order, this build only): magic[8], guid length (u64) + bytes,
  * counts n_real, n_integer, n_string, n_state (u64), phase, outputs_stale (i32), time,
- * start time,
+ * start time, grid step,
  * reals, integers (i32), each string as length (u64) + bytes, x. */
 static size_t serialized_size(const rcs_instance *c, const rcs_state *s) {
     const rcs_model *m = c->model;
-    size_t n = 8 + 8 + strlen(m->guid) + 4 * 8 + 2 * 4 + 2 * 8;
+    size_t n = 8 + 8 + strlen(m->guid) + 4 * 8 + 2 * 4 + 3 * 8;
     n += m->n_real * 8 + m->n_integer * 4 + m->n_state * 8;
     for (size_t i = 0; i < m->n_string; i++) n += 8 + strlen(s->strings[i]);
     return n;
@@ -975,6 +1017,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate,
     put(&p, &stale, 4);
     put(&p, &s->time, 8);
     put(&p, &s->start_time, 8);
+    put(&p, &s->grid_step, 8);
     for (size_t i = 0; i < m->n_real; i++) put(&p, &s->reals[i], 8);
     for (size_t i = 0; i < m->n_integer; i++) {
         int32_t v = s->integers[i];
@@ -1037,7 +1080,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
     }
     int32_t phase = 0, stale = 0;
     int bad = take(&r, &phase, 4) || take(&r, &stale, 4) || take(&r, &s->time, 8) ||
-              take(&r, &s->start_time, 8);
+              take(&r, &s->start_time, 8) || take(&r, &s->grid_step, 8);
     for (size_t i = 0; !bad && i < m->n_real; i++) bad = take(&r, &s->reals[i], 8);
     for (size_t i = 0; !bad && i < m->n_integer; i++) {
         int32_t v = 0;

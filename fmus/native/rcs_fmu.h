@@ -60,8 +60,10 @@ struct rcs_instance {
     char *resources;           /* decoded resource folder path, or NULL */
     int phase;                 /* rcs_phase in fmi2_wrapper.c */
     int outputs_stale;         /* init mode: outputs must be recomputed before a get */
-    double time;               /* the instance's time: the end of the last step */
+    double time;               /* the instance's time on the host's clock: the host's last
+                                  communication point plus its step (or the start time) */
     double start_time;         /* fmi2SetupExperiment's startTime */
+    double grid_step;          /* the first step taken (the model's time grid), 0 before it */
     double *reals;
     int *integers;
     char **strings;            /* each allocated with cb.allocateMemory */
@@ -69,14 +71,31 @@ struct rcs_instance {
     double *w;
 };
 
-/* A communication point may differ from the instance's time by at most this fraction of the
- * step (a host that accumulates t += h drifts by ~1e-16 relative per step). */
+/* Host time (fmus/host_time.py says the same for the Python FMUs). A communication point may
+ * differ from the instance's time by the rounding of the host's time arithmetic: at most
+ * RCS_TIME_TOLERANCE of the grid step (rcs_grid_step of the first step)
+ * plus RCS_TIME_RESOLUTION of |t| (a host that accumulates t += h drifts by about one ulp of t
+ * per step; OMSimulator is 2.1e-13 s off after 1200 steps of 10 ms). */
 #define RCS_TIME_TOLERANCE 1e-6
+#define RCS_TIME_RESOLUTION 1e-12
 
-/* The time the model is stepped from: the host's `t` rounded to `start + n h` (n whole) when it
- * is within RCS_TIME_TOLERANCE h of it, else `t`. Hosts that count steps (t = start + n h) and
- * hosts that accumulate (t += h) then give the model the same time, bit for bit. */
-double rcs_model_time(double start, double t, double h);
+/* The mismatch allowed at host time t [s] with grid step `grid` [s]. */
+double rcs_time_tolerance(double grid, double t);
+
+/* The grid step of a first step h [s]: h rounded to 12 significant digits when that is within
+ * RCS_TIME_TOLERANCE h (the step the user wrote, 0.01 s, from a host's 3.71 - 3.7 =
+ * 0.009999999999999787 s), else h. */
+double rcs_grid_step(double h);
+
+/* The model's view of a host step (t, h): the times rounded to the grid `start + n grid` (n
+ * whole) when within rcs_time_tolerance of it, and the step `grid` itself between two
+ * neighbouring grid points. Hosts that count steps (fmpy: t = start + n h, h = t_next - t),
+ * that accumulate (Ecos: t += h) or that pass a running sum with h = t_next - t (OMSimulator)
+ * then give the model the same times and steps, bit for bit. A step no longer than the
+ * tolerance (the host's last step of 2e-13 s to reach its stop time) is a rounding residue:
+ * *model_h is 0 and the model is not stepped. */
+void rcs_model_step(double start, double grid, double t, double h, double *model_t,
+                    double *model_h);
 
 /* Log an error (category logStatusError) prefixed with the instance name; printf format. */
 void rcs_log_error(rcs_instance *c, const char *fmt, ...)
