@@ -227,20 +227,22 @@ def _watch(pid: int, progress: Progress, pipes: tuple[int, int], limit: float | 
     passed_on, deadline = 0, None
     try:
         while status is None or sel.get_map():
-            for key, _ in sel.select(POLL if status is None else 0.2):
+            ready = sel.select(POLL if status is None else 0.2)
+            for key, _ in ready:
                 data = os.read(key.fd, 65536)
                 if not data:
                     sel.unregister(key.fd)
                     os.close(key.fd)
                     continue
                 _write(sinks[key.fd], decoders[key.fd].decode(data))
-            if status is None:
-                done, st = os.waitpid(pid, os.WNOHANG)
-                if done:
-                    status = st
-                    continue
-            else:
-                break  # ended; output of processes it left behind is not waited for
+            if status is not None:
+                if not ready:  # ended; a process it left behind may hold the pipes open
+                    break
+                continue
+            done, st = os.waitpid(pid, os.WNOHANG)
+            if done:
+                status = st
+                continue
             now = time.monotonic()
             if len(outcome.signals) > passed_on:
                 if passed_on:  # a second signal: end both at once
