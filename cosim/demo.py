@@ -540,7 +540,9 @@ def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Ru
                                                      f"FAILED: {r.result.error}")
         rtf = "" if r.result is None else \
             f", real-time factor {r.result.summary.get('real_time_factor', float('nan')):.1f}"
-        lines.append(f"- {r.label}: `{r.config.relative_to(ROOT)}`, results in "
+        shown = r.config.relative_to(out) if r.config.is_relative_to(out) else (
+            r.config.relative_to(ROOT) if r.config.is_relative_to(ROOT) else r.config)
+        lines.append(f"- {r.label}: `{shown}`, results in "
                      f"`{r.out.relative_to(out) if r.out else '-'}`: {status}{rtf}")
     lines += ["", f"Demo wall time: {wall:.0f} s."]
     path = out / "report.md"
