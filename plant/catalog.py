@@ -412,7 +412,18 @@ def robot_to_data(robot: Robot) -> dict[str, Any]:
         The file's tables (``[kinematics]`` in m and rad, inertias as
         ``[Ixx, Iyy, Izz, Ixy, Ixz, Iyz]``); ``[joint_map]``, ``[targets]``, ``[calibration]``
         and ``[dynamics]`` only when the robot has them.
+
+    Raises
+    ------
+    ValueError
+        When ``robot`` is not a DH :class:`plant.robot.Robot` (a URDF robot keeps its URDF).
     """
+    if not isinstance(robot, Robot):
+        raise ValueError(
+            f"robot {robot.name!r}: only DH robots are written as robot files; a "
+            f"{type(robot).__name__} (from {getattr(robot, 'urdf_path', '') or 'a URDF'}) "
+            "keeps its URDF"
+        )
     kin: dict[str, Any] = {"length_unit": "m", "angle_unit": "rad"}
     for key in ("a", "alpha", "d", "theta_offset", "beta", "joint_min", "joint_max"):
         kin[key] = [float(v) for v in getattr(robot, key)]
@@ -465,6 +476,11 @@ def save_robot(robot: Robot, path: str | Path) -> Path:
     -------
     pathlib.Path
         ``path``.
+
+    Raises
+    ------
+    ValueError
+        When ``robot`` is not a DH :class:`plant.robot.Robot` (:func:`robot_to_data`).
 
     Examples
     --------

@@ -195,3 +195,11 @@ def test_command_line_exits_2_naming_the_file(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert str(path) in err and "floating" in err and "Traceback" not in err
+
+
+def test_a_urdf_robot_is_not_written_as_a_robot_file(tmp_path):
+    from plant.catalog import save_robot
+
+    robot = read_urdf(two_link(tmp_path))
+    with pytest.raises(ValueError, match="keeps its URDF"):
+        save_robot(robot, tmp_path / "arm.toml")
