@@ -6,7 +6,9 @@ given to Pinocchio joint by joint), without joint friction (Pinocchio has none):
 
 - ours: ``qdd = fd(q, qd, tau)`` built with the robot's numbers as constants (as
   :func:`plant.dynamics.embed_parameters` does), C from ``Function.generate``, compiled with
-  gcc and called by a small C driver that loops over 64 stored states; best of 5 runs.
+  gcc and called by a small C driver that loops over 64 stored states; best of 5 runs. Both
+  linear solves of :func:`plant.dynamics.forward_dynamics_expression`: ``qr`` (the plant's,
+  ``casadi.solve``) and ``ldl`` (``M = L D L^T``).
 - Pinocchio: ``pin.aba(model, data, q, v, tau)`` from Python, best of 5; its Python call overhead
   is the time of a trivial binding call with vector arguments, ``pin.difference(model, q, q)``,
   and is subtracted (this over-estimates the overhead a little, so it favours Pinocchio).
@@ -33,7 +35,7 @@ import numpy as np
 
 from plant.catalog import load_robot
 from plant.chain_robot import chain_robot_from_dh
-from plant.dynamics import dynamics_functions
+from plant.dynamics import forward_dynamics_expression
 from plant.robot import rpy_to_matrix
 
 STATES = 64
@@ -50,12 +52,12 @@ def frictionless(robot):
     return replace(robot, viscous=np.zeros(n), coulomb=np.zeros(n), armature=np.zeros(n))
 
 
-def forward_dynamics(robot, name: str) -> ca.Function:
+def forward_dynamics(robot, name: str, solver: str) -> ca.Function:
     """``name(q, qd, tau) -> qdd`` with the robot's numbers, no external wrench or disturbance."""
-    fd = dynamics_functions(robot).forward_dynamics
     q, qd, tau = (ca.SX.sym(s, robot.n) for s in ("q", "qd", "tau"))
     p = ca.SX(ca.DM(robot.dynamic_parameters()))
-    qdd = fd(q, qd, tau, ca.SX.zeros(6), ca.SX.zeros(robot.n), p)
+    qdd = forward_dynamics_expression(q, qd, tau, ca.SX.zeros(6), ca.SX.zeros(robot.n), p, robot,
+                                      solver)
     return ca.Function(name, [q, qd, tau], [qdd], ["q", "qd", "tau"], ["qdd"])
 
 
@@ -213,36 +215,40 @@ def main(argv: list[str] | None = None) -> None:
         print(f"forward dynamics, µs per evaluation: ours in a C loop of {CALLS} calls over "
               f"{STATES} states; Pinocchio's aba from Python minus a trivial call"
               + (" and in a C++ loop" if exe else "") + "; best of 5")
-        print(f"{'robot':12s} {'ours -O2':>9s} {'ours -O3':>9s} {'pin py':>8s} {'trivial':>8s} "
-              f"{'pin net':>8s} {'ratio':>6s} {'pin C++':>8s} {'ratio':>6s} {'max |dqdd|':>11s}")
+        print(f"{'robot':12s} {'solver':6s} {'ours -O2':>9s} {'ours -O3':>9s} {'pin py':>8s} "
+              f"{'trivial':>8s} {'pin net':>8s} {'ratio':>6s} {'pin C++':>8s} {'ratio':>6s} "
+              f"{'max |dqdd|':>11s}")
         for label, (robot, model) in cases.items():
             n = robot.n
             data = model.createData()
-            t0 = time.perf_counter()
-            fd = forward_dynamics(robot, "fd_" + label.split()[0].lower())
-            build_s = time.perf_counter() - t0
             q = robot.random_configurations(STATES, rng, margin=0.01)
             qd = rng.uniform(-2, 2, (STATES, n))
             tau = rng.uniform(-20, 20, (STATES, n))
             states = np.concatenate([q, qd, tau], axis=1)
-            ours = np.array(fd.map(STATES)(q.T, qd.T, tau.T)).T
             theirs = np.array([pin.aba(model, data, q[k], qd[k], tau[k]) for k in range(STATES)])
-            diff = float(np.abs(ours - theirs).max())
-            t_o2 = c_loop_us(fd, states, ["-O2", "-ffp-contract=off"])
-            t_o3 = c_loop_us(fd, states, ["-O3"])
-            best = min(t_o2, t_o3)
             qk, vk, tk = q[0].copy(), qd[0].copy(), tau[0].copy()
             t_aba = per_call_us(lambda m=model, d=data, a=qk, b=vk, c=tk: pin.aba(m, d, a, b, c))
             t_triv = per_call_us(lambda m=model, a=qk: pin.difference(m, a, a))
             net = t_aba - t_triv
-            cpp = "" if exe is None else "n/a"
+            t_cpp = first = None
             if exe is not None:
                 t_cpp, first = cpp_aba_us(exe, model, states)
-                diff = max(diff, float(np.abs(first - theirs[0]).max()))
-                cpp = f"{t_cpp:8.3f} {best / t_cpp:6.2f}"
-            print(f"{label:12s} {t_o2:9.3f} {t_o3:9.3f} {t_aba:8.3f} {t_triv:8.3f} {net:8.3f} "
-                  f"{best / net:6.2f} {cpp:>15s} {diff:11.2e}   "
-                  f"(symbolic build {build_s:.1f} s, {fd.n_instructions()} instructions)")
+            for solver in ("qr", "ldl"):
+                t0 = time.perf_counter()
+                fd = forward_dynamics(robot, f"fd_{label.split()[0].lower()}_{solver}", solver)
+                build_s = time.perf_counter() - t0
+                ours = np.array(fd.map(STATES)(q.T, qd.T, tau.T)).T
+                diff = float(np.abs(ours - theirs).max())
+                t_o2 = c_loop_us(fd, states, ["-O2", "-ffp-contract=off"])
+                t_o3 = c_loop_us(fd, states, ["-O3"])
+                best = min(t_o2, t_o3)
+                cpp = ""
+                if t_cpp is not None:
+                    diff = max(diff, float(np.abs(first - theirs[0]).max()))
+                    cpp = f"{t_cpp:8.3f} {best / t_cpp:6.2f}"
+                print(f"{label:12s} {solver:6s} {t_o2:9.3f} {t_o3:9.3f} {t_aba:8.3f} "
+                      f"{t_triv:8.3f} {net:8.3f} {best / net:6.2f} {cpp:>15s} {diff:11.2e}   "
+                      f"(symbolic build {build_s:.1f} s, {fd.n_instructions()} instructions)")
     print("ratio = best of ours / Pinocchio's; target <= 1.5")
 
 

@@ -260,3 +260,58 @@ def chain_mass_matrix(chain: SymbolicChain, bodies: ChainBodies) -> ca.SX:
     columns = [chain_rnea(chain, bodies, zeros, ca.DM.eye(n)[:, j], with_gravity=False)
                for j in range(n)]
     return ca.horzcat(*columns) + ca.diag(bodies.armature)
+
+
+def solve_spd(A: ca.SX, b: ca.SX) -> ca.SX:
+    """``x`` with ``A x = b`` for a symmetric positive definite ``A``, by ``A = L D L^T``.
+
+    Without pivoting (an SPD matrix needs none): ``n^3/6`` multiplications and ``n``
+    divisions, against the general QR of ``casadi.solve``; what the mass matrix needs.
+
+    Parameters
+    ----------
+    A : casadi.SX
+        Symmetric positive definite, n x n (only its lower triangle is read).
+    b : casadi.SX
+        Right-hand side, (n,).
+
+    Returns
+    -------
+    casadi.SX
+        The solution, (n,).
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from plant.chain import solve_spd
+    >>> x = solve_spd(ca.SX(ca.DM([[4.0, 2.0], [2.0, 3.0]])), ca.SX(ca.DM([2.0, 5.0])))
+    >>> [round(float(v), 12) for v in ca.evalf(x).full().ravel()]
+    [-0.5, 2.0]
+    """
+    n = A.size1()
+    L: dict[tuple[int, int], ca.SX] = {}
+    d, d_inv = [], []
+    for j in range(n):
+        dj = A[j, j]
+        for k in range(j):
+            dj = dj - L[j, k] * L[j, k] * d[k]
+        d.append(dj)
+        d_inv.append(1 / dj)
+        for i in range(j + 1, n):
+            v = A[i, j]
+            for k in range(j):
+                v = v - L[i, k] * L[j, k] * d[k]
+            L[i, j] = v * d_inv[j]
+    y = []
+    for i in range(n):
+        v = b[i]
+        for k in range(i):
+            v = v - L[i, k] * y[k]
+        y.append(v)
+    x = [None] * n
+    for i in reversed(range(n)):
+        v = y[i] * d_inv[i]
+        for k in range(i + 1, n):
+            v = v - L[k, i] * x[k]
+        x[i] = v
+    return ca.vertcat(*x)

@@ -26,7 +26,7 @@ from functools import cache
 
 import casadi as ca
 
-from plant.chain import ChainBodies, chain_jacobian, chain_mass_matrix, chain_rnea
+from plant.chain import ChainBodies, chain_jacobian, chain_mass_matrix, chain_rnea, solve_spd
 from plant.kinematics import symbolic_chain
 from plant.structure import ChainStructure, as_structure
 
@@ -171,7 +171,7 @@ class Dynamics:
 
 
 def forward_dynamics_expression(q: ca.SX, qd: ca.SX, tau: ca.SX, f_ext: ca.SX, tau_d: ca.SX,
-                                p_dyn: ca.SX, n: object) -> ca.SX:
+                                p_dyn: ca.SX, n: object, solver: str = "qr") -> ca.SX:
     """Symbolic ``q''`` of the equation in the module docstring.
 
     Parameters
@@ -190,13 +190,22 @@ def forward_dynamics_expression(q: ca.SX, qd: ca.SX, tau: ca.SX, f_ext: ca.SX, t
         The packed dynamic parameters.
     n : int or ChainStructure or Robot or ChainRobot
         The structure spec (a joint count: DH).
+    solver : str, optional
+        The linear solve with ``M + diag(armature)``: ``"qr"`` (default, ``casadi.solve``) or
+        ``"ldl"`` (:func:`plant.chain.solve_spd`, which uses the symmetry: fewer operations).
 
     Returns
     -------
     casadi.SX
-        Joint accelerations [rad/s^2 or m/s^2], (n,), from a linear solve with
-        ``M + diag(armature)``.
+        Joint accelerations [rad/s^2 or m/s^2], (n,).
+
+    Raises
+    ------
+    ValueError
+        For another ``solver``.
     """
+    if solver not in ("qr", "ldl"):
+        raise ValueError(f"forward dynamics: solver {solver!r}, expected 'qr' or 'ldl'")
     params = split_dynamic_parameters(p_dyn, n)
     chain = symbolic_chain(n, q, params.p_kin)
     M = chain_mass_matrix(chain, params)
@@ -204,7 +213,7 @@ def forward_dynamics_expression(q: ca.SX, qd: ca.SX, tau: ca.SX, f_ext: ca.SX, t
     friction = _friction_expression(qd, params)
     J = chain_jacobian(chain)
     rhs = tau + J.T @ f_ext + tau_d - bias - friction
-    return ca.solve(M, rhs)
+    return ca.solve(M, rhs) if solver == "qr" else solve_spd(M, rhs)
 
 
 def _friction_expression(qd: ca.SX, params: InertialParameters) -> ca.SX:

@@ -260,3 +260,27 @@ def test_plant_step_trajectory_equals_solve_ivp_on_pinocchio_aba():
         worst = max(worst, float(np.abs(x[:n] - x_ref[:n]).max()))
     assert np.abs(x_ref[:n] - np.array([0.3, -1.2, 1.0, -0.5, 0.8, 0.1])).max() > 0.05  # it moved
     assert worst < 1e-6, worst
+
+
+def test_ldl_forward_dynamics_equals_pinocchio_aba(case):
+    """The LDL^T solve of the forward dynamics (solver="ldl") against ABA, as the default."""
+    import casadi as ca
+
+    from plant.dynamics import forward_dynamics_expression
+
+    robot, twin = case
+    robot = frictionless(robot)
+    n = robot.n
+    q_s, qd_s, tau_s = (ca.SX.sym(s, n) for s in ("q", "qd", "tau"))
+    p_s = ca.SX.sym("p", robot.structure.n_dynamic_parameters)
+    qdd = forward_dynamics_expression(q_s, qd_s, tau_s, ca.SX.zeros(6), ca.SX.zeros(n), p_s,
+                                      robot, solver="ldl")
+    fd = ca.Function("fd_ldl", [q_s, qd_s, tau_s, p_s], [qdd])
+    p = robot.dynamic_parameters()
+    order = [j.idx_v for j in twin.joints]
+    for q, v, _a, tau in states(robot, 5, seed=7):
+        qdd_pin = pin.aba(twin.model, twin.data, twin.q(q), twin.v(v), twin.v(tau))[order]
+        close(fd(q, v, tau, p), qdd_pin)
+    with pytest.raises(ValueError, match="solver 'lu'"):
+        forward_dynamics_expression(q_s, qd_s, tau_s, ca.SX.zeros(6), ca.SX.zeros(n), p_s,
+                                    robot, solver="lu")
