@@ -7,8 +7,8 @@ given to Pinocchio joint by joint), without joint friction (Pinocchio has none):
 - ours: ``qdd = fd(q, qd, tau)`` built with the robot's numbers as constants (as
   :func:`plant.dynamics.embed_parameters` does), C from ``Function.generate``, compiled with
   gcc and called by a small C driver that loops over 64 stored states; best of 5 runs. Both
-  linear solves of :func:`plant.dynamics.forward_dynamics_expression`: ``qr`` (the plant's,
-  ``casadi.solve``) and ``ldl`` (``M = L D L^T``).
+  linear solves of :func:`plant.dynamics.forward_dynamics_expression`: ``ldl``
+  (``M = L D L^T``, the plant's) and ``qr`` (``casadi.solve``).
 - Pinocchio: ``pin.aba(model, data, q, v, tau)`` from Python, best of 5; its Python call overhead
   is the time of a trivial binding call with vector arguments, ``pin.difference(model, q, q)``,
   and is subtracted (this over-estimates the overhead a little, so it favours Pinocchio).

@@ -171,7 +171,7 @@ class Dynamics:
 
 
 def forward_dynamics_expression(q: ca.SX, qd: ca.SX, tau: ca.SX, f_ext: ca.SX, tau_d: ca.SX,
-                                p_dyn: ca.SX, n: object, solver: str = "qr") -> ca.SX:
+                                p_dyn: ca.SX, n: object, solver: str = "ldl") -> ca.SX:
     """Symbolic ``q''`` of the equation in the module docstring.
 
     Parameters
@@ -191,8 +191,10 @@ def forward_dynamics_expression(q: ca.SX, qd: ca.SX, tau: ca.SX, f_ext: ca.SX, t
     n : int or ChainStructure or Robot or ChainRobot
         The structure spec (a joint count: DH).
     solver : str, optional
-        The linear solve with ``M + diag(armature)``: ``"qr"`` (default, ``casadi.solve``) or
-        ``"ldl"`` (:func:`plant.chain.solve_spd`, which uses the symmetry: fewer operations).
+        The linear solve with ``M + diag(armature)``: ``"ldl"`` (default,
+        :func:`plant.chain.solve_spd`: ``M = L D L^T``, which uses the symmetry) or ``"qr"``
+        (``casadi.solve``). Measured (bench/bench_dynamics.py, robot numbers as constants): LDL
+        has a quarter to a third fewer operations on UR5, Panda and KR5 arc, 1.4-1.7x faster.
 
     Returns
     -------

@@ -262,8 +262,9 @@ def test_plant_step_trajectory_equals_solve_ivp_on_pinocchio_aba():
     assert worst < 1e-6, worst
 
 
-def test_ldl_forward_dynamics_equals_pinocchio_aba(case):
-    """The LDL^T solve of the forward dynamics (solver="ldl") against ABA, as the default."""
+@pytest.mark.parametrize("solver", ["ldl", "qr"])
+def test_both_linear_solves_of_the_forward_dynamics_equal_pinocchio_aba(case, solver):
+    """forward_dynamics_expression with the LDL^T solve (the default) and with casadi.solve."""
     import casadi as ca
 
     from plant.dynamics import forward_dynamics_expression
@@ -274,8 +275,8 @@ def test_ldl_forward_dynamics_equals_pinocchio_aba(case):
     q_s, qd_s, tau_s = (ca.SX.sym(s, n) for s in ("q", "qd", "tau"))
     p_s = ca.SX.sym("p", robot.structure.n_dynamic_parameters)
     qdd = forward_dynamics_expression(q_s, qd_s, tau_s, ca.SX.zeros(6), ca.SX.zeros(n), p_s,
-                                      robot, solver="ldl")
-    fd = ca.Function("fd_ldl", [q_s, qd_s, tau_s, p_s], [qdd])
+                                      robot, solver=solver)
+    fd = ca.Function("fd", [q_s, qd_s, tau_s, p_s], [qdd])
     p = robot.dynamic_parameters()
     order = [j.idx_v for j in twin.joints]
     for q, v, _a, tau in states(robot, 5, seed=7):
