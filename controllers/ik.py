@@ -40,7 +40,8 @@ import numpy as np
 from controllers import defaults
 from plant.integrators import rk4_step_function
 from plant.kinematics import jacobian_function, position_function
-from plant.robot import Robot, n_kinematic_parameters
+from plant.robot import Robot
+from plant.structure import as_structure
 
 #: Scalar IK settings, in the order they are packed at the head of the parameter vector.
 IK_SCALARS = ("damping", "gain", "k_null", "k_limit", "margin")
@@ -51,8 +52,8 @@ def n_ik_parameters(n: int) -> int:
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
 
     Returns
     -------
@@ -153,7 +154,7 @@ def _split(p_ik: ca.SX, n: int):
     return scalars, p_ik[k : k + n], p_ik[k + n : k + 2 * n], p_ik[k + 2 * n : k + 3 * n]
 
 
-def rate_expression(q: ca.SX, x: ca.SX, v: ca.SX, p_kin: ca.SX, p_ik: ca.SX, n: int) -> ca.SX:
+def rate_expression(q: ca.SX, x: ca.SX, v: ca.SX, p_kin: ca.SX, p_ik: ca.SX, n: object) -> ca.SX:
     """The DLS resolved-rate law ``q̇(q, x, v)`` of the module docstring (limits not applied).
 
     Parameters
@@ -168,17 +169,19 @@ def rate_expression(q: ca.SX, x: ca.SX, v: ca.SX, p_kin: ca.SX, p_ik: ca.SX, n: 
         The controller's packed kinematic parameters (5n + 12).
     p_ik : casadi.SX
         Packed IK parameters (:meth:`IkParameters.packed`).
-    n : int
-        Number of joints.
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
 
     Returns
     -------
     casadi.SX
         ``q̇`` [rad/s], (n,).
     """
+    chain = as_structure(n)
+    n = chain.n
     (damping, gain, k_null, k_limit, margin), q_rest, q_min, q_max = _split(p_ik, n)
-    J = jacobian_function(n)(q, p_kin)[0:3, :]
-    p = position_function(n)(q, p_kin)
+    J = jacobian_function(chain)(q, p_kin)[0:3, :]
+    p = position_function(chain)(q, p_kin)
     J_sharp = J.T @ ca.solve(J @ J.T + damping**2 * ca.SX.eye(3), ca.SX.eye(3))
     z = -k_null * (q - q_rest) - k_limit * (
         ca.fmax(0, q - (q_max - margin)) - ca.fmax(0, (q_min + margin) - q)
@@ -193,13 +196,13 @@ def _outward_mask(q: ca.SX, qd: ca.SX, q_min: ca.SX, q_max: ca.SX) -> ca.SX:
 
 
 @cache
-def ik_ode_function(n: int) -> ca.Function:
+def ik_ode_function(n: object) -> ca.Function:
     """``ik_ode(x=[q; τ], u=[x_r; v_r; a_r], p=[p_kin; p_ik]) -> [q̇; 1]`` (Taylor reference).
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
 
     Returns
     -------
@@ -208,7 +211,8 @@ def ik_ode_function(n: int) -> ca.Function:
         ``t_k``; the reference at ``τ`` is the Taylor polynomial of the module docstring and
         outward motion at a limit is zeroed.
     """
-    nk = n_kinematic_parameters(n)
+    chain = as_structure(n)
+    n, nk = chain.n, chain.n_kinematic_parameters
     xs = ca.SX.sym("x", n + 1)
     u = ca.SX.sym("u", 9)
     p = ca.SX.sym("p", nk + n_ik_parameters(n))
@@ -216,21 +220,21 @@ def ik_ode_function(n: int) -> ca.Function:
     x_r, v_r, a_r = u[0:3], u[3:6], u[6:9]
     x = x_r + v_r * tau + a_r * tau**2 / 2
     v = v_r + a_r * tau
-    qd = rate_expression(q, x, v, p[:nk], p[nk:], n)
+    qd = rate_expression(q, x, v, p[:nk], p[nk:], chain)
     _, _, q_min, q_max = _split(p[nk:], n)
     qd = qd * _outward_mask(q, qd, q_min, q_max)
     return ca.Function("ik_ode", [xs, u, p], [ca.vertcat(qd, 1)], ["x", "u", "p"], ["xdot"])
 
 
 @cache
-def ik_reference_function(n: int) -> ca.Function:
+def ik_reference_function(n: object) -> ca.Function:
     """``ik_reference(q, x_r, v_r, a_r, p_kin, p_ik) -> (qd_r, qdd_r)``: the law at ``t_k`` and its
     exact time derivative (CasADi forward mode), outward motion at a limit zeroed.
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
 
     Returns
     -------
@@ -238,11 +242,12 @@ def ik_reference_function(n: int) -> ca.Function:
         Inputs ``q`` [rad], ``x_r`` [m], ``v_r`` [m/s], ``a_r`` [m/s²], ``p_kin``, ``p_ik``;
         outputs ``qd_r`` [rad/s] and ``qdd_r`` [rad/s²], (n,) each.
     """
-    nk = n_kinematic_parameters(n)
+    chain = as_structure(n)
+    n, nk = chain.n, chain.n_kinematic_parameters
     q, x, v, a = ca.SX.sym("q", n), ca.SX.sym("x_r", 3), ca.SX.sym("v_r", 3), ca.SX.sym("a_r", 3)
     p_kin, p_ik = ca.SX.sym("p_kin", nk), ca.SX.sym("p_ik", n_ik_parameters(n))
     _, _, q_min, q_max = _split(p_ik, n)
-    qd = rate_expression(q, x, v, p_kin, p_ik, n)
+    qd = rate_expression(q, x, v, p_kin, p_ik, chain)
     qdd = ca.jtimes(qd, q, qd) + ca.jtimes(qd, x, v) + ca.jtimes(qd, v, a)
     mask = _outward_mask(q, qd, q_min, q_max)
     return ca.Function(
@@ -254,7 +259,7 @@ def ik_reference_function(n: int) -> ca.Function:
     )
 
 
-def ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: int, substeps: int) -> tuple:
+def ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: object, substeps: int) -> tuple:
     """Symbolic ``(q_r, qd_r, qdd_r, q_ik_next)`` of one IK step from the state ``q_ik``.
 
     Parameters
@@ -273,8 +278,8 @@ def ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: int, substeps: int) -
         Packed IK parameters (:meth:`IkParameters.packed`).
     h : casadi.SX
         Communication step [s].
-    n : int
-        Number of joints.
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
     substeps : int
         RK4 substeps over ``h``; ``q`` is clamped to the limits after each.
 
@@ -284,9 +289,11 @@ def ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: int, substeps: int) -
         ``q_r = q_ik`` [rad], ``qd_r`` [rad/s], ``qdd_r`` [rad/s²] at ``t_k`` and ``q_ik_next``
         [rad] at ``t_k + h``.
     """
+    chain = as_structure(n)
+    n = chain.n
     _, _, q_min, q_max = _split(p_ik, n)
-    qd_r, qdd_r = ik_reference_function(n)(q_ik, x_r, v_r, a_r, p_kin, p_ik)
-    step = rk4_step_function(ik_ode_function(n), 1, name="ik_substep")
+    qd_r, qdd_r = ik_reference_function(chain)(q_ik, x_r, v_r, a_r, p_kin, p_ik)
+    step = rk4_step_function(ik_ode_function(chain), 1, name="ik_substep")
     xk = ca.vertcat(q_ik, 0)
     u = ca.vertcat(x_r, v_r, a_r)
     p = ca.vertcat(p_kin, p_ik)
@@ -297,7 +304,7 @@ def ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: int, substeps: int) -
 
 
 @cache
-def ik_function(n: int, substeps: int = 2) -> ca.Function:
+def ik_function(n: object, substeps: int = 2) -> ca.Function:
     """``ik(q_ik, x_r, v_r, a_r, p_kin, p_ik, h) -> (q_r, qd_r, qdd_r, q_ik_next)``.
 
     ``q_ik`` [rad] is the IK state at ``t_k``; ``q_r = q_ik``; ``qd_r``, ``qdd_r`` the law and its
@@ -305,8 +312,8 @@ def ik_function(n: int, substeps: int = 2) -> ca.Function:
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
     substeps : int, optional
         RK4 substeps per step (default 2).
 
@@ -316,13 +323,14 @@ def ik_function(n: int, substeps: int = 2) -> ca.Function:
         :func:`ik_expressions` as one function, ``h`` [s] an input. Built once per
         ``(n, substeps)``.
     """
-    nk = n_kinematic_parameters(n)
+    chain = as_structure(n)
+    n, nk = chain.n, chain.n_kinematic_parameters
     q_ik = ca.SX.sym("q_ik", n)
     x_r, v_r, a_r = ca.SX.sym("x_r", 3), ca.SX.sym("v_r", 3), ca.SX.sym("a_r", 3)
     p_kin = ca.SX.sym("p_kin", nk)
     p_ik = ca.SX.sym("p_ik", n_ik_parameters(n))
     h = ca.SX.sym("h")
-    outs = ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n, substeps)
+    outs = ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, chain, substeps)
     return ca.Function(
         "ik",
         [q_ik, x_r, v_r, a_r, p_kin, p_ik, h],
@@ -372,7 +380,7 @@ class InverseKinematics:
         self.params = params or IkParameters()
         self.p_kin = robot.kinematic_parameters()
         self.p_ik = self.params.packed(robot)
-        self._fn = ik_function(robot.n, self.params.substeps)
+        self._fn = ik_function(robot.structure, self.params.substeps)
         q0 = self.p_ik[len(IK_SCALARS) : len(IK_SCALARS) + robot.n] if q0 is None else q0
         self.q_ik = np.clip(np.array(q0, dtype=float).ravel(), robot.joint_min, robot.joint_max)
 
@@ -419,4 +427,4 @@ class InverseKinematics:
         numpy.ndarray
             Tool point in the world frame [m], (3,).
         """
-        return np.asarray(position_function(self.robot.n)(q, self.p_kin)).ravel()
+        return np.asarray(position_function(self.robot.structure)(q, self.p_kin)).ravel()

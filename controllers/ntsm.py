@@ -42,7 +42,7 @@ import numpy as np
 from controllers import defaults
 from plant.dynamics import dynamics_functions
 from plant.kinematics import jacobian_function
-from plant.robot import n_dynamic_parameters, n_kinematic_parameters
+from plant.structure import as_structure
 
 SWITCHING = {"sign": 0.0, "sat": 1.0}
 
@@ -133,7 +133,7 @@ def phi_function(n: int = 1) -> ca.Function:
 
 
 @cache
-def ntsm_function(n: int) -> ca.Function:
+def ntsm_function(n: object) -> ca.Function:
     """The NTSM law as one CasADi function (inputs :data:`NTSM_INPUTS`, outputs
     :data:`NTSM_OUTPUTS`): ``tau`` [N·m], ``s`` [rad/s], ``e`` [rad], ``phi``, ``phi_dot``.
 
@@ -142,8 +142,8 @@ def ntsm_function(n: int) -> ca.Function:
 
     Parameters
     ----------
-    n : int
-        Number of joints.
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
 
     Returns
     -------
@@ -171,12 +171,14 @@ def ntsm_function(n: int) -> ca.Function:
     >>> bool(np.allclose(np.asarray(tau), np.asarray(tau_id), rtol=1e-12, atol=0))
     True
     """
-    dyn = dynamics_functions(n)
-    jac = jacobian_function(n)
+    chain = as_structure(n)
+    n = chain.n
+    dyn = dynamics_functions(chain)
+    jac = jacobian_function(chain)
     sym = ca.SX.sym
     q, qd, q_r, qd_r, qdd_r = (sym(name, n) for name in NTSM_INPUTS[:5])
     f_ext = sym("f_ext", 6)
-    p_dyn = sym("p_dyn", n_dynamic_parameters(n))
+    p_dyn = sym("p_dyn", chain.n_dynamic_parameters)
     lambda1, lambda2 = sym("lambda1", n), sym("lambda2", n)
     ratio, mu = sym("ratio"), sym("mu")
     eta, beta, delta = sym("eta", n), sym("beta", n), sym("delta", n)
@@ -192,7 +194,7 @@ def ntsm_function(n: int) -> ca.Function:
     bias = (
         dyn.coriolis_vector(q, qd, p_dyn) + dyn.gravity_vector(q, p_dyn) + dyn.friction(qd, p_dyn)
     )
-    J = jac(q, p_dyn[: n_kinematic_parameters(n)])
+    J = jac(q, p_dyn[: chain.n_kinematic_parameters])
     tau_ext = J.T @ f_ext
     tau = (
         M0 @ (qdd_r - lambda1 * ed - lambda2 * phi_dot)

@@ -44,8 +44,9 @@ from controllers.ntsm import NTSM_INPUTS, NtsmParameters, ntsm_function
 from controllers.signals import TRAJECTORY_INPUTS, TRAJECTORY_OUTPUTS
 from plant.blocks import SampleHoldBlock, check_function
 from plant.compiled import BufferedCall
-from plant.robot import Robot, n_dynamic_parameters, n_kinematic_parameters
+from plant.robot import Robot
 from plant.signals import JOINTS
+from plant.structure import as_structure
 
 __all__ = [
     "NTSM_LAYOUT",
@@ -156,13 +157,13 @@ def unpack_ntsm(p_ntsm: Any, n: int) -> dict[str, Any]:
 
 
 @cache
-def trajectory_step_function(n: int, ik_substeps: int = 2) -> ca.Function:
+def trajectory_step_function(n: object, ik_substeps: int = 2) -> ca.Function:
     """One step of the trajectory controller (IK + NTSM) as one CasADi function.
 
     Parameters
     ----------
-    n : int
-        Joint count.
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
     ik_substeps : int, optional
         RK4 substeps of the IK state per step (default 2).
 
@@ -176,17 +177,20 @@ def trajectory_step_function(n: int, ik_substeps: int = 2) -> ca.Function:
         :data:`controllers.signals.TRAJECTORY_INPUTS`, the first three outputs
         :data:`~controllers.signals.TRAJECTORY_OUTPUTS`.
     """
+    chain = as_structure(n)
+    n = chain.n
     sym = ca.SX.sym
     q, qd, q_ik = sym("q", n), sym("qd", n), sym("q_ik", n)
     x_r, v_r, a_r = sym("x_r", 3), sym("v_r", 3), sym("a_r", 3)
     f_ext = sym("f_ext", 6)
-    p_dyn = sym("p_dyn", n_dynamic_parameters(n))
+    p_dyn = sym("p_dyn", chain.n_dynamic_parameters)
     p_ntsm = sym("p_ntsm", n_ntsm_parameters(n))
     p_ik = sym("p_ik", n_ik_parameters(n))
     h = sym("h")
-    p_kin = p_dyn[: n_kinematic_parameters(n)]
-    q_r, qd_r, qdd_r, q_next = ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n, ik_substeps)
-    law = ntsm_function(n)(
+    p_kin = p_dyn[: chain.n_kinematic_parameters]
+    q_r, qd_r, qdd_r, q_next = ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, chain,
+                                              ik_substeps)
+    law = ntsm_function(chain)(
         q=q, qd=qd, q_r=q_r, qd_r=qd_r, qdd_r=qdd_r, f_ext=f_ext, p_dyn=p_dyn,
         **unpack_ntsm(p_ntsm, n),
     )
@@ -251,7 +255,7 @@ class TrajectoryController(SampleHoldBlock):
         p_dyn, p_ntsm = robot.dynamic_parameters(), pack_ntsm(ntsm)
         p_ik = self.ik_params.packed(robot)
         if step_fn is None:
-            step_fn = trajectory_step_function(n, self.ik_params.substeps)
+            step_fn = trajectory_step_function(robot.structure, self.ik_params.substeps)
         sizes = [*(v.size for v in self.inputs.values()), n, p_dyn.size, p_ntsm.size, p_ik.size, 1]
         check_function(step_fn, sizes, [n, n, n, n, n], "ntsm step")
         self._call = BufferedCall(step_fn)
@@ -274,7 +278,7 @@ class TrajectoryController(SampleHoldBlock):
     def _initial_outputs(self, q0: np.ndarray) -> None:
         """Command at rest in ``q0`` with the reference at rest there (tau = G₀(q0))."""
         n = self.robot.n
-        fn = ntsm_function(n) if self._ntsm_fn is None else self._ntsm_fn
+        fn = ntsm_function(self.robot.structure) if self._ntsm_fn is None else self._ntsm_fn
         out = fn(
             q0,
             np.zeros(n),

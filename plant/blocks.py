@@ -45,7 +45,7 @@ from plant.human import human_force_rate_function
 from plant.integrators import rk4_step_function
 from plant.kinematics import jacobian_function, position_function
 from plant.plant_model import input_size, plant_step_function
-from plant.robot import Robot, n_kinematic_parameters
+from plant.robot import Robot
 from plant.signals import (
     DISTURBANCE_INPUTS,
     DISTURBANCE_OUTPUTS,
@@ -56,6 +56,7 @@ from plant.signals import (
     Signal,
     port_sizes,
 )
+from plant.structure import as_structure
 
 __all__ = [
     "DisturbanceComponent",
@@ -273,13 +274,13 @@ class DisturbanceComponent(SampleHoldBlock):
 
 # ---------------------------------------------------------------------------------- plant
 @cache
-def plant_output_function(n: int) -> ca.Function:
+def plant_output_function(n: object) -> ca.Function:
     """The tool point's position and velocity from the plant state.
 
     Parameters
     ----------
-    n : int
-        Joint count.
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
 
     Returns
     -------
@@ -287,11 +288,13 @@ def plant_output_function(n: int) -> ca.Function:
         ``plant_output(x=[q; qd], p_kin) -> (x_tool [m], v [m/s])`` in the world frame;
         ``p_kin`` packed as :meth:`plant.robot.Robot.kinematic_parameters`.
     """
+    chain = as_structure(n)
+    n = chain.n
     xs = ca.SX.sym("x", 2 * n)
-    p_kin = ca.SX.sym("p_kin", n_kinematic_parameters(n))
+    p_kin = ca.SX.sym("p_kin", chain.n_kinematic_parameters)
     q, qd = xs[:n], xs[n:]
-    pos = position_function(n)(q, p_kin)
-    vel = jacobian_function(n)(q, p_kin)[0:3, :] @ qd
+    pos = position_function(chain)(q, p_kin)
+    vel = jacobian_function(chain)(q, p_kin)[0:3, :] @ qd
     return ca.Function("plant_output", [xs, p_kin], [pos, vel], ["x", "p_kin"], ["x_tool", "v"])
 
 
@@ -343,10 +346,10 @@ class PlantComponent(SampleHoldBlock):
         self.robot = robot
         p_dyn, p_kin = robot.dynamic_parameters(), robot.kinematic_parameters()
         if step_fn is None:
-            step_fn = plant_step_function(n, substeps)
+            step_fn = plant_step_function(robot.structure, substeps)
         check_function(step_fn, [2 * n, input_size(n), p_dyn.size, 1], [2 * n], "plant step")
         if output_fn is None:
-            output_fn = plant_output_function(n)
+            output_fn = plant_output_function(robot.structure)
         check_function(output_fn, [2 * n, p_kin.size], [3, 3], "plant output")
         self._step = BufferedCall(step_fn)
         self._out = BufferedCall(output_fn)
