@@ -29,8 +29,9 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)  ## create .venv (newest Python 3.11-3.13 found) and install robocosim with all extras (re-runs only when pyproject.toml changes)
 
-fmus: setup  ## build the FMUs (Python and native C) into build/fmus/
+fmus: setup  ## build the FMUs (Python and native C) into build/fmus/, the UR5 ones into build/fmus/ur5/
 	$(VENV)/bin/robocosim build-fmus --out $(FMU_DIR)
+	$(VENV)/bin/robocosim build-fmus --robot plant/robots/ur5.urdf --tip tool0 --out $(FMU_DIR)/ur5
 
 test: setup fmus  ## run the test suite (builds the FMUs first)
 	@# one BLAS thread: the suite's small QR/SVD calls run far slower with threads on a busy machine
