@@ -3,7 +3,7 @@
 True plant + human + IOIC (impedance controller) + IK/NTSM (trajectory controller), the blocks
 of :mod:`plant.blocks`, :mod:`controllers.components` and :mod:`controllers.trajectory`, wired
 as :data:`CONNECTIONS` says (the one declaration of the HRI wiring: the committed configs
-``configs/hri_kr5*.toml`` carry it as written by :mod:`cosim.hri_configs`), coupled at a fixed
+``configs/hri_*.toml`` carry it as written by :mod:`cosim.hri_configs`), coupled at a fixed
 communication
 step ``h`` with exactly the sample-and-hold semantics of a co-simulation master
 (``docs/architecture.md``):

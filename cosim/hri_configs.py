@@ -4,7 +4,7 @@
 
 The HRI scenario's connections are declared once, as
 :data:`controllers.monolithic.CONNECTIONS` (the wiring of the monolithic reference simulation).
-Each committed config ``configs/hri_kr5*.toml`` carries the same list in the config syntax
+Each committed config ``configs/hri_*.toml`` carries the same list in the config syntax
 (``docs/config.md``): ``"src.out -> dst.in"``, a destination slice written as the 1-based
 inclusive range ``in[first..last]``. This command rewrites only that block of each config (the
 comments and every other table stay as written); ``--check`` writes nothing and exits 1 naming
@@ -30,7 +30,7 @@ from controllers.monolithic import CONNECTIONS
 
 ROOT = Path(__file__).resolve().parent.parent
 #: The committed configs of the HRI scenario whose connections this module writes.
-CONFIG_GLOB = "configs/hri_kr5*.toml"
+CONFIG_GLOB = "configs/hri_*.toml"
 #: The command that rewrites them (named in the error of a stale config).
 COMMAND = "make configs (python -m cosim.hri_configs)"
 

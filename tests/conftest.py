@@ -75,3 +75,20 @@ def installed(tmp_path_factory) -> Installed:
     if shutil.which("git") is None or not (build.ROOT / ".git").exists():
         pytest.skip("not a git checkout: the files of the wheel are unknown")
     return install_wheel(tmp_path_factory.mktemp("installed"))
+
+
+#: The UR5 shipped as a URDF, and the tip link of its chain.
+UR5_URDF, UR5_TIP = build.ROOT / "plant" / "robots" / "ur5.urdf", "tool0"
+
+
+@pytest.fixture(scope="session")
+def ur5_fmus(tmp_path_factory) -> dict[str, Path]:
+    """FMU stem -> path of the UR5's four FMUs: those `make fmus` built (build/fmus/ur5/) when
+    up to date, else built here."""
+    from fmus.robot_fmus import build_robot_fmus, load_robot_file
+
+    out = tmp_path_factory.mktemp("ur5_fmus")
+    for made in (build.ROOT / "build" / "fmus" / "ur5").glob("*.fmu"):
+        shutil.copy2(made, out / made.name)  # left as they are when up to date
+    build_robot_fmus(load_robot_file(UR5_URDF, UR5_TIP), out)
+    return {p.stem: p for p in out.glob("*.fmu")}

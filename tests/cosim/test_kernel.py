@@ -263,14 +263,19 @@ NATIVE = {
 
 
 def hri_config(path: Path, built: dict[str, Path], tmp_path: Path, native: bool, steps: int,
-               calibrated: tuple[Path, dict[str, Path]]):
-    """``path`` on the FMUs of ``built``; a robot file (the calibration `make demo` writes
-    under out/) is replaced by the test's own calibrated robot: its file for a Python FMU, its
-    own native FMU for a native one. Nothing under out/ is read."""
+               calibrated: tuple[Path, dict[str, Path]], robots: dict | None = None):
+    """``path`` on the FMUs of ``built`` (an FMU of a robot's folder, ``build/fmus/ur5/``, on
+    that robot's FMUs in ``robots``); a robot file (the calibration `make demo` writes under
+    out/) is replaced by the test's own calibrated robot: its file for a Python FMU, its own
+    native FMU for a native one. Nothing under out/ is read."""
     data = tomllib.loads(path.read_text())
     robot_file, robot_fmus = calibrated
     for name, inst in data["instances"].items():
         model = NATIVE.get(name, FMU_OF[name]) if native else FMU_OF[name]
+        folder = Path(inst["fmu"]).parent.name
+        if folder != "fmus":  # the FMUs built for one robot
+            inst["fmu"] = str((robots or {})[folder][model])
+            continue
         if model not in built:
             pytest.skip(f"{model} not built")
         inst["fmu"] = str(built[model])
@@ -306,9 +311,10 @@ def project_fmus(built_fmus) -> dict[str, Path]:
 @pytest.mark.parametrize("native", [False, True], ids=["python-fmus", "native-fmus"])
 @pytest.mark.parametrize("config", sorted(p.name for p in CONFIGS.glob("hri_*.toml")))
 def test_hri_configs_are_bit_identical(project_fmus, tmp_path, config, native, calibrated_kr5,
-                                       calibrated_kr5_fmus):
+                                       calibrated_kr5_fmus, ur5_fmus):
     calibrated = (calibrated_kr5, calibrated_kr5_fmus)
-    cfg = hri_config(CONFIGS / config, project_fmus, tmp_path, native, 30, calibrated)
+    cfg = hri_config(CONFIGS / config, project_fmus, tmp_path, native, 30, calibrated,
+                     {"ur5": ur5_fmus})
     r = both(cfg)
     assert r.ok, r.error
     assert len(r.names) > 20 and np.ptp(r.data, axis=0).max() > 0

@@ -9,7 +9,6 @@ target whose joint angles are known (Pinocchio's forward kinematics).
 from __future__ import annotations
 
 import csv
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -23,22 +22,8 @@ pytestmark = pytest.mark.fmu
 
 ROOT = Path(__file__).resolve().parents[2]
 UR5 = ROOT / "plant" / "robots" / "ur5.urdf"
-TIP = "tool0"
 STEP, SUBSTEPS, STOP = 0.01, 10, 1.0
 HOLD = 0.05  # the torque file's rows [s]
-
-
-@pytest.fixture(scope="session")
-def ur5_fmus(tmp_path_factory) -> dict[str, Path]:
-    """FMU stem -> path of the UR5's FMUs: those of `make fmus` (build/fmus/ur5/) when up to
-    date, else built here."""
-    from fmus.robot_fmus import build_robot_fmus, load_robot_file
-
-    out = tmp_path_factory.mktemp("ur5_fmus")
-    for made in (ROOT / "build" / "fmus" / "ur5").glob("*.fmu"):
-        shutil.copy2(made, out / made.name)  # left as they are when up to date
-    build_robot_fmus(load_robot_file(UR5, TIP), out)
-    return {p.stem: p for p in out.glob("*.fmu")}
 
 
 def pinocchio_model():
