@@ -92,3 +92,57 @@ def test_ur5_plant_fmu_follows_pinocchio_aba(ur5_fmus, tmp_path, model):
     error = np.abs(q - reference[:, :6]).max()
     assert error < 1e-6, f"max |q - q_pinocchio| = {error:.2e} rad"
     assert np.abs(q[-1] - q0).max() > 0.05  # it moved
+
+
+def test_panda_seven_joints_tracks_a_reachable_target(tmp_path):
+    """Panda (7 joints, one more than the 6 Cartesian coordinates): the IK controls the tool
+    position, the 4-dimensional null space holds the rest posture; the tool reaches a target
+    whose joint angles are known (Pinocchio's forward kinematics of the same URDF)."""
+    import importlib.metadata
+
+    from cosim.master import run
+    from cosim.validate import load_and_validate
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed (the dev extra)")
+    urdf = Path(dist.locate_file(
+        "cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"))
+    out = tmp_path / "fmus"
+    assert main(["build-fmus", "--robot", str(urdf), "--tip", "panda_hand", "--out", str(out),
+                 "--native"]) == 0
+    q_start = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
+    q_goal = q_start + [0.3, 0.2, -0.2, 0.3, 0.1, -0.2, 0.0]
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    q_full = np.zeros(model.nq)
+    q_full[:7] = q_goal  # the fingers (off the chain) at zero
+    pin.framesForwardKinematics(model, data, q_full)
+    target = data.oMf[model.getFrameId("panda_hand")].translation.copy()
+    config = {
+        "connections": ["plant.q -> ntsm.q", "plant.qd -> ntsm.qd", "ntsm.tau -> plant.tau"],
+        "simulation": {"stop": 4.0, "step": 0.01},
+        "instances": {
+            "plant": {"fmu": str(out / "RobotPlantNative.fmu"),
+                      "parameters": {"q0": q_start.tolist()}},
+            "ntsm": {"fmu": str(out / "TrajectoryControllerNative.fmu"),
+                     "parameters": {"q0": q_start.tolist(), "ik_q_rest": q_start.tolist(),
+                                    "x_r": target.tolist(), "mass_scale": 1.0}},
+        },
+        "outputs": {"variables": ["plant.x", "plant.q", "ntsm.q_r"]},
+    }
+    path = tmp_path / "panda.toml"
+    path.write_text(tomli_w.dumps(config))
+    result = run(load_and_validate(path))
+    assert result.ok, result.error
+    def final(name: str, size: int, row: int = -1) -> np.ndarray:
+        return np.array([result.data[row, result.names.index(f"{name}[{i + 1}]")]
+                         for i in range(size)])
+
+    q_full[:7] = final("ntsm.q_r", 7)  # where the IK put the joint reference
+    pin.framesForwardKinematics(model, data, q_full)
+    reference = data.oMf[model.getFrameId("panda_hand")].translation
+    assert np.linalg.norm(target - reference) < 1e-4  # the DLS bias: micrometres
+    assert np.linalg.norm(target - final("plant.x", 3)) < 1e-3
+    assert np.linalg.norm(target - final("plant.x", 3, 0)) > 0.05  # it moved
