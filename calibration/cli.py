@@ -257,7 +257,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     s.add_argument(
         "--nominal", default=None,
-        help="stereo: nominal robot used to plan poses, catalog name or .toml file "
+        help="stereo: nominal robot used to plan poses, catalog name, .toml or .urdf file "
         "(default: the TRUE robot)",
     )
     s.add_argument(
@@ -569,7 +569,10 @@ def run_simulate(args: argparse.Namespace) -> int:
                 f"laser tracker simulated from {true.name}, sigma {args.sigma} m, seed {args.seed}"
             )
         else:
-            nominal = load_robot(args.nominal) if args.nominal else true
+            nominal = true
+            if args.nominal:
+                urdf = str(args.nominal).endswith(".urdf")
+                nominal = load_robot(args.nominal, tip=args.tip if urdf else None)
             if args.q_ref is None:
                 raise ValueError(
                     "option --q-ref: required for --instrument stereo "

@@ -195,7 +195,7 @@ def _ik_problem(robot: Robot) -> LeastSquaresProblem:
     n = robot.n
     q = ca.SX.sym("q", n)
     target = ca.SX.sym("target", 12)
-    T = fk_function(n)(q, robot.kinematic_parameters())
+    T = fk_function(robot)(q, robot.kinematic_parameters())
     Rt = ca.reshape(target[3:], 3, 3)
     E = Rt.T @ T[0:3, 0:3]
     r = ca.vertcat(
