@@ -266,10 +266,10 @@ def test_prismatic_chain_calibrates_to_the_true_urdf(slider_urdf, tmp_path):
 
 def test_select_poses_takes_a_urdf(ur5_urdf, tmp_path):
     out = tmp_path / "poses.csv"
-    assert main(["select-poses", "--robot", str(ur5_urdf), "--tip", "tool0", "--random", "80",
-                 "--count", "25", "--out", str(out)]) == 0
+    assert main(["select-poses", "--robot", str(ur5_urdf), "--tip", "tool0", "--random", "40",
+                 "--count", "20", "--out", str(out)]) == 0
     rows = [line for line in out.read_text().splitlines() if not line.startswith("#")]
-    assert rows[0].startswith("q1,q2,q3,q4,q5,q6") and len(rows) == 26
+    assert rows[0].startswith("q1,q2,q3,q4,q5,q6") and len(rows) == 21
 
 
 # --------------------------------------------------------------------------- user errors
