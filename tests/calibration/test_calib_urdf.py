@@ -80,13 +80,18 @@ def slider_urdf(tmp_path_factory) -> Path:
 
 
 def pinocchio_tip_poses(urdf: Path | str, tip: str, q: np.ndarray) -> np.ndarray:
-    """Tip link poses of the URDF (Pinocchio) at joint positions q, (N, 4, 4)."""
+    """Tip link poses of the URDF (Pinocchio) at joint positions q of the chain root -> tip
+    (joints off the chain, e.g. fingers, at zero), (N, 4, 4)."""
     model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
     frame = model.getFrameId(tip)
+    chain = load_robot(urdf, tip=tip).joint_names
+    columns = [model.joints[model.getJointId(name)].idx_v for name in chain]
     out = []
     for qi in np.atleast_2d(q):
-        pin.framesForwardKinematics(model, data, pin.integrate(model, pin.neutral(model), qi))
+        v = np.zeros(model.nv)
+        v[columns] = qi
+        pin.framesForwardKinematics(model, data, pin.integrate(model, pin.neutral(model), v))
         out.append(data.oMf[frame].homogeneous.copy())
     return np.array(out)
 
@@ -262,6 +267,34 @@ def test_prismatic_chain_calibrates_to_the_true_urdf(slider_urdf, tmp_path):
     assert np.abs(p_cal - p_true).max() < 1e-9
     assert np.abs(pinocchio_tip_poses(slider_urdf, "tool", q_test)[:, :3, 3] - p_true).max() \
         > 1e-3
+
+
+def test_panda_origins_carry_a_calibrated_model_exactly(tmp_path):
+    """Panda (7 joints, three fixed joints after the wrist) to its TCP, with calibrated-like
+    twists and tool pose (directions 20 mrad, lines and tool 20 mm off): the written URDF
+    differs in the 7 moving joints' and ``panda_joint8``'s ``<origin>`` only, and Pinocchio
+    and the reader give the POE poses (``scipy.linalg.expm``) to 1e-12."""
+    from tests.calibration.test_calib_poe_origins import perturbed, poe_pose
+
+    panda = example_robot_urdf("panda_description/urdf/panda.urdf")
+    robot = load_robot(panda, tip="panda_hand_tcp")
+    twists0, home0 = dh_to_poe(robot)
+    twists, home = perturbed(twists0, home0, list(robot.joint_types), 9)
+    cal = write_calibrated_urdf(robot, twists, home, tmp_path / "panda_calibrated.urdf")
+    old, new = panda.read_text().splitlines(), cal.read_text().splitlines()
+    changed = [i for i, (a, b) in enumerate(zip(old, new, strict=True)) if a != b]
+    assert len(old) == len(new) and len(changed) == 8
+    joints = [next(line for line in reversed(old[:i]) if "<joint " in line) for i in changed]
+    assert [j.split('name="')[1].split('"')[0] for j in joints] == [
+        *(f"panda_joint{k}" for k in range(1, 9))
+    ]
+    assert all(new[i].strip().startswith("<origin ") for i in changed)
+    q = robot.random_configurations(10, np.random.default_rng(2))
+    expected = np.array([poe_pose(twists, home, qi) for qi in q])
+    assert np.abs(pinocchio_tip_poses(cal, "panda_hand_tcp", q) - expected).max() < 1e-12
+    reread = load_robot(cal, tip="panda_hand_tcp")
+    T = np.asarray(fk_function(reread).map(len(q))(q.T, reread.kinematic_parameters()))
+    assert np.abs(T.reshape(4, len(q), 4).transpose(1, 0, 2) - expected).max() < 1e-12
 
 
 def test_select_poses_takes_a_urdf(ur5_urdf, tmp_path):
