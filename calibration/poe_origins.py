@@ -199,7 +199,8 @@ def calibrated_origins(
     T = T_nominal.copy()  # the calibrated chain's frames, joint by joint
     origins: dict[str, np.ndarray] = {}
     k = 0
-    for joint in chain[: chain.index(moving[-1]) + 1]:
+    last = max(i for i, joint in enumerate(chain) if joint.moves)
+    for joint in chain[: last + 1]:
         nominal = T_nominal @ joint.origin
         if joint.moves:
             F = frame_on_twist(joint.kind, nominal, joint.axis, twists[k])
@@ -209,7 +210,7 @@ def calibrated_origins(
             T = T @ joint.origin
         T_nominal = nominal
     home = np.asarray(home, dtype=float)
-    rest = list(chain[chain.index(moving[-1]) + 1 :])
+    rest = list(chain[last + 1 :])
     if rest:
         beyond = np.eye(4)
         for joint in rest[1:]:
