@@ -373,6 +373,12 @@ def write_report(
         f"{sol.seconds:.4f} s (model build {result.problem.build_seconds:.3f} s)",
         f"- training cost 1/2||r||^2: {sol.cost:.6g}",
     ]
+    if isinstance(model.robot, ChainRobot):
+        lines.append(
+            f"- URDF chain {model.robot.link_names[0]} -> {model.robot.tip}, joints "
+            + ", ".join(f"{i + 1} `{name}`" for i, name in enumerate(model.robot.joint_names))
+            + " (the numbers of the parameter names)"
+        )
     if result.registration is not None:
         reg = result.registration
         lines.append(

@@ -164,6 +164,9 @@ def test_calibrated_urdf_differs_only_in_the_chain_origins(ur5_urdf, ur5_calibra
     assert len(old) == len(new)
     changed = [(a, b) for a, b in zip(old, new, strict=True) if a != b]
     assert len(changed) == 7  # six moving joints and the tool joint, one <origin> line each
+    report = (out / "report.md").read_text()
+    assert "- URDF chain world -> tool0, joints 1 `shoulder_pan_joint`, 2" in report
+    assert "joint origins (exact): pose RMS" in report
     chain = {j.name for j in urdf_chain(ur5_urdf, "tool0")}
     for a, b in changed:
         assert a.strip().startswith("<origin ") and b.strip().startswith("<origin ")
