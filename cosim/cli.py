@@ -106,7 +106,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     """``robocosim validate``: check a config against its FMUs and probe them; nothing runs.
 
     Prints the warnings (stderr), then the instances, scalar connections, steps, algorithm,
-    the Gauss-Seidel order and every algebraic loop that will be iterated.
+    the Gauss-Seidel order, every algebraic loop that will be iterated and, per connection,
+    whether its input derivatives are passed (:mod:`cosim.derivatives`).
 
     Parameters
     ----------
@@ -138,6 +139,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     print(f"  Gauss-Seidel order: {order}")
     for lp in g.loops:
         print(f"  algebraic loop (iterated): {lp.describe(system.names)}")
+    from cosim.derivatives import report
+
+    for line in report(system):
+        print(f"  input derivatives: {line}")
     return 0
 
 

@@ -137,6 +137,11 @@ class ComponentInfo:
         Enumeration types of ``<TypeDefinitions>``: name -> ``[(item name, value)]``.
     units : dict, optional
         ``<UnitDefinitions>``: unit name -> BaseUnit exponents and factor/offset (those given).
+    max_output_derivative_order : int, optional
+        ``maxOutputDerivativeOrder``: the highest output derivative the FMU computes (default
+        0, none).
+    can_interpolate_inputs : bool, optional
+        ``canInterpolateInputs``: the FMU takes input derivatives (default False).
     """
 
     model_name: str
@@ -153,6 +158,8 @@ class ComponentInfo:
     enumerations: dict[str, list[tuple[str, int]]] = field(default_factory=dict)
     #: <UnitDefinitions>: unit name -> BaseUnit exponents and factor/offset (those given)
     units: dict[str, dict[str, float]] = field(default_factory=dict)
+    max_output_derivative_order: int = 0  # maxOutputDerivativeOrder
+    can_interpolate_inputs: bool = False  # canInterpolateInputs
 
     def ports(self, causality: str) -> list[Port]:
         """The variables of one causality, in declaration order.
@@ -254,6 +261,8 @@ def info_from_model_description(md: Any) -> ComponentInfo:
         default_experiment=experiment,
         enumerations=enums,
         units=units,
+        max_output_derivative_order=int(getattr(cs, "maxOutputDerivativeOrder", 0) or 0),
+        can_interpolate_inputs=bool(cs is not None and cs.canInterpolateInputs),
     )
 
 

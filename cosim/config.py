@@ -10,6 +10,8 @@ Schema (all times in seconds; see docs/config.md for the long version)::
     order = ["human", "plant"]  # optional Gauss-Seidel order (default: from the graph)
     loop_tolerance = 1e-10      # algebraic loops: |change| <= tol * (1 + |value|)
     loop_max_iterations = 100
+    input_derivatives = "auto"  # "auto" (default): pass output derivatives where both FMUs can
+                                # (maxOutputDerivativeOrder >= 1, canInterpolateInputs); "off"
 
     [instances.plant]           # instance name: a Python identifier
     fmu = "../build/fmus/RobotPlant.fmu"   # relative to this file
@@ -109,7 +111,10 @@ SIM_KEYS = (
     "order",
     "loop_tolerance",
     "loop_max_iterations",
+    "input_derivatives",
 )
+#: values of ``[simulation] input_derivatives`` (cosim.derivatives)
+INPUT_DERIVATIVES = ("auto", "off")
 INSTANCE_KEYS = ("fmu", "decimation", "feedthrough", "parameters")
 OUTPUT_KEYS = ("variables", "interval", "file")
 PLOT_KEYS = ("file", "y", "title", "ylabel")
@@ -253,6 +258,10 @@ class SimulationConfig:
         Algebraic loops converge when every ``|change| <= tol * (1 + |value|)``.
     loop_max_iterations : int, default 100
         Iterations allowed per algebraic loop and macro step.
+    input_derivatives : str, default "auto"
+        ``"auto"``: a connection passes the first derivative of its source output to the
+        target where the source provides it and the target interpolates its inputs
+        (:mod:`cosim.derivatives`); ``"off"``: values only (zero-order hold).
     from_fmu : set of str
         The fields the config left out, to be taken from the FMUs' DefaultExperiment during
         validation (of ``"start"``, ``"stop"``, ``"step"``).
@@ -264,6 +273,7 @@ class SimulationConfig:
     order: list[str] | None = None
     loop_tolerance: float = 1e-10
     loop_max_iterations: int = 100
+    input_derivatives: str = "auto"
     #: fields the config left out, to be taken from the FMUs' DefaultExperiment (validation)
     from_fmu: set[str] = field(default_factory=set)
 
@@ -430,6 +440,13 @@ def _parse_simulation(p: Problems, raw: Any) -> SimulationConfig:
             p.error("simulation.loop_max_iterations", f"expected an integer >= 1, got {v!r:.60}")
         else:
             sim.loop_max_iterations = v
+    if "input_derivatives" in t:
+        v = t["input_derivatives"]
+        if v not in INPUT_DERIVATIVES:
+            p.error("simulation.input_derivatives", f"expected one of {INPUT_DERIVATIVES}, got "
+                    f"{v!r:.60}")
+        else:
+            sim.input_derivatives = v
     stop_ok = "stop" in t and _finite(t["stop"])
     start_ok = "start" not in t or _finite(t["start"])
     if stop_ok and start_ok and sim.stop <= sim.start:

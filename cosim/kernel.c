@@ -20,7 +20,14 @@
  *   GET    fmi2Get<Type>(c, vr, n, dst);
  *   TABLE  copy `n` bytes from row k+1 of a table (row stride `stride` bytes) to `dst`;
  *   ROW    one result row: times[row] = t_{k+1} (stop for the last step), then every run
- *          (dst_base + row * stride <- src, bytes); RK_FULL when the result rows are used up.
+ *          (dst_base + row * stride <- src, bytes); RK_FULL when the result rows are used up;
+ *   GETDER fmi2GetRealOutputDerivatives(c, vr, n, order, dst) with order = vr + n (n ints);
+ *   SETDER input derivatives (cosim/derivatives.py): dst holds n values then n slopes; for
+ *          element j, slope = *gathers[first + 2j + 1].src and, when gathers[first + 2j].conv
+ *          is 1 (a value from t_{k+1}), value = *gathers[first + 2j].src - hk * slope, else
+ *          value = *src (hk: h, or h_last in the last macro step); then, when `table` is not
+ *          NULL, fmi2SetReal (`table`) of the values, and fmi2SetRealInputDerivatives (`fn`)
+ *          of the slopes with order = vr + n.
  *
  * Types: 0 Real (double), 1 Integer, 2 Boolean (both int in FMI 2.0). Conversions of a
  * gathered value: 0 none (same type), 1 to Real (exact), 2 to Integer (nearest, halves away
@@ -39,8 +46,9 @@
 
 typedef int (*rk_do_step)(void *c, double t, double h, int no_set_prior);
 typedef int (*rk_values)(void *c, const unsigned *vr, size_t n, void *v);
+typedef int (*rk_derivatives)(void *c, const unsigned *vr, size_t n, const int *order, void *v);
 
-enum { OP_STEP = 0, OP_SET = 1, OP_GET = 2, OP_TABLE = 3, OP_ROW = 4 };
+enum { OP_STEP = 0, OP_SET = 1, OP_GET = 2, OP_TABLE = 3, OP_ROW = 4, OP_GETDER = 5, OP_SETDER = 6 };
 enum { W_ALWAYS = 0, W_START = 1, W_END = 2, W_END_OR_LAST = 3, W_SAMPLE = 4 };
 enum { RK_DONE = 0, RK_STATUS = 1, RK_FULL = 2 };
 
@@ -148,6 +156,27 @@ int rk_run(const rk_plan *p, rk_state *s, int64_t k0, int64_t k1, int64_t a0) {
             case OP_GET:
                 st = ((rk_values)o->fn)(o->component, o->vr, (size_t)o->n, o->dst);
                 break;
+            case OP_GETDER:
+                st = ((rk_derivatives)o->fn)(o->component, o->vr, (size_t)o->n,
+                                             (const int *)(o->vr + o->n), o->dst);
+                break;
+            case OP_SETDER: {
+                const rk_gather *g = p->gathers + o->first;
+                double *value = (double *)o->dst, *slope = value + o->n;
+                const double hk = k + 1 < N ? p->h : p->h_last;
+                for (int64_t j = 0; j < o->n; j++) {
+                    const double v = *(const double *)g[2 * j].src;
+                    slope[j] = *(const double *)g[2 * j + 1].src;
+                    value[j] = g[2 * j].conv == 1 ? v - hk * slope[j] : v;
+                }
+                if (o->table != NULL) {
+                    st = ((rk_values)(void *)o->table)(o->component, o->vr, (size_t)o->n, value);
+                    if (st != 0) break;
+                }
+                st = ((rk_derivatives)o->fn)(o->component, o->vr, (size_t)o->n,
+                                             (const int *)(o->vr + o->n), slope);
+                break;
+            }
             case OP_TABLE:
                 memcpy(o->dst, o->table + (k + 1) * o->stride, (size_t)o->n);
                 break;

@@ -74,7 +74,7 @@ CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-Wall", "
 #: Macro steps per ctypes call at most (bounds the time to react to Ctrl-C).
 MAX_BLOCK = 4096
 
-OP_STEP, OP_SET, OP_GET, OP_TABLE, OP_ROW = 0, 1, 2, 3, 4
+OP_STEP, OP_SET, OP_GET, OP_TABLE, OP_ROW, OP_GETDER, OP_SETDER = 0, 1, 2, 3, 4, 5, 6
 W_ALWAYS, W_START, W_END, W_END_OR_LAST, W_SAMPLE = 0, 1, 2, 3, 4
 RK_DONE, RK_STATUS, RK_FULL = 0, 1, 2
 #: value types in the kernel, and the conversions of a gathered value
@@ -477,6 +477,70 @@ class Plan:
         self._add(OP_SET, when, d, TYPE_CODE[kind], len(sources), first, i, f"fmi2Set{kind}",
                   self._vr(vrs), dst, f"fmi2Set{kind}", False)  # fmt: skip
 
+    def _function(self, i: int, fname: str) -> int:
+        fn, _handle = self.ex.components[i].c_function(fname)
+        return ctypes.cast(fn, ctypes.c_void_p).value
+
+    def _vr_order(self, vrs: Any, order: Any) -> int:
+        arr = (ctypes.c_uint * (2 * len(vrs)))(*vrs, *order)
+        self._keep.append(arr)
+        return ctypes.addressof(arr)
+
+    def get_derivatives(self, i: int) -> None:
+        """Add an fmi2GetRealOutputDerivatives of source ``i`` (:mod:`cosim.derivatives`).
+
+        Parameters
+        ----------
+        i : int
+            The source instance's index (never decimated).
+        """
+        src = self.master.derivatives.sources[i]
+        n = len(src.vr)
+        self._add(OP_GETDER, W_ALWAYS, 1, 0, n, 0, i, "", 0, 0,
+                  "fmi2GetRealOutputDerivatives", True)  # fmt: skip
+        self._ops[-1] = self._ops[-1][:7] + (
+            self._function(i, "fmi2GetRealOutputDerivatives"),
+            self._vr_order(src.vr, src.order),
+            ctypes.addressof(src.view),
+            0,
+            0,
+        )
+
+    def set_derivatives(self, i: int, when: int, d: int) -> None:
+        """Add the input derivatives of target ``i``: values (where shifted) and slopes.
+
+        Parameters
+        ----------
+        i : int
+            The target instance's index.
+        when : int
+            Its condition on k (``W_*``).
+        d : int
+            The condition's period (the instance's decimation).
+        """
+        from cosim.execution import SIZE
+
+        dx = self.master.derivatives
+        tg = dx.targets[i]
+        n = len(tg.vr)
+        values = np.zeros(2 * n)
+        self._keep.append(values)
+        first = len(self._gathers)
+        buf = self.ex.buf["Real"]
+        for vs, ds, fresh in tg.elements:
+            self._gathers.append((buf.ctypes.data + SIZE["Real"] * vs, 0, 1 if fresh else 0))
+            self._gathers.append((dx.der.ctypes.data + 8 * ds, 0, 0))
+        setreal = self._function(i, "fmi2SetReal") if tg.shifted else 0
+        self._add(OP_SETDER, when, d, 0, n, first, i, "", 0, 0,
+                  "fmi2SetRealInputDerivatives", False)  # fmt: skip
+        self._ops[-1] = self._ops[-1][:7] + (
+            self._function(i, "fmi2SetRealInputDerivatives"),
+            self._vr_order(tg.vr, tg.order),
+            values.ctypes.data,
+            setreal,
+            0,
+        )
+
     def table(self, dst: int, table: np.ndarray, nbytes: int) -> None:
         """Copy ``nbytes`` of row k+1 of ``table`` (C-contiguous) to ``dst`` in every macro
         step (where the action stands in the schedule).
@@ -533,6 +597,10 @@ class Plan:
                     sl = ex.out[K][i]
                     if sl.n:
                         self.get(i, K, when, d, sl.vr, sl.n, addr(ex.buf[K], K, sl.lo))
+            elif kind == "getder":
+                self.get_derivatives(i)
+            elif kind == "setder":
+                self.set_derivatives(i, (W_END if phase else W_START) if d > 1 else W_ALWAYS, d)
             elif kind == "set":
                 when = (W_END if phase else W_START) if d > 1 else W_ALWAYS
                 for K in NUMERIC:
@@ -726,7 +794,9 @@ def _unsupported(master: Any, actions: list[tuple[str, int, int]]) -> str | None
     ex = master.execution
     if any(sl.n for table in (ex.out, ex.inp, ex.samp) for sl in table["String"]):
         return "String variables in connections or recording"
-    if any(kind not in ("step", "get", "set", "inputs") for kind, _i, _p in actions):
+    if any(
+        kind not in ("step", "get", "set", "inputs", "getder", "setder") for kind, _i, _p in actions
+    ):
         return "an action the kernel does not know"
     if any(kind == "inputs" for kind, _i, _p in actions):
         tables = master.system.inputs.tables

@@ -90,6 +90,7 @@ import numpy as np
 
 from cosim import kernel
 from cosim.components import KINDS, FmiInstance
+from cosim.derivatives import DerivativeExchange
 from cosim.execution import SIZE, Execution, Terminated, convert
 from cosim.observers import Observer, Recorder, Summary
 from cosim.problems import SimulationError
@@ -209,6 +210,8 @@ class Master:
         self.exact = abs(self.N * self.h - span) <= 1e-11 * max(1.0, span / self.h) * self.h
         self.h_last = self.h if self.exact else sim.stop - (sim.start + (self.N - 1) * self.h)
         self.kernel = True  # run blocks of macro steps in C where possible (cosim.kernel)
+        #: the connections' input derivatives (cosim.derivatives)
+        self.derivatives = DerivativeExchange(system, self.execution, sim.algorithm)
         self.stepping = ""  # which loop ran: "kernel" or "python"
 
     # ---- the schedule: one loop, two orderings ---------------------------------------------
@@ -261,12 +264,34 @@ class Master:
                     if g.has_feedthrough(i) and insts[i].decimation == 1:
                         acts += [("set", i, 1), ("get", i, 1)]
         ex = self.execution
-        return [
+        acts = [
             a
             for a in acts
             if not (a[0] == "set" and not ex.in_n[a[1]])
             and not (a[0] == "get" and not ex.out_n[a[1]])
         ]
+        return self._with_derivatives(acts, algorithm)
+
+    def _with_derivatives(self, acts: list[Action], algorithm: str) -> list[Action]:
+        """Add the derivative exchange (cosim.derivatives): ``("getder", i, 1)`` after a
+        source's first read of its outputs, ``("setder", i, phase)`` after a target's last
+        setting of its inputs before it steps (Jacobi) or just before its step (Gauss-Seidel)."""
+        dx = self.derivatives
+        if not dx:
+            return acts
+        out: list[Action] = []
+        read: set[int] = set()
+        last_set = {a[1]: n for n, a in enumerate(acts) if a[0] == "set" and a[2] == 1}
+        for n, (kind, i, phase) in enumerate(acts):
+            if algorithm != "jacobi" and kind == "step" and i in dx.targets:
+                out.append(("setder", i, 0))
+            out.append((kind, i, phase))
+            if kind == "get" and phase == 1 and i in dx.sources and i not in read:
+                read.add(i)
+                out.append(("getder", i, 1))
+            if algorithm == "jacobi" and kind == "set" and i in dx.targets and last_set[i] == n:
+                out.append(("setder", i, 1))
+        return out
 
     def _step_size(self, d: int, a: int, env: dict[str, Any]) -> tuple[list[str], str]:
         """Code for the step size of an instance with decimation d (``hk`` is the macro step's)."""
@@ -398,6 +423,15 @@ class Master:
                 continue
             comp = ex.components[i]
             d = self.system.instances[i].decimation
+            if kind in ("getder", "setder"):
+                body = self._derivative_lines(kind, i, a, env)
+                cond = f"(k + 1) % {d} == 0" if phase else f"k % {d} == 0"
+                if kind == "getder" or d == 1:
+                    lines += body
+                else:
+                    lines.append(f"if {cond}:")
+                    lines += ["    " + b for b in body]
+                continue
             if kind == "step":
                 c = self._call(i, "fmi2DoStep", comp.do_step, f"step{a}", env)
                 pre, hx = self._step_size(d, a, env)
@@ -453,6 +487,91 @@ class Master:
         self.source = "\n".join(head + ["            " + x for x in lines] + tail)
         exec(compile(self.source, "<cosim macro step>", "exec"), env)
         return env["loop"]
+
+    def _derivative_lines(self, kind: str, i: int, a: int, env: dict[str, Any]) -> list[str]:
+        """Code of one derivative action of instance i (cosim.derivatives): read its output
+        derivatives, or set its inputs' (values first where shifted; the kernel computes the
+        same numbers)."""
+        dx = self.derivatives
+        if kind == "getder":
+            src = dx.sources[i]
+            self._direct(i, "fmi2GetRealOutputDerivatives", f"gder{a}", env)
+            env[f"vrD{a}"], env[f"ordD{a}"], env[f"valD{a}"] = src.vr, src.order, src.view
+            return [
+                f"st = gder{a}(C{i}, vrD{a}, {len(src.vr)}, ordD{a}, valD{a})",
+                f"if st: fail(st, {i}, 'fmi2GetRealOutputDerivatives', t)",
+            ]
+        tg = dx.targets[i]
+        m = len(tg.vr)
+        env["D_der"] = np.ctypeslib.as_ctypes(dx.der)
+        env.setdefault("B_Real", np.ctypeslib.as_ctypes(self.execution.buf["Real"]))
+        env[f"vrS{a}"], env[f"ordS{a}"] = tg.vr, tg.order
+        env[f"valS{a}"], env[f"slS{a}"] = tg.values, tg.slopes
+        body = []
+        for j, (vs, ds, fresh) in enumerate(tg.elements):
+            body.append(f"slS{a}[{j}] = D_der[{ds}]")
+            if fresh:
+                body.append(f"valS{a}[{j}] = B_Real[{vs}] - hk * D_der[{ds}]")
+        if tg.shifted:
+            for j, (vs, _ds, fresh) in enumerate(tg.elements):
+                if not fresh:
+                    body.append(f"valS{a}[{j}] = B_Real[{vs}]")
+            self._direct(i, "fmi2SetReal", f"setv{a}", env)
+            body += [
+                f"st = setv{a}(C{i}, vrS{a}, {m}, valS{a})",
+                f"if st: fail(st, {i}, 'fmi2SetReal', t)",
+            ]
+        self._direct(i, "fmi2SetRealInputDerivatives", f"sder{a}", env)
+        return body + [
+            f"st = sder{a}(C{i}, vrS{a}, {m}, ordS{a}, slS{a})",
+            f"if st: fail(st, {i}, 'fmi2SetRealInputDerivatives', t)",
+        ]
+
+    def _direct(self, i: int, fname: str, name: str, env: dict[str, Any]) -> None:
+        """Bind the C function ``fname`` of instance i as ``name`` (and its handle as ``Ci``)."""
+        direct = self.execution.components[i].c_function(fname)
+        if direct is None:
+            raise SimulationError(
+                f"instance '{self.system.names[i]}': {fname} is not available, but the FMU "
+                "declares derivatives (maxOutputDerivativeOrder / canInterpolateInputs)"
+            )
+        env[name], env[f"C{i}"] = direct
+
+    def exchange_initial_derivatives(self, t: float, algorithm: str) -> None:
+        """After initialisation: read every source's output derivatives at ``t`` and, in
+        Jacobi, set every target's (Gauss-Seidel sets them before each target's step).
+
+        Parameters
+        ----------
+        t : float
+            The start time [s].
+        algorithm : str
+            ``"jacobi"`` or ``"gauss-seidel"``.
+
+        Raises
+        ------
+        SimulationError
+            When an FMI call fails.
+        """
+        dx, ex = self.derivatives, self.execution
+        for i, src in dx.sources.items():
+            fn, c = self._function(i, "fmi2GetRealOutputDerivatives")
+            st = fn(c, src.vr, len(src.vr), src.order, src.view)
+            if st:
+                ex.fail(st, i, "fmi2GetRealOutputDerivatives", t)
+        if algorithm != "jacobi":
+            return
+        for i, tg in dx.targets.items():
+            dx.gather(i, ex.buf["Real"], 0.0)
+            fn, c = self._function(i, "fmi2SetRealInputDerivatives")
+            st = fn(c, tg.vr, len(tg.vr), tg.order, tg.slopes)
+            if st:
+                ex.fail(st, i, "fmi2SetRealInputDerivatives", t)
+
+    def _function(self, i: int, fname: str) -> tuple[Any, Any]:
+        env: dict[str, Any] = {}
+        self._direct(i, fname, "f", env)
+        return env["f"], env[f"C{i}"]
 
     def _copy_lines(self, kind: str, sl, tag: str, env: dict[str, Any]) -> list[str]:
         """Copy one kind of instance inputs from the buffers: runs of consecutive same-kind
@@ -601,6 +720,8 @@ class Master:
             if ex.source_pos:
                 self._inputs_op()(0)
             ex.start()
+            if self.derivatives:
+                self.exchange_initial_derivatives(start, sim.algorithm)
             actions = self.schedule(sim.algorithm)
             loop = self.compile(actions)
             compiled = True

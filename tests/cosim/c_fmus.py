@@ -6,6 +6,9 @@ Two C sources, several models each, one model per build (``-DMODEL_<name>``), li
 - ``small_fmu`` (``fmu_c/small_fmu.c``), for the stepping kernel's tests and bench:
   ``VanDerPol`` (x1' = x2, x2' = mu (1 - x1^2) x2 - x1 + u) and ``Feedthrough`` (y, yi, yb =
   u, ui, ub; an error, a terminate or a warning from a given time on).
+- ``lag_fmu`` (``fmu_c/lag_fmu.c``): ``Lag``, ``x' = -a x + b u``, ``y = x``, stepped exactly for
+  an input extrapolated with its derivative; it provides ``y'`` and takes ``u'``
+  (``maxOutputDerivativeOrder`` 1, ``canInterpolateInputs``), for the coupling order.
 - ``testfmu`` (``native_src/testfmu.c``), FMUs of every kind for the master, with closed forms:
 
   - ``Counter``: ``n(t_k) = k`` (Integer), ``odd = n % 2`` (Boolean); a step starting at or
@@ -116,6 +119,25 @@ FAMILIES: dict[str, Family] = {
             },
         },
     ),
+    "lag_fmu": Family(
+        HERE / "fmu_c" / "lag_fmu.c",
+        {"Real": "R"},
+        STRICT,
+        {
+            "Lag": {
+                "vars": [
+                    _parameter("a", "Real", 1.0, "1/s"),
+                    _parameter("b", "Real", 1.0, "1/s"),
+                    _parameter("x0", "Real", 0.0),
+                    ("u", "Real", "input", "continuous", 0.0, {}),
+                    ("y", "Real", "output", "continuous", None, {}),
+                ],
+                "deps": {"y": ""},
+                "state": True,
+                "capabilities": {"maxOutputDerivativeOrder": "1", "canInterpolateInputs": "true"},
+            },
+        },
+    ),
     "testfmu": Family(
         HERE / "native_src" / "testfmu.c",
         {"Real": "R", "Integer": "I", "Boolean": "I", "Enumeration": "I", "String": "S"},
@@ -209,7 +231,9 @@ def model_description(family: Family, name: str, guid: str) -> str:
         'numberOfEventIndicators="0">',
         f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" '
         f'canGetAndSetFMUstate="{"true" if model["state"] else "false"}" '
-        'canNotUseMemoryManagementFunctions="true"/>',
+        'canNotUseMemoryManagementFunctions="true"'
+        + "".join(f' {k}="{v}"' for k, v in model.get("capabilities", {}).items())
+        + "/>",
         '  <UnitDefinitions><Unit name="m"/><Unit name="s"/></UnitDefinitions>',
         "  <TypeDefinitions>",
         '    <SimpleType name="Length"><Real quantity="Length" unit="m"/></SimpleType>',
