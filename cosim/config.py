@@ -12,6 +12,8 @@ Schema (all times in seconds; see docs/config.md for the long version)::
     loop_max_iterations = 100
     input_derivatives = "auto"  # "auto" (default): pass output derivatives where both FMUs can
                                 # (maxOutputDerivativeOrder >= 1, canInterpolateInputs); "off"
+    call_timeout = 10.0         # s of wall time one FMI call may take (default: no limit)
+    allow_non_finite = false    # true lets NaN / infinite outputs through (default: run fails)
 
     [instances.plant]           # instance name: a Python identifier
     fmu = "../build/fmus/RobotPlant.fmu"   # relative to this file
@@ -112,6 +114,8 @@ SIM_KEYS = (
     "loop_tolerance",
     "loop_max_iterations",
     "input_derivatives",
+    "call_timeout",
+    "allow_non_finite",
 )
 #: values of ``[simulation] input_derivatives`` (cosim.derivatives)
 INPUT_DERIVATIVES = ("auto", "off")
@@ -262,6 +266,11 @@ class SimulationConfig:
         ``"auto"``: a connection passes the first derivative of its source output to the
         target where the source provides it and the target interpolates its inputs
         (:mod:`cosim.derivatives`); ``"off"``: values only (zero-order hold).
+    call_timeout : float, optional
+        Wall time [s] one FMI call may take before ``robocosim run`` ends the run as failed;
+        None (default) sets no limit.
+    allow_non_finite : bool, default False
+        Let NaN and infinite Real outputs through; by default such a value fails the run.
     from_fmu : set of str
         The fields the config left out, to be taken from the FMUs' DefaultExperiment during
         validation (of ``"start"``, ``"stop"``, ``"step"``).
@@ -274,6 +283,8 @@ class SimulationConfig:
     loop_tolerance: float = 1e-10
     loop_max_iterations: int = 100
     input_derivatives: str = "auto"
+    call_timeout: float | None = None
+    allow_non_finite: bool = False
     #: fields the config left out, to be taken from the FMUs' DefaultExperiment (validation)
     from_fmu: set[str] = field(default_factory=set)
 
@@ -447,6 +458,16 @@ def _parse_simulation(p: Problems, raw: Any) -> SimulationConfig:
                     f"{v!r:.60}")
         else:
             sim.input_derivatives = v
+    if "call_timeout" in t:
+        v = _number(p, "simulation.call_timeout", t["call_timeout"], positive=True)
+        if v is not None:
+            sim.call_timeout = v
+    if "allow_non_finite" in t:
+        v = t["allow_non_finite"]
+        if not isinstance(v, bool):
+            p.error("simulation.allow_non_finite", f"expected true or false, got {v!r:.60}")
+        else:
+            sim.allow_non_finite = v
     stop_ok = "stop" in t and _finite(t["stop"])
     start_ok = "start" not in t or _finite(t["start"])
     if stop_ok and start_ok and sim.stop <= sim.start:

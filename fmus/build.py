@@ -3,7 +3,8 @@
 For each shell whose model packages import (:data:`SHELLS`), the build
 
 1. stages the project packages the shell imports (``PACKAGES`` of its module: ``*.py`` files and
-   the robot catalog ``plant/robots/*.toml``), the pre-built CasADi functions (``FUNCTIONS``,
+   the robot catalog ``plant/robots/*.toml``) under a package of the FMU's own with an entry
+   script for pythonfmu (:mod:`fmus.vendor`), the pre-built CasADi functions (``FUNCTIONS``,
    see :mod:`fmus.functions`) and a ``requirements.txt`` of the third-party dependencies;
 2. runs pythonfmu's ``FmuBuilder`` with ``needsExecutionTool=false`` and FMU-state support;
 3. post-processes ``modelDescription.xml`` from the port table: units and
@@ -54,7 +55,7 @@ import subprocess
 import sys
 import tempfile
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree import ElementTree as ET
@@ -65,6 +66,7 @@ from pythonfmu.builder import FmuBuilder
 
 from fmus.functions import SUBDIR, write_function
 from fmus.ports import UNITS, FmuSpec
+from fmus.vendor import entry_script, rewrite_imports, vendor_name
 
 ROOT = Path(__file__).resolve().parent.parent
 HASH_FILE = "resources/build_hash.txt"
@@ -110,6 +112,9 @@ class ShellInfo:
         Project packages the FMU bundles (the module's ``PACKAGES``).
     functions : dict
         File key to builder of the functions shipped pre-built (the module's ``FUNCTIONS``).
+    extra_files : dict of str to bytes, optional
+        Further files written into the FMU's resources, by name (the embedded robot of an FMU
+        built for one robot, :mod:`fmus.embedded`); default none.
     """
 
     name: str
@@ -118,6 +123,7 @@ class ShellInfo:
     script: Path
     packages: tuple[str, ...]
     functions: dict
+    extra_files: dict = field(default_factory=dict)
 
 
 def available_shells() -> tuple[dict[str, ShellInfo], dict[str, str]]:
@@ -181,23 +187,83 @@ def source_hash(info: ShellInfo) -> str:
     h.update(Path(pythonfmu.__file__).parent.joinpath("fmi2slave.py").read_bytes())
     h.update(STATUS_SHIM.read_bytes())
     h.update((ROOT / "fmus" / "native" / "rcs_glibc.h").read_bytes())
+    for name, data in sorted(info.extra_files.items()):
+        h.update(name.encode())
+        h.update(data)
     return h.hexdigest()
 
 
-def _stage(info: ShellInfo, stage: Path) -> list[Path]:
-    """Copy the packages, write functions and requirements; returns the project files."""
-    project = []
+#: The shells that are built for one robot (``robocosim build-fmus --robot``).
+ROBOT_SHELLS = ("RobotPlant", "TrajectoryController")
+
+
+def robot_shells(robot) -> dict[str, ShellInfo]:
+    """The RobotPlant and TrajectoryController shells built for one robot.
+
+    Each carries the robot in its resources (:func:`fmus.embedded.embedded_files`), has the
+    ports of :func:`fmus.ports.robot_specs` and ships the functions for the robot's chain.
+
+    Parameters
+    ----------
+    robot : plant.robot.Robot or plant.chain_robot.ChainRobot
+        The robot, with dynamics.
+
+    Returns
+    -------
+    dict of str to ShellInfo
+        By model name (:data:`ROBOT_SHELLS`).
+
+    Raises
+    ------
+    ValueError
+        When the robot has no dynamics.
+    """
+    from fmus.embedded import chain_spec, embedded_files
+    from fmus.ports import robot_specs
+
+    if not robot.has_dynamics:
+        raise ValueError(f"robot {robot.name!r} has no dynamics (masses, inertias)")
+    files = embedded_files(robot)
+    found, skipped = available_shells()
+    missing = [name for name in ROBOT_SHELLS if name not in found]
+    if missing:
+        raise ValueError(f"cannot build {missing}: {[skipped[m] for m in missing]}")
+    specs = dict(zip(ROBOT_SHELLS, robot_specs(robot), strict=True))
+    return {
+        name: replace(
+            found[name],
+            spec=specs[name],
+            functions=found[name].module.functions_for(chain_spec(robot)),
+            extra_files=files,
+        )
+        for name in ROBOT_SHELLS
+    }
+
+
+def _stage(info: ShellInfo, stage: Path, package: str) -> list[Path]:
+    """Copy the packages under ``package`` (:mod:`fmus.vendor`), write functions and
+    requirements; returns the project files."""
+    vendored = stage / package
+    vendored.mkdir(parents=True)
+    (vendored / "__init__.py").write_text(f'"""robocosim, as bundled in the {info.name} FMU."""\n')
     for pkg in info.packages:
         for f in _package_files(pkg):
-            dest = stage / f.relative_to(ROOT)
+            dest = vendored / f.relative_to(ROOT)
             dest.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(f, dest)
-        project.append(stage / pkg)
+            if f.suffix == ".py":
+                text = rewrite_imports(f.read_text(encoding="utf-8"), package, info.packages)
+                dest.write_text(text, encoding="utf-8")
+            else:
+                shutil.copy2(f, dest)
+    project = [vendored]
     if info.functions:
         casadi_dir = stage / SUBDIR
         for key, builder in info.functions.items():
             write_function(builder(), casadi_dir, key)
         project.append(casadi_dir)
+    shell_folder = vendored / info.script.relative_to(ROOT).parent  # beside the shell module
+    for name, data in info.extra_files.items():
+        (shell_folder / name).write_bytes(data)
     req = stage / "requirements.txt"
     req.write_text("\n".join(REQUIREMENTS) + "\n")
     project.append(req)
@@ -399,14 +465,22 @@ def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bo
     precompile([info])  # missing libraries compiled in parallel (staging copies them)
     with tempfile.TemporaryDirectory(prefix=f"rcs_{info.name}_") as tmp:
         stage = Path(tmp) / "stage"
-        project = _stage(info, stage)
-        script = stage / "fmus" / info.script.name
-        built = FmuBuilder.build_FMU(
-            script,
-            dest=Path(tmp) / f"{info.name}.fmu",
-            project_files=project,
-            **CAPABILITIES,
-        )
+        package = vendor_name(info.name, digest)
+        project = _stage(info, stage, package)
+        script = stage / f"{package}_fmu.py"
+        script.write_text(entry_script(package, info.module.__name__, info.name))
+        try:
+            built = FmuBuilder.build_FMU(
+                script,
+                dest=Path(tmp) / f"{info.name}.fmu",
+                project_files=project,
+                **CAPABILITIES,
+            )
+        finally:  # pythonfmu imported the staged copy to describe it: forget it
+            for name in [n for n in sys.modules if n.split(".")[0] in (package, script.stem)]:
+                del sys.modules[name]
+            if str(stage) in sys.path:
+                sys.path.remove(str(stage))
         shim = compile_status_shim(Path(tmp) / "status_shim.so")
         _rewrite_fmu(Path(built), info.spec, digest, shim)
         shutil.move(str(built), fmu)
