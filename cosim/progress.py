@@ -61,6 +61,8 @@ CALLS = (
     "fmi2FreeFMUstate",
     "fmi2GetBooleanStatus",
     "fmi2GetRealStatus",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2SetRealInputDerivatives",
 )
 IDLE = -1
 #: the phases of a run, in order (index = phase code)

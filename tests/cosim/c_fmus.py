@@ -1,11 +1,14 @@
 """Build the small C test FMUs (FMI 2.0 co-simulation) with gcc, and cache them.
 
-Three C sources, one or more models each, one model per build (``-DMODEL_<name>``), listed in
+Four C sources, one or more models each, one model per build (``-DMODEL_<name>``), listed in
 :data:`FAMILIES`:
 
 - ``small_fmu`` (``fmu_c/small_fmu.c``), for the stepping kernel's tests and bench:
   ``VanDerPol`` (x1' = x2, x2' = mu (1 - x1^2) x2 - x1 + u) and ``Feedthrough`` (y, yi, yb =
   u, ui, ub; an error, a terminate or a warning from a given time on).
+- ``lag_fmu`` (``fmu_c/lag_fmu.c``): ``Lag``, ``x' = -a x + b u``, ``y = x``, stepped exactly for
+  an input extrapolated with its derivative; it provides ``y'`` and takes ``u'``
+  (``maxOutputDerivativeOrder`` 1, ``canInterpolateInputs``), for the coupling order.
 - ``hostile`` (``fmu_c/hostile_fmu.c``): ``Hostile``, y' = 1 + u (explicit Euler), n = the
   doSteps done, z = 2 y; parameter ``mode`` picks one way to misbehave (crash, abort, exit,
   hang, NaN, chdir, rounding mode, a refused output, warnings, a flood of output) from doStep
@@ -117,6 +120,25 @@ FAMILIES: dict[str, Family] = {
                 ],
                 "deps": {"y": "u", "yi": "ui", "yb": "ub"},
                 "state": True,
+            },
+        },
+    ),
+    "lag_fmu": Family(
+        HERE / "fmu_c" / "lag_fmu.c",
+        {"Real": "R"},
+        STRICT,
+        {
+            "Lag": {
+                "vars": [
+                    _parameter("a", "Real", 1.0, "1/s"),
+                    _parameter("b", "Real", 1.0, "1/s"),
+                    _parameter("x0", "Real", 0.0),
+                    ("u", "Real", "input", "continuous", 0.0, {}),
+                    ("y", "Real", "output", "continuous", None, {}),
+                ],
+                "deps": {"y": ""},
+                "state": True,
+                "capabilities": {"maxOutputDerivativeOrder": "1", "canInterpolateInputs": "true"},
             },
         },
     ),
@@ -232,7 +254,9 @@ def model_description(family: Family, name: str, guid: str) -> str:
         'numberOfEventIndicators="0">',
         f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" '
         f'canGetAndSetFMUstate="{"true" if model["state"] else "false"}" '
-        'canNotUseMemoryManagementFunctions="true"/>',
+        'canNotUseMemoryManagementFunctions="true"'
+        + "".join(f' {k}="{v}"' for k, v in model.get("capabilities", {}).items())
+        + "/>",
         '  <UnitDefinitions><Unit name="m"/><Unit name="s"/></UnitDefinitions>',
         "  <TypeDefinitions>",
         '    <SimpleType name="Length"><Real quantity="Length" unit="m"/></SimpleType>',
