@@ -130,5 +130,26 @@ def run_checks(config: Any, result: Any, out_dir: Path, junit: str | None = None
             file=sys.stderr if not o.ok else sys.stdout,
         )
     bad = sum(not o.ok for o in outcomes)
-    print(f"checks: {len(outcomes) - bad} of {len(outcomes)} hold")
+    if outcomes:
+        print(f"checks: {len(outcomes) - bad} of {len(outcomes)} hold")
+    else:
+        print(f"checks: none in the config (an empty JUnit suite in {junit or 'checks.xml'})")
     return 1 if bad else 0
+
+
+def write_failed_run(path: str | Path, message: str) -> Path:
+    """A JUnit XML report of a run that failed: one failed test case ``run``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The XML file (its folder is created).
+    message : str
+        What failed (``"run failed: ..."``).
+
+    Returns
+    -------
+    path : Path
+        The file written.
+    """
+    return write_junit(path, "robocosim.checks", [Outcome("run", False, message)])

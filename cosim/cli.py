@@ -7,7 +7,7 @@ Synopsis::
     robocosim validate CONFIG
     robocosim export CONFIG OUT.ssp|OUT.ssd
     robocosim compare RESULTS REFERENCE [--rtol R] [--atol A] [--signals PATTERN ...]
-                  [--junit FILE] [--tube]
+                  [--junit FILE] [--prefix INSTANCE.] [--tube]
 
 CONFIG is a TOML config (docs/config.md) or an SSP file (.ssp / .ssd). Exit codes: 0 ok,
 1 the run failed (results up to the failure are still written) or a check / comparison found
@@ -53,7 +53,7 @@ from pathlib import Path
 from cosim.problems import ConfigError, SimulationError
 from plant.extras import MissingExtraError
 
-PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli")
+PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli", "cosim.examples")
 log = logging.getLogger("cosim")
 
 
@@ -228,6 +228,10 @@ def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark) -
         return stop.exit_code
     if result.error is not None:
         print(f"robocosim: run failed: {result.error}", file=sys.stderr)
+        if getattr(args, "junit", None):  # CI shows the failed run as a failed test
+            from cosim.checks import write_failed_run
+
+            write_failed_run(args.junit, f"run failed: {result.error}")
         print(
             f"results up to t = {s.get('final_time')} s written to {files['csv']}", file=sys.stderr
         )
@@ -242,7 +246,7 @@ def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark) -
             f"  ended at t = {result.terminated['time']:g} s by instance "
             f"'{result.terminated['instance']}' (it asked to terminate: fmi2Terminated)"
         )
-    if system.config.checks:
+    if system.config.checks or getattr(args, "junit", None):  # --junit: always a file
         from cosim.checks import run_checks
 
         code = run_checks(system.config, result, out, getattr(args, "junit", None))
@@ -330,7 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--junit", metavar="FILE",
-        help="write the [[checks]] results as JUnit XML to FILE (default: no XML)",
+        help="write the [[checks]] results as JUnit XML to FILE (an empty suite when the "
+        "config has none; one failed test case when the run fails) (default: no XML)",
     )
     p.set_defaults(func=cmd_run)
     p = sub.add_parser(

@@ -3,6 +3,9 @@ r"""Compare two results files signal by signal: ``robocosim compare RESULTS REFE
 Files: our results CSV or NPZ (:mod:`cosim.results`), or any CSV whose first column is the time
 (``time``, ``Time`` or ``time [s]``: fmpy's ``write_csv``, other tools' exports); Boolean cells
 may be ``true``/``false``. Signals are matched by name (units in brackets are not part of it).
+A reference written for one FMU (fmpy's ``f[1]``) names no instance: ``--prefix human.``
+prepends one to every reference name; without it, a reference name the results have under
+exactly one instance (``human.f[1]``) is matched with that signal, and the output says so.
 
 **Time grid.** Every signal is compared at the reference's time points inside the time span both
 files cover. A result sample at exactly that time is used as is (the last one when a time
@@ -125,6 +128,9 @@ class Outcome:
         The result's value there.
     reference : float or str, optional
         The reference's value there.
+    matched : str, optional
+        The results' signal it was compared with when that is not ``signal`` itself (the
+        reference's name without an instance, :func:`match_names`); None otherwise.
     """
 
     signal: str
@@ -133,6 +139,7 @@ class Outcome:
     worst_time: float | None = None
     value: float | str | None = None
     reference: float | str | None = None
+    matched: str | None = None
 
 
 def load(path: str | Path) -> Signals:
@@ -222,6 +229,7 @@ def compare_signal(
     rtol: float = 1e-6,
     atol: float = 1e-12,
     tube: bool = False,
+    res_name: str | None = None,
 ) -> Outcome:
     """Compare one signal of ``res`` against ``ref`` (see the module docstring).
 
@@ -240,19 +248,27 @@ def compare_signal(
     tube : bool, default False
         Compare with the FMI cross-check's tube (``fmpy.util.validate_signal``) instead of
         ``rtol``/``atol``.
+    res_name : str, optional
+        The results' signal to compare with (default None: ``name``).
 
     Returns
     -------
     outcome : Outcome
         ``ok`` when every compared point agrees; else the worst point. A signal missing in
         ``res``, results that do not cover the reference's span, or text against numbers
-        do not agree.
+        do not agree. With ``res_name``, ``matched`` is set to it.
 
     Raises
     ------
     ValueError
         When ``ref`` has no signal ``name``.
     """
+    if res_name is not None and res_name != name:
+        renamed = Signals(res.path, [name if n == res_name else n for n in res.names],
+                          res.times, res.data, res.text)  # fmt: skip
+        outcome = compare_signal(renamed, ref, name, rtol, atol, tube)
+        outcome.matched = res_name
+        return outcome
     if name not in res.names:
         return Outcome(name, False, f"{name}: missing in {res.path.name}")
     i, j = res.index(name), ref.index(name)
@@ -378,6 +394,47 @@ def write_junit(path: str | Path, suite: str, outcomes: list[Outcome]) -> Path:
     return path
 
 
+def match_names(res: Signals, names: list[str]) -> dict[str, str | list[str]]:
+    """The results' signal for each reference name that the results do not have.
+
+    A reference written by another tool names an instance's variable without the instance
+    (fmpy: ``f[1]``, ours: ``human.f[1]``). Such a name is matched with the one results signal
+    ``<instance>.<name>``; when several instances have it, it stays unmatched.
+
+    Parameters
+    ----------
+    res : Signals
+        The results.
+    names : list of str
+        The reference's selected signal names.
+
+    Returns
+    -------
+    matches : dict
+        Reference name to the results' name (a str) when exactly one results signal is
+        ``<instance>.<name>``, or to the candidates (a list) when there are several; names
+        the results have, or that match nothing, are left out.
+
+    Examples
+    --------
+    >>> res = Signals(Path("res.csv"), ["human.f[1]", "plant.x[1]", "ntsm.x[1]"],
+    ...               np.zeros(1), np.zeros((1, 3)))
+    >>> match_names(res, ["f[1]", "x[1]", "plant.x[1]", "q[1]"])
+    {'f[1]': 'human.f[1]', 'x[1]': ['plant.x[1]', 'ntsm.x[1]']}
+    """
+    have = set(res.names)
+    out: dict[str, str | list[str]] = {}
+    for name in names:
+        if name in have:
+            continue
+        found = [n for n in res.names if n.partition(".")[2] == name]
+        if len(found) == 1:
+            out[name] = found[0]
+        elif found:
+            out[name] = found
+    return out
+
+
 def compare_files(
     results: str | Path,
     reference: str | Path,
@@ -385,6 +442,7 @@ def compare_files(
     atol: float = 1e-12,
     signals: list[str] | None = None,
     tube: bool = False,
+    prefix: str = "",
 ) -> list[Outcome]:
     """Compare every selected signal of two files (CompareInputError for bad input).
 
@@ -402,11 +460,16 @@ def compare_files(
         Glob patterns selecting the reference's signals (:func:`select`); None for all.
     tube : bool, default False
         Use the FMI cross-check's tube instead of ``rtol``/``atol``.
+    prefix : str, default ""
+        Prepended to every signal name of the reference (``"human."``: fmpy's ``f[1]`` of
+        the Human FMU is our ``human.f[1]``); ``signals`` patterns match the prefixed names.
 
     Returns
     -------
     outcomes : list of Outcome
-        One per selected signal.
+        One per selected signal; a reference name the results have only with an instance in
+        front is compared with that signal (:func:`match_names`, ``Outcome.matched``), an
+        ambiguous one is missing with the candidates named.
 
     Raises
     ------
@@ -414,7 +477,21 @@ def compare_files(
         When a file cannot be read or a pattern selects nothing.
     """
     res, ref = load(results), load(reference)
-    return [compare_signal(res, ref, n, rtol, atol, tube) for n in select(ref, signals)]
+    if prefix:
+        ref.names = [prefix + n for n in ref.names]
+    chosen = select(ref, signals)
+    matches = match_names(res, chosen)
+    outcomes = []
+    for name in chosen:
+        match = matches.get(name)
+        if isinstance(match, list):
+            outcomes.append(Outcome(name, False, (
+                f"{name}: missing in {res.path.name}; {len(match)} instances have it "
+                f"({', '.join(match)}): give --prefix INSTANCE."
+            )))  # fmt: skip
+        else:
+            outcomes.append(compare_signal(res, ref, name, rtol, atol, tube, match))
+    return outcomes
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -446,14 +523,24 @@ def cmd_compare(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if not (math.isfinite(v) and v >= 0):
             raise UserError(f"robocosim compare: --{name}: expected a number >= 0, got {v}")
+    prefix = getattr(args, "prefix", None) or ""
+    if prefix and not prefix.endswith("."):
+        raise UserError(f"robocosim compare: --prefix: expected INSTANCE. (with the dot), got "
+                        f"{prefix!r}")  # fmt: skip
     try:
         outcomes = compare_files(
-            args.results, args.reference, args.rtol, args.atol, args.signals, args.tube
+            args.results, args.reference, args.rtol, args.atol, args.signals, args.tube, prefix
         )
     except CompareInputError as e:
         raise UserError(f"robocosim compare: {e}") from None
     if args.junit:
         write_junit(args.junit, "robocosim.compare", outcomes)
+    matched = [o for o in outcomes if o.matched]
+    if matched:
+        pairs = ", ".join(f"{o.signal} as {o.matched}" for o in matched[:3])
+        more = f" and {len(matched) - 3} more" if len(matched) > 3 else ""
+        print(f"{len(matched)} reference signal(s) matched by name without an instance: "
+              f"{pairs}{more} (--prefix INSTANCE. names them exactly)")  # fmt: skip
     bad = [o for o in outcomes if not o.ok]
     for o in bad:
         print(f"DIFFERS {o.message}", file=sys.stderr)
@@ -494,6 +581,12 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--junit", metavar="FILE", help="write a JUnit XML report to FILE (default: no XML)"
+    )
+    p.add_argument(
+        "--prefix", metavar="INSTANCE.",
+        help="prepend INSTANCE. to the reference's signal names (fmpy's result of one FMU: "
+        "f[1] -> human.f[1]); without it, a name the results have under exactly one "
+        "instance is matched with that one",
     )
     p.add_argument(
         "--tube", action="store_true",

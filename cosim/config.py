@@ -17,7 +17,7 @@ Schema (all times in seconds; see docs/config.md for the long version)::
     feedthrough = false         # optional: override the FMU's declared output dependencies
     [instances.plant.parameters]          # set before initialisation: parameters and start values
     q0 = [0.0, -1.57, 1.57, 0.0, 0.0, 0.0] # a list sets the structured names q0[1]..q0[n]
-    robot = "kr5"
+    robot = "kr5"               # a catalog name, or a robot file relative to this file
 
     connections = [             # source output -> target input; must come before any [table]
         "plant.q -> ntsm.q",    # vector shorthand: q[1]..q[n] -> q[1]..q[n]
@@ -451,6 +451,20 @@ def _valid_value(v: Any) -> bool:
     return False
 
 
+#: A String parameter whose value ends in one of these names a file (a robot file,
+#: ``robot = "robots/my_kr5.toml"``): a relative one is taken relative to the config file.
+FILE_SUFFIXES = (".toml",)
+
+
+def _config_relative(value: Any, base: Path) -> Any:
+    """``value``, or the absolute path of the file it names relative to ``base``."""
+    if isinstance(value, str) and value.lower().endswith(FILE_SUFFIXES):
+        path = Path(value).expanduser()
+        if not path.is_absolute():
+            return str((base / path).resolve())
+    return value
+
+
 def _parse_instances(p: Problems, raw: Any, base: Path) -> dict[str, InstanceConfig]:
     out: dict[str, InstanceConfig] = {}
     if raw is None:
@@ -494,7 +508,7 @@ def _parse_instances(p: Problems, raw: Any, base: Path) -> dict[str, InstanceCon
                     f"got {value!r:.60}",
                 )
             else:
-                inst.parameters[str(pname)] = value
+                inst.parameters[str(pname)] = _config_relative(value, base)
         out[name] = inst
     if not out and isinstance(raw, dict) and not p.errors:
         p.error("instances", "no instances defined")

@@ -11,8 +11,12 @@ r"""`make demo`: the three seeds joined in one experiment, written up under ``ou
    model, tracking error, interaction force, learned impedance and the LQR check of the learned
    gain (python-control).
 
-Run with ``python -m cosim.demo --out out/demo`` (after ``make fmus``). Exit 0 when every step
-worked, 1 when a run failed (the report still says how far it got), 2 for bad arguments.
+Run with ``python -m cosim.demo --out out/demo`` (after ``make fmus``). Where robocosim is
+installed, not cloned: ``robocosim examples DIR``, build the FMUs in ``DIR`` (as that command
+says), then ``python -m cosim.demo`` in ``DIR`` (or give ``--configs``). ``--stop-time`` ends the
+co-simulations early (a quick look; learning ends at 5 s). Exit 0 when every step worked, 1 when
+a run failed (the report still says how far it got), 2 for bad arguments, missing configs or
+FMUs.
 
 Examples
 --------
@@ -53,7 +57,14 @@ import numpy as np
 from plant.extras import require_extra
 
 ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = ROOT / "configs"
+#: The configs the demo runs by default: the checkout's, else ``./configs`` (an install, after
+#: ``robocosim examples .``: the FMUs they name are in ``./build/fmus``).
+CONFIGS = ROOT / "configs" if (ROOT / "configs" / "hri_kr5.toml").is_file() else Path("configs")
+#: The demo's default output folder, next to ``CONFIGS``.
+DEFAULT_OUT = CONFIGS.parent / "out" / "demo"
+#: The configs of the four runs.
+CONFIG_FILES = ("hri_kr5_nominal.toml", "hri_kr5_calibrated.toml", "hri_kr5_native.toml",
+                "hri_kr5.toml")
 Q0 = np.array([0.0, -1.0, 1.0, 0.0, 1.0, 0.0])  # the scenario's start posture [rad]
 LEARNING_END = 5.0  # learning (4 s) and blend (1 s) are over [s]
 
@@ -180,7 +191,7 @@ def accuracy_table(robots: dict[str, object], true_robot, count: int, seed: int)
     return lines
 
 
-def co_simulate(run: Run, out: Path) -> None:
+def co_simulate(run: Run, out: Path, stop_time: float | None = None) -> None:
     """Run one config through the master (x0 of the IOIC = the controller model's belief).
 
     Sets ``run.result`` and ``run.out`` and writes the results there; prints the wall time
@@ -192,6 +203,8 @@ def co_simulate(run: Run, out: Path) -> None:
         The run; the trajectory controller gets ``run.robot`` as its kinematics.
     out : Path
         The demo's output folder.
+    stop_time : float, optional
+        Stop time [s] instead of the config's (default None: the config's 12 s).
 
     Raises
     ------
@@ -205,7 +218,7 @@ def co_simulate(run: Run, out: Path) -> None:
 
     x0 = tool_position(load_robot(run.robot), Q0[None, :])[0]
     sets = [f'ntsm.robot="{run.robot}"', f"ioic.x0={x0.tolist()}"]
-    system = load_and_validate(run.config, sets=sets)
+    system = load_and_validate(run.config, sets=sets, stop_time=stop_time)
     t0 = time.perf_counter()
     run.result = run_system(system)
     run.out = out / run.label.split()[0]
@@ -260,10 +273,14 @@ def hri_rows(runs: list[Run]) -> list[str]:
         task = np.linalg.norm(vector(res, "human.x_d", 3) - vector(res, "plant.x", 3), axis=1)
         force = np.linalg.norm(vector(res, "human.f", 3), axis=1)
         joint = np.abs(vector(res, "ntsm.e", 6)).max()
+        if late.any():
+            task_late = f"{np.sqrt(np.mean(task[late] ** 2)) * 1e3:.3f}"
+            force_late = f"{np.sqrt(np.mean(force[late] ** 2)):.3f}"
+        else:  # a run stopped before learning ended (--stop-time)
+            task_late = force_late = f"(ends before {LEARNING_END:g} s)"
         lines.append(
             f"| {r.label} | {np.sqrt(np.mean(r.model_error**2)) * 1e3:.3f} "
-            f"| {np.sqrt(np.mean(task[late] ** 2)) * 1e3:.3f} | {force.max():.2f} "
-            f"| {np.sqrt(np.mean(force[late] ** 2)):.3f} | {joint * 1e3:.2f} |"
+            f"| {task_late} | {force.max():.2f} | {force_late} | {joint * 1e3:.2f} |"
         )
     return lines
 
@@ -485,7 +502,7 @@ def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Ru
                                                      f"FAILED: {r.result.error}")
         rtf = "" if r.result is None else \
             f", real-time factor {r.result.summary.get('real_time_factor', float('nan')):.1f}"
-        lines.append(f"- {r.label}: `{r.config.relative_to(ROOT)}`, results in "
+        lines.append(f"- {r.label}: `{r.config.parent.name}/{r.config.name}`, results in "
                      f"`{r.out.relative_to(out) if r.out else '-'}`: {status}{rtf}")
     lines += ["", f"Demo wall time: {wall:.0f} s."]
     path = out / "report.md"
@@ -499,23 +516,37 @@ def main(argv: list[str] | None = None) -> int:
     Parameters
     ----------
     argv : list of str, optional
-        ``--out DIR``, ``--poses N``, ``--sigma S`` [m], ``--seed K``; None reads
-        ``sys.argv``.
+        ``--out DIR``, ``--configs DIR``, ``--stop-time T`` [s], ``--poses N``, ``--sigma S``
+        [m], ``--seed K``; None reads ``sys.argv``.
 
     Returns
     -------
     code : int
-        0 when every step worked, 1 when the calibration or a run failed (bad arguments
-        exit with 2 through argparse).
+        0 when every step worked, 1 when the calibration or a run failed, 2 when a config or
+        an FMU it names is missing (bad arguments exit with 2 through argparse).
     """
     parser = argparse.ArgumentParser(prog="python -m cosim.demo",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "out" / "demo")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
+    parser.add_argument("--configs", type=Path, default=CONFIGS,
+                        help=f"folder of the configs {', '.join(CONFIG_FILES)}")
+    parser.add_argument("--stop-time", type=float, default=None,
+                        help="stop the co-simulations at this time [s] (default: the configs' "
+                        f"12 s; learning ends at {LEARNING_END:g} s)")
     parser.add_argument("--poses", type=int, default=60, help="calibration poses")
     parser.add_argument("--sigma", type=float, default=2e-5, help="tracker noise per axis [m]")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args(argv)
+    from cosim.problems import ConfigError
     from plant.catalog import load_robot
+
+    missing = [n for n in CONFIG_FILES if not (args.configs / n).is_file()]
+    if missing:
+        print(f"demo: no {args.configs / missing[0]}: write the example configs with "
+              "`robocosim examples DIR` and run the demo in DIR, or give --configs",
+              file=sys.stderr)
+        return 2
+    configs = args.configs.resolve()
 
     wall = time.perf_counter()
     out = args.out.resolve()
@@ -529,21 +560,27 @@ def main(argv: list[str] | None = None) -> int:
     models = {"nominal": load_robot("kr5_arc"), "calibrated": load_robot(robot_file),
               "true": true_robot}
     accuracy = accuracy_table(models, true_robot, 500, args.seed + 1)
+    nominal, calibrated, native, python_fmus = (configs / n for n in CONFIG_FILES)
     runs = [
-        Run("nominal (Tab. 1)", CONFIGS / "hri_kr5_nominal.toml", "kr5_arc"),
-        Run("calibrated (LM, DH)", CONFIGS / "hri_kr5_calibrated.toml", str(robot_file)),
-        Run("true (perfect calibration)", CONFIGS / "hri_kr5_native.toml", "kr5_arc_true"),
+        Run("nominal (Tab. 1)", nominal, "kr5_arc"),
+        Run("calibrated (LM, DH)", calibrated, str(robot_file)),
+        Run("true (perfect calibration)", native, "kr5_arc_true"),
     ]
+    python = Run("pythonfmu (true kinematics, Python FMUs)", python_fmus, "kr5_arc_true")
     failed = False
-    for run, model in zip(runs, models.values(), strict=True):
-        co_simulate(run, out)
-        q = vector(run.result, "plant.q", 6)
-        run.model_error = np.linalg.norm(
-            tool_position(model, q) - vector(run.result, "plant.x", 3), axis=1)
-        failed |= not run.result.ok
-    python = Run("pythonfmu (true kinematics, Python FMUs)", CONFIGS / "hri_kr5.toml",
-                 "kr5_arc_true")
-    co_simulate(python, out)
+    try:
+        for run, model in zip(runs, models.values(), strict=True):
+            co_simulate(run, out, args.stop_time)
+            q = vector(run.result, "plant.q", 6)
+            run.model_error = np.linalg.norm(
+                tool_position(model, q) - vector(run.result, "plant.x", 3), axis=1)
+            failed |= not run.result.ok
+        co_simulate(python, out, args.stop_time)
+    except ConfigError as exc:  # e.g. FMUs not built
+        print(f"demo: {exc}\n(build the FMUs the configs name: `robocosim build-fmus` and "
+              "`python -m fmus.native.build --out build/fmus` in the configs' parent folder)",
+              file=sys.stderr)
+        return 2
     failed |= not python.result.ok
     report = write_report(out, cal_report, accuracy, runs, time.perf_counter() - wall, python)
     print(f"demo: report in {report}")

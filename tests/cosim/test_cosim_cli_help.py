@@ -20,7 +20,7 @@ from cosim.cli import build_parser, main
 #: to import would drop its commands silently, so they are listed here.
 COMMANDS = (
     "run", "validate", "export", "compare", "inspect", "build-fmus",
-    "calibrate", "simulate-measurements", "select-poses", "sweep",
+    "calibrate", "simulate-measurements", "select-poses", "sweep", "examples",
 )
 
 #: A float option's help names its unit: [m], [rad], [px], "in s", a range, or dimensionless.

@@ -23,8 +23,9 @@ def first_order(tmp_path, cfmus, extra: str = "", name: str = "fo.toml"):
     )
 
 
-def fmpy_reference(tmp_path, cfmus, scale: float = 1.0, at: int | None = None):
-    """fmpy's result for the same FMU (columns time, x), as fmpy writes it, renamed lag.x."""
+def fmpy_reference(tmp_path, cfmus, scale: float = 1.0, at: int | None = None, rename=True):
+    """fmpy's result for the same FMU (columns time, x), as fmpy writes it, renamed lag.x
+    (unless ``rename`` is false)."""
     res = fmpy.simulate_fmu(
         str(cfmus["FirstOrder"]), stop_time=1.0, output_interval=0.1,
         start_values={"u": U, "x0": X0, "tau": TAU},
@@ -33,8 +34,9 @@ def fmpy_reference(tmp_path, cfmus, scale: float = 1.0, at: int | None = None):
         res["x"][at] *= scale
     path = tmp_path / "ref.csv"
     fmpy_write_csv(str(path), res)
-    text = path.read_text().replace('"x"', '"lag.x"').replace("x\n", "lag.x\n", 1)
-    path.write_text(text)
+    if rename:
+        text = path.read_text().replace('"x"', '"lag.x"').replace("x\n", "lag.x\n", 1)
+        path.write_text(text)
     return path
 
 
@@ -54,6 +56,43 @@ def test_compare_agrees_with_fmpys_csv_and_writes_junit(tmp_path, cfmus, results
     suite = ET.parse(junit).getroot()
     assert suite.get("tests") == "1" and suite.get("failures") == "0"
     assert [c.get("name") for c in suite.iter("testcase")] == ["lag.x"]
+
+
+def test_compare_with_fmpys_names_by_prefix_or_by_the_one_instance(
+    tmp_path, cfmus, results, capsys
+):
+    ref = fmpy_reference(tmp_path, cfmus, rename=False)  # fmpy's column is "x", ours "lag.x"
+    res = str(results / "results.csv")
+    junit = tmp_path / "j.xml"
+    assert main(["compare", res, str(ref), "--rtol", "1e-12", "--prefix", "lag."]) == 0
+    out = capsys.readouterr().out
+    assert "1 of 1 signal(s) agree" in out and "without an instance" not in out
+    assert main(["compare", res, str(ref), "--rtol", "1e-12", "--junit", str(junit)]) == 0
+    out = capsys.readouterr().out
+    assert "1 reference signal(s) matched by name without an instance: x as lag.x" in out
+    assert "1 of 1 signal(s) agree" in out
+    assert [c.get("name") for c in ET.parse(junit).getroot().iter("testcase")] == ["x"]
+    # a value off by 1 % is still found through the matched name
+    off = fmpy_reference(tmp_path, cfmus, scale=1.01, at=7, rename=False)
+    assert main(["compare", res, str(off), "--rtol", "1e-6"]) == 1
+    assert "DIFFERS x: differs most at t = 0.7 s" in capsys.readouterr().err
+    assert main(["compare", res, str(ref), "--prefix", "lag"]) == 2
+    assert "expected INSTANCE. (with the dot)" in capsys.readouterr().err
+
+
+def test_compare_leaves_a_name_of_several_instances_unmatched(tmp_path, cfmus, capsys):
+    extra = f'[instances.lag2]\nfmu = "{cfmus["FirstOrder"]}"\n'
+    out = tmp_path / "two"
+    assert (
+        main(["run", str(first_order(tmp_path, cfmus, extra, "two.toml")), "--out", str(out)]) == 0
+    )
+    ref = fmpy_reference(tmp_path, cfmus, rename=False)
+    assert main(["compare", str(out / "results.csv"), str(ref)]) == 1
+    err = capsys.readouterr().err
+    assert "x: missing in results.csv; 2 instances have it (lag.x, lag2.x)" in err
+    assert "--prefix INSTANCE." in err
+    assert main(["compare", str(out / "results.csv"), str(ref), "--prefix", "lag.",
+                 "--rtol", "1e-12"]) == 0  # fmt: skip
 
 
 def test_compare_names_the_worst_point_and_exits_1(tmp_path, cfmus, results, capsys):

@@ -256,3 +256,16 @@ def test_set_errors_name_the_command_line_option(tmp_path, fmus):
         "s.toml: --set 'g.k=true': 'k': expected a Real value, got True",
         "s.toml: --set 'g.nope=1': FMU Gain has no variable 'nope'",
     ]
+
+
+def test_a_toml_string_parameter_is_a_path_relative_to_the_config(tmp_path):
+    (tmp_path / "sub").mkdir()
+    cfg = write(
+        tmp_path / "sub" / "c.toml",
+        '[instances.a]\nfmu = "a.fmu"\n[instances.a.parameters]\n'
+        'robot = "robots/r.toml"\nname = "kr5_arc"\nabsolute = "/x/r.toml"\n',
+    )
+    config, _ = load_config(cfg)
+    params = config.instances["a"].parameters
+    assert params["robot"] == str(tmp_path / "sub" / "robots" / "r.toml")
+    assert params["name"] == "kr5_arc" and params["absolute"] == "/x/r.toml"

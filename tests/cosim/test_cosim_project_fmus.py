@@ -108,3 +108,36 @@ file = "u.csv"
 
     with pytest.raises(ConfigError, match=r"'plant\.tau_d\[1\] \[N\.m\]'"):
         load_and_validate(cfg)
+
+
+def test_a_robot_file_in_a_config_is_relative_to_the_config_file(tmp_path, monkeypatch):
+    # the catalog's true KR5 copied next to the config, under another name
+    catalog = Path(__file__).resolve().parents[2] / "plant" / "robots" / "kr5_arc_true.toml"
+    folder = tmp_path / "study"
+    (folder / "robots").mkdir(parents=True)
+    (folder / "robots" / "my_kr5.toml").write_bytes(catalog.read_bytes())
+    body = f"""
+[simulation]
+stop = 0.02
+step = 0.01
+[instances.plant]
+fmu = "{BUILD / "RobotPlant.fmu"}"
+[instances.plant.parameters]
+robot = "{{robot}}"
+tau = [0.0, 20.0, 10.0, 0.0, 1.0, 0.0]
+[outputs]
+variables = ["plant.q", "plant.x"]
+"""
+    by_file = write(folder / "by_file.toml", body.format(robot="robots/my_kr5.toml"))
+    by_name = write(folder / "by_name.toml", body.format(robot="kr5_arc_true"))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # not the config's folder
+    system = load_and_validate(by_file)
+    assert system.config.instances["plant"].parameters["robot"] == str(
+        folder / "robots" / "my_kr5.toml"
+    )
+    got, expected = run(system), run(load_and_validate(by_name))
+    assert got.ok, got.error
+    assert np.array_equal(got.data, expected.data)  # the same robot, so the same motion
+    assert not np.array_equal(got.data[-1], got.data[0])
