@@ -7,6 +7,9 @@ r"""`make demo`: the three seeds joined in one experiment, written up under ``ou
    the true KR5; the trajectory controller uses the nominal, the calibrated or the true kinematics.
    The main run (true kinematics) is ``configs/hri_kr5_native.toml``, all five FMUs native C; the
    same run on the Python FMUs (``configs/hri_kr5.toml``) is compared with it signal by signal.
+   The calibrated run is native C too: its trajectory controller is built for the calibrated
+   robot (``robocosim build-fmus --robot``, into ``out/demo/fmus/``, the robot compiled in), and
+   its config, ``configs/hri_kr5_native.toml`` pointing at that FMU, is written beside it.
 3. A Markdown report with plots: calibration before/after, Cartesian accuracy of each controller
    model, tracking error, interaction force, learned impedance and the LQR check of the learned
    gain (python-control).
@@ -62,9 +65,9 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs" if (ROOT / "configs" / "hri_kr5.toml").is_file() else Path("configs")
 #: The demo's default output folder, next to ``CONFIGS``.
 DEFAULT_OUT = CONFIGS.parent / "out" / "demo"
-#: The configs of the four runs.
-CONFIG_FILES = ("hri_kr5_nominal.toml", "hri_kr5_calibrated.toml", "hri_kr5_native.toml",
-                "hri_kr5.toml")
+#: The configs the runs start from: nominal, true (native; the calibrated run's too) and the
+#: Python FMUs.
+CONFIG_FILES = ("hri_kr5_nominal.toml", "hri_kr5_native.toml", "hri_kr5.toml")
 Q0 = np.array([0.0, -1.0, 1.0, 0.0, 1.0, 0.0])  # the scenario's start posture [rad]
 LEARNING_END = 5.0  # learning (4 s) and blend (1 s) are over [s]
 
@@ -81,6 +84,9 @@ class Run:
         The TOML config run.
     robot : str
         The trajectory controller's kinematics: a catalog name or a robot file.
+    robot_parameter : str, optional
+        The trajectory controller's ``robot`` parameter when it is not ``robot`` (the name of
+        the robot compiled into its native FMU).
     result : RunResult, optional
         The run's result, once run.
     out : Path, optional
@@ -92,6 +98,7 @@ class Run:
     label: str
     config: Path
     robot: str
+    robot_parameter: str | None = None
     result: object = None
     out: Path | None = None
     model_error: np.ndarray | None = None  # |x_true - fk_model(q)| per sample [m]
@@ -140,6 +147,56 @@ def calibrate(out: Path, poses: int, sigma: float, seed: int) -> tuple[Path, Pat
     if robocosim(args) != 0:
         raise RuntimeError("calibrate failed")
     return cal / "kr5_arc_calibrated.toml", cal / "report.md"
+
+
+def native_config_for(robot_file: Path, out: Path, configs: Path = CONFIGS) -> tuple[Path, str]:
+    """Build the native trajectory controller of a robot file and a config that uses it.
+
+    The FMU goes to ``out/fmus/`` (:func:`fmus.robot_fmus.build_robot_fmus`); the config is
+    ``configs/hri_kr5_native.toml`` with every FMU path made absolute and the trajectory
+    controller's replaced by that FMU, written as ``out/hri_kr5_calibrated_native.toml``.
+
+    Parameters
+    ----------
+    robot_file : Path
+        The robot (``.toml``).
+    out : Path
+        The demo's output folder.
+    configs : Path, optional
+        The folder of ``hri_kr5_native.toml`` (default :data:`CONFIGS`).
+
+    Returns
+    -------
+    config : Path
+        The config written.
+    name : str
+        The robot's name: the value of the controller's ``robot`` parameter.
+
+    Raises
+    ------
+    fmus.native.build.BuildError
+        When the FMU does not compile.
+    """
+    import tomllib
+
+    import tomli_w
+
+    from fmus.robot_fmus import build_robot_fmus, load_robot_file
+
+    robot = load_robot_file(robot_file)
+    [(fmu, _)] = build_robot_fmus(robot, out / "fmus", ("native",), ["TrajectoryController"])
+    source = configs / "hri_kr5_native.toml"
+    data = tomllib.loads(source.read_text())
+    for instance in data["instances"].values():
+        instance["fmu"] = str((source.parent / instance["fmu"]).resolve())
+    data["instances"]["ntsm"]["fmu"] = str(fmu.resolve())
+    data["instances"]["ntsm"].setdefault("parameters", {})["robot"] = robot.name
+    config = out / "hri_kr5_calibrated_native.toml"
+    config.write_text(
+        f"# {source.name} with the trajectory controller built for {robot_file.name}"
+        " (written by the demo)\n" + tomli_w.dumps(data)
+    )
+    return config, robot.name
 
 
 def tool_position(robot, q: np.ndarray) -> np.ndarray:
@@ -217,7 +274,7 @@ def co_simulate(run: Run, out: Path, stop_time: float | None = None) -> None:
     from plant.catalog import load_robot
 
     x0 = tool_position(load_robot(run.robot), Q0[None, :])[0]
-    sets = [f'ntsm.robot="{run.robot}"', f"ioic.x0={x0.tolist()}"]
+    sets = [f'ntsm.robot="{run.robot_parameter or run.robot}"', f"ioic.x0={x0.tolist()}"]
     system = load_and_validate(run.config, sets=sets, stop_time=stop_time)
     t0 = time.perf_counter()
     run.result = run_system(system)
@@ -502,7 +559,9 @@ def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Ru
                                                      f"FAILED: {r.result.error}")
         rtf = "" if r.result is None else \
             f", real-time factor {r.result.summary.get('real_time_factor', float('nan')):.1f}"
-        lines.append(f"- {r.label}: `{r.config.parent.name}/{r.config.name}`, results in "
+        shown = r.config.relative_to(out) if r.config.is_relative_to(out) else \
+            Path(r.config.parent.name, r.config.name)
+        lines.append(f"- {r.label}: `{shown}`, results in "
                      f"`{r.out.relative_to(out) if r.out else '-'}`: {status}{rtf}")
     lines += ["", f"Demo wall time: {wall:.0f} s."]
     path = out / "report.md"
@@ -556,14 +615,19 @@ def main(argv: list[str] | None = None) -> int:
     except (RuntimeError, ValueError) as exc:
         print(f"demo: calibration failed: {exc}", file=sys.stderr)
         return 1
+    try:
+        calibrated_config, calibrated_name = native_config_for(robot_file, out, configs)
+    except Exception as exc:  # a compiler error: the message says which file and command
+        print(f"demo: building the calibrated robot's FMUs failed: {exc}", file=sys.stderr)
+        return 1
     true_robot = load_robot("kr5_arc_true")
     models = {"nominal": load_robot("kr5_arc"), "calibrated": load_robot(robot_file),
               "true": true_robot}
     accuracy = accuracy_table(models, true_robot, 500, args.seed + 1)
-    nominal, calibrated, native, python_fmus = (configs / n for n in CONFIG_FILES)
+    nominal, native, python_fmus = (configs / n for n in CONFIG_FILES)
     runs = [
         Run("nominal (Tab. 1)", nominal, "kr5_arc"),
-        Run("calibrated (LM, DH)", calibrated, str(robot_file)),
+        Run("calibrated (LM, DH)", calibrated_config, str(robot_file), calibrated_name),
         Run("true (perfect calibration)", native, "kr5_arc_true"),
     ]
     python = Run("pythonfmu (true kinematics, Python FMUs)", python_fmus, "kr5_arc_true")
@@ -577,9 +641,8 @@ def main(argv: list[str] | None = None) -> int:
             failed |= not run.result.ok
         co_simulate(python, out, args.stop_time)
     except ConfigError as exc:  # e.g. FMUs not built
-        print(f"demo: {exc}\n(build the FMUs the configs name: `robocosim build-fmus` and "
-              "`python -m fmus.native.build --out build/fmus` in the configs' parent folder)",
-              file=sys.stderr)
+        print(f"demo: {exc}\n(build the FMUs the configs name: `robocosim build-fmus` in the "
+              "configs' parent folder)", file=sys.stderr)
         return 2
     failed |= not python.result.ok
     report = write_report(out, cal_report, accuracy, runs, time.perf_counter() - wall, python)

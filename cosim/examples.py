@@ -6,8 +6,7 @@ The wheel ships them as ``cosim/example_configs/`` (copied there when the wheel 
 ``build/fmus/``, where ``robocosim build-fmus`` puts them by default::
 
     robocosim examples work && cd work
-    robocosim build-fmus                                # the Python FMUs into build/fmus/
-    python -m fmus.native.build --out build/fmus        # the native ones (hri_kr5_native.toml)
+    robocosim build-fmus                                # Python and native FMUs, build/fmus/
     robocosim run configs/hri_kr5.toml --out out/hri
     python -m cosim.demo                                # finds ./configs, writes out/demo/
 
@@ -107,9 +106,9 @@ def cmd_examples(args: argparse.Namespace) -> int:
         print(f"examples: {exc}", file=sys.stderr)
         return 2
     print(f"examples: {len(written)} configs in {args.dir / 'configs'}; next, in {args.dir}:")
-    print("  robocosim build-fmus                           # Python FMUs into build/fmus/")
-    print("  python -m fmus.native.build --out build/fmus   # native FMUs (hri_kr5_native.toml)")
+    print("  robocosim build-fmus        # the Python and native FMUs into build/fmus/")
     print("  robocosim run configs/hri_kr5.toml --out out/hri")
+    print("  python -m cosim.demo        # the demo's report in out/demo/")
     return 0
 
 
