@@ -7,7 +7,7 @@ Synopsis::
     robocosim validate CONFIG
     robocosim export CONFIG OUT.ssp|OUT.ssd
     robocosim compare RESULTS REFERENCE [--rtol R] [--atol A] [--signals PATTERN ...]
-                  [--junit FILE] [--tube]
+                  [--junit FILE] [--prefix INSTANCE.] [--tube]
 
 CONFIG is a TOML config (docs/config.md) or an SSP file (.ssp / .ssd). Exit codes: 0 ok,
 1 the run failed (results up to the failure are still written) or a check / comparison found
@@ -53,7 +53,7 @@ from pathlib import Path
 from cosim.problems import ConfigError, SimulationError
 from plant.extras import MissingExtraError
 
-PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli")
+PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli", "cosim.examples")
 log = logging.getLogger("cosim")
 
 
@@ -106,7 +106,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     """``robocosim validate``: check a config against its FMUs and probe them; nothing runs.
 
     Prints the warnings (stderr), then the instances, scalar connections, steps, algorithm,
-    the Gauss-Seidel order and every algebraic loop that will be iterated.
+    the Gauss-Seidel order, every algebraic loop that will be iterated and, per connection,
+    whether its input derivatives are passed (:mod:`cosim.derivatives`).
 
     Parameters
     ----------
@@ -138,6 +139,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     print(f"  Gauss-Seidel order: {order}")
     for lp in g.loops:
         print(f"  algebraic loop (iterated): {lp.describe(system.names)}")
+    from cosim.derivatives import report
+
+    for line in report(system):
+        print(f"  input derivatives: {line}")
     return 0
 
 
@@ -281,6 +286,10 @@ def _run_and_write(
         return stop.exit_code
     if result.error is not None:
         print(f"robocosim: run failed: {result.error}", file=sys.stderr)
+        if getattr(args, "junit", None):  # CI shows the failed run as a failed test
+            from cosim.checks import write_failed_run
+
+            write_failed_run(args.junit, f"run failed: {result.error}")
         print(results_written(len(result.times), s.get("final_time"), files), file=sys.stderr)
         return stop.exit_code or 1
     rtf = s.get("real_time_factor")
@@ -293,7 +302,7 @@ def _run_and_write(
             f"  ended at t = {result.terminated['time']:g} s by instance "
             f"'{result.terminated['instance']}' (it asked to terminate: fmi2Terminated)"
         )
-    if system.config.checks:
+    if system.config.checks or getattr(args, "junit", None):  # --junit: always a file
         from cosim.checks import run_checks
 
         code = run_checks(system.config, result, out, getattr(args, "junit", None))
@@ -408,7 +417,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--junit",
         metavar="FILE",
-        help="write the [[checks]] results as JUnit XML to FILE (default: no XML)",
+        help="write the [[checks]] results as JUnit XML to FILE (an empty suite when the "
+        "config has none; one failed test case when the run fails) (default: no XML)",
     )
     p.add_argument(
         "--call-timeout",
