@@ -97,6 +97,17 @@ def run(cfg: Path, out: Path, *args: str) -> int:
     return main(["run", str(cfg), "--out", str(out), *args])
 
 
+def run_command(cfg: Path, out: Path, *args: str) -> tuple[int, str]:
+    """``robocosim run`` in a fresh interpreter: (exit code, stderr)."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[2]
+    cmd = [sys.executable, "-m", "cosim.cli", "run", str(cfg), "--out", str(out), *args]
+    proc = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=120)
+    return proc.returncode, proc.stderr
+
+
 def rerun_is_clean(tmp_path: Path, fmu: Path, out: Path) -> None:
     """A well-behaved run into the same folder: complete, nothing of the failed run left."""
     assert run(config(tmp_path, fmu, 0, name="clean"), out) == 0
@@ -122,8 +133,11 @@ def test_a_crashing_fmu_fails_the_run_and_keeps_its_rows(
     tmp_path, hostile, path, capsys, mode, ended, call, at, rows
 ):
     out = tmp_path / "out"
-    assert run(config(tmp_path, hostile, mode), out) == 1
-    err = capsys.readouterr().err
+    if mode == 3:  # exit() runs the exit handlers of every library this process ever loaded
+        code, err = run_command(config(tmp_path, hostile, mode), out)
+    else:
+        code, err = run(config(tmp_path, hostile, mode), out), capsys.readouterr().err
+    assert code == 1, err
     s = read_summary(out)
     assert s["status"] == "failed" and read_state(out) == "failed"
     assert s["crash"]["instance"] == "bad" and s["crash"]["call"] == call
