@@ -266,13 +266,15 @@ def _warn_unconnected(
     insts: list[ResolvedInstance], links: list[Link], inputs: Any, p: Problems
 ) -> None:
     """Warn about each instance's inputs that neither a connection nor an input file drives
-    (they keep their start values)."""
+    (they keep their start values); an input the config sets in its parameters is held at
+    that value on purpose."""
     driven = {(lk.dst, lk.dst_port.name) for lk in links}
     if inputs is not None:
         driven |= {(c.instance, c.port.name) for c in inputs.columns}
     for k, r in enumerate(insts):
         if r.info is None:
             continue
+        driven |= {(k, port.name) for port, _, _ in r.settings}
         free = [q for q in r.info.ports("input") if (k, q.name) not in driven]
         if len(free) == 1:
             p.warning(

@@ -80,6 +80,12 @@ def test_unconnected_input_is_a_warning(tmp_path, fmus):
     assert [str(w) for w in system.warnings] == [
         "warning: w.toml: instances.g: input 'u' is not connected (it keeps its start value 0)"
     ]
+    # an input the config sets is held at that value on purpose: no warning
+    held = write(
+        tmp_path / "h.toml",
+        HEAD + instances(fmus, g="Gain") + "[instances.g.parameters]\nu = 0.5\n",
+    )
+    assert load_and_validate(held).warnings == []
 
 
 def _info(name, **ports) -> ComponentInfo:

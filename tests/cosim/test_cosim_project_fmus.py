@@ -141,3 +141,12 @@ variables = ["plant.q", "plant.x"]
     assert got.ok, got.error
     assert np.array_equal(got.data, expected.data)  # the same robot, so the same motion
     assert not np.array_equal(got.data[-1], got.data[0])
+
+
+@pytest.mark.parametrize("name", ["hri_kr5.toml", "hri_kr5_nominal.toml", "hri_kr5_1ms.toml"])
+def test_the_hri_configs_validate_without_warnings(name):
+    needed = ("Human", "ImpedanceController", "TrajectoryController", "JointDisturbance")
+    if not all((BUILD / f"{n}.fmu").is_file() for n in needed):
+        pytest.skip("needs make fmus")
+    system = load_and_validate(Path(__file__).resolve().parents[2] / "configs" / name)
+    assert [str(w) for w in system.warnings] == []
