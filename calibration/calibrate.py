@@ -649,9 +649,9 @@ def parameter_warnings(
     Returns
     -------
     list of str
-        No entry, or one naming the condition number (beyond :data:`COND_WARN`) and the
-        parameters whose std exceeds :data:`STD_WARN_LENGTH` / :data:`STD_WARN_ANGLE`, in mm
-        and mrad.
+        No entry, or one naming what is beyond its limit: the condition number (beyond
+        :data:`COND_WARN`), the parameters whose std exceeds :data:`STD_WARN_LENGTH` /
+        :data:`STD_WARN_ANGLE` (in mm and mrad), or both.
     """
     out = []
     big = []
@@ -661,17 +661,21 @@ def parameter_warnings(
         if std[k] > limit:
             shown = f"{std[k] * 1e3:.3g} mrad" if unit == "rad" else f"{std[k] * 1e3:.3g} mm"
             big.append(f"{name} (std {shown})")
-    if ident.condition_number > COND_WARN or big:
-        text = (
-            f"{where}weakly identifiable training set: condition number "
-            f"{ident.condition_number:.3g} (warning above {COND_WARN:g})"
+    reasons = []
+    if ident.condition_number > COND_WARN:
+        reasons.append(
+            f"condition number {ident.condition_number:.3g} (warning above {COND_WARN:g})"
         )
-        if big:
-            text += (
-                f"; parameter std from the instrument sigmas beyond {STD_WARN_LENGTH * 1e3:g} mm "
-                f"/ {STD_WARN_ANGLE * 1e3:g} mrad: {', '.join(big)}"
-            )
-        out.append(text + ". Add poses that move the joints these parameters belong to.")
+    if big:
+        reasons.append(
+            f"parameter std from the instrument sigmas beyond {STD_WARN_LENGTH * 1e3:g} mm "
+            f"/ {STD_WARN_ANGLE * 1e3:g} mrad: {', '.join(big)}"
+        )
+    if reasons:
+        out.append(
+            f"{where}weakly identifiable training set: {'; '.join(reasons)}. Add poses that "
+            "move the joints these parameters belong to."
+        )
     return out
 
 

@@ -97,7 +97,8 @@ def group_splits(meas: Measurements, column: str, k: int | None = None) -> list[
     if column not in meas.labels:
         known = ", ".join(meas.labels) or "none"
         raise ValueError(
-            f"option --group-by: {meas.source or 'measurements'} have no column {column!r} "
+            f"option --group-by: {meas.source or 'the measurements'} "
+            f"{'has' if meas.source else 'have'} no column {column!r} "
             f"(text columns: {known})"
         )
     groups = meas.labels[column]

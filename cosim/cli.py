@@ -47,12 +47,16 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from pathlib import Path
 
 from cosim.problems import ConfigError, SimulationError
 from plant.extras import MissingExtraError
 
+#: The exit code when stdout's reader has gone: 128 + SIGPIPE, what a shell reports for a
+#: command that SIGPIPE ended.
+SIGPIPE_EXIT = 141
 PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli", "cosim.examples")
 log = logging.getLogger("cosim")
 
@@ -469,7 +473,8 @@ def main(argv: list[str] | None = None) -> int:
 
     Errors are printed without a traceback: config errors, user errors, a missing extra and
     other OS errors give 2, a failed run (or Ctrl-C outside a run) 1 (the codes of the module
-    docstring).
+    docstring). Output into a pipe whose reader has gone (``| head``) ends the command
+    quietly with :data:`SIGPIPE_EXIT`, as a command killed by SIGPIPE.
 
     Parameters
     ----------
@@ -489,7 +494,9 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if not args.verbose:
             cosim_log.setLevel(logging.ERROR)
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
+        return code
     except ConfigError as e:
         _print_problems(e)
         return 2
@@ -499,6 +506,10 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationError as e:
         print(f"robocosim: run failed: {e}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # the reader left (`robocosim inspect ... | head`): end quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the interpreter's last flush goes nowhere
+        return SIGPIPE_EXIT
     except OSError as e:
         print(f"robocosim: {e}", file=sys.stderr)
         return 2

@@ -257,7 +257,7 @@ def test_group_by_and_bad_options_exit_2(tmp_path, capsys):
                  "sweep", "--sigma-position", "1e-5", "--out", str(out)]) == 0
     assert "leave one 'sweep' group out, 3 folds" in capsys.readouterr().out
     for extra, message in (
-        (["--group-by", "joint"], "no column 'joint'"),
+        (["--group-by", "joint"], "m.csv has no column 'joint'"),
         (["--folds", "99"], "--folds: expected 2 to 24"),
         (["--method", "pso", "--bounds", "1e-3"], "--bounds: expected two positive"),
         (["--sigma-position", "0"], "--sigma-position: expected a positive"),

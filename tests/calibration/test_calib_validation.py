@@ -132,3 +132,21 @@ def test_estimated_sigmas_recover_the_simulated_instrument_noise(kr5, kr5_true):
                     estimate_sigma=True)
     assert res.sigma_position == pytest.approx(sp, rel=0.15)
     assert res.sigma_rotation == pytest.approx(sr, rel=0.15)
+
+
+def test_the_warning_names_only_what_is_beyond_its_limit(kr5):
+    from types import SimpleNamespace
+
+    from calibration.calibrate import COND_WARN, parameter_warnings
+
+    model = make_model("dh", kr5)
+    free = model.names[:2]
+    large_std = np.array([10 * STD_WARN_ANGLE + 10 * STD_WARN_LENGTH, 0.0])
+    (warning,) = parameter_warnings(model, free, large_std, SimpleNamespace(condition_number=193))
+    assert "condition number" not in warning and f"{free[0]} (std" in warning
+    (warning,) = parameter_warnings(
+        model, free, np.zeros(2), SimpleNamespace(condition_number=2 * COND_WARN)
+    )
+    assert f"condition number {2 * COND_WARN:.3g} (warning above {COND_WARN:g})" in warning
+    assert "std" not in warning
+    assert parameter_warnings(model, free, np.zeros(2), SimpleNamespace(condition_number=193)) == []

@@ -236,3 +236,21 @@ def test_malformed_overrides_give_config_errors_only(tmp_path, fmus, sets, stop,
         load_and_validate(cfg, sets=sets, stop_time=stop, step=step)
     except ConfigError as e:
         assert all(p.file == "o.toml" for p in e.problems)
+
+
+def test_output_into_a_pipe_whose_reader_left_ends_quietly(tmp_path):
+    # `robocosim inspect FMU | head -3`: the reader is gone before the command writes
+    fmu = Path(__file__).resolve().parents[2] / "build" / "fmus" / "RobotPlant.fmu"
+    if not fmu.is_file():
+        pytest.skip("needs make fmus")
+    code = "import sys; from cosim.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, "inspect", str(fmu)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=tmp_path,
+    )
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141
+    assert err == ""
