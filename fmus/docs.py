@@ -41,12 +41,16 @@ from __future__ import annotations
 import argparse
 import importlib
 import inspect
+import re
 import sys
 from pathlib import Path
 
 from fmus.ports import FmuSpec, Port
 
 ROOT = Path(__file__).resolve().parent.parent
+#: A Sphinx cross-reference role (``:class:`~plant.blocks.HumanComponent```), which Markdown
+#: (MyST) would show as it is written.
+ROLE = re.compile(r":(?:py:)?[a-z]+:`(~?)([^`<]*?)(?:\s*<([^`>]+)>)?`")
 DOCS = ROOT / "docs" / "fmus"
 
 
@@ -69,6 +73,33 @@ def _unit(port: Port) -> str:
 def _name(port: Port) -> str:
     return port.name if port.size is None else f"{port.name}[1..{port.size}]"
 
+
+
+def markdown_roles(text: str) -> str:
+    """``text`` with its Sphinx roles written as Markdown code (the page is Markdown).
+
+    Parameters
+    ----------
+    text : str
+        A docstring.
+
+    Returns
+    -------
+    str
+        Each role as Markdown code of its target: the last component with ``~``, the target
+        of a ``title <target>`` form.
+
+    Examples
+    --------
+    >>> markdown_roles("a :class:`plant.blocks.Human`, :func:`~a.b` and :data:`t <x.y>`")
+    'a `plant.blocks.Human`, `b` and `x.y`'
+    """
+
+    def code(m: re.Match) -> str:
+        target = m.group(3) or m.group(2)
+        return f"`{target.rsplit('.', 1)[-1] if m.group(1) else target}`"
+
+    return ROLE.sub(code, text)
 
 def render_page(spec: FmuSpec, module_name: str | None = None) -> str:
     """Markdown page of one FMU.
@@ -94,7 +125,7 @@ def render_page(spec: FmuSpec, module_name: str | None = None) -> str:
     ]
     lines += [spec.description, ""]
     if module_name:
-        doc = inspect.getdoc(importlib.import_module(module_name)) or ""
+        doc = markdown_roles(inspect.getdoc(importlib.import_module(module_name)) or "")
         lines += [f"Shell: `{module_name}`.", "", doc, ""]
     lines += [
         "| name | causality | variability | type | unit | start | description |",

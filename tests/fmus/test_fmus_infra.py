@@ -3,6 +3,7 @@ self-contained resources, idempotent builds. Runs against every FMU the build pr
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import textwrap
@@ -177,6 +178,15 @@ def test_generated_doc_pages_are_up_to_date():
 
     for name, text in pages().items():
         assert (DOCS / name).read_text() == text, f"docs/fmus/{name} is stale: python -m fmus.docs"
+
+
+def test_doc_pages_show_no_sphinx_roles():
+    # Markdown shows ":class:`x`" as it is written: the generated pages carry code spans
+    from fmus.docs import DOCS, ROLE
+
+    for page in sorted(DOCS.glob("*.md")):
+        text = page.read_text()
+        assert not re.search(r":[a-z]+:`", text), f"{page.name}: {ROLE.findall(text)[:3]}"
 
 
 def test_cli_inspect_prints_ports_and_rejects_bad_input(built_fmus, tmp_path, capsys):
