@@ -268,6 +268,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--board-distance", type=float, default=0.7, help="stereo: board distance at q-ref [m]"
     )
+    s.add_argument(
+        "--max-tilt", type=float, default=0.6,
+        help="stereo: largest angle between a viewpoint's sight line and the board normal [rad]",
+    )
+    s.add_argument(
+        "--max-tries", type=int, default=2000,
+        help="stereo: viewpoints drawn at most (about 1 in 70 sees the whole board from the "
+        "MH series at the defaults)",
+    )
     s.add_argument("--seed", type=int, default=0, help="random seed of the poses and the noise")
     s.set_defaults(func=run_simulate)
 
@@ -580,7 +589,8 @@ def run_simulate(args: argparse.Namespace) -> int:
                 raise ValueError(f"option --q-ref: expected {true.n} angles, got {q_ref.size}")
             camera = StereoCamera(pixel_sigma=args.pixel_sigma)
             board = board_in_front(nominal, camera, q_ref, args.board_distance)
-            q = stereo_poses(nominal, true, camera, board, q_ref, args.poses, rng)
+            q = stereo_poses(nominal, true, camera, board, q_ref, args.poses, rng,
+                             max_tilt=args.max_tilt, max_tries=args.max_tries)  # fmt: skip
             if args.camera_board:
                 meas = stereo_camera_board(true, camera, board, q, rng)
             else:

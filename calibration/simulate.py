@@ -343,7 +343,8 @@ def stereo_poses(
     if len(out) < count:
         raise ValueError(
             f"found only {len(out)} of {count} poses with the board in view after {max_tries} "
-            "tries; move the board closer to the robot's reach or widen the viewpoint ranges"
+            "tries; draw more viewpoints (--max-tries), widen them (--max-tilt) or move the "
+            "board (--board-distance, --q-ref)"
         )
     return np.array(out)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -316,3 +317,19 @@ def test_camera_board_simulation_and_calibration(tmp_path):
     assert "| board.x |" in report and "| handeye.yaw |" in report
     assert main(["calibrate", "--robot", "mh_series", "--camera-board", "--model", "poe",
                  "--measurements", str(csv), "--out", str(out)]) == 2
+
+
+def test_the_documented_stereo_example_runs(tmp_path, monkeypatch):
+    import shlex
+
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "calibration.md").read_text()
+    text = docs.replace("\\\n", " ")
+    (line,) = [
+        ln for ln in text.splitlines()
+        if ln.startswith("robocosim simulate-measurements") and "--instrument stereo" in ln
+    ]  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    assert main(shlex.split(line)[1:]) == 0
+    rows = [r for r in (tmp_path / "stereo.csv").read_text().splitlines() if not r.startswith("#")]
+    poses = int(shlex.split(line)[shlex.split(line).index("--poses") + 1])
+    assert len(rows) == 1 + poses  # a header and one row per pose
