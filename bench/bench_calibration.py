@@ -1,8 +1,9 @@
-"""Calibration benchmark (prints figures; not a test). Targets:
+"""Calibration benchmark (prints figures; not a test). Cases:
 
-1. KR5 seed case (kr5_arc_true, Tab. 2 errors), 50 poses, laser tracker sigma = 0.01 mm:
-   LM held-out RMS within 10 % of the noise floor; LM solve time <= 0.1 s (model build apart);
-   ratio to the paper's 95.9 s (LDPSO-BT) and 164.9 s (PSO).
+1. The KR5 case of the LDPSO-BT paper (kr5_arc_true, Tab. 2 errors), 50 poses, laser tracker
+   sigma = 0.01 mm: LM held-out RMS against the noise floor (1.10: 10 % above what the noise
+   alone leaves); LM solve time (model build apart; 0.1 s would allow ten recalibrations a
+   second) and its ratio to the paper's 95.9 s (LDPSO-BT) and 164.9 s (PSO).
 2. PSO vs LDPSO-BT at an equal budget of cost evaluations: wall time and evaluations until the
    max held-out error (vs the true positions) first drops to 0.2 mm, over several seeds.
 3. Held-out error vs number of poses, random poses vs D-optimal poses chosen from 500 random
@@ -12,7 +13,8 @@
    true frames given: held-out error and time.
 
 Noise floor: the held-out residual against *noisy* held-out measurements cannot go below the
-measurement noise, sigma per axis; we print RMS per axis / sigma (target <= 1.10), and also the
+measurement noise, sigma per axis; we print RMS per axis / sigma (1.0: nothing left but the
+noise; 1.10: the calibrated model adds 10 % to it), and also the
 error against the true positions. Run: ``.venv/bin/python bench/bench_calibration.py``.
 """
 
@@ -37,7 +39,7 @@ PAPER_LDPSO, PAPER_PSO = 95.90, 164.91
 
 
 def lm_case(nominal, true, rng):
-    """Target 1."""
+    """Case 1 of the module docstring."""
     q = nominal.random_configurations(50, rng)
     train = tracker_measurements(true, q, SIGMA, rng)
     q_hold = nominal.random_configurations(500, rng)
@@ -63,7 +65,7 @@ def lm_case(nominal, true, rng):
     print(f"LM solve: median {t_lm * 1e3:.2f} ms over 20 runs ({sol.iterations} iterations)")
     print(
         f"held-out (500 poses) RMS per axis vs noisy measurements: {rms_axis * 1e3:.5f} mm "
-        f"= {rms_axis / SIGMA:.3f} x noise floor (target <= 1.10)"
+        f"= {rms_axis / SIGMA:.3f} x noise floor (1.0: only the noise is left)"
     )
     print(
         f"held-out RMS 3D error vs true positions: "
@@ -88,7 +90,7 @@ def first_reach(model, res, free, test, threshold):
 
 
 def swarm_case(nominal, true, train, model, rng, seeds=5, threshold=2e-4):
-    """Target 2."""
+    """Case 2 of the module docstring."""
     q_test = nominal.random_configurations(30, rng)
     test = Measurements.from_poses(q_test, true_poses(true, q_test), False)
     pso_o = PsoOptions(particles=60, iterations=500)
@@ -151,7 +153,7 @@ def _rms_mm(model, x, meas) -> float:
 
 
 def pose_count_case(nominal, true, rng, counts=(20, 30, 50, 80), repeats=5) -> None:
-    """Target 3."""
+    """Case 3 of the module docstring."""
     model = make_model("dh", nominal)
     cand_q = nominal.random_configurations(500, rng)
     cand = Measurements(cand_q, np.zeros((500, 3)))
@@ -182,7 +184,7 @@ def pose_count_case(nominal, true, rng, counts=(20, 30, 50, 80), repeats=5) -> N
 
 
 def frames_case(nominal, true, rng, n=50) -> None:
-    """Target 4."""
+    """Case 4 of the module docstring."""
     from plant.robot import vector_to_frame
 
     B = vector_to_frame(np.array([-2.6, 1.9, 0.4, 2.4, 0.9, -2.7]))

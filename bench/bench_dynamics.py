@@ -243,7 +243,8 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{label:12s} {t_o2:9.3f} {t_o3:9.3f} {t_aba:8.3f} {t_triv:8.3f} {net:8.3f} "
                   f"{best / net:6.2f} {cpp:>15s} {diff:11.2e}   "
                   f"(symbolic build {build_s:.1f} s, {fd.n_instructions()} instructions)")
-    print("ratio = best of ours / Pinocchio's; target <= 1.5")
+    print("ratio = best of ours / Pinocchio's (1.0: as fast as Pinocchio's ABA; 1.5: a step takes "
+          "half as long again)")
 
 
 if __name__ == "__main__":

@@ -17,8 +17,9 @@ its own imports; the figures are
   ``simulated / total`` (the latter is what ``robocosim run`` prints);
 - the ratio co-simulation / monolithic of the loop and total wall times;
 - ``native``: the co-simulation on the five native C FMUs (``<name>Native.fmu``), the ratio
-  co-simulation / native (target >= 10) and native / monolithic (target < 1: the native
-  co-simulation faster than the monolithic reference);
+  co-simulation / native (10: the native FMUs run the same co-simulation in a tenth of the
+  time) and native / monolithic (below 1: the native co-simulation is faster than the
+  monolithic reference);
 - ``cosim*``: the co-simulation again with python-control imported before the clock starts
   (``controllers.lqr`` imports it at module level, ~1 s, and every FMU but RobotPlant pulls it
   in through ``controllers.scenario`` -> ``controllers.ioic``): what the setup costs without it.
@@ -183,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         c, n = res["cosim"], res["native"]
         print(
             f"{step * 1e3:4g}ms ratio cosim/native: loop {c['loop'] / n['loop']:.2f}, "
-            f"total {c['total'] / n['total']:.2f} (target >= 10)"
+            f"total {c['total'] / n['total']:.2f} (10: native in a tenth of the time)"
         )
         print(
             f"{step * 1e3:4g}ms native faster than monolithic (loop): "

@@ -198,7 +198,9 @@ def main() -> None:
                 f"{case.label:20s} {raw * us:8.2f} {mas * us:8.2f} {(mas - raw) * us:7.2f} "
                 f"{fm * us:8.2f} {(fm - raw) * us:7.2f} {fm / mas:11.2f}"
             )
-    print("targets: master >= 1.5x faster than simulate_fmu, overhead <= 3 us (mixed types)")
+    print("ratio: simulate_fmu's time per step / the master's (1.5: fmpy takes half as long "
+          "again); overhead: the master's time per step beyond the FMUs' own calls (3 us: a "
+          "1 kHz loop spends 0.3 % of its budget there)")
 
 
 if __name__ == "__main__":

@@ -7,16 +7,18 @@
    JointDisturbance: µs per ``doStep`` through fmpy's FMU2Slave (inputs set once), native
    against pythonfmu, and their ratio, in one process; then the native FMU from a C host
    (fmus/native/harness.c, inputs set every step), which is the cost a non-Python host sees.
-   Target: <= 10 µs for the plant.
+   10 µs for the plant would be 1 % of a 1 kHz loop's step.
    The ImpedanceController (IOIC) in an ideal outer loop (robot at the reference, nominal human,
    inputs set every step, so that the learning window fills with usable data): µs per doStep
    while learning, for the one step that runs the whole policy iteration (rank check and every
-   iteration of the three axes), and while blending; native against pythonfmu. Targets (native):
-   <= 10 µs outside the iteration, <= 1 ms for the iteration step.
+   iteration of the three axes), and while blending; native against pythonfmu. For a 1 kHz loop
+   (1 ms per step), 10 µs outside the iteration is 1 % of a step, and 1 ms for the iteration
+   step is the whole of one step.
 2. configs/hri_kr5.toml through the master (cosim.master.run): the real-time factor with the
    Python FMUs only, with the native plant and NTSM, with the native human too, with every
    native FMU but the IOIC, and all five native, and the µs per doStep of every FMU of that
-   system measured alone, which shows where the wall time goes. Target: >= 50x real time.
+   system measured alone, which shows where the wall time goes. 50x real time: the 12 s
+   scenario in a quarter of a second.
 Build first: ``make fmus`` (or ``python -m fmus.build`` and ``python -m fmus.native.build``).
 """
 
@@ -196,10 +198,15 @@ def main() -> None:
     t_py, t_nat = ioic_us(args.fmus / "ImpedanceController.fmu"), ioic_us(
         args.fmus / "ImpedanceControllerNative.fmu"
     )
-    for phase, target in (("learning", "<= 10"), ("iteration", "<= 1000"), ("blending", "<= 10")):
+    budget = {  # what a native step's time means for a 1 kHz loop (1000 us per step)
+        "learning": "10 µs: 1 % of a 1 kHz step",
+        "iteration": "1000 µs: one whole 1 kHz step, once per policy iteration",
+        "blending": "10 µs: 1 % of a 1 kHz step",
+    }
+    for phase, meaning in budget.items():
         label = f"IOIC {phase}"
         print(f"{label:<22}{t_py[phase]:>10.2f}{t_nat[phase]:>10.2f}"
-              f"{t_py[phase] / t_nat[phase]:>8.1f}{'':>16}   target {target} µs")
+              f"{t_py[phase] / t_nat[phase]:>8.1f}{'':>16}   ({meaning})")
     for k in (1, 2, 8):
         t_py = us_per_step(args.fmus / "RobotPlant.fmu", max(args.steps // 10, 50), substeps=k)
         t_nat = us_per_step(args.fmus / "RobotPlantNative.fmu", args.steps, substeps=k)

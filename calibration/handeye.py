@@ -1,10 +1,10 @@
 """Hand–eye transform and calibration-board pose identified together with the joint geometry.
 
-A flange camera (seed 001's stereo rig) measures the board in its own frame. Converting that to
-a flange pose in the world needs the hand–eye transform ``X`` (camera in the flange frame) and
-the board pose ``W`` (board in the world) — both are only roughly known on a real cell. Here the
-camera pose in the board frame, the inverse of what the rig measures, is the measurement, and
-``W`` and ``X`` are unknowns of the error model::
+A flange camera (the stereo rig of Shi et al. (2021)) measures the board in its own frame.
+Converting that to a flange pose in the world needs the hand–eye transform ``X`` (camera in the
+flange frame) and the board pose ``W`` (board in the world) — both are only roughly known on a
+real cell. Here the camera pose in the board frame, the inverse of what the rig measures, is the
+measurement, and ``W`` and ``X`` are unknowns of the error model::
 
     T_board_cam(q, x) = W(x_W)^-1  fk(q, p_kin + S x_kin)  X(x_X)
 

@@ -17,7 +17,7 @@ not depend on units. On the scaled Jacobian ``Js``:
   QR runs on ``Js`` or, if ``prior_scale`` (the expected size of each parameter's error) is given,
   on ``J * prior_scale``: of two parameters that enter only as a combination, the one with the
   larger expected effect is kept, so the kept one absorbs a *small* change (this keeps e.g. the
-  seed-000 optimum inside a swarm's search box);
+  LDPSO-BT optimum inside a swarm's search box);
 - the unidentifiable combinations, named: a basis of the null space of ``J`` with one vector per
   dropped parameter (unit entry there, zero on the other dropped ones), described in words, e.g.
   ``"d2 and d3 enter only as d2 + d3"`` or ``"alpha6 has no effect on the measurements"``.

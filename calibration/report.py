@@ -63,7 +63,7 @@ def error_stats(dp: np.ndarray, dr: np.ndarray | None) -> dict[str, float]:
 
 
 def plot_xyz_errors(before: np.ndarray, after: np.ndarray, path: Path, title: str) -> Path:
-    """X/Y/Z position errors per held-out pose, before and after (like seed 000 Figs. 2–4).
+    """X/Y/Z position errors per held-out pose, before and after (the LDPSO-BT paper's Figs. 2–4).
 
     Parameters
     ----------

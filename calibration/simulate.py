@@ -1,4 +1,4 @@
-"""Simulated measurement systems: a laser tracker and the flange stereo camera (seed 001).
+"""Simulated measurement systems: a laser tracker and the flange stereo camera (Shi et al. 2021).
 
 The "true" robot's poses come from :func:`plant.kinematics.fk_function` at *model* joint angles;
 the instruments add their noise, and the recorded joint angles are the controller's (the robot's

@@ -1,4 +1,4 @@
-"""Binocular camera on the flange observing a planar dot board fixed in the world (seed 001).
+"""Binocular camera on the flange observing a planar dot board fixed in the world (Shi et al. 2021).
 
 Geometry (OpenCV camera convention: z along the optical axis, x right, y down, pixels from the
 top-left corner):

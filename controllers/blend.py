@@ -1,4 +1,4 @@
-"""Soft auxiliary gain blend of seed 002 (eq. 10), written once in CasADi.
+"""Soft auxiliary gain blend of Liu et al. (2025), eq. 10, written once in CasADi.
 
 Over ``T_s = T_1 - T_0`` seconds the gain moves from ``K_old`` to ``K_new`` as
 

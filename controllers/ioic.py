@@ -1,4 +1,4 @@
-"""Iterative optimal impedance controller (IOIC), the outer loop of seed 002 (eqs. 1-10).
+"""Iterative optimal impedance controller (IOIC), the outer loop of Liu et al. (2025), eqs. 1-10.
 
 Per task-space axis the controller feeds back ``X = [e (m), ė (m/s), f (N)]`` and outputs the
 error acceleration ``u_e = ë`` [m/s²] that the impedance trajectory follows (held by the caller

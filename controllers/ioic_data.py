@@ -1,4 +1,4 @@
-"""Learning-stage data of the IOIC (seed 002 eqs. 7-8): exploration and the data rule.
+"""Learning-stage data of the IOIC (Liu et al. 2025, eqs. 7-8): exploration and the data rule.
 
 Per axis the rows of each learning interval are those of :mod:`controllers.pi_data` for ``n = 3``
 states ``X = [e, ė, f]`` and ``m = 1`` input, collected with the ``"zoh"`` rule.

@@ -1,5 +1,6 @@
-"""The IOIC outer-loop model of seed 002, per task-space axis: impedance (eq. 1), its state-feedback
-form (eq. 5) and the augmented error dynamics (eqs. 3-4) derived from the human arm model.
+"""The IOIC outer-loop model of Liu et al. (2025), per task-space axis: impedance (eq. 1), its
+state-feedback form (eq. 5) and the augmented error dynamics (eqs. 3-4) derived from the human
+arm model.
 
 Conventions (SI): ``e`` tracking error [m], ``ė`` [m/s], ``f`` interaction force [N]; the augmented
 state is ``X = [e, ė, f]`` and the outer-loop input is ``u_e = ë`` [m/s²]. Impedance parameters:

@@ -1,5 +1,5 @@
-"""PNG figures of a monolithic HRI run, like seed 002's: tracking error, interaction force,
-impedance parameters over time, learned vs optimal gain.
+"""PNG figures of a monolithic HRI run, like those of Liu et al. (2025): tracking error,
+interaction force, impedance parameters over time, learned vs optimal gain.
 
 ``python -m controllers.monolithic_plots OUT_DIR [--step 0.01] [--algorithm jacobi]
 [--stop-time 12]`` runs the default scenario and writes the figures.

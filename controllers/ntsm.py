@@ -1,4 +1,4 @@
-"""Nonsingular terminal sliding-mode (NTSM) joint trajectory controller (seed 002, eqs. 11-17, 26).
+"""Nonsingular terminal sliding-mode (NTSM) joint controller (Liu et al. 2025, eqs. 11-17, 26).
 
 Joint space, ``n`` joints, SI units (rad, rad/s, rad/s², N·m). With ``e = q - q_r`` and
 ``ė = q̇ - q̇_r`` (eq. 12):

@@ -1,7 +1,7 @@
 """Learning data for data-driven policy iteration from sampled trajectories of ``ẋ = A x + B u``.
 
 For ``n`` states and ``m`` inputs, the rows of one learning interval ``[t_j, t_{j+1}]`` are
-(seed 002 eq. 7; Jiang & Jiang 2012)::
+(Liu et al. 2025, eq. 7; Jiang & Jiang 2012)::
 
     δ_xx = x⊗x(t_{j+1}) − x⊗x(t_j)      (n²)
     I_xx = ∫ x⊗x dτ                       (n²)

@@ -1,4 +1,4 @@
-"""Data-driven policy iteration for continuous-time LQR (seed 002 eq. 9; Jiang & Jiang 2012).
+"""Data-driven policy iteration, continuous-time LQR (Liu et al. 2025, eq. 9; Jiang & Jiang 2012).
 
 Any linear system ``ẋ = A x + B u`` with ``n`` states and ``m`` inputs, ``A`` and ``B`` unknown;
 cost ``∫ (xᵀQx + uᵀRu) dt``, gains ``u = −K x``. From the rows of ``l`` learning intervals

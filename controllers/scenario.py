@@ -1,11 +1,11 @@
-"""The default HRI scenario of seed 002 (values from :mod:`controllers.defaults`, documented here).
+"""The default HRI scenario of Liu et al. (2025), values from :mod:`controllers.defaults`.
 
 A human guides the end effector of a KUKA KR5 arc along a task trajectory ``x_d(t)`` (a small
 figure eight in the world y-z plane in front of the robot); the robot runs the two-loop controller
 (IOIC outer loop, IK + NTSM inner loop). See ``docs/hri_scenario.md`` for the rationale of each
 value. SI units throughout.
 
-- Plant: ``kr5_arc_true`` (the robot with the injected geometric errors of seed 000).
+- Plant: ``kr5_arc_true`` (the robot with the injected geometric errors of the LDPSO-BT paper).
 - Controllers: kinematics *calibrated* (the true kinematic parameters, as a perfect calibration
   would give them) and dynamics *perturbed*: masses and inertias ``mass_scale = 0.9`` times the
   plant's, a deliberate 10 % model error the NTSM has to absorb.

@@ -1,10 +1,11 @@
-r"""`make demo`: the three seeds joined in one experiment, written up under ``out/demo/``.
+r"""`make demo`: the three papers joined in one experiment, written up under ``out/demo/``.
 
-1. Calibration (seed 000): simulated laser-tracker measurements of the "true" KR5
+1. Calibration (the LDPSO-BT paper): simulated laser-tracker measurements of the "true" KR5
    (``kr5_arc_true``, Tab. 2 errors), Levenberg–Marquardt on the DH error model, a calibrated
    robot file (``robocosim simulate-measurements`` and ``robocosim calibrate``).
-2. Co-simulation (seed 002) of the five FMUs of ``configs/hri_kr5_*.toml``: the plant is always
-   the true KR5; the trajectory controller uses the nominal, the calibrated or the true kinematics.
+2. Co-simulation (Liu et al. 2025) of the five FMUs of ``configs/hri_kr5_*.toml``: the plant is
+   always the true KR5; the trajectory controller uses the nominal, the calibrated or the true
+   kinematics.
    The main run (true kinematics) is ``configs/hri_kr5_native.toml``, all five FMUs native C; the
    same run on the Python FMUs (``configs/hri_kr5.toml``) is compared with it signal by signal.
    The calibrated run is native C too: its trajectory controller is built for the calibrated
@@ -504,14 +505,15 @@ def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Ru
     lines = [
         "# robocosim demo: calibration feeding human–robot interaction control",
         "",
-        "The plant is the true KUKA KR5 arc (`kr5_arc_true`: seed 000 Tab. 1 + Tab. 2 errors). "
+        "The plant is the true KUKA KR5 arc (`kr5_arc_true`: the LDPSO-BT paper's Tab. 1 + Tab. 2 "
+        "errors). "
         "A human (K_h = 0.2 s, K_f = 1, K_c = 500 N/m per axis) guides the end effector along a "
         "5 cm figure eight; the impedance controller learns its gain by data-driven policy "
         "iteration during the first 4 s and blends it in over 1 s; the trajectory controller "
         "(IK + NTSM, masses 10 % off) uses the kinematics named in each row. Five FMUs, "
         "10 ms Jacobi co-simulation, 12 s.",
         "",
-        "## 1. Calibration (seed 000)",
+        "## 1. Calibration (the LDPSO-BT paper)",
         "",
         f"Full report: [{cal_report.relative_to(out)}]({cal_report.relative_to(out)}).",
         "",
@@ -522,7 +524,7 @@ def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Ru
         "",
         "![held-out errors before/after](calibration/errors.png)",
         "",
-        "## 2. Human–robot interaction (seed 002)",
+        "## 2. Human–robot interaction (Liu et al. 2025)",
         "",
         "Model error is |x_true − fk_model(q)| along each run (what calibration buys); task error "
         "is |x_d − x|, the human's intent minus the true tool position. The impedance controller "

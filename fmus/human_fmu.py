@@ -75,7 +75,7 @@ FUNCTIONS = {
 
 
 class Human(ComponentShell):
-    """FMU shell of the human arm model (seed 002 eq. 2) with its task trajectory.
+    """FMU shell of the human arm model (Liu et al. 2025, eq. 2) with its task trajectory.
 
     Parameters
     ----------

@@ -382,7 +382,8 @@ def signal_ports(
 
 
 # --------------------------------------------------------------------------------------------
-# RobotPlant: M(q) qdd + C(q, qd) qd + G(q) = tau + J^T f_ext + tau_d (seed 002 eq. 11), RK4.
+# RobotPlant: M(q) qdd + C(q, qd) qd + G(q) = tau + J^T f_ext + tau_d (Liu et al. 2025, eq. 11),
+# RK4.
 # The port vectors are sized for a 6-joint robot (the FMI interface is fixed at build time).
 # --------------------------------------------------------------------------------------------
 PLANT_JOINTS = 6
@@ -497,7 +498,7 @@ ROBOT_PLANT = robot_plant_spec()
 
 
 # --------------------------------------------------------------------------------------------
-# Human (seed 002 eq. 2): K_h fdot + K_f f = K_c (x_d - x) per task axis, following the task
+# Human (Liu et al. 2025, eq. 2): K_h fdot + K_f f = K_c (x_d - x) per task axis, following the task
 # trajectory x_d(t) of controllers.scenario (docs/architecture.md, "The HRI scenario").
 # Defaults: controllers.defaults (the default scenario's).
 # --------------------------------------------------------------------------------------------
@@ -510,7 +511,8 @@ def _human_spec() -> FmuSpec:
     return FmuSpec(
         name="Human",
         description=(
-            "Human arm of seed 002 (eq. 2) per task axis, K_h df/dt + K_f f = K_c (x_d - x), "
+            "Human arm of Liu et al. (2025), eq. 2, per task axis: K_h df/dt + K_f f = "
+            "K_c (x_d - x), "
             "following a figure-eight task trajectory x_d(t); RK4, inputs held over the step."
         ),
         ports=(
@@ -544,7 +546,7 @@ def _human_spec() -> FmuSpec:
 
 
 # --------------------------------------------------------------------------------------------
-# ImpedanceController: IOIC outer loop (seed 002 eqs. 1-10) + reference integrator; nominal
+# ImpedanceController: IOIC outer loop (Liu et al. 2025, eqs. 1-10) + reference integrator; nominal
 # human, cost, initial gain and exploration amplitude per task axis. Defaults: controllers.defaults.
 # --------------------------------------------------------------------------------------------
 _IOIC_INIT = ("K0", "x0")
@@ -557,7 +559,7 @@ def _impedance_spec() -> FmuSpec:
     return FmuSpec(
         name="ImpedanceController",
         description=(
-            "Iterative optimal impedance controller (IOIC, seed 002 eqs. 1-10): learns the "
+            "Iterative optimal impedance controller (IOIC, Liu et al. 2025, eqs. 1-10): learns the "
             "impedance from data by policy iteration, blends it in softly, and integrates the "
             "Cartesian reference a_r = a_d - u_e; nominal human, cost and initial gain per task "
             "axis."
@@ -626,8 +628,8 @@ def _impedance_spec() -> FmuSpec:
 
 
 # --------------------------------------------------------------------------------------------
-# TrajectoryController: DLS resolved-rate IK + NTSM (seed 002 eqs. 11-26) on the controller's
-# own robot model. Defaults: controllers.defaults (the 10 ms NTSM set).
+# TrajectoryController: DLS resolved-rate IK + NTSM (Liu et al. 2025, eqs. 11-26) on the
+# controller's own robot model. Defaults: controllers.defaults (the 10 ms NTSM set).
 # --------------------------------------------------------------------------------------------
 _NT = defaults.NTSM
 _IK = defaults.IK
@@ -672,7 +674,7 @@ def trajectory_spec(
         description=(
             "Inverse kinematics (damped least squares, resolved rate) from the Cartesian reference "
             "to the joint reference, then the nonsingular terminal sliding-mode torque law (NTSM, "
-            "seed 002) on the controller's robot model."
+            "Liu et al. (2025)) on the controller's robot model."
         ),
         ports=(
             _p("robot", None, robot, robot_description, type="String"),

@@ -1,4 +1,4 @@
-"""Human arm model of seed 002 (eq. 2), one independent model per task-space axis.
+"""Human arm model of Liu et al. (2025), eq. 2, one independent model per task-space axis.
 
     K_h * df/dt + K_f * f = K_c * (x_d - x)
 

@@ -83,14 +83,14 @@ def test_the_extras_are_those_of_pyproject():
     assert extras["all"] == ["robocosim[" + ",".join(sorted(EXTRAS, key=list(EXTRAS).index)) + "]"]
 
 
-def test_seed001_imports_without_the_plots_extra_and_names_it_at_the_first_figure(tmp_path):
+def test_poe_stereo_mh_imports_without_the_plots_extra_and_names_it_at_the_first_figure(tmp_path):
     code = (
         "import sys\n"
         "sys.modules['matplotlib'] = None\n"
         "from plant.extras import MissingExtraError\n"
-        "import calibration.experiments.seed001 as seed001\n"
+        "import calibration.experiments.poe_stereo_mh as poe_stereo_mh\n"
         "try:\n"
-        "    seed001.plt.subplots\n"
+        "    poe_stereo_mh.plt.subplots\n"
         "except MissingExtraError as exc:\n"
         "    print(exc)\n"
     )

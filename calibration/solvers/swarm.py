@@ -1,4 +1,4 @@
-"""Particle swarm optimisers: global-best PSO with inertia weight, and LDPSO-BT (seed 000).
+"""Particle swarm optimisers: global-best PSO with inertia weight, and LDPSO-BT.
 
 Both search a box ``[lb, ub]`` (internally the unit cube) and evaluate a whole swarm with ONE
 vectorised CasADi call (:meth:`LeastSquaresProblem.costs`, ``Function.map``). Every run is
@@ -10,8 +10,8 @@ PSO (Kennedy & Eberhart 1995, inertia weight of Shi & Eberhart 1998/1999)::
     v <- w(t) v + c1 r1 (pbest - x) + c2 r2 (gbest - x),  |v| <= v_max,  x <- clip(x + v)
     w(t) decreases linearly from w_start to w_end over the iterations.
 
-LDPSO-BT, the project's documented interpretation of seed 000 ("linearly decreasing" sub-swarms
-and particles, two stages; the exact update is not recoverable from the paper):
+LDPSO-BT, the project's documented interpretation of the LDPSO-BT paper ("linearly decreasing"
+sub-swarms and particles, two stages; the exact update is not recoverable from the paper):
 
 - Stage 1 (iterations t < stage1_fraction * T): S(t) sub-swarms of N(t) particles, S and N both
   decreasing linearly from (swarms_start, particles_start) to (swarms_end, particles_end). Each
@@ -64,7 +64,7 @@ class PsoOptions:
     """Knobs of global-best PSO; ``v_max`` is a fraction of the box width.
 
     Defaults: acceleration constants 1.49445 (Clerc's constriction values, as in Eberhart & Shi
-    2000); on the seed-000 problem they beat c1 = c2 = 2 by two orders of magnitude.
+    2000); on the LDPSO-BT problem they beat c1 = c2 = 2 by two orders of magnitude.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Hand–eye transform and board pose identified with the joint geometry (seed 001 without its
+"""Hand–eye transform and board pose identified with the joint geometry (Shi et al. 2021 without its
 two known transforms). Truth: the simulated true robot, board and camera mounting."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Identifiability: closed-form cases, the seed-000 19-of-24 result, rank-deficient pose sets."""
+"""Identifiability: closed-form cases, the LDPSO-BT 19-of-24 result, rank-deficient pose sets."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def test_named_combinations_on_a_constructed_jacobian():
     np.testing.assert_allclose(J @ res.null_vectors, 0.0, atol=1e-10)
 
 
-def test_seed000_setup_19_of_24_and_which_drop_out(kr5, kr5_noise_free):
+def test_ldpso_bt_setup_19_of_24_and_which_drop_out(kr5, kr5_noise_free):
     """Flange position only, base known: 19 of the 24 DH errors are identifiable."""
     model = make_model("dh", kr5)
     problem = build_problem(model, kr5_noise_free)

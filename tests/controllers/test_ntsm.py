@@ -1,4 +1,4 @@
-"""NTSM law (seed 002 eqs. 11-17, 26) against independent truth.
+"""NTSM law (Liu et al. 2025, eqs. 11-17, 26) against independent truth.
 
 - φ (eq. 14) is C¹ at μ: values and slopes from both sides, slopes against finite differences;
 - τ equals an independent numpy recomputation of eq. 17 with the closed-form M, C, G of the

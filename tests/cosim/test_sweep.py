@@ -139,7 +139,7 @@ sigma = [1e-5, 1e-4]
         # far below the uncalibrated error (mm)
         assert 0.6 * sigma < m["holdout_rms"] < 2.0 * sigma
         assert m["holdout_rms_before"] > 1e-3
-        assert m["n_identified"] == 19  # seed 000's DH set-up: 19 of 24 identifiable
+        assert m["n_identified"] == 19  # the LDPSO-BT paper's DH set-up: 19 of 24 identifiable
         assert (run / "kr5_arc_calibrated.toml").is_file()
     assert not list((out / "runs" / ".tmp").iterdir())
     with (out / "summary.csv").open() as f:

@@ -34,7 +34,7 @@ def scalars(spec, values: dict) -> dict:
 
 
 class OuterLoop:
-    """The outer-loop plant the IOIC learns (seed 002 eqs. 2-4) per axis, closed around it:
+    """The outer-loop plant the IOIC learns (Liu et al. 2025, eqs. 2-4) per axis, closed around it:
     e'' = u_e = a_d - a_r (a_d = 0), K_h f' + K_f f = K_c e; x_d = c fixed, x = c - e."""
 
     def __init__(self) -> None:

@@ -1,4 +1,4 @@
-"""Seed 000 reproduction: KUKA KR5 arc, Tab. 2 errors, PSO vs LDPSO-BT vs LM vs IPOPT.
+"""Reproduction of the LDPSO-BT paper: KUKA KR5 arc, Tab. 2 errors, PSO vs LDPSO-BT vs LM vs IPOPT.
 
 Setup (documented choices; the paper's pose sets and noise are not given): the true robot is
 ``kr5_arc_true`` (Tab. 1 + Tab. 2), 50 training poses uniform within the joint limits, measured
@@ -6,7 +6,7 @@ by a laser tracker with sigma = 0.01 mm per axis on the flange centre, base know
 errors against the true flange positions. Standard DH error model, 19 identifiable parameters.
 Swarm search box: +-1 mm, +-0.05 rad around the nominal. Swarms run with several seeds.
 
-Run: ``python -m calibration.experiments.seed000 [--out out/seed000] [--seeds 5]``.
+Run: ``python -m calibration.experiments.ldpso_bt_kr5 [--out out/ldpso_bt_kr5] [--seeds 5]``.
 Writes ``report.md`` and PNGs (Figs. 2–4 style X/Y/Z errors per method, convergence).
 
 Examples
@@ -163,10 +163,12 @@ def run(out: Path, seeds: int = 5, n_train: int = 50, n_test: int = 30) -> Path:
     selection = pose_selection(model, nominal, true, test, rng)
     for method, (_res, dp) in results.items():
         plot_xyz_errors(
-            dp0, dp, out / f"errors_{method}.png", f"seed 000, KR5 arc: 30 test poses, {method}"
+            dp0, dp, out / f"errors_{method}.png",
+            f"the LDPSO-BT paper, KR5 arc: 30 test poses, {method}",
         )
     plot_convergence(
-        histories, out / "convergence.png", "seed 000: training cost per iteration (seed 0 runs)"
+        histories, out / "convergence.png",
+        "the LDPSO-BT paper: training cost per iteration (seed 0 runs)",
     )
     pso, ldp = results["pso"][0], results["ldpso-bt"][0]
     better = over_seeds["ldpso-bt"][1] < over_seeds["pso"][1]
@@ -176,7 +178,7 @@ def run(out: Path, seeds: int = 5, n_train: int = 50, n_test: int = 30) -> Path:
         else "does not beat PSO in accuracy here; it is only faster, by spending fewer evaluations"
     )
     lines = [
-        "# Seed 000 reproduction: KR5 arc, Tab. 2 errors",
+        "# Reproduction of the LDPSO-BT paper: KR5 arc, Tab. 2 errors",
         "",
         f"Training: {n_train} random poses, laser tracker sigma = {SIGMA * 1e3} mm per axis, "
         f"flange centre, base known. Test: {n_test} random poses, errors against the true flange "
@@ -255,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
         0.
     """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/seed000")
+    parser.add_argument("--out", default="out/ldpso_bt_kr5")
     parser.add_argument("--seeds", type=int, default=5)
     args = parser.parse_args(argv)
     print(run(Path(args.out), seeds=args.seeds).read_text())

@@ -1,4 +1,4 @@
-"""Seed 001 reproduction: MH-series arm, minimal POE error model, stereo-camera measurements.
+"""Reproduction of Shi et al. (2021): MH-series arm, minimal POE error model, stereo camera.
 
 Setup (documented choices; the paper's numbers are not readable): nominal ``mh_series`` (MH50
 geometry standing in for the MH80); the true robot has Gaussian DH errors (0.5 mm, 2 mrad per
@@ -15,7 +15,7 @@ both started at identity (:mod:`calibration.handeye`). They are compared with th
 moving the true joint-1 (theta_offset, d) and joint-6 (theta_offset, d, a, alpha, beta) errors
 into them, which is what the identified frames absorb.
 
-Run: ``python -m calibration.experiments.seed001 [--out out/seed001]``. The figures need
+Run: ``python -m calibration.experiments.poe_stereo_mh [--out out/poe_stereo_mh]``. The figures need
 matplotlib (the ``plots`` extra), imported when the first one is drawn.
 
 Examples
@@ -268,7 +268,7 @@ def run(out: Path, n_train: int = 60, n_test: int = 20) -> Path:
     for ax in axes:
         ax.set_xlabel("LM iteration")
         ax.grid(alpha=0.3)
-    fig.suptitle("seed 001: minimal POE parameters over the iterations")
+    fig.suptitle("Shi et al. (2021): minimal POE parameters over the iterations")
     fig.tight_layout()
     fig.savefig(out / "parameter_convergence.png", dpi=110)
     plt.close(fig)
@@ -286,12 +286,12 @@ def run(out: Path, n_train: int = 60, n_test: int = 20) -> Path:
     for ax in axes:
         ax.legend()
         ax.grid(alpha=0.3)
-    fig.suptitle("seed 001: held-out flange pose errors, minimal POE + stereo camera")
+    fig.suptitle("Shi et al. (2021): held-out flange pose errors, minimal POE + stereo camera")
     fig.tight_layout()
     fig.savefig(out / "pose_errors.png", dpi=110)
     plt.close(fig)
     lines = [
-        "# Seed 001 reproduction: MH-series, minimal POE, stereo camera",
+        "# Reproduction of Shi et al. (2021): MH-series, minimal POE, stereo camera",
         "",
         f"- true robot: `mh_series` + Gaussian DH errors (0.5 mm, 2 mrad), seed 1; "
         f"{n_train} identification poses, {n_test} held out (vs. true poses)",
@@ -340,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
         0.
     """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/seed001")
+    parser.add_argument("--out", default="out/poe_stereo_mh")
     args = parser.parse_args(argv)
     print(run(Path(args.out)).read_text())
     return 0
