@@ -110,7 +110,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     """``robocosim validate``: check a config against its FMUs and probe them; nothing runs.
 
     Prints the warnings (stderr), then the instances, scalar connections, steps, algorithm,
-    the Gauss-Seidel order and every algebraic loop that will be iterated.
+    the Gauss-Seidel order, every algebraic loop that will be iterated and, per connection,
+    whether its input derivatives are passed (:mod:`cosim.derivatives`).
 
     Parameters
     ----------
@@ -142,6 +143,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     print(f"  Gauss-Seidel order: {order}")
     for lp in g.loops:
         print(f"  algebraic loop (iterated): {lp.describe(system.names)}")
+    from cosim.derivatives import report
+
+    for line in report(system):
+        print(f"  input derivatives: {line}")
     return 0
 
 
@@ -520,5 +525,25 @@ def main(argv: list[str] | None = None) -> int:
         cosim_log.setLevel(level)
 
 
+def console() -> None:
+    """The ``robocosim`` console script: :func:`main`, then the process ends with its code.
+
+    Python's exit handlers run (temporary folders are removed), output is flushed, and the
+    process ends with ``os._exit``: a library an FMU left loaded cannot crash the interpreter's
+    teardown after every file has been written.
+    """
+    code = main()
+    import atexit
+    import contextlib
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):  # a closed pipe: nothing more can be said there
+            stream.flush()
+    atexit._run_exitfuncs()
+    logging.shutdown()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
