@@ -1,4 +1,4 @@
-"""Simulated measurement systems: a laser tracker and the flange stereo camera (seed 001).
+"""Simulated measurement systems: a laser tracker and the flange stereo camera (Shi et al. 2021).
 
 The "true" robot's poses come from :func:`plant.kinematics.fk_function` at *model* joint angles;
 the instruments add their noise, and the recorded joint angles are the controller's (the robot's
@@ -343,7 +343,8 @@ def stereo_poses(
     if len(out) < count:
         raise ValueError(
             f"found only {len(out)} of {count} poses with the board in view after {max_tries} "
-            "tries; move the board closer to the robot's reach or widen the viewpoint ranges"
+            "tries; draw more viewpoints (--max-tries), widen them (--max-tilt) or move the "
+            "board (--board-distance, --q-ref)"
         )
     return np.array(out)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -257,7 +258,7 @@ def test_group_by_and_bad_options_exit_2(tmp_path, capsys):
                  "sweep", "--sigma-position", "1e-5", "--out", str(out)]) == 0
     assert "leave one 'sweep' group out, 3 folds" in capsys.readouterr().out
     for extra, message in (
-        (["--group-by", "joint"], "no column 'joint'"),
+        (["--group-by", "joint"], "m.csv has no column 'joint'"),
         (["--folds", "99"], "--folds: expected 2 to 24"),
         (["--method", "pso", "--bounds", "1e-3"], "--bounds: expected two positive"),
         (["--sigma-position", "0"], "--sigma-position: expected a positive"),
@@ -316,3 +317,19 @@ def test_camera_board_simulation_and_calibration(tmp_path):
     assert "| board.x |" in report and "| handeye.yaw |" in report
     assert main(["calibrate", "--robot", "mh_series", "--camera-board", "--model", "poe",
                  "--measurements", str(csv), "--out", str(out)]) == 2
+
+
+def test_the_documented_stereo_example_runs(tmp_path, monkeypatch):
+    import shlex
+
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "calibration.md").read_text()
+    text = docs.replace("\\\n", " ")
+    (line,) = [
+        ln for ln in text.splitlines()
+        if ln.startswith("robocosim simulate-measurements") and "--instrument stereo" in ln
+    ]  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    assert main(shlex.split(line)[1:]) == 0
+    rows = [r for r in (tmp_path / "stereo.csv").read_text().splitlines() if not r.startswith("#")]
+    poses = int(shlex.split(line)[shlex.split(line).index("--poses") + 1])
+    assert len(rows) == 1 + poses  # a header and one row per pose
