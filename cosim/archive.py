@@ -43,15 +43,15 @@ FMI version is read before any parser sees the rest.
 ...         extract(escape, Path(tmp, "out"))
 ...     except ArchiveError as e:
 ...         print(e, "| extracted:", Path(tmp, "out").exists())
-...     fmu3 = Path(tmp, "Model.fmu")
-...     with zipfile.ZipFile(fmu3, "w") as z:
-...         z.writestr("modelDescription.xml", '<fmiModelDescription fmiVersion="3.0"/>')
-...     print(fmu_problem(fmu3))
+...     fmu1 = Path(tmp, "Model.fmu")
+...     with zipfile.ZipFile(fmu1, "w") as z:
+...         z.writestr("modelDescription.xml", '<fmiModelDescription fmiVersion="1.0"/>')
+...     print(fmu_problem(fmu1))
 ["member 'zeros.bin' expands ...-fold (2 MiB from ... bytes); at most 200-fold (...)"]
 []
 escape.zip: refused: member '../outside.txt' has a '..' component; members must stay inside
 the archive | extracted: False
-Model.fmu: FMI 3.0 is not supported; robocosim runs FMI 2.0 co-simulation FMUs
+Model.fmu: FMI 1.0 is not supported; robocosim runs FMI 2.0 and 3.0 co-simulation FMUs
 """
 
 from __future__ import annotations
@@ -355,7 +355,7 @@ def read_member(path: str | Path, name: str, limits: Limits | None = None) -> by
 def fmu_problem(path: str | Path) -> str | None:
     """Why the file at ``path`` cannot be used as an FMU, checked before any XML parser or
     fmpy reads it: the archive limits, a missing modelDescription.xml, an FMI version other
-    than 2.0. None when it can be read.
+    than 2.0 and 3.0. None when it can be read.
 
     Parameters
     ----------
@@ -380,9 +380,9 @@ def fmu_problem(path: str | Path) -> str | None:
         version = ET.fromstring(xml).get("fmiVersion")
     except ET.ParseError as e:
         return f"{path.name}: modelDescription.xml is not valid XML: {e}"
-    if version != "2.0":
+    if version not in ("2.0", "3.0"):
         return (
-            f"{path.name}: FMI {version} is not supported; robocosim runs FMI 2.0 "
+            f"{path.name}: FMI {version} is not supported; robocosim runs FMI 2.0 and 3.0 "
             "co-simulation FMUs"
         )
     return None

@@ -58,7 +58,11 @@ def evaluate(config: Any, result: Any) -> list[Outcome]:
         One per check, ``ok`` when every given bound (and the reference comparison) holds; the
         message says which bound failed, with the value and the time [s].
     """
-    res = Signals(Path("results"), list(result.names), result.times, result.data, result.text)
+    types = getattr(result, "types", None) or []
+    text = {  # the texts of String and Binary columns (64-bit integers are compared as numbers)
+        c: v for c, v in result.text.items() if c >= len(types) or types[c] in ("String", "Binary")
+    }
+    res = Signals(Path("results"), list(result.names), result.times, result.data, text)
     outcomes = []
     for c in config.checks:
         label = f"{c.key} {c.signal}"

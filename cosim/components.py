@@ -34,16 +34,73 @@ from typing import Any
 log = logging.getLogger("cosim")
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
-TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
-#: The value buffer an FMI type travels in (Enumeration values are fmi2Integer).
+#: FMI 2.0 types, then the FMI 3.0 types (:mod:`cosim.fmi3`)
+TYPES = (
+    "Real", "Integer", "Boolean", "String", "Enumeration",
+    "Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
+    "UInt64", "Binary",
+)  # fmt: skip
+#: The value buffer an FMI type travels in: the kind that holds each of its values exactly
+#: (Enumeration values are fmi2Integer; an FMI 3.0 Binary travels as hex text).
 KIND = {
     "Real": "Real",
     "Integer": "Integer",
     "Enumeration": "Integer",
     "Boolean": "Boolean",
     "String": "String",
+    "Float64": "Real",
+    "Float32": "Real",
+    "Int8": "Integer",
+    "UInt8": "Integer",
+    "Int16": "Integer",
+    "UInt16": "Integer",
+    "Int32": "Integer",
+    "UInt32": "Int64",
+    "Int64": "Int64",
+    "UInt64": "UInt64",
+    "Binary": "String",
 }
-KINDS = ("Real", "Integer", "Boolean", "String")
+KINDS = ("Real", "Integer", "Boolean", "String", "Int64", "UInt64")
+#: the kinds of numbers (every kind but String)
+NUMERIC_KINDS = ("Real", "Integer", "Boolean", "Int64", "UInt64")
+#: the range of each FMI integer type (a converted value is wrapped into it, as a C cast)
+INT_RANGE = {
+    "Integer": (-(2**31), 2**31 - 1),
+    "Enumeration": (-(2**31), 2**31 - 1),
+    "Int8": (-(2**7), 2**7 - 1),
+    "UInt8": (0, 2**8 - 1),
+    "Int16": (-(2**15), 2**15 - 1),
+    "UInt16": (0, 2**16 - 1),
+    "Int32": (-(2**31), 2**31 - 1),
+    "UInt32": (0, 2**32 - 1),
+    "Int64": (-(2**63), 2**63 - 1),
+    "UInt64": (0, 2**64 - 1),
+}
+#: FMI 3.0 types that are the FMI 2.0 type of the same C values (connected without conversion)
+SAME_AS = {"Float64": "Real", "Int32": "Integer"}
+
+
+def same_type(a: str, b: str) -> bool:
+    """Whether FMI types ``a`` and ``b`` are the same values (``Real`` is ``Float64``).
+
+    Parameters
+    ----------
+    a, b : str
+        FMI type names (:data:`TYPES`).
+
+    Returns
+    -------
+    same : bool
+        True for equal names and for an FMI 3.0 type and its FMI 2.0 twin.
+
+    Examples
+    --------
+    >>> same_type("Real", "Float64"), same_type("Float32", "Float64")
+    (True, False)
+    """
+    return SAME_AS.get(a, a) == SAME_AS.get(b, b)
+
+
 FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
 FMI2_LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
 
@@ -88,6 +145,10 @@ class Port:
         Name of its ``<TypeDefinitions>`` SimpleType, if any.
     min, max : float or None, optional
         Declared bounds (Real, Integer, Enumeration); None if not given.
+    ref : tuple of (int, int, int) or None, optional
+        FMI 3.0 only: the FMU's value reference of the variable, the element's index in it
+        (row-major) and the variable's number of elements; ``vr`` is then the element's
+        number in the instance (:mod:`cosim.fmi3`). None for FMI 2.0.
     """
 
     name: str
@@ -106,6 +167,7 @@ class Port:
 
     min: float | None = None  # declared bounds (Real, Integer, Enumeration), None if not given
     max: float | None = None
+    ref: tuple[int, int, int] | None = None  # FMI 3.0: (value reference, element, elements)
 
 
 @dataclass
@@ -137,6 +199,10 @@ class ComponentInfo:
         Enumeration types of ``<TypeDefinitions>``: name -> ``[(item name, value)]``.
     units : dict, optional
         ``<UnitDefinitions>``: unit name -> BaseUnit exponents and factor/offset (those given).
+    fmi_version : str, optional
+        ``"2.0"`` (default) or ``"3.0"``.
+    arrays : dict, optional
+        FMI 3.0 array variables: name -> its element port names, row-major.
     """
 
     model_name: str
@@ -153,6 +219,9 @@ class ComponentInfo:
     enumerations: dict[str, list[tuple[str, int]]] = field(default_factory=dict)
     #: <UnitDefinitions>: unit name -> BaseUnit exponents and factor/offset (those given)
     units: dict[str, dict[str, float]] = field(default_factory=dict)
+    fmi_version: str = "2.0"
+    #: FMI 3.0 array variables: name -> element port names (row-major)
+    arrays: dict[str, list[str]] = field(default_factory=dict)
 
     def ports(self, causality: str) -> list[Port]:
         """The variables of one causality, in declaration order.
@@ -362,6 +431,10 @@ class FmiInstance:
     set_boolean: Callable[[Any, int, Any], int]
     get_string: Callable[[Any, int, Any], int]
     set_string: Callable[[Any, int, Any], int]
+    get_int64: Callable[[Any, int, Any], int]  # the FMI 3.0 kinds (cosim.fmi3)
+    set_int64: Callable[[Any, int, Any], int]
+    get_uint64: Callable[[Any, int, Any], int]
+    set_uint64: Callable[[Any, int, Any], int]
 
     def c_function(self, fname: str) -> tuple[Callable[..., int], Any] | None:
         """The FMI C function ``fname`` and the instance handle, to call it directly.

@@ -442,7 +442,9 @@ def _valid_value(v: Any) -> bool:
         return True
     if isinstance(v, float):
         return math.isfinite(v)
-    if isinstance(v, list):
+    if isinstance(v, list):  # a vector, or the rows of an FMI 3.0 2-D array (equal lengths)
+        if v and all(isinstance(x, list) for x in v):
+            return len({len(x) for x in v}) == 1 and all(_valid_value(x) for x in v)
         return (
             len(v) > 0
             and all(isinstance(x, bool | str | int | float) for x in v)

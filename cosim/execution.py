@@ -55,7 +55,15 @@ from typing import Any
 
 import numpy as np
 
-from cosim.components import KINDS, FmiInstance, FmuComponent, Port, status_name
+from cosim.components import (
+    INT_RANGE,
+    KINDS,
+    NUMERIC_KINDS,
+    FmiInstance,
+    FmuComponent,
+    Port,
+    status_name,
+)
 from cosim.problems import SimulationError
 from cosim.validate import System
 
@@ -102,9 +110,21 @@ def extracted(fmu: Path) -> str:
     return _EXTRACTED[key]
 
 
-_CTYPE = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
-_DTYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
-SIZE = {"Real": 8, "Integer": 4, "Boolean": 4}
+_CTYPE = {
+    "Real": ctypes.c_double,
+    "Integer": ctypes.c_int,
+    "Boolean": ctypes.c_int,
+    "Int64": ctypes.c_int64,
+    "UInt64": ctypes.c_uint64,
+}
+DTYPE = {
+    "Real": np.float64,
+    "Integer": np.int32,
+    "Boolean": np.int32,
+    "Int64": np.int64,
+    "UInt64": np.uint64,
+}
+SIZE = {"Real": 8, "Integer": 4, "Boolean": 4, "Int64": 8, "UInt64": 8}
 
 
 def _view(buf: np.ndarray, lo: int, hi: int, kind: str):
@@ -115,16 +135,17 @@ def _view(buf: np.ndarray, lo: int, hi: int, kind: str):
 
 def convert(value: Any, to: str) -> Any:
     """A value converted for a connection with ``convert = true`` into an FMI type ``to``:
-    to Integer/Enumeration rounds to the nearest integer (halves away from zero), to Boolean
-    is ``value != 0``, to Real is exact.
+    to an integer type rounds a float to the nearest integer (halves away from zero; an
+    integer stays exact) and wraps it into the type's range as a C cast does (NaN and
+    infinities give 0), to Boolean is ``value != 0``, to Real/Float64 is exact for values of
+    32 bits, to Float32 rounds to the nearest float32.
 
     Parameters
     ----------
     value : float or int
         The source output's value.
     to : str
-        The target input's FMI type: ``"Real"``, ``"Integer"``, ``"Enumeration"`` or
-        ``"Boolean"``.
+        The target input's FMI type (:data:`cosim.components.TYPES`, not String/Binary).
 
     Returns
     -------
@@ -135,13 +156,51 @@ def convert(value: Any, to: str) -> Any:
     --------
     >>> convert(2.5, "Integer"), convert(-2.5, "Integer"), convert(0.2, "Boolean")
     (3, -3, 1)
+    >>> convert(300, "UInt8"), convert(2**63 + 1, "UInt64"), convert(0.1, "Float32")
+    (44, 9223372036854775809, 0.10000000149011612)
     """
-    if to == "Real":
+    if to in ("Real", "Float64"):
         return float(value)
+    if to == "Float32":
+        return float(np.float32(value))
     if to == "Boolean":
         return 1 if value else 0
-    x = float(value)
-    return int(math.copysign(math.floor(abs(x) + 0.5), x))
+    if isinstance(value, int | np.integer):
+        n = int(value)
+    else:
+        x = float(value)
+        if not math.isfinite(x):
+            return 0
+        n = int(math.copysign(math.floor(abs(x) + 0.5), x))
+    lo, hi = INT_RANGE.get(to, INT_RANGE["Integer"])
+    return (n - lo) % (hi - lo + 1) + lo
+
+
+def fmu_component(name: str, info: Any, unzip_dir: str, fmu: Path) -> FmiInstance:
+    """An FMU instance of the FMI version its description says (not yet instantiated).
+
+    Parameters
+    ----------
+    name : str
+        The instance name.
+    info : cosim.components.ComponentInfo
+        The FMU's static description.
+    unzip_dir : str
+        The extracted FMU (:func:`extracted`).
+    fmu : Path
+        The ``.fmu`` file (for messages).
+
+    Returns
+    -------
+    component : cosim.components.FmiInstance
+        A :class:`cosim.components.FmuComponent` (FMI 2.0) or
+        :class:`cosim.fmi3.Fmu3Component` (FMI 3.0).
+    """
+    if info.fmi_version == "3.0":
+        from cosim.fmi3 import Fmu3Component
+
+        return Fmu3Component(name, info, unzip_dir, fmu)
+    return FmuComponent(name, info, unzip_dir, fmu)
 
 
 @dataclass
@@ -240,7 +299,7 @@ class Execution:
         self._build_buffers()
 
     def _fmu_component(self, r) -> FmiInstance:
-        return FmuComponent(r.name, r.info, extracted(r.config.fmu), r.config.fmu)
+        return fmu_component(r.name, r.info, extracted(r.config.fmu), r.config.fmu)
 
     def _build_buffers(self) -> None:
         """Lay out the typed buffers (see the module docstring)."""
@@ -287,7 +346,7 @@ class Execution:
             size[kind] += 1
         self.source_hi = dict(size)
         self.buf: dict[str, Any] = {
-            k: (np.zeros(size[k], dtype=_DTYPE[k]) if k != "String" else [b""] * size[k])
+            k: (np.zeros(size[k], dtype=DTYPE[k]) if k != "String" else [b""] * size[k])
             for k in KINDS
         }
         for table in (self.out, self.samp):
@@ -299,7 +358,10 @@ class Execution:
         for lk in sys.links:
             conv = lk.dst_port.type if lk.src_port.type != lk.dst_port.type else None
             if conv is not None and lk.src_port.kind == lk.dst_port.kind:
-                conv = None  # Integer <-> Enumeration: same values
+                # same buffer (Integer <-> Enumeration, FMI 3.0 Float32 <-> Float64, Int8 ->
+                # Int16, ...): the value is copied and the FMI 3.0 instance casts it to its
+                # type as convert() would (cosim.fmi3)
+                conv = None
             drives[lk.dst].append((lk.dst_port, self.pos[(lk.src, lk.src_port.name)], conv))
         if sources is not None:
             for col, where in zip(sources.columns, self.source_pos, strict=True):
@@ -321,7 +383,7 @@ class Execution:
                 isize[kind] += len(ds)
                 self.inp[kind].append(sl)
             self.inbuf[kind] = (
-                np.zeros(isize[kind], dtype=_DTYPE[kind]) if kind != "String" else None
+                np.zeros(isize[kind], dtype=DTYPE[kind]) if kind != "String" else None
             )
             for sl in self.inp[kind]:
                 if kind == "String":
@@ -477,9 +539,10 @@ class Execution:
         Returns
         -------
         values : numpy.ndarray
-            The Real, Integer and Boolean buffers concatenated, as float64 (a copy).
+            The numeric buffers (:data:`cosim.components.NUMERIC_KINDS`) concatenated, as
+            float64 (a copy).
         """
-        return np.concatenate([self.buf[k].astype(float) for k in ("Real", "Integer", "Boolean")])
+        return np.concatenate([self.buf[k].astype(float) for k in NUMERIC_KINDS])
 
     def propagate(self, t: float, passes: int, tol: float, what: str) -> None:
         """Set inputs and read outputs in exchange order until nothing changes (fixed point).

@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.components import KINDS, Port
+from cosim.components import INT_RANGE, KINDS, Port
 from cosim.names import article, no_variable
 from cosim.problems import Problems, suggest
 
@@ -135,18 +135,23 @@ def grid(start: float, stop: float, step: float, n: int) -> np.ndarray:
 
 def _parse(text: str, port: Port) -> Any:
     s = text.strip()
-    if port.type == "Real":
+    if port.type in ("Real", "Float64", "Float32"):
         v = float(s)
         if not math.isfinite(v):
             raise ValueError("not finite")
         return v
-    if port.type in ("Integer", "Enumeration"):
-        v = float(s)
-        if v != int(v):
-            raise ValueError("not an integer")
-        if not -(2**31) <= v < 2**31:
-            raise ValueError("outside the 32-bit integer range")
-        return int(v)
+    if port.type in INT_RANGE:
+        try:
+            n = int(s)  # exact, also beyond 2^53
+        except ValueError:
+            v = float(s)
+            if v != int(v):
+                raise ValueError("not an integer") from None
+            n = int(v)
+        lo, hi = INT_RANGE[port.type]
+        if not lo <= n <= hi:
+            raise ValueError(f"outside the range of the type ({lo} .. {hi})")
+        return n
     if port.type == "Boolean":
         low = s.lower()
         if low in ("1", "true", "1.0"):
@@ -271,7 +276,7 @@ def load_inputs(cfg: Any, insts: list, links: list, n_steps: int, p: Problems) -
             driven[(i, var)] = ckey
             if port.type == "String":
                 values: Any = [vals[j].encode("utf-8") for j in idx]
-            elif port.type == "Real" and spec.interpolation == "linear":
+            elif port.kind == "Real" and spec.interpolation == "linear":
                 values = np.interp(t_grid, times, np.array(vals, dtype=float))
             else:
                 values = np.array(vals)[idx]
@@ -281,7 +286,7 @@ def load_inputs(cfg: Any, insts: list, links: list, n_steps: int, p: Problems) -
         if kind == "String":
             out.tables[kind] = [list(r) for r in zip(*cols, strict=True)] if cols else []
         elif cols:
-            dtype = np.float64 if kind == "Real" else np.int32
+            dtype = {"Real": np.float64, "Int64": np.int64, "UInt64": np.uint64}.get(kind, np.int32)
             out.tables[kind] = np.ascontiguousarray(np.stack(cols, axis=1).astype(dtype))
     return out
 

@@ -89,7 +89,7 @@ from typing import Any
 import numpy as np
 
 from cosim import kernel
-from cosim.components import KINDS, FmiInstance
+from cosim.components import KINDS, NUMERIC_KINDS, FmiInstance
 from cosim.execution import SIZE, Execution, Terminated, convert
 from cosim.observers import Observer, Recorder, Summary
 from cosim.problems import SimulationError
@@ -99,6 +99,8 @@ from cosim.validate import System
 log = logging.getLogger("cosim")
 
 Action = tuple[str, int, int]
+#: a short tag per buffer kind for the names in the compiled loop
+TAG = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S", "Int64": "L", "UInt64": "U"}
 
 
 @dataclass
@@ -295,7 +297,7 @@ class Master:
             sl = getattr(ex, table)[K][i]
             if not sl.n:
                 continue
-            tag = f"{a}{K[0]}"
+            tag = f"{a}{TAG[K]}"
             c = self._call(i, f"fmi2Get{K}", comp.getter(K), f"get{tag}", env)
             env[f"vr{tag}"], env[f"val{tag}"] = sl.vr, sl.view
             what = f"fmi2Get{K}" + (" (recording)" if table == "samp" else "")
@@ -313,7 +315,7 @@ class Master:
         body: list[str] = []
         for i in range(len(self.system.instances)):
             body += self._get_lines(i, "samp", f"rec{i}_", env)
-        for K in ("Real", "Integer", "Boolean"):
+        for K in NUMERIC_KINDS:
             slots = rec.slots[K]
             nc = len(slots)
             if not nc:
@@ -414,7 +416,7 @@ class Master:
                     sl = ex.inp[K][i]
                     if not sl.n:
                         continue
-                    tag = f"{a}{K[0]}"
+                    tag = f"{a}{TAG[K]}"
                     c = self._call(i, f"fmi2Set{K}", comp.setter(K), f"set{tag}", env)
                     env[f"vr{tag}"], env[f"val{tag}"] = sl.vr, sl.view
                     body += self._copy_lines(K, sl, tag, env)

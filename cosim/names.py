@@ -1,7 +1,8 @@
 """Variable names of FMUs: structured vectors (``q[1]..q[n]``), ranges, and messages about them.
 
 FMI 2.0 structured naming writes vector elements as ``q[1]``, ``q[2]``, ... A config may name the
-whole vector (``q``), a range (``q[2..4]``) or one element (``q[3]``).
+whole vector (``q``), a range (``q[2..4]``) or one element (``q[3]``). FMI 3.0 array variables
+get the same element names (``A[i,j]`` for 2-D, :mod:`cosim.fmi3`) and are named the same way.
 
 Examples
 --------
@@ -95,8 +96,9 @@ def resolve(info: ComponentInfo, var: str) -> list[Port] | None:
     info : ComponentInfo
         The FMU's static description.
     var : str
-        A variable name (``"tau"``, ``"q[3]"``), a vector's base name (``"q"``) or a
-        1-based inclusive range (``"f_ext[1..3]"``).
+        A variable name (``"tau"``, ``"q[3]"``, an FMI 3.0 array element ``"A[1,2]"``), a
+        vector's base name (``"q"``), an FMI 3.0 array variable (``"A"``: its elements
+        row-major) or a 1-based inclusive range (``"f_ext[1..3]"``).
 
     Returns
     -------
@@ -106,6 +108,8 @@ def resolve(info: ComponentInfo, var: str) -> list[Port] | None:
     """
     if var in info.variables:
         return [info.variables[var]]
+    if var in info.arrays:  # an FMI 3.0 array variable, every element (row-major)
+        return [info.variables[n] for n in info.arrays[var]]
     m = _RANGE.match(var)
     if m:
         base, a, b = m.group(1), int(m.group(2)), int(m.group(3))

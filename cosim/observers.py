@@ -43,7 +43,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from cosim.components import KINDS
+from cosim.components import KINDS, NUMERIC_KINDS
 
 
 class Observer:
@@ -131,7 +131,7 @@ class Recorder(Observer):
         self.types = [p.type for _, p in rec]
         n_samples = system.n_steps // system.output_every + 2
         self._execution = execution
-        from cosim.execution import SIZE
+        from cosim.execution import DTYPE, SIZE
 
         self._cols: dict[str, list[int]] = {k: [] for k in KINDS}
         slots: dict[str, list[int]] = {k: [] for k in KINDS}
@@ -141,9 +141,9 @@ class Recorder(Observer):
             slots[kind].append(slot)
         self.rowbuf: dict[str, np.ndarray] = {}
         self._runs: list[tuple[int, int, int, int]] = []  # (row base, stride, src addr, bytes)
-        for kind in ("Real", "Integer", "Boolean"):
+        for kind in NUMERIC_KINDS:
             n = len(slots[kind])
-            dtype = np.float64 if kind == "Real" else np.int32
+            dtype = DTYPE[kind]
             self.rowbuf[kind] = rb = np.zeros((n_samples, n), dtype=dtype)
             src, j, size = slots[kind], 0, SIZE[kind]
             addr = execution.buf[kind].ctypes.data
@@ -212,7 +212,7 @@ class Recorder(Observer):
     def data(self) -> np.ndarray:
         """The samples, shape (rows, variables), float64; NaN in String columns."""
         out = np.full((self.rows, len(self.names)), np.nan)
-        for kind in ("Real", "Integer", "Boolean"):
+        for kind in NUMERIC_KINDS:
             cols = self._cols.get(kind, [])
             if cols:
                 out[:, cols] = self.rowbuf[kind][: self.rows]
@@ -220,12 +220,19 @@ class Recorder(Observer):
 
     @property
     def text(self) -> dict[int, list[str]]:
-        """The String columns' values by column index, decoded as UTF-8, one per row."""
+        """The exact text of the columns ``data`` cannot hold, by column index, one per row:
+        String (decoded as UTF-8) and FMI 3.0 Binary (hex) values, and the decimal integers
+        of the 64-bit kinds (FMI 3.0 UInt32, Int64, UInt64; float64 holds them only up to
+        2^53)."""
         cols = self._cols.get("String", [])
-        return {
+        out = {
             c: [r[j].decode("utf-8", "replace") for r in self.strings[: self.rows]]
             for j, c in enumerate(cols)
         }
+        for kind in ("Int64", "UInt64"):
+            for j, c in enumerate(self._cols.get(kind, [])):
+                out[c] = [str(v) for v in self.rowbuf[kind][: self.rows, j].tolist()]
+        return out
 
 
 class ProgressBar(Observer):

@@ -37,14 +37,17 @@ import contextlib
 import zipfile
 from typing import Any
 
-from cosim.components import FmuComponent, status_name
+from cosim.components import FmiInstance, status_name
 from cosim.problems import Problems
 
 LOG_LINES = 5
 
 
-def _binary_problem(path: Any, model_identifier: str) -> str | None:
-    from fmpy import platform, sharedLibraryExtension
+def _binary_problem(path: Any, model_identifier: str, fmi_version: str = "2.0") -> str | None:
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
+
+    if fmi_version == "3.0":  # FMI 3.0 names platform folders by tuple: x86_64-linux
+        platform = platform_tuple
 
     try:
         with zipfile.ZipFile(path) as z:
@@ -89,24 +92,25 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
         The collector every refusal is added to, as an error keyed ``instances.<name>.fmu``
         (or the setting's own key when a value is refused).
     """
-    from cosim.execution import extracted
+    from cosim.execution import extracted, fmu_component
 
     sim = cfg.simulation
     for r in insts:
         if r.info is None or not r.config.fmu.is_file():
             continue
         key = f"{r.config.key}.fmu"
-        problem = _binary_problem(r.config.fmu, r.info.model_identifier)
+        problem = _binary_problem(r.config.fmu, r.info.model_identifier, r.info.fmi_version)
         if problem:
             p.error(key, problem)
             continue
+        fmi = "fmi3" if r.info.fmi_version == "3.0" else "fmi2"
         try:
-            comp = FmuComponent(r.name, r.info, extracted(r.config.fmu), r.config.fmu)
+            comp = fmu_component(r.name, r.info, extracted(r.config.fmu), r.config.fmu)
         except Exception as e:
             p.error(key, f"cannot load the binary of {r.config.fmu.name}: {e}")
             continue
 
-        def refused(what: str, status: int, k: str = key, comp: FmuComponent = comp) -> None:
+        def refused(what: str, status: int, k: str = key, comp: FmiInstance = comp) -> None:
             lines = list(comp.log_lines)[-LOG_LINES:]
             log = ("; FMU log: " + " | ".join(lines)) if lines else ""
             p.error(k, f"{what} returned {status_name(status)}{log}")
@@ -114,7 +118,7 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
         try:
             st = comp.instantiate()
             if st:
-                refused("fmi2Instantiate", st)
+                refused(f"{fmi}Instantiate", st)
                 continue
             if st := comp.setup_experiment(sim.start, sim.stop):
                 refused("fmi2SetupExperiment", st)
@@ -126,13 +130,15 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
             if failed:
                 continue
             if (st := comp.enter_initialization_mode()) > 1:
-                refused("fmi2EnterInitializationMode (with the config's values)", st)
+                refused(f"{fmi}EnterInitializationMode (with the config's values)", st)
                 continue
             if (st := comp.exit_initialization_mode()) > 1:
-                refused("fmi2ExitInitializationMode (with the config's values)", st)
+                refused(f"{fmi}ExitInitializationMode (with the config's values)", st)
                 continue
             if comp.errors_logged:  # refused without saying so in the status
-                bad = [x for x in comp.log_lines if x.startswith(("[fmi2Error]", "[fmi2Fatal]"))]
+                bad = [
+                    x for x in comp.log_lines if x.startswith((f"[{fmi}Error]", f"[{fmi}Fatal]"))
+                ]
                 p.error(
                     key,
                     "initialization with the config's values logged errors: "

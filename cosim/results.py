@@ -70,7 +70,7 @@ def _header(name: str, unit: str) -> str:
 
 
 def _column_text(values: np.ndarray, typ: str) -> list[str]:
-    if typ in ("Integer", "Enumeration", "Boolean"):
+    if typ not in ("Real", "Float64", "Float32"):
         return [str(v) for v in values.astype(np.int64).tolist()]
     return [repr(v) for v in values.tolist()]
 
@@ -108,7 +108,8 @@ def write_csv(
     head = [_header("time", "s")] + [_header(n, u) for n, u in zip(names, units, strict=True)]
     cols = [_column_text(np.asarray(times, dtype=float), "Real")]
     for j, typ in enumerate(types):
-        cols.append(list(text.get(j, [])) if typ == "String" else _column_text(data[:, j], typ))
+        exact = typ in ("String", "Binary") or j in text
+        cols.append(list(text.get(j, [])) if exact else _column_text(data[:, j], typ))
     with Path(path).open("w", encoding="utf-8", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(head)
@@ -316,7 +317,7 @@ def write_plots(
                 if (n == ref or (n.startswith(ref + "[") and n.endswith("]"))) and numeric[j]
             ]
             for j in cols:  # Integer, Enumeration and Boolean values are drawn as steps
-                step = types is not None and types[j] != "Real"
+                step = types is not None and types[j] not in ("Real", "Float64", "Float32")
                 ax.plot(
                     times, data[:, j], label=names[j], drawstyle="steps-post" if step else "default"
                 )

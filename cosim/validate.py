@@ -49,7 +49,13 @@ from pathlib import Path
 from typing import Any
 
 from cosim.archive import fmu_problem
-from cosim.components import ComponentInfo, Port, info_from_model_description
+from cosim.components import (
+    INT_RANGE,
+    ComponentInfo,
+    Port,
+    info_from_model_description,
+    same_type,
+)
 from cosim.config import Config, InstanceConfig, Value, load_config
 from cosim.graph import Edge, SystemGraph, build_graph
 from cosim.names import article, compress_names, no_variable, resolve
@@ -75,6 +81,7 @@ class ResolvedInstance:
         The values to set before initialisation, resolved to scalar ports and checked
         against their types and bounds, each with the config key it came from.
     """
+
     name: str
     config: InstanceConfig
     info: ComponentInfo
@@ -174,9 +181,19 @@ def _read_info(inst: InstanceConfig, p: Problems, cache: dict[Path, ComponentInf
     except Exception as e:  # any unreadable zip / XML
         p.error(key, f"cannot read the FMU's modelDescription ({path.name}): {e}")
         return None
+    if md.fmiVersion == "3.0":
+        from cosim.fmi3 import info_from_fmi3, unsupported
+
+        if (why := unsupported(md)) is not None:
+            p.error(key, f"{path.name} (FMI 3.0) cannot run: {why}")
+            return None
+        info = info_from_fmi3(md)
+        cache[path] = info
+        return info
     if md.fmiVersion != "2.0" or md.coSimulation is None:
         p.error(
-            key, f"{path.name} is not an FMI 2.0 co-simulation FMU (fmiVersion {md.fmiVersion})"
+            key,
+            f"{path.name} is not an FMI 2.0 or 3.0 co-simulation FMU (fmiVersion {md.fmiVersion})",
         )
         return None
     info = info_from_model_description(md)
@@ -185,9 +202,9 @@ def _read_info(inst: InstanceConfig, p: Problems, cache: dict[Path, ComponentInf
 
 
 def _check_value(port: Port, value: Any) -> str | None:
-    if port.type == "Real":
+    if port.type in ("Real", "Float64", "Float32"):
         ok = isinstance(value, int | float) and not isinstance(value, bool)
-    elif port.type in ("Integer", "Enumeration"):
+    elif port.type in INT_RANGE:
         ok = isinstance(value, int) and not isinstance(value, bool)
     elif port.type == "Boolean":
         ok = isinstance(value, bool)
@@ -195,7 +212,12 @@ def _check_value(port: Port, value: Any) -> str | None:
         ok = isinstance(value, str)
     if not ok:
         return f"expected {article(port.type)} value, got {value!r:.60}"
-    if port.type in ("Integer", "Enumeration"):
+    if port.type == "Binary":
+        try:
+            bytes.fromhex(value)
+        except ValueError:
+            return f'expected a Binary value as hex text ("00ff"), got {value!r:.60}'
+    if port.type in INT_RANGE:
         return _check_int_range(port, value)
     return None
 
@@ -204,15 +226,24 @@ INT32 = (-(2**31), 2**31 - 1)  # an FMI 2.0 Integer (and Enumeration) is a C int
 
 
 def _check_int_range(port: Port, value: int) -> str | None:
-    """Integers reach the FMU as int32 (larger ones would wrap): check that and min/max."""
-    lo, hi = INT32
+    """Integers reach the FMU in their C type (larger ones would wrap): check that and
+    min/max. An FMI 3.0 Enumeration travels as a 32-bit integer too."""
+    lo, hi = INT_RANGE[port.type]
     if not lo <= value <= hi:
-        return f"{value} does not fit an FMI 2.0 {port.type} (32-bit: {lo} .. {hi})"
+        if port.type in ("Integer", "Enumeration") and port.ref is None:
+            return f"{value} does not fit an FMI 2.0 {port.type} (32-bit: {lo} .. {hi})"
+        bits = "32-bit" if port.type == "Enumeration" else port.type
+        return f"{value} does not fit an FMI 3.0 {port.type} ({bits}: {lo} .. {hi})"
     if port.min is not None and value < port.min:
         return f"{value} is below the declared min {port.min:g}"
     if port.max is not None and value > port.max:
         return f"{value} is above the declared max {port.max:g}"
     return None
+
+
+def _flat(value: list) -> list:
+    """A nested list (a 2-D array's rows) flattened row-major."""
+    return [x for v in value for x in (_flat(v) if isinstance(v, list) else [v])]
 
 
 def _resolve_settings(r: ResolvedInstance, p: Problems) -> None:
@@ -222,11 +253,18 @@ def _resolve_settings(r: ResolvedInstance, p: Problems) -> None:
         if ports is None:
             p.error(key, no_variable(r.info, name))
             continue
-        values: list[Value] = value if isinstance(value, list) else [value]
+        values: list[Value] = _flat(value) if isinstance(value, list) else [value]
         if len(ports) != len(values):
             p.error(key, f"'{name}' has {len(ports)} element(s), the value has {len(values)}")
             continue
         for port, v in zip(ports, values, strict=True):
+            if port.causality == "structuralParameter":
+                p.error(
+                    key,
+                    f"'{port.name}' is a structural parameter (it sets array sizes); "
+                    "robocosim keeps its start value",
+                )
+                continue
             settable = port.causality in SETTABLE or (
                 port.start is not None
                 and port.variability not in ("constant",)
@@ -321,8 +359,8 @@ def _resolve_links(cfg: Config, insts: list[ResolvedInstance], p: Problems) -> l
                     "(connections go output -> input)",
                 )
                 bad = True
-            if sp.type != dp.type:
-                numeric = "String" not in (sp.type, dp.type)
+            if not same_type(sp.type, dp.type):
+                numeric = not {"String", "Binary"} & {sp.type, dp.type}
                 if not (c.convert and numeric):
                     how = "" if numeric else " (String values cannot be converted)"
                     p.error(

@@ -204,12 +204,15 @@ def model_description(name: str, token: str) -> str:
         children = "".join(f'<Dimension start="{d}"/>' for d in v["shape"])
         if v["start"] is not None:
             if typ in ("String", "Binary"):
-                children = "".join(
-                    f"<Start value={quoteattr(str(x))}/>" for x in _start_values(v)
-                ) + children
+                children = (
+                    "".join(f"<Start value={quoteattr(str(x))}/>" for x in _start_values(v))
+                    + children
+                )
             else:
                 attrs += f" start={quoteattr(_xml_start(typ, _start_values(v)))}"
-        lines.append(f"    <{typ} {attrs}>{children}</{typ}>" if children else f"    <{typ} {attrs}/>")
+        lines.append(
+            f"    <{typ} {attrs}>{children}</{typ}>" if children else f"    <{typ} {attrs}/>"
+        )
     lines.append("  </ModelVariables>")
     lines.append("  <ModelStructure>")
     outs = [v for v in model["vars"] if v["causality"] == "output"]
@@ -274,9 +277,8 @@ def model_header(name: str, token: str) -> str:
         + ", ".join("{" + ", ".join(str(b) for b in (blob or b"\0")) + "}" for blob in blobs)
         + "};"
     )
-    out.append(
-        f"static const size_t START_binlen[N_bin + 1] = {{{', '.join(str(len(b)) for b in blobs)}}};"
-    )
+    sizes = ", ".join(str(len(b)) for b in blobs)
+    out.append(f"static const size_t START_binlen[N_bin + 1] = {{{sizes}}};")
     out.append("typedef struct { unsigned vr; int type, off, count; } Var;")
     out.append(f"static const Var VARS[] = {{{', '.join(table)}}};")
     pairs = []
@@ -337,7 +339,9 @@ def build_all(out_root: Path | None = None) -> dict[str, Path]:
     for name in MODELS:
         if paths[name].is_file():
             continue
-        token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"robocosim-tests/fmi3/{name}/{digest}")) + "}"
+        token = (
+            "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"robocosim-tests/fmi3/{name}/{digest}")) + "}"
+        )
         with tempfile.TemporaryDirectory(prefix="rcs_fmu3_") as tmp:
             d = Path(tmp)
             (d / "model.h").write_text(model_header(name, token))

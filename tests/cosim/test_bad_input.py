@@ -225,7 +225,7 @@ def test_fmi_1_fmu_is_refused_with_a_plain_message(tmp_path, capsys):
     err = capsys.readouterr().err
     assert (
         "old.toml: instances.old.fmu: Old.fmu: FMI 1.0 is not supported; robocosim runs "
-        "FMI 2.0 co-simulation FMUs"
+        "FMI 2.0 and 3.0 co-simulation FMUs"
     ) in err
 
 
