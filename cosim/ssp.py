@@ -339,6 +339,16 @@ def _num(v: float) -> str:
     return str(int(v)) if float(v).is_integer() and not isinstance(v, float) else repr(v)
 
 
+#: the SSP 1.0 connector type of an FMI type (SSP 1.0 knows the FMI 2.0 types and Binary)
+SSP_TYPE = {
+    "Enumeration": "Integer",
+    "Float64": "Real",
+    "Float32": "Real",
+    **{t: "Integer" for t in ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64")},
+    "UInt64": "Integer",
+}
+
+
 def _typed(parent: ET.Element, ns: str, value: Any) -> None:
     if isinstance(value, bool):
         ET.SubElement(parent, _q(f"{ns}:Boolean"), value="true" if value else "false")
@@ -390,7 +400,7 @@ def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
                 enums.setdefault(port.declared_type, r.info.enumerations[port.declared_type])
                 ET.SubElement(c, _q("ssc:Enumeration"), name=port.declared_type)
                 continue
-            tag = "Integer" if port.type == "Enumeration" else port.type
+            tag = SSP_TYPE.get(port.type, port.type)
             attrs = {"unit": port.unit} if (port.unit and tag == "Real") else {}
             if attrs:
                 units.setdefault(port.unit, r.info.units.get(port.unit, {}))
@@ -404,7 +414,7 @@ def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
             params = ET.SubElement(ps, _q("ssv:Parameters"))
             for port, value, _key in r.settings:
                 el = ET.SubElement(params, _q("ssv:Parameter"), name=port.name)
-                v = float(value) if port.type == "Real" else value
+                v = float(value) if port.kind == "Real" else value
                 _typed(el, "ssv", v)
     connections = ET.SubElement(sysel, _q("ssd:Connections"))
     for lk in system.links:

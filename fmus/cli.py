@@ -89,6 +89,8 @@ def _rows(md) -> list[list[str]]:
             return
         first = group[0]
         name = first.name
+        if getattr(first, "shape", None):  # an FMI 3.0 array: its element names' extent
+            name += "[" + ",".join(f"1..{n}" for n in first.shape) + "]"
         if len(group) > 1:
             i0, i1 = _STRUCTURED.match(first.name)["i"], _STRUCTURED.match(group[-1].name)["i"]
             name = f"{_base(first.name)}[{i0}..{i1}]"

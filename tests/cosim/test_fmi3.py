@@ -295,7 +295,34 @@ def test_slices_and_sets_of_array_elements(tmp_path, f3):
 def test_validate_probes_an_fmi3_binary_and_inspect_lists_its_arrays(tmp_path, f3, capsys):
     cfg = write(
         tmp_path / "probe.toml",
-        f'[simulation]\nstop = 0.2\nstep = 0.1\n[instances.ss]\nfmu = "{f3["StateSpace"]}"\n',
+        f'[simulation]\nstop = 0.2\nstep = 0.1\n[instances.ss]\nfmu = "{f3["StateSpace"]}"\n'
+        "parameters = { B = [1.0, 2.0] }\n",
     )
     assert main(["validate", str(cfg)]) == 0
     capsys.readouterr()
+    assert main(["inspect", str(f3["StateSpace"])]) == 0
+    out = capsys.readouterr().out
+    assert "StateSpace (3.0, " in out
+    assert [ln.split()[:4] for ln in out.splitlines() if ln.startswith(("A[", "x["))] == [
+        ["A[1..2,1..2]", "parameter", "fixed", "Float64"],
+        ["x[1..2]", "output", "continuous", "Float64"],
+    ]
+
+
+def test_export_to_ssp_and_run_it_gives_the_same_results(tmp_path, f3, cfmus, capsys):
+    cfg = write(
+        tmp_path / "sys.toml",
+        'connections = ["a.fa_out -> b.fa", "a.i64_out -> b.i64", "a.bin_out -> b.bin",'
+        ' "a.f64_out -> two.r", "two.i_out -> b.i32"]\n'
+        "[simulation]\nstop = 0.2\nstep = 0.1\n"
+        f'[instances.a]\nfmu = "{f3["Feedthrough"]}"\n'
+        'parameters = { i64 = 9007199254740993, bin = "abcd", fa = [1.0, 2.0, 3.0], f64 = 0.25 }\n'
+        f'[instances.b]\nfmu = "{f3["Feedthrough"]}"\n'
+        f'[instances.two]\nfmu = "{cfmus["Feedthrough"]}"\nparameters = {{ i = 5 }}\n',
+    )
+    assert main(["export", str(cfg), str(tmp_path / "sys.ssp")]) == 0
+    a = Master(load_and_validate(cfg)).run()
+    b = Master(load_and_validate(tmp_path / "sys.ssp")).run()
+    assert a.ok and b.ok and a.names == b.names
+    assert a.data.tobytes() == b.data.tobytes() and a.text == b.text
+    assert a.text[a.names.index("b.i64_out")][-1] == "9007199254740993"
