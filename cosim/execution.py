@@ -203,6 +203,22 @@ def fmu_component(name: str, info: Any, unzip_dir: str, fmu: Path) -> FmiInstanc
     return FmuComponent(name, info, unzip_dir, fmu)
 
 
+def _whole_arrays(ports: list[Port], info: Any) -> list[Port]:
+    """``ports`` with every FMI 3.0 array element replaced by all of its variable's elements
+    in order (where the first of them stands), so that a variable is read with one call and
+    no scatter; each port once."""
+    out: list[Port] = []
+    seen: set[str] = set()
+    for q in ports:
+        base = q.name.split("[", 1)[0]
+        group = [info.variables[n] for n in info.arrays[base]] if base in info.arrays else [q]
+        for e in group:
+            if e.name not in seen:
+                seen.add(e.name)
+                out.append(e)
+    return out
+
+
 @dataclass
 class Slots:
     """One instance's variables of one kind in that kind's buffer: ``buf[lo:lo+n]``.
@@ -317,6 +333,12 @@ class Execution:
                 seen.add((i, port.name))
                 # a decimated instance's recorded values are held like its outputs
                 (published if sys.instances[i].decimation > 1 else sampled)[i].append(port)
+        for i, r in enumerate(sys.instances):  # FMI 3.0 arrays are read whole (cosim.fmi3)
+            if r.info is not None and r.info.arrays:
+                published[i] = _whole_arrays(published[i], r.info)
+                taken = {q.name for q in published[i]}
+                sampled[i] = _whole_arrays([q for q in sampled[i] if q.name not in taken], r.info)
+                sampled[i] = [q for q in sampled[i] if q.name not in taken]
         sources = getattr(sys, "inputs", None)
         size = dict.fromkeys(KINDS, 0)
         self.pos: dict[tuple[int, str], tuple[str, int]] = {}
@@ -437,9 +459,15 @@ class Execution:
             last = comp.last_successful_time()
             end = last if last is not None and t <= last <= t + (h or 0.0) else t
             raise Terminated(i, self.names[i], t, end)
+        fmi3 = getattr(comp.info, "fmi_version", "2.0") == "3.0"
+        if fmi3:  # the FMI 3.0 names of the call and the status
+            call = call.replace("fmi2", "fmi3", 1)
+            if call.startswith("fmi3DoStep") and hasattr(comp, "step_failed"):
+                comp.step_failed(status)
         what = f"{call} at t = {t:.12g} s" + (f" (step {h:.12g} s)" if h is not None else "")
+        name = status_name(status).replace("fmi2", "fmi3") if fmi3 else status_name(status)
         if status == 1:
-            log.warning("instance '%s': %s returned fmi2Warning", self.names[i], what)
+            log.warning("instance '%s': %s returned %s", self.names[i], what, name)
             return
         self.failed.add(i)
         if status >= 4:
@@ -449,7 +477,7 @@ class Execution:
         lines = list(comp.log_lines)[-LOG_LINES:]
         logtext = "\n".join("    " + s for s in lines) if lines else "    (no log messages)"
         raise SimulationError(
-            f"{where}: {what} returned {status_name(status)}\n  FMU log:\n{logtext}"
+            f"{where}: {what} returned {name}\n  FMU log:\n{logtext}"
         )
 
     # ---- value exchange (the slow, general path; the master compiles its own) ---------------

@@ -34,9 +34,13 @@ message). ``terminateSimulation`` from ``fmi3DoStep`` ends the run normally at t
 
 Not supported: clocks, event mode, early return, Scheduled Execution and Model Exchange FMUs,
 intermediate updates, changing a structural parameter (configuration mode), arrays of String
-or Binary in connections to FMI 2.0 vectors of another type. The compiled stepping kernel
-runs FMI 2.0 instances only: a system with an FMI 3.0 instance steps in Python (the same
-results).
+or Binary in connections to FMI 2.0 vectors of another type.
+
+**The kernel.** The compiled stepping kernel (:mod:`cosim.kernel`) calls ``fmi3DoStep`` and
+the getters and setters itself where the FMU's C values are the buffer's: Float64, Int32, Int64
+and UInt64 variables read or set whole (:meth:`Fmu3Component.kernel_access`). Other types
+(which need a conversion), array variables read or set in part, and String or Binary values
+step in Python (the same results).
 
 Examples
 --------
@@ -254,6 +258,19 @@ def info_from_fmi3(md: Any) -> ComponentInfo:
     )
 
 
+class StepFlags(ctypes.Structure):
+    """The out-arguments of ``fmi3DoStep`` (C ``rk_flags`` of ``cosim/kernel.c``):
+    ``event`` (eventHandlingNeeded), ``terminate`` (terminateSimulation), ``early``
+    (earlyReturn) and ``last`` (lastSuccessfulTime [s])."""
+
+    _fields_ = [
+        ("event", ctypes.c_bool),
+        ("terminate", ctypes.c_bool),
+        ("early", ctypes.c_bool),
+        ("last", ctypes.c_double),
+    ]
+
+
 class _Access:
     """One fmi3Get/Set call for the elements of one type in a get/set of a buffer kind.
 
@@ -330,11 +347,13 @@ class Fmu3Component(FmiInstance):
         self._plans: dict[tuple[int, str], list[_Access]] = {}
         self._instantiated = False
         self._start, self._stop = 0.0, 0.0
-        self._event = ctypes.c_bool(False)
-        self._terminate = ctypes.c_bool(False)
-        self._early = ctypes.c_bool(False)
-        self._last = ctypes.c_double(0.0)
-        self._asked_to_end = False
+        self._flags = StepFlags()  # fmi3DoStep's out-arguments (the kernel writes them too)
+        base = ctypes.addressof(self._flags)
+        self._flag_pointers = tuple(
+            ctypes.cast(base + getattr(StepFlags, name).offset, ctypes.POINTER(ctype))
+            for name, ctype in StepFlags._fields_
+        )
+        self._keep: list[Any] = []
         for kind in ("Real", "Integer", "Boolean", "String", "Int64", "UInt64"):
             setattr(self, f"get_{kind.lower()}", self._getter(kind))
             setattr(self, f"set_{kind.lower()}", self._setter(kind))
@@ -407,25 +426,98 @@ class Fmu3Component(FmiInstance):
         status : int
             The FMI status (2 for a termination request).
         """
-        st = self._do_step(
-            self._inst, t, h, bool(no_set_prior), ctypes.byref(self._event),
-            ctypes.byref(self._terminate), ctypes.byref(self._early), ctypes.byref(self._last),
-        )  # fmt: skip
-        if st <= 2 and self._terminate.value:
-            self._asked_to_end = True
+        f = self._flags
+        st = self._do_step(self._inst, t, h, bool(no_set_prior), *self._flag_pointers)
+        if st <= 2 and f.terminate:
             return 2
-        if st <= 1 and self._early.value:
-            self._logger(None, 3, b"robocosim", b"fmi3DoStep returned early (earlyReturn = "
-                         b"true) although the instance was created with earlyReturnAllowed = "
-                         b"false")  # fmt: skip
+        if st <= 1 and f.early:
             return 3
         return st
 
+    def step_failed(self, status: int) -> None:
+        """Say in the log why a step returned ``status`` when the FMU did not: an early return
+        it was not allowed (called by the master before it reports the failure).
+
+        Parameters
+        ----------
+        status : int
+            The status :meth:`do_step` (or the kernel) reported.
+        """
+        if status == 3 and self._flags.early:
+            self._logger(None, 3, b"robocosim", b"fmi3DoStep returned early (earlyReturn = "
+                         b"true) although the instance was created with earlyReturnAllowed = "
+                         b"false")  # fmt: skip
+
     def terminated(self) -> bool:
-        return self._asked_to_end
+        return bool(self._flags.terminate)
 
     def last_successful_time(self) -> float | None:
-        return float(self._last.value) if self._asked_to_end else None
+        return float(self._flags.last) if self._flags.terminate else None
+
+    # ---- the stepping kernel (cosim.kernel) ----------------------------------------------
+    def kernel_handle(self) -> tuple[int, dict[str, int]] | None:
+        """The instance handle and ``{"fmi2DoStep": address of fmi3DoStep}`` for the kernel.
+
+        Returns
+        -------
+        functions : tuple of (int, dict of str to int) or None
+            None before instantiation.
+        """
+        if not self._instantiated:
+            return None
+        address = ctypes.cast(self._do_step, ctypes.c_void_p).value
+        return ctypes.cast(self._inst, ctypes.c_void_p).value, {"fmi2DoStep": address}
+
+    def kernel_flags(self) -> int:
+        """The address of the :class:`StepFlags` that fmi3DoStep fills (for the kernel).
+
+        Returns
+        -------
+        address : int
+            ``ctypes.addressof`` of this instance's flags.
+        """
+        return ctypes.addressof(self._flags)
+
+    def kernel_access(self, numbers: list[int], setting: bool) -> tuple[int, Any, int] | None:
+        """The one fmi3Get/Set call that moves the element ports ``numbers`` straight between
+        the FMU and the master's buffer, or None when the kernel cannot make it.
+
+        It can when every port is of a type whose C values are the buffer's (Float64, Int32,
+        Int64, UInt64) and of one type, and the ports are whole variables with their elements
+        in order (so no scatter, gather or conversion is needed).
+
+        Parameters
+        ----------
+        numbers : list of int
+            The element numbers (``Port.vr``) in the master's slot order.
+        setting : bool
+            True for fmi3Set<Type>, False for fmi3Get<Type>.
+
+        Returns
+        -------
+        access : tuple of (int, ctypes array, int) or None
+            The function's address, the FMU's value references and their count.
+        """
+        ports = [self._by_number[k] for k in numbers]
+        types = {p.type for p in ports}
+        if len(types) != 1 or (typ := types.pop()) not in ("Float64", "Int32", "Int64", "UInt64"):
+            return None
+        vrs: list[int] = []
+        j = 0
+        while j < len(ports):
+            vr, k, n = ports[j].ref
+            if (
+                k != 0
+                or vr in vrs
+                or [p.ref for p in ports[j : j + n]] != [(vr, e, n) for e in range(n)]
+            ):
+                return None
+            vrs.append(vr)
+            j += n
+        fn = self._raw(f"fmi3{'Set' if setting else 'Get'}{typ}")
+        arr = (ctypes.c_uint * len(vrs))(*vrs)
+        self._keep.append(arr)
+        return ctypes.cast(fn, ctypes.c_void_p).value, arr, len(vrs)
 
     # ---- values --------------------------------------------------------------------------
     def _plan(self, vrs: Any, n: int, kind: str) -> list[_Access]:
@@ -440,7 +532,7 @@ class Fmu3Component(FmiInstance):
                 pos.append(j)
             plan = [_Access(t, refs, pos) for t, (refs, pos) in by_type.items()]
             self._plans[key] = plan
-            self._keep = getattr(self, "_keep", []) + [vrs]  # the address stays this array's
+            self._keep.append(vrs)  # the address stays this array's
         return plan
 
     def _read(self, a: _Access) -> int:

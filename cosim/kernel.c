@@ -22,9 +22,17 @@
  *   ROW    one result row: times[row] = t_{k+1} (stop for the last step), then every run
  *          (dst_base + row * stride <- src, bytes); RK_FULL when the result rows are used up.
  *
- * Types: 0 Real (double), 1 Integer, 2 Boolean (both int in FMI 2.0). Conversions of a
- * gathered value: 0 none (same type), 1 to Real (exact), 2 to Integer (nearest, halves away
- * from zero, wrapped to 32 bits as a ctypes int is), 3 to Boolean (value != 0).
+ * Types: 0 Real (double), 1 Integer, 2 Boolean (both int in FMI 2.0), 3 Int64 (int64_t),
+ * 4 UInt64 (uint64_t). Conversions of a gathered value: 0 none (same type), 1 to Real (the
+ * nearest double), 2 to Integer (a double to the nearest, halves away from zero; wrapped to 32
+ * bits as a ctypes int is), 3 to Boolean (value != 0), 4 to Int64 and 5 to UInt64 (a double to
+ * the nearest, halves away from zero, an integer exactly; wrapped to 64 bits).
+ *
+ * FMI 3.0 operations have FMI3 (8) added to their type: STEP calls fmi3DoStep(c, t, hk, true,
+ * &event, &terminate, &early, &last) with the flags at `dst` (rk_flags) and reports a
+ * termination request as status 2 (as fmi2Discard with fmi2Terminated), an early return as 3;
+ * SET and GET call fmi3Set/Get<Type>(c, vr, nvr, values, n), nvr (the array variables' value
+ * references) in `stride`.
  *
  * rk_run stops at the first status other than fmi2OK and reports where (macro step, operation,
  * status); the caller handles it (a warning is logged and the run resumes at the next operation
@@ -32,6 +40,7 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdint.h>
@@ -39,6 +48,16 @@
 
 typedef int (*rk_do_step)(void *c, double t, double h, int no_set_prior);
 typedef int (*rk_values)(void *c, const unsigned *vr, size_t n, void *v);
+typedef int (*rk_do_step3)(void *c, double t, double h, bool no_set_prior, bool *event,
+                           bool *terminate, bool *early, double *last);
+typedef int (*rk_values3)(void *c, const unsigned *vr, size_t nvr, void *v, size_t n);
+
+enum { FMI3 = 8 };
+
+typedef struct {
+    bool event, terminate, early;
+    double last;
+} rk_flags;
 
 enum { OP_STEP = 0, OP_SET = 1, OP_GET = 2, OP_TABLE = 3, OP_ROW = 4 };
 enum { W_ALWAYS = 0, W_START = 1, W_END = 2, W_END_OR_LAST = 3, W_SAMPLE = 4 };
@@ -98,7 +117,32 @@ static int due(const rk_op *o, int64_t k, int64_t N, int64_t every) {
 }
 
 static double as_double(const rk_gather *g) {
-    return g->type == 0 ? *(const double *)g->src : (double)*(const int *)g->src;
+    switch (g->type) {
+    case 0: return *(const double *)g->src;
+    case 3: return (double)*(const int64_t *)g->src;
+    case 4: return (double)*(const uint64_t *)g->src;
+    default: return (double)*(const int *)g->src;
+    }
+}
+
+/* the source as a 64-bit pattern: an integer exactly (wrapped), a double rounded to the
+ * nearest integer, halves away from zero, wrapped modulo 2^64 (fmod is exact); NaN and
+ * infinities give 0 */
+static uint64_t as_bits64(const rk_gather *g) {
+    switch (g->type) {
+    case 0: {
+        const double x = *(const double *)g->src;
+        if (!isfinite(x)) return 0;
+        double m = fmod(copysign(floor(fabs(x) + 0.5), x), 18446744073709551616.0);
+        if (m < 0) m += 18446744073709551616.0;
+        return m >= 9223372036854775808.0
+                   ? (uint64_t)(m - 9223372036854775808.0) + 9223372036854775808ULL
+                   : (uint64_t)m;
+    }
+    case 3: return (uint64_t)*(const int64_t *)g->src;
+    case 4: return *(const uint64_t *)g->src;
+    default: return (uint64_t)(int64_t)*(const int *)g->src;
+    }
 }
 
 static int to_int(double x) {
@@ -108,16 +152,26 @@ static int to_int(double x) {
 }
 
 static void gather(const rk_op *o, const rk_gather *g) {
-    if (o->type == 0) {
+    const int type = o->type & 7;
+    if (type == 0) {
         double *dst = (double *)o->dst;
         for (int64_t j = 0; j < o->n; j++) dst[j] = as_double(&g[j]);
+        return;
+    }
+    if (type >= 3) { /* Int64, UInt64: 8-byte patterns */
+        uint64_t *dst = (uint64_t *)o->dst;
+        for (int64_t j = 0; j < o->n; j++) {
+            const rk_gather *e = &g[j];
+            dst[j] = e->conv == 3 ? (uint64_t)(as_double(e) != 0.0) : as_bits64(e);
+        }
         return;
     }
     int *dst = (int *)o->dst;
     for (int64_t j = 0; j < o->n; j++) {
         const rk_gather *e = &g[j];
-        if (e->conv == 0) dst[j] = *(const int *)e->src;
+        if (e->conv == 0 && e->type < 3) dst[j] = *(const int *)e->src;
         else if (e->conv == 3) dst[j] = as_double(e) != 0.0;
+        else if (e->type >= 3) dst[j] = (int)(uint32_t)as_bits64(e);
         else dst[j] = to_int(as_double(e));
     }
 }
@@ -138,15 +192,31 @@ int rk_run(const rk_plan *p, rk_state *s, int64_t k0, int64_t k1, int64_t a0) {
                 if (d == 1) hk = k + 1 < N ? p->h : p->h_last;
                 else if (p->exact) hk = k + d <= N ? (double)d * p->h : (double)(N - k) * p->h;
                 else hk = k + d < N ? (double)d * p->h : p->stop - t;
-                st = ((rk_do_step)o->fn)(o->component, t, hk, 1);
+                if (o->type & FMI3) {
+                    rk_flags *f = (rk_flags *)o->dst;
+                    st = ((rk_do_step3)o->fn)(o->component, t, hk, true, &f->event,
+                                              &f->terminate, &f->early, &f->last);
+                    if (st <= 2 && f->terminate) st = 2;
+                    else if (st <= 1 && f->early) st = 3;
+                } else {
+                    st = ((rk_do_step)o->fn)(o->component, t, hk, 1);
+                }
                 break;
             }
             case OP_SET:
                 gather(o, p->gathers + o->first);
-                st = ((rk_values)o->fn)(o->component, o->vr, (size_t)o->n, o->dst);
+                if (o->type & FMI3)
+                    st = ((rk_values3)o->fn)(o->component, o->vr, (size_t)o->stride, o->dst,
+                                             (size_t)o->n);
+                else
+                    st = ((rk_values)o->fn)(o->component, o->vr, (size_t)o->n, o->dst);
                 break;
             case OP_GET:
-                st = ((rk_values)o->fn)(o->component, o->vr, (size_t)o->n, o->dst);
+                if (o->type & FMI3)
+                    st = ((rk_values3)o->fn)(o->component, o->vr, (size_t)o->stride, o->dst,
+                                             (size_t)o->n);
+                else
+                    st = ((rk_values)o->fn)(o->component, o->vr, (size_t)o->n, o->dst);
                 break;
             case OP_TABLE:
                 memcpy(o->dst, o->table + (k + 1) * o->stride, (size_t)o->n);

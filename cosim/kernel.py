@@ -78,9 +78,25 @@ OP_STEP, OP_SET, OP_GET, OP_TABLE, OP_ROW = 0, 1, 2, 3, 4
 W_ALWAYS, W_START, W_END, W_END_OR_LAST, W_SAMPLE = 0, 1, 2, 3, 4
 RK_DONE, RK_STATUS, RK_FULL = 0, 1, 2
 #: value types in the kernel, and the conversions of a gathered value
-TYPE_CODE = {"Real": 0, "Integer": 1, "Boolean": 2}
-NUMERIC = ("Real", "Integer", "Boolean")
-CONV_CODE = {None: 0, "Real": 1, "Integer": 2, "Enumeration": 2, "Boolean": 3}
+TYPE_CODE = {"Real": 0, "Integer": 1, "Boolean": 2, "Int64": 3, "UInt64": 4}
+NUMERIC = ("Real", "Integer", "Boolean", "Int64", "UInt64")
+#: the conversion of a gathered value, by the target's FMI type (only the types an operation
+#: of the kernel sets: FMI 3.0 instances give it Float64, Int32, Int64 and UInt64 alone)
+CONV_CODE = {
+    None: 0,
+    "Real": 1,
+    "Float64": 1,
+    "Integer": 2,
+    "Enumeration": 2,
+    "Int32": 2,
+    "Boolean": 3,
+    "Int64": 4,
+    "UInt64": 5,
+}
+#: added to an operation's type: call the FMI 3.0 function (kernel.c)
+FMI3 = 8
+#: linked after the source (fmod)
+LIBS = ("-lm",)
 FUNCTIONS = (
     "fmi2DoStep",
     "fmi2GetReal",
@@ -228,7 +244,7 @@ def build(path: Path) -> None:
         raise RuntimeError("no C compiler (gcc or cc) for the stepping kernel")
     path.parent.mkdir(parents=True, exist_ok=True)
     staged = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    cmd = [cc, *CFLAGS, str(SOURCE), "-o", str(staged)]
+    cmd = [cc, *CFLAGS, str(SOURCE), "-o", str(staged), *LIBS]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode:
         raise RuntimeError(f"compiling the stepping kernel failed: {' '.join(cmd)}\n{proc.stderr}")
@@ -330,8 +346,11 @@ def c_functions(component: Any) -> tuple[int, dict[str, int]] | None:
     -------
     functions : tuple of (int, dict of str to int) or None
         The FMU's component handle and the address of each function; None when any is
-        missing.
+        missing. An FMI 3.0 instance gives its handle and ``fmi2DoStep``: the address of its
+        ``fmi3DoStep`` (its getters and setters come per operation, :class:`Plan`).
     """
+    if hasattr(component, "kernel_handle"):  # FMI 3.0 (cosim.fmi3.Fmu3Component)
+        return component.kernel_handle()
     found = {}
     handle = None
     for f in FUNCTIONS:
@@ -344,6 +363,10 @@ def c_functions(component: Any) -> tuple[int, dict[str, int]] | None:
     if not handle or not all(found.values()):
         return None
     return handle, found
+
+
+class Unsupported(Exception):  # noqa: N818 - a reason, not a failure
+    """What a plan cannot run (its message says what); :func:`plan_for` then returns None."""
 
 
 # ---- a plan ----------------------------------------------------------------------------------
@@ -399,9 +422,25 @@ class Plan:
     def _add(self, op, when, period, typ, n, first, i, fn, vr, dst, call, at_end, table=0,
              stride=0) -> None:  # fmt: skip
         handle, fns = self._handles[i] if i >= 0 else (0, {})
-        self._ops.append(
-            (op, when, period, typ, n, first, handle, fns.get(fn, 0), vr, dst, table, stride)
-        )
+        comp = self.ex.components[i] if i >= 0 else None
+        if comp is not None and hasattr(comp, "kernel_access"):  # FMI 3.0
+            if op == OP_STEP:
+                typ, dst = typ | FMI3, comp.kernel_flags()
+                address = fns["fmi2DoStep"]
+            else:
+                vrs = ctypes.cast(vr, ctypes.POINTER(ctypes.c_uint))
+                access = comp.kernel_access([vrs[j] for j in range(n)], op == OP_SET)
+                if access is None:
+                    raise Unsupported(
+                        f"FMI 3.0 values of instance '{comp.name}' that the kernel does not "
+                        "move (types other than Float64, Int32, Int64 and UInt64, or arrays "
+                        "in part)"
+                    )
+                address, fmu_vrs, stride = access
+                typ, vr = typ | FMI3, self._vr(fmu_vrs)
+        else:
+            address = fns.get(fn, 0)
+        self._ops.append((op, when, period, typ, n, first, handle, address, vr, dst, table, stride))
         self.calls.append((i, call, at_end))
 
     def _vr(self, vrs: Any) -> int:
@@ -716,7 +755,10 @@ def plan_for(master: Any, actions: list[tuple[str, int, int]]) -> Plan | None:
         if lib is None:
             why = "no compiled kernel"
         else:
-            return Plan(master, actions, lib)
+            try:
+                return Plan(master, actions, lib)
+            except Unsupported as e:
+                why = str(e)
     log.debug("stepping in Python: %s", why)
     return None
 

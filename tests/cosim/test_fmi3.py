@@ -39,11 +39,12 @@ def run(cfg: Path, use_kernel: bool):
     return m, m.run()
 
 
-def both(cfg: Path):
-    """Run ``cfg`` with the kernel allowed and with the Python loop; they agree bit for bit."""
+def both(cfg: Path, kernel: bool):
+    """Run ``cfg`` with the kernel allowed and with the Python loop; they agree bit for bit.
+    ``kernel``: whether the first run steps in the kernel (else it falls back to Python)."""
     mk, rk = run(cfg, True)
     mp, rp = run(cfg, False)
-    assert mp.stepping == "python"
+    assert mk.stepping == ("kernel" if kernel else "python") and mp.stepping == "python"
     assert rk.names == rp.names
     assert rk.data.tobytes() == rp.data.tobytes()
     assert rk.times.tobytes() == rp.times.tobytes()
@@ -71,7 +72,7 @@ def test_state_space_arrays_follow_the_euler_closed_form_and_fmpy(tmp_path, f3, 
         f"[instances.ss.parameters]\nA = [[-0.5, 1.0], [0.0, -1.5]]\nB = [1.0, 0.5]\nu = {u}\n"
         '[outputs]\nvariables = ["ss.x", "ss.A"]\n',
     )
-    _, r = both(cfg)
+    _, r = both(cfg, kernel=True)
     assert r.ok, r.error
     assert r.names == ["ss.x[1]", "ss.x[2]", "ss.A[1,1]", "ss.A[1,2]", "ss.A[2,1]", "ss.A[2,2]"]
     np.testing.assert_array_equal(r.data[:, 2:], np.tile(A.reshape(-1), (n + 1, 1)))  # row-major
@@ -125,7 +126,7 @@ def test_every_type_travels_exactly_through_two_feedthroughs(tmp_path, f3, algor
         ' "b.u16_out", "b.i32_out", "b.u32_out", "b.i64_out", "b.u64_out", "b.b_out",'
         ' "b.s_out", "b.bin_out", "b.e_out", "b.fa_out"]\n',
     )
-    m, r = both(cfg)
+    m, r = both(cfg, kernel=False)  # Float32, Int8, ... are converted in Python
     assert r.ok, r.error
     col = {n: j for j, n in enumerate(r.names)}
     f32 = float(np.float32(0.1))  # a Float32 is widened exactly
@@ -189,7 +190,7 @@ def test_mixed_fmi2_and_fmi3_with_conversions(tmp_path, f3, cfmus, algorithm):
         '[[connections]]\nfrom = "a.i64_out"\nto = "c.fa[2]"\nconvert = true\n'
         '[[connections]]\nfrom = "two.i_out"\nto = "c.u8"\nconvert = true\n',
     )
-    _, r = both(cfg)
+    _, r = both(cfg, kernel=False)
     assert r.ok, r.error
     col = {n: j for j, n in enumerate(r.names)}
     last = {n: r.data[-1, j] for n, j in col.items()}
@@ -222,13 +223,14 @@ def test_type_mismatch_without_convert_and_binary_to_string_are_refused(tmp_path
 
 
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
-def test_counter_terminates_itself_with_exact_64_bit_counts(tmp_path, f3, algorithm):
+@pytest.mark.parametrize("outputs", ["", '[outputs]\nvariables = ["c.n", "c.m"]\n'])
+def test_counter_terminates_itself_with_exact_64_bit_counts(tmp_path, f3, algorithm, outputs):
     cfg = write(
         tmp_path / "count.toml",
         f'[simulation]\nstop = 1.0\nstep = 0.1\nalgorithm = "{algorithm}"\n'
-        f'[instances.c]\nfmu = "{f3["Counter"]}"\n',
+        f'[instances.c]\nfmu = "{f3["Counter"]}"\n{outputs}',
     )
-    _, r = both(cfg)
+    _, r = both(cfg, kernel=bool(outputs))  # UInt32 (k32) is widened in Python
     assert r.ok and r.terminated["instance"] == "c"
     assert r.terminated["time"] == pytest.approx(0.5, abs=1e-12)
     col = {n: j for j, n in enumerate(r.names)}
@@ -236,7 +238,8 @@ def test_counter_terminates_itself_with_exact_64_bit_counts(tmp_path, f3, algori
     assert len(k) == 6  # t = 0 .. 0.5
     assert r.text[col["c.n"]] == [str(N0 + i) for i in k]
     assert r.text[col["c.m"]] == [str(M0 - i) for i in k]
-    assert r.text[col["c.k32"]] == [str(i) for i in k]
+    if "c.k32" in col:
+        assert r.text[col["c.k32"]] == [str(i) for i in k]
     import fmpy
 
     ref = fmpy.simulate_fmu(str(f3["Counter"]), stop_time=1.0, step_size=0.1, output_interval=0.1)
@@ -255,7 +258,7 @@ def test_algebraic_loop_of_two_fmi3_fmus_reaches_the_closed_form(tmp_path, f3, a
         f'[instances.p]\nfmu = "{f3["Affine"]}"\nparameters = {{ a = {a1}, b = {b1} }}\n'
         f'[instances.q]\nfmu = "{f3["Affine"]}"\nparameters = {{ a = {a2}, b = {b2} }}\n',
     )
-    _, r = both(cfg)
+    _, r = both(cfg, kernel=False)  # algebraic-loop groups step in Python
     assert r.ok, r.error
     t = r.times
     y1 = (a1 * b2 + b1) * (1 + t) / (1 - a1 * a2)
@@ -326,3 +329,30 @@ def test_export_to_ssp_and_run_it_gives_the_same_results(tmp_path, f3, cfmus, ca
     assert a.ok and b.ok and a.names == b.names
     assert a.data.tobytes() == b.data.tobytes() and a.text == b.text
     assert a.text[a.names.index("b.i64_out")][-1] == "9007199254740993"
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_fmi2_and_fmi3_instances_step_together_in_the_kernel(tmp_path, f3, algorithm):
+    """An Int64 counter into an FMI 2.0 Integer (wrapped to 32 bits), a Float64 array element
+    into an FMI 2.0 Real and back: the kernel and the Python loop agree bit for bit."""
+    from tests.cosim.c_fmus import build_all as build_fmi2
+
+    ft = build_fmi2("small_fmu")["Feedthrough"]
+    cfg = write(
+        tmp_path / "kmix.toml",
+        f'[simulation]\nstop = 0.6\nstep = 0.05\nalgorithm = "{algorithm}"\n'
+        f'[instances.c]\nfmu = "{f3["Counter"]}"\nparameters = {{ t_end = 10.0 }}\n'
+        f'[instances.ss]\nfmu = "{f3["StateSpace"]}"\n'
+        f'[instances.ft]\nfmu = "{ft}"\n'
+        '[[connections]]\nfrom = "c.n"\nto = "ft.ui"\nconvert = true\n'
+        '[[connections]]\nfrom = "ss.x[2]"\nto = "ft.u"\n'
+        '[[connections]]\nfrom = "ft.y"\nto = "ss.u"\n'
+        '[outputs]\nvariables = ["c.n", "c.m", "ss.x", "ft.y", "ft.yi"]\n',
+    )
+    _, r = both(cfg, kernel=True)
+    assert r.ok, r.error
+    k = np.arange(len(r.times))
+    # ft passes its inputs through at once, so its outputs are consistent at every point
+    np.testing.assert_array_equal(r.column("ft.yi"), (N0 + k) % 2**32)
+    assert r.text[r.names.index("c.n")][-1] == str(N0 + k[-1])
+    np.testing.assert_array_equal(r.column("ft.y"), r.column("ss.x[2]"))
