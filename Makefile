@@ -29,9 +29,10 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)  ## create .venv (newest Python 3.11-3.13 found) and install robocosim with all extras (re-runs only when pyproject.toml changes)
 
-fmus: setup  ## build the FMUs (Python and native C) into build/fmus/
+fmus: setup  ## build the FMUs (Python and native C; the native ones also as FMI 3.0 in build/fmus/fmi3/)
 	$(PY) -m fmus.build --out $(FMU_DIR)
 	$(PY) -m fmus.native.build --out $(FMU_DIR)
+	$(PY) -m fmus.native.fmi3 --src $(FMU_DIR) --out $(FMU_DIR)/fmi3
 
 test: setup fmus  ## run the test suite (builds the FMUs first)
 	@# one BLAS thread: the suite's small QR/SVD calls run far slower with threads on a busy machine
