@@ -432,5 +432,3 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fmus.native.fmi3: {exc}", file=sys.stderr)
         return 1
     return 0
-
-
