@@ -22,6 +22,11 @@ controller, human, disturbance; the IOIC stays a Python FMU): the wall time per 
 through the kernel and through the Python loop, the time of the FMI calls alone (the kernel's
 macro step with the same calls, so its difference to the kernel run is the master's own share),
 and that share. Build the FMUs first (``make fmus``).
+
+Fourth, FMI 2.0 against FMI 3.0 on the same models: configs/hri_kr5_native.toml (the five
+native FMUs) and configs/hri_kr5_fmi3.toml (their FMI 3.0 versions in build/fmus/fmi3), per
+macro step through the kernel and the Python loop, measured in the same run
+(``--fmi3-only`` for these alone).
 """
 
 from __future__ import annotations
@@ -303,12 +308,82 @@ def hri(steps: int, repeat: int) -> dict[str, float] | None:
     return out
 
 
+def fmi_versions(steps: int, repeat: int) -> dict[str, dict[str, float]] | None:
+    """Seconds per macro step of configs/hri_kr5_native.toml (the five native FMUs, FMI 2.0)
+    and configs/hri_kr5_fmi3.toml (their FMI 3.0 versions, the same compiled models), every
+    step recorded, through the kernel and through the Python loop: slopes between ``steps / 5``
+    and ``steps``, CPU time of this process, best of ``repeat`` (runs interleaved); ``None``
+    when build/fmus/fmi3 is not built."""
+    import tomllib
+
+    import tomli_w
+
+    from cosim.master import Master
+    from cosim.validate import load_and_validate
+
+    configs = {"FMI 2.0": "hri_kr5_native.toml", "FMI 3.0": "hri_kr5_fmi3.toml"}
+    if not (ROOT / "build" / "fmus" / "fmi3" / "RobotPlantNative.fmu").is_file():
+        return None
+    clock = time.process_time
+    n1 = steps // 5
+    best: dict[tuple[str, str, int], float] = {}
+    with tempfile.TemporaryDirectory() as d:
+        cfgs = {}
+        for version, name in configs.items():
+            data = tomllib.loads((ROOT / "configs" / name).read_text())
+            for inst in data["instances"].values():
+                inst["fmu"] = str((ROOT / "configs" / inst["fmu"]).resolve())
+            data["outputs"].pop("interval", None)  # every step recorded
+            data.pop("plots", None)
+            for n in (n1, steps):
+                data["simulation"]["stop"] = n * data["simulation"]["step"]
+                cfgs[(version, n)] = Path(d) / f"{version[-3:]}_{n}.toml"
+                cfgs[(version, n)].write_text(tomli_w.dumps(data))
+        for _ in range(repeat):
+            for (version, n), cfg in cfgs.items():
+                for label, use in (("kernel", True), ("python", False)):
+                    m = Master(load_and_validate(cfg))
+                    m.kernel = use
+                    t0 = clock()
+                    r = m.run()
+                    dt = clock() - t0
+                    assert r.ok and m.stepping == label, (r.error, m.stepping)
+                    key = (version, label, n)
+                    best[key] = min(best.get(key, float("inf")), dt)
+    return {
+        version: {
+            lb: (best[(version, lb, steps)] - best[(version, lb, n1)]) / (steps - n1)
+            for lb in ("kernel", "python")
+        }
+        for version in configs
+    }
+
+
+def report_fmi_versions(args: argparse.Namespace) -> None:
+    us = 1e6
+    f = fmi_versions(args.fmi3_steps, args.repeat)
+    if f is None:
+        print("FMI 3.0: build/fmus/fmi3 not built (make fmus)")
+        return
+    print(f"FMI 2.0 vs FMI 3.0, the five native FMUs of hri_kr5 (10 ms steps), slope of "
+          f"{args.fmi3_steps // 5} and {args.fmi3_steps} steps, CPU time, best of "
+          f"{args.repeat}, every step recorded (µs per macro step):")  # fmt: skip
+    print(f"{'':<10}{'kernel':>10}{'Python loop':>14}")
+    for version, fig in f.items():
+        print(f"{version:<10}{fig['kernel'] * us:>10.1f}{fig['python'] * us:>14.1f}")
+    k = f["FMI 3.0"]["kernel"] / f["FMI 2.0"]["kernel"]
+    py = f["FMI 3.0"]["python"] / f["FMI 2.0"]["python"]
+    print(f"  FMI 3.0 / FMI 2.0: kernel {k:.2f}x, Python loop {py:.2f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=100000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--hri-steps", type=int, default=5000)
     ap.add_argument("--hri-only", action="store_true", help="only the HRI figures")
+    ap.add_argument("--fmi3-steps", type=int, default=2000)
+    ap.add_argument("--fmi3-only", action="store_true", help="only the FMI 2.0 / 3.0 figures")
     args = ap.parse_args()
     from cosim import kernel
     from tests.cosim.c_fmus import build_all
@@ -318,6 +393,9 @@ def main() -> None:
     us = 1e6
     if args.hri_only:
         report_hri(args)
+        return
+    if args.fmi3_only:
+        report_fmi_versions(args)
         return
     with tempfile.TemporaryDirectory() as d:
         folder = Path(d)
@@ -343,6 +421,7 @@ def main() -> None:
                 ratios = [f"{c}: {fig[c] / k[c]:.2f}x" for c in ("one", "chain") if c in fig]
                 print(f"  {name} / kernel: {', '.join(ratios)}")
     report_hri(args)
+    report_fmi_versions(args)
 
 
 def report_hri(args: argparse.Namespace) -> None:
