@@ -62,7 +62,7 @@ from cosim.components import INT_RANGE, KINDS, Port
 from cosim.names import article, no_variable
 from cosim.problems import Problems, suggest
 
-_HEAD = re.compile(r"^\s*(.*?)\s*(?:\[(.*)\])?\s*$")
+_HEAD = re.compile(r"^\s*(.*?)(?:\s+\[(.*)\])?\s*$")  # a unit follows the name after a space
 
 
 @dataclass
@@ -278,8 +278,9 @@ def load_inputs(cfg: Any, insts: list, links: list, n_steps: int, p: Problems) -
                 values: Any = [vals[j].encode("utf-8") for j in idx]
             elif port.kind == "Real" and spec.interpolation == "linear":
                 values = np.interp(t_grid, times, np.array(vals, dtype=float))
-            else:
-                values = np.array(vals)[idx]
+            else:  # 64-bit integers as Python ints: exact (numpy would round some to float)
+                wide = port.kind in ("Int64", "UInt64")
+                values = np.array(vals, dtype=object if wide else None)[idx]
             out.columns.append(InputColumn(i, port, ckey, values))
     for kind in KINDS:
         cols = [c.values for c in out.columns if c.port.kind == kind]

@@ -356,3 +356,34 @@ def test_fmi2_and_fmi3_instances_step_together_in_the_kernel(tmp_path, f3, algor
     np.testing.assert_array_equal(r.column("ft.yi"), (N0 + k) % 2**32)
     assert r.text[r.names.index("c.n")][-1] == str(N0 + k[-1])
     np.testing.assert_array_equal(r.column("ft.y"), r.column("ss.x[2]"))
+
+
+@pytest.mark.parametrize("use_kernel", [True, False])
+def test_input_files_drive_fmi3_elements_and_64_bit_values_exactly(tmp_path, f3, use_kernel):
+    big = 2**62 + 7
+    write(
+        tmp_path / "u.csv",
+        f"time [s],b.fa[2],b.i64,b.u64,b.f64 [m]\n0.0,1.5,{big},{2**64 - 2},0.25\n"
+        f"0.15,-2.5,{big + 1},5,0.5\n",
+    )
+    cfg = write(
+        tmp_path / "in.toml",
+        f'[simulation]\nstop = 0.3\nstep = 0.1\n[instances.b]\nfmu = "{f3["Feedthrough"]}"\n'
+        '[[inputs]]\nfile = "u.csv"\n'
+        '[outputs]\nvariables = ["b.fa_out", "b.i64_out", "b.u64_out", "b.f64_out"]\n'
+        '[[checks]]\nsignal = "b.fa_out[2]"\nmax_abs = 2.5\n'
+        '[[checks]]\nsignal = "b.i64_out"\nmax_abs = 5e18\n',
+    )
+    m = Master(load_and_validate(cfg))
+    m.kernel = use_kernel
+    r = m.run()
+    assert r.ok, r.error
+    col = {n: j for j, n in enumerate(r.names)}
+    np.testing.assert_array_equal(r.column("b.fa_out[2]"), [1.5, 1.5, -2.5, -2.5])
+    np.testing.assert_array_equal(r.column("b.fa_out[1]"), [0.0] * 4)  # not driven
+    assert r.text[col["b.i64_out"]] == [str(big)] * 2 + [str(big + 1)] * 2
+    assert r.text[col["b.u64_out"]] == [str(2**64 - 2)] * 2 + ["5"] * 2
+    from cosim.checks import evaluate
+
+    outcomes = evaluate(m.system.config, r)
+    assert [o.ok for o in outcomes] == [True, True], [o.message for o in outcomes]

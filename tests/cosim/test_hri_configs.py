@@ -19,10 +19,10 @@ MODELS = {"plant": "RobotPlant", "human": "Human", "ioic": "ImpedanceController"
           "ntsm": "TrajectoryController", "disturbance": "JointDisturbance"}
 
 
-def test_there_are_five_hri_configs():
+def test_there_are_six_hri_configs():
     assert [p.name for p in CONFIGS] == [
-        "hri_kr5.toml", "hri_kr5_1ms.toml", "hri_kr5_calibrated.toml", "hri_kr5_native.toml",
-        "hri_kr5_nominal.toml",
+        "hri_kr5.toml", "hri_kr5_1ms.toml", "hri_kr5_calibrated.toml", "hri_kr5_fmi3.toml",
+        "hri_kr5_native.toml", "hri_kr5_nominal.toml",
     ]
 
 
