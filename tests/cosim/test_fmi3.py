@@ -387,3 +387,25 @@ def test_input_files_drive_fmi3_elements_and_64_bit_values_exactly(tmp_path, f3,
 
     outcomes = evaluate(m.system.config, r)
     assert [o.ok for o in outcomes] == [True, True], [o.message for o in outcomes]
+
+
+def test_a_failing_fmi3_call_is_named_with_its_log_and_the_results_before_it_kept(
+    tmp_path, f3, capsys
+):
+    long = "x" * 300  # the test FMU's strings hold 255 bytes: fmi3SetString refuses it
+    write(tmp_path / "s.csv", f"time [s],b.s\n0.0,short\n0.15,{long}\n")
+    cfg = write(
+        tmp_path / "fail.toml",
+        f'[simulation]\nstop = 0.5\nstep = 0.1\n[instances.b]\nfmu = "{f3["Feedthrough"]}"\n'
+        '[[inputs]]\nfile = "s.csv"\n[outputs]\nvariables = ["b.s_out", "b.f64_out"]\n',
+    )
+    r = Master(load_and_validate(cfg)).run()
+    assert not r.ok
+    msg = str(r.error)
+    assert "instance 'b' (Feedthrough.fmu): fmi3SetString at t = 0.1 s returned fmi3Error" in msg
+    assert "[fmi3Error] log: fmi3SetString: value reference 12 too long" in msg
+    assert r.text[0] == ["short", "short"] and r.times.tolist() == [0.0, 0.1]
+    assert main(["run", str(cfg), "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert "fmi3SetString at t = 0.1 s returned fmi3Error" in err and "Traceback" not in err
+    assert (tmp_path / "out" / "results.csv").read_text().count("\n") == 3  # header + 2 rows
