@@ -346,6 +346,7 @@ class Fmu3Component(FmiInstance):
         self._by_number = {p.vr: p for p in info.variables.values()}
         self._plans: dict[tuple[int, str], list[_Access]] = {}
         self._instantiated = False
+        self.instantiate_null = False  # True when fmi3InstantiateCoSimulation returned NULL
         self._start, self._stop = 0.0, 0.0
         self._flags = StepFlags()  # fmi3DoStep's out-arguments (the kernel writes them too)
         base = ctypes.addressof(self._flags)
@@ -382,6 +383,7 @@ class Fmu3Component(FmiInstance):
                 logMessage=self._logger,
             )
         except Exception:
+            self.instantiate_null = not self._slave.component
             return 3
         self._instantiated = True
         self._inst = self._slave.component

@@ -3,7 +3,8 @@ r"""Load what can be loaded without simulating: the check behind ``robocosim val
 For every instance: the FMU must carry a binary for this platform
 (``binaries/<platform>/<modelIdentifier><ext>``); the binary is opened, instantiated, set up,
 given its parameters and start values, taken through initialization mode (entered and left, no
-step), terminated and freed. Every refusal (an error status, or an error message in the FMU's
+step), asked for each declared output once (one at a time, so a variable the binary refuses is
+named), terminated and freed. Every refusal (an error status, or an error message in the FMU's
 log) is reported with the FMU's own log messages, all instances being tried, so one run of
 ``validate`` lists every problem.
 
@@ -34,6 +35,7 @@ binaries at all)
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import zipfile
 from typing import Any
 
@@ -118,7 +120,10 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
         try:
             st = comp.instantiate()
             if st:
-                refused(f"{fmi}Instantiate", st)
+                if comp.instantiate_null:
+                    p.error(key, f"{fmi}Instantiate returned NULL (no instance was created)")
+                else:
+                    refused(f"{fmi}Instantiate", st)
                 continue
             if st := comp.setup_experiment(sim.start, sim.stop):
                 refused("fmi2SetupExperiment", st)
@@ -135,6 +140,8 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
             if (st := comp.exit_initialization_mode()) > 1:
                 refused(f"{fmi}ExitInitializationMode (with the config's values)", st)
                 continue
+            if _refused_outputs(comp, r.info.ports("output"), key, p):
+                continue
             if comp.errors_logged:  # refused without saying so in the status
                 bad = [
                     x for x in comp.log_lines if x.startswith((f"[{fmi}Error]", f"[{fmi}Fatal]"))
@@ -150,3 +157,36 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
         finally:
             with contextlib.suppress(Exception):
                 comp.free()
+
+
+_BUFFERS = {
+    "Real": ctypes.c_double,
+    "Integer": ctypes.c_int,
+    "Boolean": ctypes.c_int,
+    "String": ctypes.c_char_p,
+    "Int64": ctypes.c_int64,
+    "UInt64": ctypes.c_uint64,
+}
+
+
+def _refused_outputs(comp: FmiInstance, outputs: list, key: str, p: Problems) -> bool:
+    """Read every declared output once; report each one the binary refuses. True if any."""
+    bad = False
+    for port in outputs:
+        vr = (ctypes.c_uint * 1)(port.vr)
+        value = (_BUFFERS[port.kind] * 1)()
+        seen = len(comp.log_lines)
+        st = comp.getter(port.kind)(vr, 1, value)
+        if st > 1:
+            lines = list(comp.log_lines)[seen:][-LOG_LINES:]
+            log = ("; FMU log: " + " | ".join(lines)) if lines else ""
+            fmi = "fmi3" if port.ref is not None else "fmi2"
+            call = f"fmi3Get{port.type}" if port.ref is not None else f"fmi2Get{port.kind}"
+            name = status_name(st).replace("fmi2", fmi)
+            p.error(
+                key,
+                f"output '{port.name}' cannot be read after initialization: "
+                f"{call} returned {name}{log}",
+            )
+            bad = True
+    return bad

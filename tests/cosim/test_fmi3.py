@@ -402,10 +402,12 @@ def test_a_failing_fmi3_call_is_named_with_its_log_and_the_results_before_it_kep
     r = Master(load_and_validate(cfg)).run()
     assert not r.ok
     msg = str(r.error)
-    assert "instance 'b' (Feedthrough.fmu): fmi3SetString at t = 0.1 s returned fmi3Error" in msg
+    assert (
+        "instance 'b' (Feedthrough.fmu): fmi3SetString of s at t = 0.1 s returned fmi3Error" in msg
+    )
     assert "[fmi3Error] log: fmi3SetString: value reference 12 too long" in msg
     assert r.text[0] == ["short", "short"] and r.times.tolist() == [0.0, 0.1]
     assert main(["run", str(cfg), "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err
-    assert "fmi3SetString at t = 0.1 s returned fmi3Error" in err and "Traceback" not in err
+    assert "fmi3SetString of s at t = 0.1 s returned fmi3Error" in err and "Traceback" not in err
     assert (tmp_path / "out" / "results.csv").read_text().count("\n") == 3  # header + 2 rows
