@@ -199,6 +199,11 @@ class ComponentInfo:
         Enumeration types of ``<TypeDefinitions>``: name -> ``[(item name, value)]``.
     units : dict, optional
         ``<UnitDefinitions>``: unit name -> BaseUnit exponents and factor/offset (those given).
+    max_output_derivative_order : int, optional
+        ``maxOutputDerivativeOrder``: the highest output derivative the FMU computes (default
+        0, none).
+    can_interpolate_inputs : bool, optional
+        ``canInterpolateInputs``: the FMU takes input derivatives (default False).
     fmi_version : str, optional
         ``"2.0"`` (default) or ``"3.0"``.
     arrays : dict, optional
@@ -219,6 +224,8 @@ class ComponentInfo:
     enumerations: dict[str, list[tuple[str, int]]] = field(default_factory=dict)
     #: <UnitDefinitions>: unit name -> BaseUnit exponents and factor/offset (those given)
     units: dict[str, dict[str, float]] = field(default_factory=dict)
+    max_output_derivative_order: int = 0  # maxOutputDerivativeOrder
+    can_interpolate_inputs: bool = False  # canInterpolateInputs
     fmi_version: str = "2.0"
     #: FMI 3.0 array variables: name -> element port names (row-major)
     arrays: dict[str, list[str]] = field(default_factory=dict)
@@ -323,6 +330,8 @@ def info_from_model_description(md: Any) -> ComponentInfo:
         default_experiment=experiment,
         enumerations=enums,
         units=units,
+        max_output_derivative_order=int(getattr(cs, "maxOutputDerivativeOrder", 0) or 0),
+        can_interpolate_inputs=bool(cs is not None and cs.canInterpolateInputs),
     )
 
 

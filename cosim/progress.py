@@ -61,6 +61,8 @@ CALLS = (
     "fmi2FreeFMUstate",
     "fmi2GetBooleanStatus",
     "fmi2GetRealStatus",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2SetRealInputDerivatives",
     "fmi2GetInt64",  # the 64-bit kinds of FMI 3.0 values (cosim.fmi3)
     "fmi2GetUInt64",
     "fmi2SetInt64",
