@@ -29,9 +29,10 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)  ## create .venv (newest Python 3.11-3.13 found) and install robocosim with all extras (re-runs only when pyproject.toml changes)
 
-fmus: setup  ## build the FMUs (Python and native C) into build/fmus/, the UR5 ones into build/fmus/ur5/
+fmus: setup  ## build the FMUs (Python and native C) into build/fmus/, the UR5 ones into build/fmus/ur5/, the native ones also as FMI 3.0 into build/fmus/fmi3/
 	$(VENV)/bin/robocosim build-fmus --out $(FMU_DIR)
 	$(VENV)/bin/robocosim build-fmus --robot plant/robots/ur5.urdf --tip tool0 --out $(FMU_DIR)/ur5
+	$(PY) -m fmus.native.fmi3 --src $(FMU_DIR) --out $(FMU_DIR)/fmi3
 
 test: setup fmus  ## run the test suite (builds the FMUs first)
 	@# one BLAS thread: the suite's small QR/SVD calls run far slower with threads on a busy machine
