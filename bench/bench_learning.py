@@ -26,13 +26,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def run_config(path: Path, algorithm: str, stop: float | None):
+def run_config(path: Path, algorithm: str, stop: float | None, derivatives: str | None = None):
     from cosim.config import apply_overrides, load_config
     from cosim.master import run
     from cosim.validate import validate
 
     cfg, problems = load_config(path)
     cfg.simulation.algorithm = algorithm
+    if derivatives is not None:
+        cfg.simulation.input_derivatives = derivatives
     apply_overrides(cfg, problems, stop_time=stop)
     problems.raise_if_errors()
     system = validate(cfg, problems)
@@ -51,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--configs", nargs="*", type=Path,
                     default=sorted((ROOT / "configs").glob("hri_kr5*.toml")))
     ap.add_argument("--algorithms", nargs="*", default=["jacobi", "gauss-seidel"])
+    ap.add_argument("--input-derivatives", choices=["auto", "off"], default=None,
+                    help="override [simulation] input_derivatives (default: the config's)")
     args = ap.parse_args(argv)
 
     from controllers.ioic import IoicParameters, gain_from_impedance
@@ -68,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {path.name} | skipped: {robot} missing (written by `make demo`) |")
             continue
         for algorithm in args.algorithms:
-            system, result, wall = run_config(path, algorithm, args.stop)
+            system, result, wall = run_config(path, algorithm, args.stop,
+                                              args.input_derivatives)  # fmt: skip
             if not result.ok:
                 print(f"| {path.name} | {algorithm} | FAILED: {result.error} |")
                 continue

@@ -240,6 +240,29 @@ def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark, l
     )
 
 
+def _error_estimate(args: argparse.Namespace, system, config: Path, result) -> dict:
+    """``--error-estimate``: run the system again at h/2 (same stop, overrides and outputs)
+    and return the Richardson estimate of ``result``'s step-size error
+    (:mod:`cosim.error_estimate`), or ``{"error": why}`` when that run failed."""
+    from cosim.error_estimate import assumed_order, richardson
+    from cosim.master import Master
+    from cosim.validate import load_and_validate
+
+    half = load_and_validate(
+        config,
+        stop_time=args.stop_time,
+        step=system.config.simulation.step / 2,
+        sets=args.set or [],
+    )
+    fine = Master(half).run()
+    if fine.error is not None:
+        return {"error": f"the run at h/2 failed: {fine.error}"}
+    estimate = richardson(result.times, result.data, fine.times, fine.data, result.names,
+                          assumed_order(system))  # fmt: skip
+    estimate["step"] = system.config.simulation.step
+    return estimate
+
+
 def _extract_first(system) -> None:
     """Extract the FMUs in this process (the child finds them extracted), so that the
     temporary folders are this process's, removed when it exits whatever the child does."""
@@ -271,9 +294,13 @@ def _run_and_write(
     if tty is not None:
         bar.enabled = tty
     result = Master(system, observers=[bar], progress=progress, store=store).run()
+    s = result.summary
+    estimate = None
+    if getattr(args, "error_estimate", False) and result.error is None:
+        estimate = _error_estimate(args, system, config, result)
+        s["error_estimate"] = estimate
     if progress is not None:
         progress.enter("writing")
-    s = result.summary
     if isinstance(result.error, RunInterruptedError):
         s.update(status="interrupted", signal=stop.name, interrupted_at=s.get("final_time"))
     try:
@@ -298,6 +325,13 @@ def _run_and_write(
             f"  ended at t = {result.terminated['time']:g} s by instance "
             f"'{result.terminated['instance']}' (it asked to terminate: fmi2Terminated)"
         )
+    if estimate is not None and "error" in estimate:
+        print(f"robocosim: --error-estimate: {estimate['error']}", file=sys.stderr)
+        return 1
+    if estimate is not None:
+        from cosim.error_estimate import lines
+
+        print("\n".join(lines(estimate, system.config.simulation.step)))
     if system.config.checks:
         from cosim.checks import run_checks
 
@@ -421,6 +455,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="wall time one FMI call may take, in s: a longer call ends the run (exit 1) "
         "(default: the config's simulation.call_timeout, else no limit)",
+    )
+    p.add_argument(
+        "--error-estimate",
+        action="store_true",
+        help="also run at half the step and report, per recorded signal, the Richardson "
+        "estimate of the step-size error (max, time of max, RMS) on the console and in "
+        "summary.json",
     )
     p.add_argument(
         "--in-process",

@@ -10,8 +10,8 @@ Schema (all times in seconds; see docs/config.md for the long version)::
     order = ["human", "plant"]  # optional Gauss-Seidel order (default: from the graph)
     loop_tolerance = 1e-10      # algebraic loops: |change| <= tol * (1 + |value|)
     loop_max_iterations = 100
-    input_derivatives = "auto"  # "auto" (default): pass output derivatives where both FMUs can
-                                # (maxOutputDerivativeOrder >= 1, canInterpolateInputs); "off"
+    input_derivatives = "auto"  # "off" (default): values held; "auto": pass output
+                                # derivatives where the FMUs can (cosim/derivatives.py)
     call_timeout = 10.0         # s of wall time one FMI call may take (default: no limit)
     allow_non_finite = false    # true lets NaN / infinite outputs through (default: run fails)
 
@@ -262,10 +262,11 @@ class SimulationConfig:
         Algebraic loops converge when every ``|change| <= tol * (1 + |value|)``.
     loop_max_iterations : int, default 100
         Iterations allowed per algebraic loop and macro step.
-    input_derivatives : str, default "auto"
+    input_derivatives : str, default "off"
         ``"auto"``: a connection passes the first derivative of its source output to the
         target where the source provides it and the target interpolates its inputs
-        (:mod:`cosim.derivatives`); ``"off"``: values only (zero-order hold).
+        (:mod:`cosim.derivatives`); ``"off"``: values only (zero-order hold), so that turning
+        it on is a choice (it changes the numbers of every such connection).
     call_timeout : float, optional
         Wall time [s] one FMI call may take before ``robocosim run`` ends the run as failed;
         None (default) sets no limit.
@@ -282,7 +283,7 @@ class SimulationConfig:
     order: list[str] | None = None
     loop_tolerance: float = 1e-10
     loop_max_iterations: int = 100
-    input_derivatives: str = "auto"
+    input_derivatives: str = "off"
     call_timeout: float | None = None
     allow_non_finite: bool = False
     #: fields the config left out, to be taken from the FMUs' DefaultExperiment (validation)

@@ -9,7 +9,8 @@ it (``fmi2SetRealInputDerivatives``, when ``canInterpolateInputs``), so that it 
 ``u(t) = u(t_k) + u'(t_k) (t - t_k)`` over its step: ``O(h^2)``.
 
 :func:`decide` says for every scalar connection whether its first derivative travels
-(``[simulation] input_derivatives = "auto"``, the default) and why not otherwise:
+(``[simulation] input_derivatives = "auto"``; the default ``"off"`` holds every value) and
+why not otherwise:
 
 - ``"off"`` in the config; a connection that is not Real to Real, or not continuous;
 - the source has ``maxOutputDerivativeOrder`` 0, or the target cannot interpolate inputs;
@@ -89,7 +90,7 @@ def decide(system: Any) -> list[Decision]:
     for lk in system.links:
         src, dst = insts[lk.src], insts[lk.dst]
         sp, dp = lk.src_port, lk.dst_port
-        if getattr(sim, "input_derivatives", "auto") == "off":
+        if getattr(sim, "input_derivatives", "off") == "off":
             why = "input_derivatives = 'off'"
         elif sp.type != "Real" or dp.type != "Real":
             why = "not Real to Real"

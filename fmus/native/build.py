@@ -492,7 +492,14 @@ def build_model(
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr(
                 "modelDescription.xml",
-                model_description(model.spec, model.identifier, guid, list(c_files)),
+                model_description(
+                    model.spec,
+                    model.identifier,
+                    guid,
+                    list(c_files),
+                    model.max_output_derivative_order,
+                    model.interpolates_inputs,
+                ),
             )
             z.write(so, f"binaries/{PLATFORM}/{so.name}")
             for f in sorted(sources.iterdir()):

@@ -201,6 +201,7 @@ static int set_start_values(rcs_instance *c) {
         }
     }
     memset(c->x, 0, m->n_state * sizeof(double));
+    memset(c->din, 0, (m->n_real ? m->n_real : 1) * sizeof(double));
     c->time = 0.0;
     c->start_time = 0.0;
     c->grid_step = 0.0;
@@ -274,6 +275,7 @@ static void free_instance(rcs_instance *c) {
     rcs_free(c, c->integers);
     rcs_free(c, c->x);
     rcs_free(c, c->w);
+    rcs_free(c, c->din);
     rcs_free(c, c->resources);
     rcs_free(c, c->name);
     fmi2CallbackFreeMemory free_memory = c->cb.freeMemory;
@@ -343,8 +345,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         c->strings = rcs_alloc(c, m->n_string, sizeof(char *));
         c->x = rcs_alloc(c, m->n_state, sizeof(double));
         c->w = rcs_alloc(c, m->n_work, sizeof(double));
+        c->din = rcs_alloc(c, m->n_real ? m->n_real : 1, sizeof(double));
         failed = c->reals == NULL || c->integers == NULL || c->strings == NULL ||
-                 c->x == NULL || c->w == NULL;
+                 c->x == NULL || c->w == NULL || c->din == NULL;
         if (!failed) {
             memset(c->strings, 0, (m->n_string ? m->n_string : 1) * sizeof(char *));
             failed = set_start_values(c);
@@ -608,6 +611,7 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         const rcs_variable *v = lookup(c, "fmi2SetReal", vr[i], RCS_REAL);
         if (v == NULL || !settable(c, "fmi2SetReal", v)) return fmi2Error;
         c->reals[v->slot] = value[i];
+        c->din[v->slot] = 0.0; /* a value without a derivative is held */
     }
     return fmi2OK;
 }
@@ -792,21 +796,53 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueRefere
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {
     rcs_instance *c = comp;
-    (void)vr, (void)nvr, (void)order, (void)value;
-    if (c != NULL) {
-        rcs_log_error(c, "fmi2SetRealInputDerivatives: canInterpolateInputs is false");
+    const char *fn = "fmi2SetRealInputDerivatives";
+    if (!allowed(c, fn, ALLOW(PHASE_INITIALIZATION) | ALLOW(PHASE_STEP))) return fmi2Error;
+    if (!c->model->interpolates_inputs) {
+        rcs_log_error(c, "%s: canInterpolateInputs is false", fn);
+        return fmi2Error;
     }
-    return fmi2Error;
+    if (nvr > 0 && (vr == NULL || order == NULL || value == NULL)) {
+        rcs_log_error(c, "%s: a NULL array for %zu values", fn, nvr);
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < nvr; i++) {
+        const rcs_variable *v = lookup(c, fn, vr[i], RCS_REAL);
+        if (v == NULL) return fmi2Error;
+        if (v->causality != RCS_INPUT || order[i] != 1 || !isfinite(value[i])) {
+            rcs_log_error(c, "%s: %s, order %d, value %g: expected a Real input, order 1 and a "
+                          "finite value", fn, v->name, (int)order[i], value[i]);
+            return fmi2Error;
+        }
+    }
+    for (size_t i = 0; i < nvr; i++) c->din[c->model->vars[vr[i]].slot] = value[i];
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference vr[],
                                         size_t nvr, const fmi2Integer order[], fmi2Real value[]) {
     rcs_instance *c = comp;
-    (void)vr, (void)nvr, (void)order, (void)value;
-    if (c != NULL) {
-        rcs_log_error(c, "fmi2GetRealOutputDerivatives: maxOutputDerivativeOrder is 0");
+    const char *fn = "fmi2GetRealOutputDerivatives";
+    if (!allowed(c, fn, ALLOW(PHASE_STEP))) return fmi2Error;
+    if (c->model->output_derivative == NULL) {
+        rcs_log_error(c, "%s: maxOutputDerivativeOrder is 0", fn);
+        return fmi2Error;
     }
-    return fmi2Error;
+    if (nvr > 0 && (vr == NULL || order == NULL || value == NULL)) {
+        rcs_log_error(c, "%s: a NULL array for %zu values", fn, nvr);
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < nvr; i++) {
+        const rcs_variable *v = lookup(c, fn, vr[i], RCS_REAL);
+        if (v == NULL) return fmi2Error;
+        if (v->causality != RCS_OUTPUT || order[i] != 1 ||
+            c->model->output_derivative(c, v->slot, &value[i]) != 0) {
+            rcs_log_error(c, "%s: %s, order %d: this output has no derivative of that order",
+                          fn, v->name, (int)order[i]);
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference vUnknown[],

@@ -142,6 +142,12 @@ static int human_do_step(rcs_instance *c, double t, double h) {
     arg[2] = w + W_P;
     arg[3] = &dt;
     for (int k = 0; k < calls; k++) {
+        /* x extrapolated with its input derivative, held at the middle of each substep: the
+         * input's integral over it to O(dt^3), so the coupling error is of second order */
+        for (int i = 0; i < NA; i++) {
+            const double dx = c->din[RCS_R_x + i];
+            if (dx != 0.0) w[W_U + NA + i] = r[RCS_R_x + i] + dx * ((k + 0.5) * dt);
+        }
         arg[0] = w + W_FS;
         res[0] = w + W_F;
         fn(arg, res, NULL, w + W_CASADI, 0);
@@ -165,5 +171,5 @@ static int human_do_step(rcs_instance *c, double t, double h) {
 const rcs_model rcs_this_model = {
     RCS_MODEL_NAME, RCS_MODEL_IDENTIFIER, RCS_GUID, RCS_N_VARS, rcs_vars,
     RCS_N_REAL, RCS_N_INTEGER, RCS_N_STRING, rcs_real_start, rcs_integer_start, rcs_string_start,
-    0, N_WORK, human_initialize, human_do_step,
+    0, N_WORK, human_initialize, human_do_step, NULL, 1,
 };

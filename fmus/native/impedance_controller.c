@@ -784,5 +784,5 @@ static int ioic_do_step(rcs_instance *c, double t, double h) {
 const rcs_model rcs_this_model = {
     RCS_MODEL_NAME, RCS_MODEL_IDENTIFIER, RCS_GUID, RCS_N_VARS, rcs_vars,
     RCS_N_REAL, RCS_N_INTEGER, RCS_N_STRING, rcs_real_start, rcs_integer_start, rcs_string_start,
-    N_STATE, N_WORK, ioic_initialize, ioic_do_step,
+    N_STATE, N_WORK, ioic_initialize, ioic_do_step, NULL, 0,
 };

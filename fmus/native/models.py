@@ -89,6 +89,12 @@ class NativeModel:
     data_digest : str
         Digest of data built into the FMU besides the project files (an embedded robot);
         default empty.
+    max_output_derivative_order : int
+        ``maxOutputDerivativeOrder``: 1 when the C model gives output derivatives
+        (``rcs_model.output_derivative``); default 0.
+    interpolates_inputs : bool
+        ``canInterpolateInputs``: the C model integrates with its inputs' derivatives
+        (``rcs_model.interpolates_inputs``); default False.
 
     Examples
     --------
@@ -116,6 +122,10 @@ class NativeModel:
     robots: Callable[[], list] | None = None
     #: Digest of data that goes into the FMU besides the project files (an embedded robot).
     data_digest: str = ""
+    #: maxOutputDerivativeOrder (the C model's ``output_derivative``).
+    max_output_derivative_order: int = 0
+    #: canInterpolateInputs (the C model's ``interpolates_inputs``).
+    interpolates_inputs: bool = False
 
     @property
     def joints(self) -> int:
@@ -595,6 +605,7 @@ MODELS: dict[str, NativeModel] = {
         functions=_plant_functions,
         extra_header=_plant_header,
         extra_source=_plant_source,
+        max_output_derivative_order=1,
     ),
     "TrajectoryController": NativeModel(
         spec=TRAJECTORY,
@@ -611,6 +622,7 @@ MODELS: dict[str, NativeModel] = {
         functions=_human_functions,
         extra_header=_human_header,
         extra_source=_human_source,
+        interpolates_inputs=True,
     ),
     "JointDisturbance": NativeModel(
         spec=DISTURBANCE,
@@ -685,6 +697,7 @@ def robot_models(robot) -> dict[str, NativeModel]:
             functions=partial(_plant_functions, n),
             extra_header=_plant_header,
             extra_source=_plant_source,
+            max_output_derivative_order=1,
             **common,
         ),
         "TrajectoryController": NativeModel(

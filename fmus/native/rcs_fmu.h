@@ -49,6 +49,14 @@ typedef struct {
     /* Advance from t by h with the inputs held. 0 = ok. The model must not change any variable
      * or state when it fails (compute into w, check, then commit). */
     int (*do_step)(rcs_instance *c, double t, double h);
+    /* Output derivatives (maxOutputDerivativeOrder 1), or NULL (0): the first time derivative
+     * of the Real output in `slot` at the instance's time into *value; 0 = ok, nonzero = this
+     * output has none. */
+    int (*output_derivative)(const rcs_instance *c, int slot, double *value);
+    /* 1: canInterpolateInputs. The wrapper keeps the first derivative of every Real input set
+     * by fmi2SetRealInputDerivatives in din[slot] (0 until set, and again whenever fmi2SetReal
+     * sets that input); do_step integrates with u + din (t' - t) over the step. */
+    int interpolates_inputs;
 } rcs_model;
 
 struct rcs_instance {
@@ -69,6 +77,7 @@ struct rcs_instance {
     char **strings;            /* each allocated with cb.allocateMemory */
     double *x;
     double *w;
+    double *din;               /* input derivatives by Real slot [unit/s] (interpolates_inputs) */
 };
 
 /* Host time (fmus/host_time.py says the same for the Python FMUs). A communication point may

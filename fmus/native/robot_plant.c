@@ -164,8 +164,23 @@ static int plant_do_step(rcs_instance *c, double t, double h) {
     return 0;
 }
 
+/* Output derivatives from the state: dx/dt = v (the tool velocity J(q) qd, an output
+ * itself) and dq/dt = qd; qd has none here. */
+static int plant_output_derivative(const rcs_instance *c, int slot, double *value) {
+    const double *r = c->reals;
+    if (slot >= RCS_R_x && slot < RCS_R_x + 3) {
+        *value = r[RCS_R_v + (slot - RCS_R_x)];
+        return 0;
+    }
+    if (slot >= RCS_R_q && slot < RCS_R_q + NJ) {
+        *value = r[RCS_R_qd + (slot - RCS_R_q)];
+        return 0;
+    }
+    return 1;
+}
+
 const rcs_model rcs_this_model = {
     RCS_MODEL_NAME, RCS_MODEL_IDENTIFIER, RCS_GUID, RCS_N_VARS, rcs_vars,
     RCS_N_REAL, RCS_N_INTEGER, RCS_N_STRING, rcs_real_start, rcs_integer_start, rcs_string_start,
-    N_STATE, N_WORK, plant_initialize, plant_do_step,
+    N_STATE, N_WORK, plant_initialize, plant_do_step, plant_output_derivative, 0,
 };

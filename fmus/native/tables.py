@@ -219,7 +219,12 @@ def _start_text(port, value) -> str:
 
 
 def model_description(
-    spec: FmuSpec, identifier: str, guid: str, sources: list[str] | tuple[str, ...] = ()
+    spec: FmuSpec,
+    identifier: str,
+    guid: str,
+    sources: list[str] | tuple[str, ...] = (),
+    max_output_derivative_order: int = 0,
+    interpolates_inputs: bool = False,
 ) -> bytes:
     """The FMI 2.0 ``modelDescription.xml`` (units, outputs and initial unknowns added by
     :func:`fmus.build.postprocess_model_description`, exactly as for the Python FMUs).
@@ -235,6 +240,10 @@ def model_description(
     sources : list of str or tuple of str, optional
         The C files of ``sources/`` to compile, listed in ``<SourceFiles>`` (FMI 2.0;
         compiling them all into one shared library gives the FMU's binary); default none.
+    max_output_derivative_order : int, optional
+        ``maxOutputDerivativeOrder`` (default 0).
+    interpolates_inputs : bool, optional
+        ``canInterpolateInputs`` (default False).
 
     Returns
     -------
@@ -262,8 +271,8 @@ def model_description(
             "modelIdentifier": identifier,
             "needsExecutionTool": "false",
             "canHandleVariableCommunicationStepSize": "true",
-            "canInterpolateInputs": "false",
-            "maxOutputDerivativeOrder": "0",
+            "canInterpolateInputs": "true" if interpolates_inputs else "false",
+            "maxOutputDerivativeOrder": str(int(max_output_derivative_order)),
             "canRunAsynchronuously": "false",
             "canBeInstantiatedOnlyOncePerProcess": "false",
             "canNotUseMemoryManagementFunctions": "false",

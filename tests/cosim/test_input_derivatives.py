@@ -136,3 +136,28 @@ def test_a_bad_input_derivatives_value_names_the_key(tmp_path, lag):
     cfg = config(tmp_path, lag, 0.1, "jacobi", "sometimes")
     with pytest.raises(ConfigError, match=r"simulation\.input_derivatives: expected one of"):
         load_and_validate(cfg)
+
+
+@pytest.mark.parametrize("mode", ["off", "auto"])
+def test_error_estimate_matches_the_true_error(tmp_path, lag, capsys, mode):
+    """``robocosim run --error-estimate`` on the lags: the Richardson estimate (order 1 with
+    values held, 2 with derivatives) against the error from the closed form."""
+    import json
+
+    from cosim.cli import main
+
+    cfg = config(tmp_path, lag, 0.01, "jacobi", mode)
+    out = tmp_path / f"out_{mode}"
+    assert main(["run", str(cfg), "--out", str(out), "--error-estimate"]) == 0
+    console = capsys.readouterr().out
+    assert "error estimate (Richardson" in console and "a.y" in console
+    est = json.loads((out / "summary.json").read_text())["error_estimate"]
+    assert est["order"] == (1 if mode == "off" else 2)
+    _, r = run(cfg)
+    truth = np.array([exact(t) for t in r.times])
+    for c, name in enumerate(r.names):
+        error = np.abs(r.data[:, c] - truth[:, c])
+        got = est["signals"][name]
+        assert got["max"] == pytest.approx(error.max(), rel=0.1), name
+        assert got["rms"] == pytest.approx(np.sqrt(np.mean(error**2)), rel=0.1), name
+        assert abs(got["time_of_max"] - r.times[np.argmax(error)]) <= 0.1, name
