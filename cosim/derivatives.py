@@ -32,13 +32,17 @@ calls with the same numbers.
 
 Examples
 --------
-Mock components declare no derivatives, so every connection stays a zero-order hold:
+By default every connection holds its value; asked for derivatives, mock components still
+give none (they declare no ``maxOutputDerivativeOrder``):
 
 >>> from cosim.derivatives import decide
 >>> from cosim.mock import MockComponent, mock_system
 >>> parts = {"src": MockComponent("Const", outputs={"y": 2.0}),
 ...          "dst": MockComponent("Lag", inputs={"u": 0.0}, outputs={"x": 0.0})}
 >>> [d.reason for d in decide(mock_system(parts, ["src.y -> dst.u"], stop=1.0, step=0.1))]
+["input_derivatives = 'off'"]
+>>> auto = mock_system(parts, ["src.y -> dst.u"], stop=1.0, step=0.1, input_derivatives="auto")
+>>> [d.reason for d in decide(auto)]
 ['source src has maxOutputDerivativeOrder 0']
 """
 
