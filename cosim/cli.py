@@ -7,7 +7,7 @@ Synopsis::
     robocosim validate CONFIG
     robocosim export CONFIG OUT.ssp|OUT.ssd
     robocosim compare RESULTS REFERENCE [--rtol R] [--atol A] [--signals PATTERN ...]
-                  [--junit FILE] [--tube]
+                  [--junit FILE] [--prefix INSTANCE.] [--tube]
 
 CONFIG is a TOML config (docs/config.md) or an SSP file (.ssp / .ssd). Exit codes: 0 ok,
 1 the run failed (results up to the failure are still written) or a check / comparison found
@@ -53,7 +53,7 @@ from pathlib import Path
 from cosim.problems import ConfigError, SimulationError
 from plant.extras import MissingExtraError
 
-PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli")
+PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli", "cosim.examples")
 log = logging.getLogger("cosim")
 
 
@@ -313,6 +313,10 @@ def _run_and_write(
         return stop.exit_code
     if result.error is not None:
         print(f"robocosim: run failed: {result.error}", file=sys.stderr)
+        if getattr(args, "junit", None):  # CI shows the failed run as a failed test
+            from cosim.checks import write_failed_run
+
+            write_failed_run(args.junit, f"run failed: {result.error}")
         print(results_written(len(result.times), s.get("final_time"), files), file=sys.stderr)
         return stop.exit_code or 1
     rtf = s.get("real_time_factor")
@@ -332,7 +336,7 @@ def _run_and_write(
         from cosim.error_estimate import lines
 
         print("\n".join(lines(estimate, system.config.simulation.step)))
-    if system.config.checks:
+    if system.config.checks or getattr(args, "junit", None):  # --junit: always a file
         from cosim.checks import run_checks
 
         code = run_checks(system.config, result, out, getattr(args, "junit", None))
@@ -447,7 +451,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--junit",
         metavar="FILE",
-        help="write the [[checks]] results as JUnit XML to FILE (default: no XML)",
+        help="write the [[checks]] results as JUnit XML to FILE (an empty suite when the "
+        "config has none; one failed test case when the run fails) (default: no XML)",
     )
     p.add_argument(
         "--call-timeout",
@@ -550,5 +555,25 @@ def main(argv: list[str] | None = None) -> int:
         cosim_log.setLevel(level)
 
 
+def console() -> None:
+    """The ``robocosim`` console script: :func:`main`, then the process ends with its code.
+
+    Python's exit handlers run (temporary folders are removed), output is flushed, and the
+    process ends with ``os._exit``: a library an FMU left loaded cannot crash the interpreter's
+    teardown after every file has been written.
+    """
+    code = main()
+    import atexit
+    import contextlib
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):  # a closed pipe: nothing more can be said there
+            stream.flush()
+    atexit._run_exitfuncs()
+    logging.shutdown()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
