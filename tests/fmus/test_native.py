@@ -598,7 +598,7 @@ def test_nan_input_is_an_error_naming_it_and_the_state_is_kept(plant_fmu):
     "which, params, text",
     [
         ("plant", {"robot": "nope"}, 'robot = "nope": not a robot embedded'),
-        ("plant", {"robot": "my_robot.toml"}, "cannot be read by a native FMU"),
+        ("plant", {"robot": "my_robot.toml"}, "a native FMU reads no robot file: build one for it"),
         ("plant", {"q0[3]": float("nan")}, "q0[3] = nan"),
         ("plant", {"substeps": 0}, "substeps = 0, expected an integer >= 1"),
         ("ntsm", {"ratio": 1.5}, "ratio = 1.5, expected 1/2 < b/a < 1"),
