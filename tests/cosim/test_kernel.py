@@ -273,7 +273,8 @@ def hri_config(path: Path, built: dict[str, Path], tmp_path: Path, native: bool,
     for name, inst in data["instances"].items():
         model = NATIVE.get(name, FMU_OF[name]) if native else FMU_OF[name]
         folder = Path(inst["fmu"]).parent.name
-        if folder != "fmus":  # the FMUs built for one robot
+        if folder not in ("fmus", "fmi3"):  # the FMUs built for one robot (fmi3: their FMI 2.0
+            # twins stand in; tests/fmus/test_native_fmi3.py runs the FMI 3.0 versions)
             inst["fmu"] = str((robots or {})[folder][model])
             continue
         if model not in built:
