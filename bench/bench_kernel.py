@@ -21,7 +21,8 @@ Second, the cost of two protections on the chain, measured in this process with 
 interleaved (so the ratios come from one run): the non-finite check of every Real read (the
 kernel's and the Python loop's per-step time with and without it, ``allow_non_finite``), and
 the progress record a supervised ``robocosim run`` writes before every FMI call
-(:mod:`cosim.progress`; with and without it).
+(:mod:`cosim.progress`; with and without it). CPU time of this process, so that the other
+processes of a busy machine count less.
 
 Third, configs/hri_kr5_1ms.toml with every FMU native where one exists (plant, trajectory
 controller, human, disturbance; the IOIC stays a Python FMU): the wall time per macro step
@@ -323,9 +324,9 @@ def overheads(fmus: dict[str, Path], folder: Path, steps: int, repeat: int) -> d
         m.kernel = path == "kernel"
         if variant == "unchecked":
             m.allow_non_finite = m.execution.allow_non_finite = True
-        t0 = time.perf_counter()
+        t0 = time.process_time()  # CPU time: other processes on the machine count less
         r = m.run()
-        dt = time.perf_counter() - t0
+        dt = time.process_time() - t0
         assert r.ok and m.stepping == path, (r.error, m.stepping)
         return dt
 
@@ -345,8 +346,8 @@ def overheads(fmus: dict[str, Path], folder: Path, steps: int, repeat: int) -> d
 
 def report_overheads(fig: dict, steps: int, repeat: int) -> None:
     us = 1e6
-    print(f"protections on the 3-FMU chain, slope of {steps // 5} and {steps} steps, best of "
-          f"{repeat}, variants interleaved in one process:")  # fmt: skip
+    print(f"protections on the 3-FMU chain, CPU time, slope of {steps // 5} and {steps} steps, "
+          f"best of {repeat}, variants interleaved in one process:")  # fmt: skip
     for path in ("kernel", "python"):
         base, unchecked, recorded = (fig[(path, v)] for v in ("base", "unchecked", "recorded"))
         check, record = base - unchecked, recorded - base

@@ -30,6 +30,10 @@ other than the recorder samples, and after :data:`MAX_BLOCK` macro steps.
 Status handling is the Python loop's: the kernel stops at the first FMI status other than OK and
 reports the macro step, the operation and the status; :meth:`Execution.fail` names the instance,
 the call and the time and raises (a warning is logged and the block resumes at the next call).
+A Real value read that is NaN or infinite stops it too (:meth:`Execution.non_finite` names
+``instance.variable``), unless the master allows them. Like the Python loop, the kernel notes
+each FMI call in the master's progress record, if it has one (:mod:`cosim.progress`), and puts
+the floating-point environment back after each call.
 
 Examples
 --------
