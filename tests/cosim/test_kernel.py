@@ -322,33 +322,35 @@ def test_hri_configs_are_bit_identical(project_fmus, tmp_path, config, native, c
 
 @pytest.mark.fmu
 @pytest.mark.parametrize("native", [False, True], ids=["python-fmus", "native-fmus"])
-def test_hri_calibrated_config_ignores_what_the_demo_left(project_fmus, tmp_path, monkeypatch,
-                                                          native, calibrated_kr5,
-                                                          calibrated_kr5_fmus):
-    # `make demo` first: the demo's calibrated robot file exists where the config points (a
-    # relative path, from the working directory), with other kinematics than the test's own
-    demo_file = tmp_path / "clone" / "out" / "demo" / "calibration" / "kr5_arc_calibrated.toml"
+def test_hri_calibrated_config_ignores_what_the_demo_left(project_fmus, tmp_path, native,
+                                                          calibrated_kr5, calibrated_kr5_fmus):
+    # a clone after `make demo`: configs/ and the demo's calibrated robot under out/, where the
+    # config points, with other kinematics than the test's own calibrated robot
+    clone = tmp_path / "clone"
+    (clone / "configs").mkdir(parents=True)
+    path = clone / "configs" / "hri_kr5_calibrated.toml"
+    path.write_text((CONFIGS / path.name).read_text())
+    demo_file = clone / "out" / "demo" / "calibration" / "kr5_arc_calibrated.toml"
     from plant.catalog import load_robot, save_robot
 
     robot = load_robot(calibrated_kr5)
     p = robot.kinematic_parameters()
     p[2] += 0.01  # a1 one centimetre longer
     save_robot(robot.with_kinematic_parameters(p), demo_file)
-    monkeypatch.chdir(tmp_path / "clone")
-    path = CONFIGS / "hri_kr5_calibrated.toml"
-    demo_robot = tomllib.loads(path.read_text())["instances"]["ntsm"]["parameters"]["robot"]
-    assert Path(demo_robot).resolve() == demo_file.resolve()
-    cfg = hri_config(path, project_fmus, tmp_path, native, 30,
-                     (calibrated_kr5, calibrated_kr5_fmus))
+    from cosim.config import load_config
+
+    config, _ = load_config(path)
+    read = config.instances["ntsm"].parameters["robot"]
+    assert Path(read) == demo_file.resolve()  # the config points at the demo's file
+    calibrated = (calibrated_kr5, calibrated_kr5_fmus)
+    cfg = hri_config(path, project_fmus, tmp_path, native, 30, calibrated)
     assert "out/demo" not in cfg.read_text()
     r = both(cfg)
     assert r.ok, r.error
-    # the controller ran on the test's calibrated robot: its torques are those of the run
-    # without the demo's file
-    monkeypatch.chdir(tmp_path)
+    # the run is the one without the demo's file: the test's calibrated robot, not the demo's
     (tmp_path / "again").mkdir()
-    again = both(hri_config(path, project_fmus, tmp_path / "again", native, 30,
-                            (calibrated_kr5, calibrated_kr5_fmus)))
+    again = both(hri_config(CONFIGS / path.name, project_fmus, tmp_path / "again", native, 30,
+                            calibrated))
     assert np.array_equal(r.data, again.data)
 
 
