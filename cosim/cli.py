@@ -47,12 +47,16 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from pathlib import Path
 
 from cosim.problems import ConfigError, SimulationError
 from plant.extras import MissingExtraError
 
+#: The exit code when stdout's reader has gone: 128 + SIGPIPE, what a shell reports for a
+#: command that SIGPIPE ended.
+SIGPIPE_EXIT = 141
 PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli", "cosim.examples")
 log = logging.getLogger("cosim")
 
@@ -240,6 +244,29 @@ def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark, l
     )
 
 
+def _error_estimate(args: argparse.Namespace, system, config: Path, result) -> dict:
+    """``--error-estimate``: run the system again at h/2 (same stop, overrides and outputs)
+    and return the Richardson estimate of ``result``'s step-size error
+    (:mod:`cosim.error_estimate`), or ``{"error": why}`` when that run failed."""
+    from cosim.error_estimate import assumed_order, richardson
+    from cosim.master import Master
+    from cosim.validate import load_and_validate
+
+    half = load_and_validate(
+        config,
+        stop_time=args.stop_time,
+        step=system.config.simulation.step / 2,
+        sets=args.set or [],
+    )
+    fine = Master(half).run()
+    if fine.error is not None:
+        return {"error": f"the run at h/2 failed: {fine.error}"}
+    estimate = richardson(result.times, result.data, fine.times, fine.data, result.names,
+                          assumed_order(system))  # fmt: skip
+    estimate["step"] = system.config.simulation.step
+    return estimate
+
+
 def _extract_first(system) -> None:
     """Extract the FMUs in this process (the child finds them extracted), so that the
     temporary folders are this process's, removed when it exits whatever the child does."""
@@ -271,9 +298,13 @@ def _run_and_write(
     if tty is not None:
         bar.enabled = tty
     result = Master(system, observers=[bar], progress=progress, store=store).run()
+    s = result.summary
+    estimate = None
+    if getattr(args, "error_estimate", False) and result.error is None:
+        estimate = _error_estimate(args, system, config, result)
+        s["error_estimate"] = estimate
     if progress is not None:
         progress.enter("writing")
-    s = result.summary
     if isinstance(result.error, RunInterruptedError):
         s.update(status="interrupted", signal=stop.name, interrupted_at=s.get("final_time"))
     try:
@@ -302,6 +333,13 @@ def _run_and_write(
             f"  ended at t = {result.terminated['time']:g} s by instance "
             f"'{result.terminated['instance']}' (it asked to terminate: fmi2Terminated)"
         )
+    if estimate is not None and "error" in estimate:
+        print(f"robocosim: --error-estimate: {estimate['error']}", file=sys.stderr)
+        return 1
+    if estimate is not None:
+        from cosim.error_estimate import lines
+
+        print("\n".join(lines(estimate, system.config.simulation.step)))
     if system.config.checks or getattr(args, "junit", None):  # --junit: always a file
         from cosim.checks import run_checks
 
@@ -428,6 +466,13 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: the config's simulation.call_timeout, else no limit)",
     )
     p.add_argument(
+        "--error-estimate",
+        action="store_true",
+        help="also run at half the step and report, per recorded signal, the Richardson "
+        "estimate of the step-size error (max, time of max, RMS) on the console and in "
+        "summary.json",
+    )
+    p.add_argument(
         "--in-process",
         action="store_true",
         help="run the FMUs in this process, not in a supervised child (for debuggers); an "
@@ -474,7 +519,8 @@ def main(argv: list[str] | None = None) -> int:
 
     Errors are printed without a traceback: config errors, user errors, a missing extra and
     other OS errors give 2, a failed run (or Ctrl-C outside a run) 1 (the codes of the module
-    docstring).
+    docstring). Output into a pipe whose reader has gone (``| head``) ends the command
+    quietly with :data:`SIGPIPE_EXIT`, as a command killed by SIGPIPE.
 
     Parameters
     ----------
@@ -494,7 +540,9 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if not args.verbose:
             cosim_log.setLevel(logging.ERROR)
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
+        return code
     except ConfigError as e:
         _print_problems(e)
         return 2
@@ -504,6 +552,10 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationError as e:
         print(f"robocosim: run failed: {e}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # the reader left (`robocosim inspect ... | head`): end quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the interpreter's last flush goes nowhere
+        return SIGPIPE_EXIT
     except OSError as e:
         print(f"robocosim: {e}", file=sys.stderr)
         return 2

@@ -39,14 +39,17 @@ import ctypes
 import zipfile
 from typing import Any
 
-from cosim.components import FmuComponent, status_name
+from cosim.components import FmiInstance, status_name
 from cosim.problems import Problems
 
 LOG_LINES = 5
 
 
-def _binary_problem(path: Any, model_identifier: str) -> str | None:
-    from fmpy import platform, sharedLibraryExtension
+def _binary_problem(path: Any, model_identifier: str, fmi_version: str = "2.0") -> str | None:
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
+
+    if fmi_version == "3.0":  # FMI 3.0 names platform folders by tuple: x86_64-linux
+        platform = platform_tuple
 
     try:
         with zipfile.ZipFile(path) as z:
@@ -91,24 +94,25 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
         The collector every refusal is added to, as an error keyed ``instances.<name>.fmu``
         (or the setting's own key when a value is refused).
     """
-    from cosim.execution import extracted
+    from cosim.execution import extracted, fmu_component
 
     sim = cfg.simulation
     for r in insts:
         if r.info is None or not r.config.fmu.is_file():
             continue
         key = f"{r.config.key}.fmu"
-        problem = _binary_problem(r.config.fmu, r.info.model_identifier)
+        problem = _binary_problem(r.config.fmu, r.info.model_identifier, r.info.fmi_version)
         if problem:
             p.error(key, problem)
             continue
+        fmi = "fmi3" if r.info.fmi_version == "3.0" else "fmi2"
         try:
-            comp = FmuComponent(r.name, r.info, extracted(r.config.fmu), r.config.fmu)
+            comp = fmu_component(r.name, r.info, extracted(r.config.fmu), r.config.fmu)
         except Exception as e:
             p.error(key, f"cannot load the binary of {r.config.fmu.name}: {e}")
             continue
 
-        def refused(what: str, status: int, k: str = key, comp: FmuComponent = comp) -> None:
+        def refused(what: str, status: int, k: str = key, comp: FmiInstance = comp) -> None:
             lines = list(comp.log_lines)[-LOG_LINES:]
             log = ("; FMU log: " + " | ".join(lines)) if lines else ""
             p.error(k, f"{what} returned {status_name(status)}{log}")
@@ -117,9 +121,9 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
             st = comp.instantiate()
             if st:
                 if comp.instantiate_null:
-                    p.error(key, "fmi2Instantiate returned NULL (no instance was created)")
+                    p.error(key, f"{fmi}Instantiate returned NULL (no instance was created)")
                 else:
-                    refused("fmi2Instantiate", st)
+                    refused(f"{fmi}Instantiate", st)
                 continue
             if st := comp.setup_experiment(sim.start, sim.stop):
                 refused("fmi2SetupExperiment", st)
@@ -131,15 +135,17 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
             if failed:
                 continue
             if (st := comp.enter_initialization_mode()) > 1:
-                refused("fmi2EnterInitializationMode (with the config's values)", st)
+                refused(f"{fmi}EnterInitializationMode (with the config's values)", st)
                 continue
             if (st := comp.exit_initialization_mode()) > 1:
-                refused("fmi2ExitInitializationMode (with the config's values)", st)
+                refused(f"{fmi}ExitInitializationMode (with the config's values)", st)
                 continue
             if _refused_outputs(comp, r.info.ports("output"), key, p):
                 continue
             if comp.errors_logged:  # refused without saying so in the status
-                bad = [x for x in comp.log_lines if x.startswith(("[fmi2Error]", "[fmi2Fatal]"))]
+                bad = [
+                    x for x in comp.log_lines if x.startswith((f"[{fmi}Error]", f"[{fmi}Fatal]"))
+                ]
                 p.error(
                     key,
                     "initialization with the config's values logged errors: "
@@ -158,10 +164,12 @@ _BUFFERS = {
     "Integer": ctypes.c_int,
     "Boolean": ctypes.c_int,
     "String": ctypes.c_char_p,
+    "Int64": ctypes.c_int64,
+    "UInt64": ctypes.c_uint64,
 }
 
 
-def _refused_outputs(comp: FmuComponent, outputs: list, key: str, p: Problems) -> bool:
+def _refused_outputs(comp: FmiInstance, outputs: list, key: str, p: Problems) -> bool:
     """Read every declared output once; report each one the binary refuses. True if any."""
     bad = False
     for port in outputs:
@@ -172,10 +180,13 @@ def _refused_outputs(comp: FmuComponent, outputs: list, key: str, p: Problems) -
         if st > 1:
             lines = list(comp.log_lines)[seen:][-LOG_LINES:]
             log = ("; FMU log: " + " | ".join(lines)) if lines else ""
+            fmi = "fmi3" if port.ref is not None else "fmi2"
+            call = f"fmi3Get{port.type}" if port.ref is not None else f"fmi2Get{port.kind}"
+            name = status_name(st).replace("fmi2", fmi)
             p.error(
                 key,
                 f"output '{port.name}' cannot be read after initialization: "
-                f"fmi2Get{port.kind} returned {status_name(st)}{log}",
+                f"{call} returned {name}{log}",
             )
             bad = True
     return bad

@@ -63,6 +63,10 @@ CALLS = (
     "fmi2GetRealStatus",
     "fmi2GetRealOutputDerivatives",
     "fmi2SetRealInputDerivatives",
+    "fmi2GetInt64",  # the 64-bit kinds of FMI 3.0 values (cosim.fmi3)
+    "fmi2GetUInt64",
+    "fmi2SetInt64",
+    "fmi2SetUInt64",
 )
 IDLE = -1
 #: the phases of a run, in order (index = phase code)
@@ -227,10 +231,16 @@ class SharedRows:
     n_samples : int
         Rows to hold.
     counts : dict of str to int
-        Columns of each numeric kind (``"Real"``, ``"Integer"``, ``"Boolean"``).
+        Columns of each numeric kind (:data:`cosim.components.NUMERIC_KINDS`).
     """
 
-    DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
+    DTYPES = {
+        "Real": np.float64,
+        "Integer": np.int32,
+        "Boolean": np.int32,
+        "Int64": np.int64,
+        "UInt64": np.uint64,
+    }
 
     def __init__(self, n_samples: int, counts: dict[str, int]) -> None:
         self.n_samples = n_samples
