@@ -240,7 +240,7 @@ class DerivativeExchange:
                 slot[(i, port.name)] = n
                 n += 1
         self.der = np.zeros(max(n, 1))
-        self.sources: dict[int, Source] = {}
+        self.sources = {}  # type given in the class docstring
         for i in sorted(per_source):
             ports = per_source[i]
             lo = slot[(i, ports[0].name)]
@@ -254,7 +254,7 @@ class DerivativeExchange:
         per_target: dict[int, list[Any]] = {}
         for lk in active:
             per_target.setdefault(lk.dst, []).append(lk)
-        self.targets: dict[int, Target] = {}
+        self.targets = {}  # type given in the class docstring
         for i in sorted(per_target):
             links = per_target[i]
             m = len(links)

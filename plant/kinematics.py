@@ -161,7 +161,7 @@ def dh_joint(q: ca.SX, parameters: ca.SX) -> ChainJoint:
 
     Returns
     -------
-    ChainJoint
+    plant.chain.ChainJoint
         Transform and screw of :mod:`plant.chain`.
     """
     T = joint_transform(q, *[parameters[k] for k in range(5)])
@@ -213,7 +213,7 @@ def urdf_joint(q: ca.SX, origin: ca.SX, joint_type: str,
 
     Returns
     -------
-    ChainJoint
+    plant.chain.ChainJoint
         Transform and screw of :mod:`plant.chain`.
     """
     X = frame_transform(origin)
