@@ -257,6 +257,47 @@ def _bound(v: Any, which: str) -> float | None:
         return None
 
 
+
+def model_description_tables(md: Any) -> tuple[dict, dict, dict]:
+    """The enumerations, units and default experiment of a model description (FMI 2.0 or 3.0).
+
+    Parameters
+    ----------
+    md : fmpy.model_description.ModelDescription
+        The model description as fmpy reads it.
+
+    Returns
+    -------
+    tuple of dict
+        ``enumerations`` (type name -> list of (item name, value)), ``units`` (unit name ->
+        its SI base-unit exponents, ``factor`` and ``offset`` where not the default) and
+        ``default_experiment`` (``startTime``, ``stopTime``, ``stepSize``, ``tolerance`` [s]
+        where given).
+    """
+    enums = {
+        t.name: [(it.name, int(it.value)) for it in t.items]
+        for t in md.typeDefinitions
+        if t.type == "Enumeration"
+    }
+    units = {}
+    for u in md.unitDefinitions:
+        base = u.baseUnit
+        attrs = {}
+        if base is not None:
+            for a in ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset"):
+                val = getattr(base, a, None)
+                if val not in (None, 0) and not (a == "factor" and val == 1):
+                    attrs[a] = val
+        units[u.name] = attrs
+    de = md.defaultExperiment
+    experiment = {}
+    if de is not None:
+        for key in ("startTime", "stopTime", "stepSize", "tolerance"):
+            val = getattr(de, key, None)
+            if val is not None:
+                experiment[key] = float(val)
+    return enums, units, experiment
+
 def info_from_model_description(md: Any) -> ComponentInfo:
     """The static description of an FMU from its model description.
 
@@ -287,33 +328,7 @@ def info_from_model_description(md: Any) -> ComponentInfo:
             min=_bound(v, "min"),
             max=_bound(v, "max"),
         )
-    enums = {
-        t.name: [(it.name, int(it.value)) for it in t.items]
-        for t in md.typeDefinitions
-        if t.type == "Enumeration"
-    }
-    units = {}
-    for u in md.unitDefinitions:
-        base = u.baseUnit
-        attrs = {}
-        if base is not None:
-            for a in ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset"):
-                val = getattr(base, a, None)
-                if val not in (None, 0) and not (a == "factor" and val == 1):
-                    attrs[a] = val
-        units[u.name] = attrs
-    de = md.defaultExperiment
-    experiment = {}
-    if de is not None:
-        for key, attr in (
-            ("startTime", "startTime"),
-            ("stopTime", "stopTime"),
-            ("stepSize", "stepSize"),
-            ("tolerance", "tolerance"),
-        ):
-            val = getattr(de, attr, None)
-            if val is not None:
-                experiment[key] = float(val)
+    enums, units, experiment = model_description_tables(md)
     deps: dict[str, list[str] | None] = {}
     for u in md.outputs:
         deps[u.variable.name] = None if u.dependencies is None else [d.name for d in u.dependencies]

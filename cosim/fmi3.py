@@ -65,7 +65,14 @@ from typing import Any
 
 import numpy as np
 
-from cosim.components import ComponentInfo, FmiInstance, Port, _bound, status_name
+from cosim.components import (
+    ComponentInfo,
+    FmiInstance,
+    Port,
+    _bound,
+    model_description_tables,
+    status_name,
+)
 
 log = logging.getLogger("cosim")
 
@@ -211,28 +218,7 @@ def info_from_fmi3(md: Any) -> ComponentInfo:
         of_variable[v.name] = names
         if shape:
             arrays[v.name] = names
-    enums = {
-        t.name: [(it.name, int(it.value)) for it in t.items]
-        for t in md.typeDefinitions
-        if t.type == "Enumeration"
-    }
-    units = {}
-    for u in md.unitDefinitions:
-        base = u.baseUnit
-        attrs = {}
-        if base is not None:
-            for a in ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset"):
-                val = getattr(base, a, None)
-                if val not in (None, 0) and not (a == "factor" and val == 1):
-                    attrs[a] = val
-        units[u.name] = attrs
-    de = md.defaultExperiment
-    experiment = {}
-    if de is not None:
-        for key in ("startTime", "stopTime", "stepSize", "tolerance"):
-            val = getattr(de, key, None)
-            if val is not None:
-                experiment[key] = float(val)
+    enums, units, experiment = model_description_tables(md)
     deps: dict[str, list[str] | None] = {}
     for u in md.outputs:
         inputs = None
