@@ -117,7 +117,10 @@ def test_configs_set_only_what_the_step_changes():
     """hri_kr5.toml leaves every controller default to the FMUs; the 1 ms config sets exactly
     the fine NTSM set and one RK4 substep."""
     cfg = tomllib.loads((CONFIGS / "hri_kr5.toml").read_text())
-    assert set(cfg["instances"]["ntsm"].get("parameters", {})) == {"robot", "mass_scale"}
+    # besides the two parameters, only the unconnected torque inputs, held at zero
+    assert set(cfg["instances"]["ntsm"].get("parameters", {})) == {
+        "robot", "mass_scale", "f_ext[4..6]"}
+    assert cfg["instances"]["ntsm"]["parameters"]["f_ext[4..6]"] == [0.0, 0.0, 0.0]
     assert "parameters" not in cfg["instances"]["ioic"]
     fine = tomllib.loads((CONFIGS / "hri_kr5_1ms.toml").read_text())
     p = fine["instances"]["ntsm"]["parameters"]
