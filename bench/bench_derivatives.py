@@ -50,8 +50,8 @@ variables = ["a.y", "b.y", "c.y"]
 
 
 def seconds(cfg: Path) -> float:
-    from cosim.master import Master
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import Master
 
     m = Master(load_and_validate(cfg))
     m.kernel = True

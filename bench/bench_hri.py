@@ -6,8 +6,8 @@ figures).
 For the 10 ms (``configs/hri_kr5.toml``) and 1 ms (``configs/hri_kr5_1ms.toml``) scenarios,
 Jacobi, 12 s simulated, one core: the monolithic reference (``controllers.monolithic``, compiled
 functions of ``plant.compiled``) and the co-simulation of the five Python FMUs through the
-master (``cosim.master.run``, fmpy). Each measurement runs in a fresh Python process, so each pays
-its own imports; the figures are
+master (``cosim.engine.master.run``, fmpy). Each measurement runs in a fresh Python process,
+so each pays its own imports; the figures are
 
 - ``setup``: importing ``controllers.monolithic`` and building the components (monolithic) /
   instantiating and initialising the FMUs (co-simulation); imports included on both sides (the
@@ -67,10 +67,10 @@ def cosim(
     if preimport:
         import control  # noqa: F401
 
-    from cosim.config import config_from_dict
-    from cosim.master import run
-    from cosim.observers import Observer
-    from cosim.validate import validate
+    from cosim.config.schema import config_from_dict
+    from cosim.config.validate import validate
+    from cosim.engine.master import run
+    from cosim.engine.observers import Observer
 
     class Timer(Observer):
         def started(self, system, execution) -> None:

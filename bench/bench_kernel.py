@@ -21,7 +21,7 @@ Second, the cost of two protections on the chain, measured in this process with 
 interleaved (so the ratios come from one run): the non-finite check of every Real read (the
 kernel's and the Python loop's per-step time with and without it, ``allow_non_finite``), and
 the progress record a supervised ``robocosim run`` writes before every FMI call
-(:mod:`cosim.progress`; with and without it). CPU time of this process, so that the other
+(:mod:`cosim.engine.progress`; with and without it). CPU time of this process, so that the other
 processes of a busy machine count less.
 
 Third, configs/hri_kr5_1ms.toml with every FMU native where one exists (plant, trajectory
@@ -90,8 +90,8 @@ variables = {json.dumps(CHAIN)}
 # Each host's timing runs in a fresh interpreter: ``run(case, steps) -> seconds``.
 HOSTS = {
     "robocosim kernel": """
-from cosim.master import Master
-from cosim.validate import load_and_validate
+from cosim.engine.master import Master
+from cosim.config.validate import load_and_validate
 def run(case, steps):
     m = Master(load_and_validate(cfg(case, steps)))
     m.kernel = True
@@ -101,8 +101,8 @@ def run(case, steps):
     return dt
 """,
     "robocosim Python loop": """
-from cosim.master import Master
-from cosim.validate import load_and_validate
+from cosim.engine.master import Master
+from cosim.config.validate import load_and_validate
 def run(case, steps):
     m = Master(load_and_validate(cfg(case, steps)))
     m.kernel = False
@@ -215,9 +215,9 @@ def host_figures(name: str, code: str, fmus: dict[str, Path], folder: Path, step
 def fmu_work(fmus: dict[str, Path], steps: int) -> dict[str, float]:
     """The FMI calls of each case's macro step alone: the kernel's interpreter over a plan with
     no recording, timed per step (a lower bound for any host making those calls)."""
-    from cosim import kernel
-    from cosim.master import Master
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine import kernel
+    from cosim.engine.master import Master
 
     out = {}
     with tempfile.TemporaryDirectory() as d:
@@ -272,9 +272,9 @@ def hri(steps: int, repeat: int) -> dict[str, float] | None:
     steps``, the schedule's FMI calls alone (``calls``: the kernel over a plan without
     recording) and one C block with recording (``c_block``: the recorder's FMI reads and row
     copies added, no Python in between). CPU times of this process, best of ``repeat``."""
-    from cosim import kernel
-    from cosim.master import Master
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine import kernel
+    from cosim.engine.master import Master
 
     clock = time.process_time  # CPU time of this process (FMUs included): less load noise
     n1 = steps // 5
@@ -325,8 +325,8 @@ def fmi_versions(steps: int, repeat: int) -> dict[str, dict[str, float]] | None:
 
     import tomli_w
 
-    from cosim.master import Master
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import Master
 
     configs = {"FMI 2.0": "hri_kr5_native.toml", "FMI 3.0": "hri_kr5_fmi3.toml"}
     if not (ROOT / "build" / "fmus" / "fmi3" / "RobotPlantNative.fmu").is_file():
@@ -387,9 +387,9 @@ def overheads(fmus: dict[str, Path], folder: Path, steps: int, repeat: int) -> d
     """Seconds per macro step of the chain per (path, variant): "base" (as a run does it
     in process: non-finite check on, no progress record), "unchecked" (check off) and
     "recorded" (check on and the progress record of a supervised run)."""
-    from cosim.master import Master
-    from cosim.progress import Progress
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import Master
+    from cosim.engine.progress import Progress
 
     def once(path: str, variant: str, n: int) -> float:
         system = load_and_validate(config(folder, fmus, "chain", n))
@@ -440,7 +440,7 @@ def main() -> None:
     ap.add_argument("--protections-only", action="store_true",
                     help="only the cost of the non-finite check and the progress record")
     args = ap.parse_args()
-    from cosim import kernel
+    from cosim.engine import kernel
     from tests.cosim.c_fmus import build_all
 
     if kernel.library() is None:

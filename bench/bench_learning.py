@@ -27,9 +27,9 @@ sys.path.insert(0, str(ROOT))
 
 
 def run_config(path: Path, algorithm: str, stop: float | None, derivatives: str | None = None):
-    from cosim.config import apply_overrides, load_config
-    from cosim.master import run
-    from cosim.validate import validate
+    from cosim.config.schema import apply_overrides, load_config
+    from cosim.config.validate import validate
+    from cosim.engine.master import run
 
     cfg, problems = load_config(path)
     cfg.simulation.algorithm = algorithm

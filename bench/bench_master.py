@@ -11,7 +11,7 @@ Cases, each one FMU recorded at every step:
 - **pythonfmu, Real**: a trivial pythonfmu FMU (``y <- u`` in doStep), recording ``y``.
 
 For each: ``raw`` = the unavoidable FMU calls per step of the master (fmi2DoStep and one
-fmi2Get/fmi2Set per type, in a bare loop of ctypes calls); ``master`` = ``cosim.master.run``;
+fmi2Get/fmi2Set per type, in a bare loop of ctypes calls); ``master`` = ``cosim.engine.master.run``;
 ``fmpy`` = ``fmpy.simulate_fmu`` (co-simulation, output every step, the same variables).
 Overhead = time - raw. Per-step figures
 are slopes between two run lengths (set-up costs cancel), best of 5 interleaved repeats of CPU
@@ -125,8 +125,8 @@ class Case:
         return dt
 
     def master(self, tmp: Path, n: int) -> float:
-        from cosim.master import run
-        from cosim.validate import load_and_validate
+        from cosim.config.validate import load_and_validate
+        from cosim.engine.master import run
 
         conns = ", ".join(f'"m.{y} -> m.{u}"' for y, u in self.conns)
         rec = ", ".join(f'"m.{y}"' for y in self.record)

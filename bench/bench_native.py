@@ -14,7 +14,7 @@
    iteration of the three axes), and while blending; native against pythonfmu. For a 1 kHz loop
    (1 ms per step), 10 µs outside the iteration is 1 % of a step, and 1 ms for the iteration
    step is the whole of one step.
-2. configs/hri_kr5.toml through the master (cosim.master.run): the real-time factor with the
+2. configs/hri_kr5.toml through the master (cosim.engine.master.run): the real-time factor with the
    Python FMUs only, with the native plant and NTSM, with the native human too, with every
    native FMU but the IOIC, and all five native, and the µs per doStep of every FMU of that
    system measured alone, which shows where the wall time goes. 50x real time: the 12 s
@@ -162,8 +162,8 @@ def rtf(config: Path, fmus: Path, native: set[str], stop: float) -> tuple[float,
     """Real-time factor of ``config`` with the instances in ``native`` on native FMUs."""
     import tomli_w
 
-    from cosim.master import run
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import run
 
     data = tomllib.loads(config.read_text())
     for name, inst in data["instances"].items():
@@ -217,7 +217,7 @@ def main() -> None:
     if not config.is_file():
         print("\n2. configs/hri_kr5.toml not found: skipped")
         return
-    print(f"\n2. {config.relative_to(ROOT)}, {args.stop:g} s simulated, cosim.master.run")
+    print(f"\n2. {config.relative_to(ROOT)}, {args.stop:g} s simulated, cosim.engine.master.run")
     cases = (
         ("all Python FMUs", set()),
         ("native plant + ntsm", {"plant", "ntsm"}),

@@ -20,7 +20,7 @@ Subcommands from other packages (the plug-in hook): for each module in :data:`PL
 be imported, ``register(subparsers)`` is called with the ``argparse`` subparsers object; each
 subparser it adds must ``set_defaults(func=handler)`` where ``handler(args) -> int`` returns the
 exit code. Modules that are not there yet are skipped silently. A handler may raise
-:class:`cosim.problems.ConfigError` (exit 2) or :class:`UserError` (exit 2) with a message.
+:class:`cosim.common.problems.ConfigError` (exit 2) or :class:`UserError` (exit 2) with a message.
 
 Examples
 --------
@@ -51,7 +51,8 @@ import os
 import sys
 from pathlib import Path
 
-from cosim.problems import ConfigError, SimulationError
+from cosim.common.problems import ConfigError, SimulationError, UserError
+from cosim.results.files import results_written
 from plant.extras import MissingExtraError
 
 #: The exit code when stdout's reader has gone: 128 + SIGPIPE, what a shell reports for a
@@ -59,10 +60,6 @@ from plant.extras import MissingExtraError
 SIGPIPE_EXIT = 141
 PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli", "cosim.examples")
 log = logging.getLogger("cosim")
-
-
-class UserError(Exception):
-    """A user mistake outside a config (bad path, bad option): exit 2 with this message."""
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -111,7 +108,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     Prints the warnings (stderr), then the instances, scalar connections, steps, algorithm,
     the Gauss-Seidel order, every algebraic loop that will be iterated and, per connection,
-    whether its input derivatives are passed (:mod:`cosim.derivatives`).
+    whether its input derivatives are passed (:mod:`cosim.engine.derivatives`).
 
     Parameters
     ----------
@@ -128,7 +125,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     ConfigError
         When the config has errors or an FMU refuses to load or initialise (exit 2).
     """
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
 
     system = load_and_validate(args.config, probe=True)
     for w in system.warnings:
@@ -143,7 +140,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     print(f"  Gauss-Seidel order: {order}")
     for lp in g.loops:
         print(f"  algebraic loop (iterated): {lp.describe(system.names)}")
-    from cosim.derivatives import report
+    from cosim.engine.derivatives import report
 
     for line in report(system):
         print(f"  input derivatives: {line}")
@@ -154,8 +151,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run a config into its output folder (exit codes: module doc and docs/failure-modes.md).
 
     The folder is checked and locked before any FMU is read, marked ``"running"`` just before
-    the run and written atomically after it (:mod:`cosim.outdir`); SIGINT / SIGTERM stop the
-    run at the next macro step (:mod:`cosim.signals`). The config, ``--out`` and ``--junit``
+    the run and written atomically after it (:mod:`cosim.results.outdir`); SIGINT / SIGTERM stop the
+    run at the next macro step (:mod:`cosim.engine.signals`). The config, ``--out`` and ``--junit``
     are made absolute first, so an FMU that changes the working directory cannot move them.
     The FMUs run in a child process this one supervises (:mod:`cosim.supervisor`), unless
     ``--in-process``.
@@ -182,8 +179,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     UserError
         When the output folder cannot be used (exit 2).
     """
-    from cosim.outdir import OutputDirError, RunLock, mark_running, prepare, remove_created
-    from cosim.signals import stop_on_signals
+    from cosim.engine.signals import stop_on_signals
+    from cosim.results.outdir import OutputDirError, RunLock, mark_running, prepare, remove_created
 
     config = Path(args.config).absolute()
     out = (Path(args.out) if args.out else Path("out") / Path(args.config).stem).absolute()
@@ -214,7 +211,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark, lock) -> int:
     from cosim import supervisor
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
 
     system = load_and_validate(
         config, stop_time=args.stop_time, step=args.step, sets=args.set or []
@@ -247,10 +244,10 @@ def _run_locked(args: argparse.Namespace, config: Path, out: Path, stop, mark, l
 def _error_estimate(args: argparse.Namespace, system, config: Path, result) -> dict:
     """``--error-estimate``: run the system again at h/2 (same stop, overrides and outputs)
     and return the Richardson estimate of ``result``'s step-size error
-    (:mod:`cosim.error_estimate`), or ``{"error": why}`` when that run failed."""
-    from cosim.error_estimate import assumed_order, richardson
-    from cosim.master import Master
-    from cosim.validate import load_and_validate
+    (:mod:`cosim.results.error_estimate`), or ``{"error": why}`` when that run failed."""
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import Master
+    from cosim.results.error_estimate import assumed_order, richardson
 
     half = load_and_validate(
         config,
@@ -270,7 +267,7 @@ def _error_estimate(args: argparse.Namespace, system, config: Path, result) -> d
 def _extract_first(system) -> None:
     """Extract the FMUs in this process (the child finds them extracted), so that the
     temporary folders are this process's, removed when it exits whatever the child does."""
-    from cosim.execution import extracted
+    from cosim.fmi.loader import extracted
 
     for r in system.instances:
         try:
@@ -289,10 +286,10 @@ def _run_and_write(
     store=None,
     tty: bool | None = None,
 ) -> int:
-    from cosim.master import Master
-    from cosim.observers import ProgressBar
-    from cosim.results import write_results
-    from cosim.signals import RunInterruptedError
+    from cosim.engine.master import Master
+    from cosim.engine.observers import ProgressBar
+    from cosim.engine.signals import RunInterruptedError
+    from cosim.results.files import write_results
 
     bar = ProgressBar()
     if tty is not None:
@@ -318,7 +315,7 @@ def _run_and_write(
     if result.error is not None:
         print(f"robocosim: run failed: {result.error}", file=sys.stderr)
         if getattr(args, "junit", None):  # CI shows the failed run as a failed test
-            from cosim.checks import write_failed_run
+            from cosim.results.checks import write_failed_run
 
             write_failed_run(args.junit, f"run failed: {result.error}")
         print(results_written(len(result.times), s.get("final_time"), files), file=sys.stderr)
@@ -337,37 +334,15 @@ def _run_and_write(
         print(f"robocosim: --error-estimate: {estimate['error']}", file=sys.stderr)
         return 1
     if estimate is not None:
-        from cosim.error_estimate import lines
+        from cosim.results.error_estimate import lines
 
         print("\n".join(lines(estimate, system.config.simulation.step)))
     if system.config.checks or getattr(args, "junit", None):  # --junit: always a file
-        from cosim.checks import run_checks
+        from cosim.results.checks import run_checks
 
         code = run_checks(system.config, result, out, getattr(args, "junit", None))
         return stop.exit_code or code
     return stop.exit_code
-
-
-def results_written(rows: int, final_time: float | None, files: dict[str, Path]) -> str:
-    """The line saying what a failed run left: its rows up to a time, or none.
-
-    Parameters
-    ----------
-    rows : int
-        Result rows written.
-    final_time : float or None
-        The time the run reached [s].
-    files : dict of str to Path
-        What :func:`cosim.results.write_results` wrote (``"csv"``).
-
-    Returns
-    -------
-    line : str
-        For example ``"results up to t = 0.5 s written to out/results.csv"``.
-    """
-    if not rows:
-        return f"no result rows (the failure came first); summary in {files['csv'].parent}"
-    return f"results up to t = {final_time} s written to {files['csv']}"
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -390,8 +365,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     ConfigError
         When the config has errors (exit 2).
     """
-    from cosim.ssp import export_ssd, export_ssp
-    from cosim.validate import load_and_validate
+    from cosim.config.ssp import export_ssd, export_ssp
+    from cosim.config.validate import load_and_validate
 
     target = Path(args.target)
     if target.suffix.lower() not in (".ssp", ".ssd"):
@@ -497,7 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="TOML config, .ssp or .ssd")
     p.add_argument("target", help="OUT.ssp (with the FMUs) or OUT.ssd (referencing them)")
     p.set_defaults(func=cmd_export)
-    from cosim.compare import register as register_compare
+    from cosim.results.compare import register as register_compare
 
     register_compare(sub)
     for name in PLUGINS:

@@ -269,9 +269,9 @@ def co_simulate(run: Run, out: Path, stop_time: float | None = None) -> None:
     ConfigError
         When the config does not validate.
     """
-    from cosim.master import run as run_system
-    from cosim.results import write_results
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import run as run_system
+    from cosim.results.files import write_results
     from plant.catalog import load_robot
 
     x0 = tool_position(load_robot(run.robot), Q0[None, :])[0]
@@ -598,7 +598,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sigma", type=float, default=2e-5, help="tracker noise per axis [m]")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args(argv)
-    from cosim.problems import ConfigError
+    from cosim.common.problems import ConfigError
     from plant.catalog import load_robot
 
     missing = [n for n in CONFIG_FILES if not (args.configs / n).is_file()]

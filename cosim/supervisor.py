@@ -10,14 +10,14 @@ then forks; the child runs the master and writes the results as before, and the 
 - forwards the child's Python output to its own stdout/stderr, and sends what the FMUs write to
   the C ``stdout``/``stderr`` into ``fmu-output.log`` in the output folder (listed in the
   summary's ``"files"``; its last lines are printed when the run fails);
-- watches the shared progress record (:class:`cosim.progress.Progress`): when one FMI call has
-  lasted ``call_timeout`` seconds of wall time it kills the child and fails the run;
+- watches the shared progress record (:class:`cosim.engine.progress.Progress`): when one FMI call
+  has lasted ``call_timeout`` seconds of wall time it kills the child and fails the run;
 - on SIGINT/SIGTERM, passes the signal on (the child stops at the next macro step and writes its
   results) and kills the child if it has not ended within :data:`GRACE` seconds (an FMU call
   that does not return); a second signal ends both at once, as ``kill -9`` would;
 - when the child dies without having written its summary (a signal, an exit status of the FMU's
   choosing, a kill after a timeout), writes the rows it had recorded (they live in shared
-  memory, :class:`cosim.progress.SharedRows`) up to the last completed macro step, and a
+  memory, :class:`cosim.engine.progress.SharedRows`) up to the last completed macro step, and a
   ``"failed"`` (or ``"interrupted"``) summary naming the instance, the FMI call, the time and
   how the child ended.
 
@@ -38,8 +38,8 @@ A child that ends with exit status 3 before it has written anything (as an FMU c
 
 >>> import os, tempfile
 >>> from pathlib import Path
->>> from cosim.mock import MockComponent, mock_system
->>> from cosim.outdir import mark_running, read_summary
+>>> from cosim.engine.mock import MockComponent, mock_system
+>>> from cosim.results.outdir import mark_running, read_summary
 >>> from cosim.supervisor import supervise
 >>> parts = {"clock": MockComponent("Clock", outputs={"t": 0.0})}
 >>> system = mock_system(parts, [], stop=1.0, step=0.1)
@@ -68,9 +68,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import cosim.progress
-from cosim.observers import Summary, row_layout, row_times
-from cosim.progress import IDLE, Progress, SharedRows, describe_site
+import cosim.engine.progress
+from cosim.engine.observers import Summary, row_layout, row_times
+from cosim.engine.progress import IDLE, Progress, SharedRows, describe_site
 
 log = logging.getLogger("cosim")
 
@@ -109,7 +109,7 @@ class _Outcome:
 def supervise(
     system: Any,
     out: Path,
-    child: Callable[[cosim.progress.Progress, cosim.progress.SharedRows], int],
+    child: Callable[[cosim.engine.progress.Progress, cosim.engine.progress.SharedRows], int],
     *,
     call_timeout: float | None = None,
     close_in_child: tuple[int, ...] = (),
@@ -140,7 +140,7 @@ def supervise(
     progress = Progress()
     n_samples, columns = row_layout(system)
     rows = SharedRows(n_samples, {k: len(columns[k]) for k in SharedRows.DTYPES})
-    from cosim.archive import temp_folder
+    from cosim.fmi.archive import temp_folder
 
     log_path = temp_folder("log") / FMU_LOG
     log_fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
@@ -294,14 +294,14 @@ def _how_it_ended(status: int) -> str:
     return f"exited with status {os.WEXITSTATUS(status)}"
 
 
-def where(system: Any, progress: cosim.progress.Progress) -> tuple[str, str, float, str]:
+def where(system: Any, progress: cosim.engine.progress.Progress) -> tuple[str, str, float, str]:
     """``(instance, call, time, text)`` of the FMI call in progress, from the record.
 
     Parameters
     ----------
     system : System
         The system that runs (its names and time grid).
-    progress : cosim.progress.Progress
+    progress : cosim.engine.progress.Progress
         The record.
 
     Returns
@@ -330,7 +330,7 @@ def where(system: Any, progress: cosim.progress.Progress) -> tuple[str, str, flo
 
 def _conclude(system, out, progress, rows, status, outcome, log_path, limit, started) -> int:
     """After the child: pass its code on, or write what a dead child could not."""
-    from cosim.outdir import read_summary
+    from cosim.results.outdir import read_summary
 
     summary = read_summary(out)
     final = summary is not None and summary.get("status") in ("ok", "failed", "interrupted")
@@ -370,7 +370,7 @@ def _conclude(system, out, progress, rows, status, outcome, log_path, limit, sta
         print(f"robocosim: run failed: {why}", file=sys.stderr)
         print(f"robocosim: cannot write the results in {out}: {e}", file=sys.stderr)
         return 1
-    from cosim.cli import results_written
+    from cosim.results.files import results_written
 
     s = read_summary(out) or {}
     print(f"robocosim: run {'stopped' if interrupted else 'failed'}: {why}", file=sys.stderr)
@@ -382,9 +382,9 @@ def _conclude(system, out, progress, rows, status, outcome, log_path, limit, sta
 
 def _write_recovered(system, out, progress, rows, why, crash, started, sig) -> dict[str, Path]:
     """The rows a dead child recorded, and a summary saying what happened."""
-    from cosim.master import RunResult
-    from cosim.problems import SimulationError
-    from cosim.results import write_results
+    from cosim.common.problems import SimulationError
+    from cosim.engine.master import RunResult
+    from cosim.results.files import write_results
 
     sim = system.config.simulation
     k = max(0, min(progress.k, system.n_steps))
@@ -429,7 +429,7 @@ def _write_recovered(system, out, progress, rows, why, crash, started, sig) -> d
 def _keep_log(out: Path, log_path: Path, summary: dict | None, failed: bool) -> None:
     """Move the FMUs' output into the folder (atomically) and list it in the summary; print
     its last lines after a failure. Nothing when the FMUs wrote nothing."""
-    from cosim.outdir import atomic_path, write_json
+    from cosim.results.outdir import atomic_path, write_json
 
     try:
         size = log_path.stat().st_size

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.results import read_csv
+from cosim.results.files import read_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILD = ROOT / "build" / "fmus"
@@ -93,8 +93,8 @@ def test_examples_fmus_a_shipped_config_and_the_demo_from_the_wheel(installed, t
     names, _, times, data = read_csv(work / "out" / "hri" / "results.csv")
     assert times[-1] == 0.05 and "plant.q[1]" in names
     if all((BUILD / f"{n}.fmu").is_file() for n in PYTHON_FMUS):
-        from cosim.master import run as run_system
-        from cosim.validate import load_and_validate
+        from cosim.config.validate import load_and_validate
+        from cosim.engine.master import run as run_system
 
         system = load_and_validate(ROOT / "configs" / "hri_kr5.toml", stop_time=0.05)
         reference = run_system(system)

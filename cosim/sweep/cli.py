@@ -81,13 +81,13 @@ def run_sweep_command(args: argparse.Namespace) -> int:
 
     Raises
     ------
-    cosim.cli.UserError
+    cosim.common.problems.UserError
         For a missing sweep file, ``--workers`` below 1 or given with ``--scheduler``, or a
         scheduler that cannot be reached (exit 2).
-    cosim.problems.ConfigError
+    cosim.common.problems.ConfigError
         For a bad sweep file or base config (exit 2).
     """
-    from cosim.cli import UserError
+    from cosim.common.problems import UserError
     from cosim.sweep import run_sweep
     from cosim.sweep.spec import load_sweep
 

@@ -14,7 +14,7 @@ or the cluster at ``scheduler`` (``distributed.Client(address)``); ``client=`` r
   ``distributed.scheduler.allowed-failures`` otherwise); a run that kills every worker it
   lands on is recorded as failed with the KilledWorker error.
 - FMUs are extracted once per worker process: :class:`FmuCache` (a ``WorkerPlugin``) extracts
-  the base config's FMUs into the per-process cache of :func:`cosim.execution.extracted` when
+  the base config's FMUs into the per-process cache of :func:`cosim.fmi.loader.extracted` when
   a worker starts, and every run on that worker uses that extraction.
 - The output directory must be visible at the same path to the client and every worker (a
   local disk for a LocalCluster, a shared filesystem for a cluster).
@@ -120,7 +120,7 @@ except ImportError:  # pragma: no cover - distributed is a dependency
 class FmuCache(WorkerPlugin):
     """A Dask worker plugin that extracts the given FMUs once when a worker starts.
 
-    The extraction goes into the per-process cache of :func:`cosim.execution.extracted`, so
+    The extraction goes into the per-process cache of :func:`cosim.fmi.loader.extracted`, so
     every run on that worker reuses it; a restarted worker extracts again. The plugin's name
     is derived from the FMU list, so registering the same list twice is one plugin.
 
@@ -143,7 +143,7 @@ class FmuCache(WorkerPlugin):
         worker : distributed.Worker
             The worker (unused: the cache is per process).
         """
-        from cosim.execution import extracted
+        from cosim.fmi.loader import extracted
 
         for f in self.fmus:
             if Path(f).is_file():
@@ -158,7 +158,7 @@ def worker_fmu_dirs() -> dict[str, str]:
     dict of str to str
         FMU path -> its extraction directory.
     """
-    from cosim import execution
+    from cosim.engine import execution
 
     return {k[0]: v for k, v in execution._EXTRACTED.items()}
 
@@ -285,13 +285,13 @@ def preflight(spec: SweepSpec) -> list[str]:
 
     Raises
     ------
-    cosim.problems.ConfigError
+    cosim.common.problems.ConfigError
         Naming the config and key when it does not fit its FMUs, or the sweep file and
         ``metrics.<name>.of`` when a metric's variable is not recorded.
     """
     if spec.kind != "cosim":
         return []
-    from cosim.problems import Problems
+    from cosim.common.problems import Problems
     from cosim.sweep.runs import load_cosim_system, signal
 
     runs = spec.runs()
@@ -392,7 +392,7 @@ def run_sweep(
 
     Raises
     ------
-    cosim.problems.ConfigError
+    cosim.common.problems.ConfigError
         When :func:`preflight` finds a problem (before any run).
     OSError
         When the scheduler at ``scheduler`` cannot be reached.

@@ -5,9 +5,9 @@ results there and returns ``(metrics, info)``: ``metrics`` a flat dict of number
 summary table (SI units, see ``docs/sweeps.md``), ``info`` anything else worth keeping in
 ``status.json``. A failed run raises; whatever it wrote before failing stays in the directory.
 
-- ``cosim``: a co-simulation through the master's public API (``cosim.validate``,
-  ``cosim.master.run``, ``cosim.results.write_results``); FMUs come from the per-process
-  extraction cache of :func:`cosim.execution.extracted` (one extraction per worker).
+- ``cosim``: a co-simulation through the master's public API (``cosim.config.validate``,
+  ``cosim.engine.master.run``, ``cosim.results.write_results``); FMUs come from the per-process
+  extraction cache of :func:`cosim.fmi.loader.extracted` (one extraction per worker).
 - ``hri``: the monolithic HRI reference simulation (``controllers.monolithic``).
 - ``calibration``: laser-tracker measurements simulated from the true robot, a held-out split,
   ``calibration.calibrate``.
@@ -186,15 +186,15 @@ def load_cosim_system(run: dict[str, Any]):
 
     Returns
     -------
-    cosim.validate.System
+    cosim.config.validate.System
         The base config with the run's stop time, step and parameters applied.
 
     Raises
     ------
-    cosim.problems.ConfigError
+    cosim.common.problems.ConfigError
         When the config, or a parameter the run sets, does not fit the FMUs.
     """
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
 
     s = run["settings"]
     return load_and_validate(
@@ -228,12 +228,12 @@ def run_cosim(run: dict[str, Any], out: Path) -> tuple[dict[str, float], dict[st
     RunError
         When the co-simulation stops with an error (results up to it are written) or a
         metric's variable was not recorded.
-    cosim.problems.ConfigError
+    cosim.common.problems.ConfigError
         When the run's config does not validate.
     """
-    from cosim.execution import extracted
-    from cosim.master import run as run_master
-    from cosim.results import write_results
+    from cosim.engine.master import run as run_master
+    from cosim.fmi.loader import extracted
+    from cosim.results.files import write_results
 
     system = load_cosim_system(run)
     fmu_dirs = {r.name: extracted(r.config.fmu) for r in system.instances}

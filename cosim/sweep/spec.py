@@ -1,7 +1,7 @@
 """Sweep files: a base run plus a grid and/or seeded random samples of parameters.
 
 A sweep TOML (schema in ``docs/sweeps.md``) is read into a :class:`SweepSpec`; every problem is
-reported at once as a :class:`cosim.problems.ConfigError` naming the file and the key.
+reported at once as a :class:`cosim.common.problems.ConfigError` naming the file and the key.
 :meth:`SweepSpec.runs` expands it into :class:`RunSpec` s, in a fixed order: the grid's
 cartesian product (keys in file order, the last key varying fastest), each point combined with
 every random sample. Random samples are drawn from ``numpy.random.default_rng(random.seed)``,
@@ -54,8 +54,8 @@ from typing import Any
 
 import numpy as np
 
-from cosim.config import REF_RE
-from cosim.problems import Problems, suggest
+from cosim.common.problems import Problems, suggest
+from cosim.config.schema import REF_RE
 
 KINDS = ("cosim", "hri", "calibration")
 TOP_KEYS = ("sweep", "base", "grid", "random", "metrics")
@@ -487,7 +487,7 @@ def _cosim_instances(path: Path, p: Problems, key: str) -> set[str] | None:
         p.error(key, f"config file not found: {path}")
         return None
     if path.suffix.lower() in (".ssp", ".ssd"):
-        return None  # checked per run by cosim.validate
+        return None  # checked per run by cosim.config.validate
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
@@ -628,7 +628,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
 
     Raises
     ------
-    cosim.problems.ConfigError
+    cosim.common.problems.ConfigError
         Listing every problem at once, each naming the file and the key (unknown keys with a
         suggestion, wrong types, values out of range, a base config that is missing or has no
         such instance); also when the file cannot be read or is not valid TOML.

@@ -39,9 +39,9 @@ STOP = 7.0
 
 
 def cosimulate(built_fmus, tmp_path):
-    from cosim.config import config_from_dict
-    from cosim.master import run
-    from cosim.validate import validate
+    from cosim.config.schema import config_from_dict
+    from cosim.config.validate import validate
+    from cosim.engine.master import run
 
     data = tomllib.loads(CONFIG.read_text())
     for name, inst in data["instances"].items():

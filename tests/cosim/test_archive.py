@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 import tomli_w
 
-from cosim import archive
-from cosim.archive import ArchiveError, Limits
 from cosim.cli import main
+from cosim.fmi import archive
+from cosim.fmi.archive import ArchiveError, Limits
 from tests.cosim.conftest import write
 
 ROOT = Path(__file__).resolve().parents[2]

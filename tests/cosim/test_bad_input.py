@@ -16,8 +16,8 @@ import pytest
 import tomli_w
 
 from cosim.cli import main
-from cosim.ssp import NS
-from cosim.validate import INT32
+from cosim.config.ssp import NS
+from cosim.config.validate import INT32
 from tests.cosim.conftest import write
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.master import run
-from cosim.problems import ConfigError
-from cosim.results import read_csv_text
-from cosim.validate import load_and_validate
+from cosim.common.problems import ConfigError
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import run
+from cosim.results.files import read_csv_text
 from tests.cosim.conftest import write
 
 ALGORITHMS = ["jacobi", "gauss-seidel"]
@@ -61,7 +61,7 @@ def test_counter_terminates_normally_and_integer_outputs_are_recorded(
 
 
 def test_discard_without_termination_request_fails(tmp_path, cfmus):
-    from cosim.mock import MockComponent, mock_system
+    from cosim.engine.mock import MockComponent, mock_system
 
     m = MockComponent("M", outputs={"y": 0.0}, step=lambda t, h, v: 2)
     r = run(mock_system({"m": m}, [], stop=1.0, step=0.1), {"m": m})
@@ -254,7 +254,7 @@ def test_two_fmu_algebraic_loop_solves_the_linear_system(tmp_path, cfmus, algori
 
 
 def test_fmu_step_counts_include_loop_iterations_exactly(tmp_path):
-    from cosim.mock import MockComponent, mock_system
+    from cosim.engine.mock import MockComponent, mock_system
 
     def half(name):  # y = 0.5 u + 1 at once: a loop of two converges geometrically
         m = MockComponent(name, inputs={"u": 0.0}, outputs={"y": 0.0},

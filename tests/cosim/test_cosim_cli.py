@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cosim.cli import main
-from cosim.results import read_csv
+from cosim.results.files import read_csv
 from tests.cosim.conftest import write
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -228,8 +228,8 @@ def test_export_then_run_the_ssp_gives_the_same_csv(tmp_path, fmus):
     step=st.one_of(st.none(), st.floats(allow_nan=True)),
 )
 def test_malformed_overrides_give_config_errors_only(tmp_path, fmus, sets, stop, step):
-    from cosim.problems import ConfigError
-    from cosim.validate import load_and_validate
+    from cosim.common.problems import ConfigError
+    from cosim.config.validate import load_and_validate
 
     cfg = write(tmp_path / "o.toml", tomli_w.dumps(good(fmus)))
     try:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.components import ComponentInfo, Port
-from cosim.config import load_config
-from cosim.problems import ConfigError
-from cosim.validate import load_and_validate, validate
+from cosim.common.problems import ConfigError
+from cosim.config.schema import load_config
+from cosim.config.validate import load_and_validate, validate
+from cosim.fmi.components import ComponentInfo, Port
 from tests.cosim.conftest import write
 
 HEAD = """
@@ -108,7 +108,7 @@ fmu = "b.fmu"
 """,
     )
     cfg, p = load_config(path)
-    from cosim.config import ConnectionConfig
+    from cosim.config.schema import ConnectionConfig
 
     cfg.connections = [
         ConnectionConfig("a.x", "b.n", "connections[0]"),

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from cosim.master import run
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import run
 from tests.cosim.conftest import write
 
 A, B, TAU, H, N = 2.0, 0.5, 0.3, 0.05, 40

@@ -18,9 +18,9 @@ import tomli_w
 
 from controllers.monolithic import run_monolithic
 from controllers.scenario import default_scenario
-from cosim.config import config_from_dict
-from cosim.master import run
-from cosim.validate import validate
+from cosim.config.schema import config_from_dict
+from cosim.config.validate import validate
+from cosim.engine.master import run
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 CONFIG = CONFIGS / "hri_kr5.toml"

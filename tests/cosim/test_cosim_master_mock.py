@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim.master import run
-from cosim.mock import MockComponent, mock_system
-from cosim.problems import ConfigError
+from cosim.common.problems import ConfigError
+from cosim.engine.master import run
+from cosim.engine.mock import MockComponent, mock_system
 
 
 def adder(c: float) -> MockComponent:

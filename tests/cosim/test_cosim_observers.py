@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import io
 
-from cosim.master import run
-from cosim.mock import MockComponent, mock_system
-from cosim.observers import ProgressBar
+from cosim.engine.master import run
+from cosim.engine.mock import MockComponent, mock_system
+from cosim.engine.observers import ProgressBar
 
 
 class FakeTTY(io.StringIO):

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.master import run
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import run
 from tests.cosim.conftest import write
 
 BUILD = Path(__file__).resolve().parents[2] / "build" / "fmus"
@@ -104,7 +104,7 @@ fmu = "{BUILD / "RobotPlant.fmu"}"
 file = "u.csv"
 """,
     )
-    from cosim.problems import ConfigError
+    from cosim.common.problems import ConfigError
 
     with pytest.raises(ConfigError, match=r"'plant\.tau_d\[1\] \[N\.m\]'"):
         load_and_validate(cfg)

@@ -7,10 +7,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from cosim.master import run
-from cosim.problems import ConfigError
-from cosim.ssp import export_ssd, export_ssp
-from cosim.validate import load_and_validate
+from cosim.common.problems import ConfigError
+from cosim.config.ssp import export_ssd, export_ssp
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import run
 from tests.cosim.conftest import write
 
 

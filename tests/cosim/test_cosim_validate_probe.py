@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main
-from cosim.ssp import export_ssd, export_ssp
-from cosim.validate import load_and_validate
+from cosim.config.ssp import export_ssd, export_ssp
+from cosim.config.validate import load_and_validate
 from tests.cosim.conftest import write
 
 
@@ -112,7 +112,7 @@ def test_ssp_export_is_schema_valid_with_enumerations_and_units(tmp_path, cfmus)
 
 
 def test_ssp_archive_round_trip_runs_the_same(tmp_path, cfmus):
-    from cosim.master import run
+    from cosim.engine.master import run
 
     system = _system(tmp_path, cfmus)
     ref = run(system)

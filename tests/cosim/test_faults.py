@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.outdir import LOCK_NAME, read_state, read_summary
-from cosim.results import read_csv
+from cosim.results.files import read_csv
+from cosim.results.outdir import LOCK_NAME, read_state, read_summary
 from tests.cosim.conftest import write
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.master import Master
-from cosim.results import read_csv_text, write_results
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import Master
+from cosim.results.files import read_csv_text, write_results
 from tests.cosim.conftest import write
 from tests.cosim.fmi3_fmus import M0, N0, build_all
 
@@ -383,7 +383,7 @@ def test_input_files_drive_fmi3_elements_and_64_bit_values_exactly(tmp_path, f3,
     np.testing.assert_array_equal(r.column("b.fa_out[1]"), [0.0] * 4)  # not driven
     assert r.text[col["b.i64_out"]] == [str(big)] * 2 + [str(big + 1)] * 2
     assert r.text[col["b.u64_out"]] == [str(2**64 - 2)] * 2 + ["5"] * 2
-    from cosim.checks import evaluate
+    from cosim.results.checks import evaluate
 
     outcomes = evaluate(m.system.config, r)
     assert [o.ok for o in outcomes] == [True, True], [o.message for o in outcomes]

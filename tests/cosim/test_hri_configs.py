@@ -11,7 +11,7 @@ import pytest
 
 from controllers.monolithic import CONNECTIONS
 from cosim import hri_configs
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
 from fmus.ports import SPECS
 
 CONFIGS = hri_configs.configs()

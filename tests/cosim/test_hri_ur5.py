@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import tomli_w
 
-from cosim.master import run
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import run
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 

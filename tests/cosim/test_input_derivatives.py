@@ -1,4 +1,4 @@
-"""Input derivatives across connections (cosim/derivatives.py) against a closed form.
+"""Input derivatives across connections (cosim/engine/derivatives.py) against a closed form.
 
 Two first-order lags in a loop, each an FMU that steps exactly for an input extrapolated with
 its derivative (``tests/cosim/fmu_c/lag_fmu.c``): ``x_a' = -a_a x_a + b_a x_b``,
@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from cosim import kernel
-from cosim.derivatives import decide
-from cosim.master import Master
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine import kernel
+from cosim.engine.derivatives import decide
+from cosim.engine.master import Master
 from tests.cosim.c_fmus import build_all
 from tests.cosim.conftest import write
 
@@ -131,7 +131,7 @@ def test_validate_command_reports_each_connection(tmp_path, lag, capsys):
 
 
 def test_a_bad_input_derivatives_value_names_the_key(tmp_path, lag):
-    from cosim.problems import ConfigError
+    from cosim.common.problems import ConfigError
 
     cfg = config(tmp_path, lag, 0.1, "jacobi", "sometimes")
     with pytest.raises(ConfigError, match=r"simulation\.input_derivatives: expected one of"):

@@ -1,4 +1,4 @@
-"""The stepping kernel (cosim/kernel.c) against closed forms, scipy, and the Python loop.
+"""The stepping kernel (cosim/common/kernel.c) against closed forms, scipy, and the Python loop.
 
 The small C FMUs (tests/cosim/fmu_c/small_fmu.c) are checked on their own first (feedthrough
 outputs equal their inputs; Van der Pol against scipy's solve_ivp), then every configuration
@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import tomli_w
 
-from cosim import kernel
-from cosim.master import Master
-from cosim.observers import Observer
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine import kernel
+from cosim.engine.master import Master
+from cosim.engine.observers import Observer
 from tests.cosim.c_fmus import build_all
 from tests.cosim.conftest import write
 
@@ -338,7 +338,7 @@ def test_hri_calibrated_config_ignores_what_the_demo_left(project_fmus, tmp_path
     p = robot.kinematic_parameters()
     p[2] += 0.01  # a1 one centimetre longer
     save_robot(robot.with_kinematic_parameters(p), demo_file)
-    from cosim.config import load_config
+    from cosim.config.schema import load_config
 
     config, _ = load_config(path)
     read = config.instances["ntsm"].parameters["robot"]
@@ -465,7 +465,7 @@ variables = ["vdp.x1", "a.y", "b.yi", "b.yb"]
 
 
 def test_mock_components_run_the_python_loop():
-    from cosim.mock import MockComponent, mock_system
+    from cosim.engine.mock import MockComponent, mock_system
 
     m = MockComponent("Adder", inputs={"u": 0.0}, outputs={"y": 0.0},
                       step=lambda t, h, v: v.update(y=v["u"] + 1.0))  # fmt: skip
@@ -478,8 +478,8 @@ def test_mock_components_run_the_python_loop():
 RUN_ONE = """
 import sys
 sys.path.insert(0, {root!r})
-from cosim.master import Master
-from cosim.validate import load_and_validate
+from cosim.engine.master import Master
+from cosim.config.validate import load_and_validate
 m = Master(load_and_validate({cfg!r}))
 r = m.run()
 assert r.ok, r.error

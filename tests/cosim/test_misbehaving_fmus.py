@@ -21,8 +21,8 @@ import pytest
 
 from cosim import supervisor
 from cosim.cli import main
-from cosim.outdir import LOCK_NAME, read_state, read_summary
-from cosim.results import read_csv
+from cosim.results.files import read_csv
+from cosim.results.outdir import LOCK_NAME, read_state, read_summary
 from tests.cosim.conftest import write
 
 H, N, AT = 0.001, 1000, 500

@@ -8,7 +8,7 @@ import socket
 
 import pytest
 
-from cosim.outdir import (
+from cosim.results.outdir import (
     LOCK_NAME,
     OutputDirError,
     RunLock,

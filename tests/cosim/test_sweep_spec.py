@@ -9,7 +9,7 @@ import os
 import pytest
 
 from cosim.cli import main
-from cosim.problems import ConfigError
+from cosim.common.problems import ConfigError
 from cosim.sweep import store
 from cosim.sweep.spec import load_sweep
 

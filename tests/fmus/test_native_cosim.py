@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import tomli_w
 
-from cosim.master import run
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import run
 from fmus.native import build
 from tests.fmus.test_native import native_fmus
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim.master import Master
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import Master
 from fmus.native import build
 from fmus.native.fmi3 import build_fmi3
 from tests.fmus.test_native import native_fmus

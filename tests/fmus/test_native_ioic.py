@@ -28,8 +28,8 @@ import tomli_w
 from controllers import defaults
 from controllers.ioic import AxisParameters
 from controllers.ioic_model import impedance_from_gain
-from cosim.master import run
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import run
 from fmus.native import build
 from tests.fmus.fmu_helpers import Extracted
 from tests.fmus.test_native import native_fmus

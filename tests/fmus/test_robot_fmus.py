@@ -124,8 +124,8 @@ def test_build_fmus_bad_input_exits_2(tmp_path, capsys):
 def test_two_joint_arm_tracks_a_reachable_target(tmp_path):
     """planar2 (2 joints, fewer than the 3 position coordinates): the IK controls the position;
     a target in the arm's plane is reached."""
-    from cosim.master import run
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import run
 
     robots = Path(load_robot.__code__.co_filename).parent / "robots"
     out = tmp_path / "fmus"

@@ -100,8 +100,8 @@ def test_panda_seven_joints_tracks_a_reachable_target(tmp_path):
     whose joint angles are known (Pinocchio's forward kinematics of the same URDF)."""
     import importlib.metadata
 
-    from cosim.master import run
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import run
 
     try:
         dist = importlib.metadata.distribution("example-robot-data")

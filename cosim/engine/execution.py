@@ -7,7 +7,7 @@ Lifecycle (FMI 2.0 co-simulation, in this order)::
        (inputs set and outputs read in exchange order, repeated to a fixed point)
     -> exitInitializationMode -> one more propagation -> steps ... -> terminate -> freeInstance
 
-Values move through typed buffers, one per kind (:data:`cosim.components.KINDS`: Real as
+Values move through typed buffers, one per kind (:data:`cosim.fmi.components.KINDS`: Real as
 float64, Integer and Enumeration as int32, Boolean as int32 fmi2Boolean, String as Python
 bytes). ``buf[kind]`` holds, per instance, its *published* slots (``out``: connected outputs,
 and the recorded variables of a decimated instance, so they are held like its outputs), then
@@ -16,24 +16,24 @@ per input-file column. ``inbuf[kind]`` holds every driven input (``inp``), each 
 slot and an optional type conversion. Value references and ctypes views are resolved once, so
 the per-step work is a handful of C calls and copies.
 
-Any status above fmi2Warning raises :class:`cosim.problems.SimulationError` naming the instance,
-the FMI function, the time and the FMU's last log lines; warnings are logged and counted per
-instance (``warnings``, with the first :data:`WARNINGS_KEPT` messages). A Real value read from
+Any status above fmi2Warning raises :class:`cosim.common.problems.SimulationError` naming the
+instance, the FMI function, the time and the FMU's last log lines; warnings are logged and counted
+per instance (``warnings``, with the first :data:`WARNINGS_KEPT` messages). A Real value read from
 an FMU that is NaN or infinite raises too, naming ``instance.variable`` and the time, unless
 ``[simulation] allow_non_finite`` is set. After every FMI call made from Python the master's
-floating-point environment is put back (:meth:`Execution.keep_fenv`; the C kernel does the
-same). The exception to the status rule is fmi2Discard from doStep with ``fmi2Terminated``
-true: the FMU asks to end the simulation, which raises :class:`Terminated` (a normal end, not a
-failure), unless the FMU has logged a message of status fmi2Error or worse (then it stopped on a
-failure, and the run fails).
+floating-point environment is put back (:meth:`Execution.keep_fenv`; the C kernel does the same).
+The exception to the status rule is fmi2Discard from doStep with ``fmi2Terminated`` true: the FMU
+asks to end the simulation, which raises :class:`Terminated` (a normal end, not a failure), unless
+the FMU has logged a message of status fmi2Error or worse (then it stopped on a failure, and the
+run fails).
 
 Examples
 --------
 A constant source feeding an integrator (mocks, no FMU): after :meth:`Execution.start` the
 source's output has been propagated to the integrator's input, before any step.
 
->>> from cosim.execution import Execution
->>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.engine.execution import Execution
+>>> from cosim.engine.mock import MockComponent, mock_system
 >>> parts = {"src": MockComponent("Const", outputs={"y": 2.0}),
 ...          "int": MockComponent("Integrator", inputs={"u": 0.0}, outputs={"x": 0.0})}
 >>> system = mock_system(parts, ["src.y -> int.u"], stop=1.0, step=0.1)
@@ -60,17 +60,19 @@ from typing import Any
 
 import numpy as np
 
-from cosim.components import (
+from cosim.common.problems import SimulationError
+from cosim.config.validate import System
+from cosim.fmi.buffers import CTYPE, DTYPE, SIZE
+from cosim.fmi.components import (
     INT_RANGE,
     KINDS,
     NUMERIC_KINDS,
     FmiInstance,
-    FmuComponent,
     Port,
+    call_name,
     status_name,
 )
-from cosim.problems import SimulationError
-from cosim.validate import System
+from cosim.fmi.loader import extracted, fmu_component
 
 log = logging.getLogger("cosim")
 LOG_LINES = 20
@@ -78,93 +80,10 @@ LOG_LINES = 20
 WARNINGS_KEPT = 5
 
 
-_EXTRACTED: dict[tuple[str, int, int], str] = {}
-_ROOT: list[str] = []
-
-
-def extracted(fmu: Path) -> str:
-    """The FMU unzipped once per process (keyed by path, size and mtime), removed at exit.
-
-    Kept for the whole process on purpose: Python FMUs (pythonfmu) import their module into the
-    host interpreter, so a later run in the same process still uses the first extraction. The
-    archive is checked against the limits of :mod:`cosim.archive` before anything is extracted
-    (:class:`cosim.archive.ArchiveError` otherwise).
-
-    Parameters
-    ----------
-    fmu : Path
-        The ``.fmu`` file.
-
-    Returns
-    -------
-    folder : str
-        The folder it was extracted into (inside a temporary folder of this process).
-
-    Raises
-    ------
-    ArchiveError
-        When the archive breaks a limit of :mod:`cosim.archive` or is not a valid zip.
-    """
-    from cosim.archive import extract, temp_folder
-
-    st = fmu.stat()
-    key = (str(fmu.resolve()), st.st_size, st.st_mtime_ns)
-    if key not in _EXTRACTED:
-        if not _ROOT:
-            _ROOT.append(str(temp_folder("fmus")))
-        target = Path(_ROOT[0]) / f"{len(_EXTRACTED)}_{fmu.stem}"
-        _EXTRACTED[key] = str(extract(fmu, target))
-    return _EXTRACTED[key]
-
-
-def call_name(call: str, ports: list[Port], recording: bool = False) -> str:
-    """An FMI get or set call with the variables it passes, for messages.
-
-    Parameters
-    ----------
-    call : str
-        The FMI function (``"fmi2GetReal"``).
-    ports : list of cosim.components.Port
-        The variables (the first four are named).
-    recording : bool, default False
-        A read for recording at an output point.
-
-    Returns
-    -------
-    name : str
-        For example ``"fmi2GetReal of y, z (recording)"``.
-
-    Examples
-    --------
-    >>> from cosim.components import Port
-    >>> call_name("fmi2GetReal", [Port("y", 0), Port("z", 1)], recording=True)
-    'fmi2GetReal of y, z (recording)'
-    """
-    names = ", ".join(p.name for p in ports[:4]) + (", ..." if len(ports) > 4 else "")
-    return f"{call} of {names}" + (" (recording)" if recording else "") if ports else call
-
-
-_CTYPE = {
-    "Real": ctypes.c_double,
-    "Integer": ctypes.c_int,
-    "Boolean": ctypes.c_int,
-    "Int64": ctypes.c_int64,
-    "UInt64": ctypes.c_uint64,
-}
-DTYPE = {
-    "Real": np.float64,
-    "Integer": np.int32,
-    "Boolean": np.int32,
-    "Int64": np.int64,
-    "UInt64": np.uint64,
-}
-SIZE = {"Real": 8, "Integer": 4, "Boolean": 4, "Int64": 8, "UInt64": 8}
-
-
 def _view(buf: np.ndarray, lo: int, hi: int, kind: str):
     """A ctypes array sharing memory with ``buf[lo:hi]``."""
     n = hi - lo
-    return (_CTYPE[kind] * n).from_buffer(buf, lo * SIZE[kind]) if n else None
+    return (CTYPE[kind] * n).from_buffer(buf, lo * SIZE[kind]) if n else None
 
 
 def convert(value: Any, to: str) -> Any:
@@ -179,7 +98,7 @@ def convert(value: Any, to: str) -> Any:
     value : float or int
         The source output's value.
     to : str
-        The target input's FMI type (:data:`cosim.components.TYPES`, not String/Binary).
+        The target input's FMI type (:data:`cosim.fmi.components.TYPES`, not String/Binary).
 
     Returns
     -------
@@ -208,33 +127,6 @@ def convert(value: Any, to: str) -> Any:
         n = int(math.copysign(math.floor(abs(x) + 0.5), x))
     lo, hi = INT_RANGE.get(to, INT_RANGE["Integer"])
     return (n - lo) % (hi - lo + 1) + lo
-
-
-def fmu_component(name: str, info: Any, unzip_dir: str, fmu: Path) -> FmiInstance:
-    """An FMU instance of the FMI version its description says (not yet instantiated).
-
-    Parameters
-    ----------
-    name : str
-        The instance name.
-    info : cosim.components.ComponentInfo
-        The FMU's static description.
-    unzip_dir : str
-        The extracted FMU (:func:`extracted`).
-    fmu : Path
-        The ``.fmu`` file (for messages).
-
-    Returns
-    -------
-    component : cosim.components.FmiInstance
-        A :class:`cosim.components.FmuComponent` (FMI 2.0) or
-        :class:`cosim.fmi3.Fmu3Component` (FMI 3.0).
-    """
-    if info.fmi_version == "3.0":
-        from cosim.fmi3 import Fmu3Component
-
-        return Fmu3Component(name, info, unzip_dir, fmu)
-    return FmuComponent(name, info, unzip_dir, fmu)
 
 
 def _whole_arrays(ports: list[Port], info: Any) -> list[Port]:
@@ -271,7 +163,7 @@ class Slots:
         Index of the first slot in the kind's buffer.
     view : ctypes array or None
         The array the FMI call fills or reads; None when ``n`` is 0.
-    ports : list of cosim.components.Port
+    ports : list of cosim.fmi.components.Port
         The variables, in slot order.
     src : list of (str, int, str or None)
         For inputs, each value's source: (kind of the source buffer, its slot, the FMI type
@@ -318,7 +210,7 @@ class Execution:
     ----------
     system : System
         The validated system.
-    components : dict of str to cosim.components.FmiInstance, optional
+    components : dict of str to cosim.fmi.components.FmiInstance, optional
         Components by instance name used instead of loading their FMUs (mocks).
 
     Raises
@@ -335,7 +227,7 @@ class Execution:
         self.failed: set[int] = set()
         self.fatal: set[int] = set()  # fmi2Fatal: no further FMI calls at all
         self.initialized = False
-        self.progress: Any = None  # a cosim.progress.Progress the calls are noted in, if any
+        self.progress: Any = None  # a cosim.engine.progress.Progress the calls are noted in, if any
         self.allow_non_finite = bool(
             getattr(system.config.simulation, "allow_non_finite", False)
         )
@@ -374,7 +266,7 @@ class Execution:
                 seen.add((i, port.name))
                 # a decimated instance's recorded values are held like its outputs
                 (published if sys.instances[i].decimation > 1 else sampled)[i].append(port)
-        for i, r in enumerate(sys.instances):  # FMI 3.0 arrays are read whole (cosim.fmi3)
+        for i, r in enumerate(sys.instances):  # FMI 3.0 arrays are read whole (cosim.fmi.fmi3)
             if r.info is not None and r.info.arrays:
                 published[i] = _whole_arrays(published[i], r.info)
                 taken = {q.name for q in published[i]}
@@ -423,7 +315,7 @@ class Execution:
             if conv is not None and lk.src_port.kind == lk.dst_port.kind:
                 # same buffer (Integer <-> Enumeration, FMI 3.0 Float32 <-> Float64, Int8 ->
                 # Int16, ...): the value is copied and the FMI 3.0 instance casts it to its
-                # type as convert() would (cosim.fmi3)
+                # type as convert() would (cosim.fmi.fmi3)
                 conv = None
             drives[lk.dst].append((lk.dst_port, self.pos[(lk.src, lk.src_port.name)], conv))
         if sources is not None:
@@ -537,7 +429,7 @@ class Execution:
         ----------
         i : int
             The instance's index.
-        port : cosim.components.Port
+        port : cosim.fmi.components.Port
             The variable read.
         value : float
             The value it gave.
@@ -591,7 +483,7 @@ class Execution:
         i : int
             The instance's index.
         call : str
-            The FMI call (:data:`cosim.progress.CALLS`).
+            The FMI call (:data:`cosim.engine.progress.CALLS`).
         """
         if self.progress is not None:
             self.progress.at(i, call)
@@ -695,7 +587,7 @@ class Execution:
         Returns
         -------
         values : numpy.ndarray
-            The numeric buffers (:data:`cosim.components.NUMERIC_KINDS`) concatenated, as
+            The numeric buffers (:data:`cosim.fmi.components.NUMERIC_KINDS`) concatenated, as
             float64 (a copy).
         """
         return np.concatenate([self.buf[k].astype(float) for k in NUMERIC_KINDS])
@@ -819,7 +711,7 @@ class _FloatEnvironment:
     (through the kernel library's ``rk_fenv_save`` / ``rk_fenv_keep``; nothing without it)."""
 
     def __init__(self) -> None:
-        from cosim import kernel
+        from cosim.engine import kernel
 
         lib = kernel.library()
         self._lib = lib

@@ -29,9 +29,9 @@ after: ``x(1) = 0.5 * 1 + 0.5 * 3 = 2`` [m].
 >>> import numpy as np
 >>> from cosim.config import (Config, InputFileConfig, InstanceConfig, OutputConfig,
 ...                           SimulationConfig)
->>> from cosim.master import run
->>> from cosim.mock import MockComponent
->>> from cosim.validate import validate
+>>> from cosim.engine.master import run
+>>> from cosim.engine.mock import MockComponent
+>>> from cosim.config.validate import validate
 >>> integ = MockComponent("Integrator", inputs={"u": 0.0}, outputs={"x": 0.0},
 ...                       units={"u": "m/s", "x": "m"},
 ...                       step=lambda t, h, v: v.update(x=v["x"] + h * v["u"]))
@@ -59,10 +59,9 @@ from typing import Any
 
 import numpy as np
 
-from cosim.components import INT_RANGE, KINDS, Port
-from cosim.names import article, no_variable
-from cosim.problems import Problems, suggest
-from cosim.results import split_header
+from cosim.common.problems import Problems, suggest
+from cosim.fmi.components import INT_RANGE, KINDS, Port
+from cosim.fmi.names import article, no_variable, split_header
 
 #: ``f_ext[1][N]``: an element with its unit glued on (the unit needs a space before it).
 _GLUED_UNIT = re.compile(r"^(.*\])\[([^\[\]]*)\]$")
@@ -76,7 +75,7 @@ class InputColumn:
     ----------
     instance : int
         The instance's index.
-    port : cosim.components.Port
+    port : cosim.fmi.components.Port
         The input it drives.
     key : str
         Where the column is in the config (``"inputs[0].file[plant.f_ext[1]]"``).

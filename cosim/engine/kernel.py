@@ -1,4 +1,4 @@
-"""The stepping kernel: blocks of macro steps run in C (``cosim/kernel.c``), not in Python.
+"""The stepping kernel: blocks of macro steps run in C (``cosim/common/kernel.c``).
 
 The master still loads, validates, instantiates and initialises every FMU through fmpy, and it
 still owns the schedule. :class:`Plan` translates that schedule (step / set inputs / get
@@ -32,25 +32,16 @@ reports the macro step, the operation and the status; :meth:`Execution.fail` nam
 the call and the time and raises (a warning is logged and the block resumes at the next call).
 A Real value read that is NaN or infinite stops it too (:meth:`Execution.non_finite` names
 ``instance.variable``), unless the master allows them. Like the Python loop, the kernel notes
-each FMI call in the master's progress record, if it has one (:mod:`cosim.progress`), and puts
-the floating-point environment back after each call.
+each FMI call in the master's progress record, if it has one (:mod:`cosim.engine.progress`), and
+puts the floating-point environment back after each call.
 
 Examples
 --------
-The ctypes mirrors have the sizes of the C structs in ``kernel.c`` (the library reports its
-own with ``rk_layout`` and is refused when they differ): an ``rk_op`` is four int32, two
-int64, five pointers and one int64; an ``rk_gather`` a pointer and two int32.
-
->>> import ctypes
->>> from cosim.kernel import Gather, Op, plan_for
->>> ptr = ctypes.sizeof(ctypes.c_void_p)
->>> ctypes.sizeof(Op) == 4 * 4 + 2 * 8 + 5 * ptr + 8, ctypes.sizeof(Gather) == ptr + 2 * 4
-(True, True)
-
 Mock components have no C functions, so their systems step in Python:
 
->>> from cosim.master import Master
->>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.engine.kernel import plan_for
+>>> from cosim.engine.master import Master
+>>> from cosim.engine.mock import MockComponent, mock_system
 >>> parts = {"clock": MockComponent("Clock", outputs={"t": 0.0})}
 >>> master = Master(mock_system(parts, [], stop=1.0, step=0.1), parts)
 >>> plan_for(master, master.schedule("jacobi")) is None
@@ -60,21 +51,16 @@ True
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import logging
 import os
-import subprocess
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from cosim.common.clib import Gather, Op, PlanStruct, Run, State, library
+
 log = logging.getLogger("cosim")
 
-SOURCE = Path(__file__).with_name("kernel.c")
-#: gcc flags of the kernel library (part of its cache key); no FMA contraction, so the time
-#: ``start + k*h`` rounds as in Python.
-CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-Wall", "-Wextra")
 #: Macro steps per ctypes call at most (bounds the time to react to Ctrl-C).
 MAX_BLOCK = 4096
 
@@ -110,227 +96,6 @@ FUNCTIONS = (
 )
 
 
-class Op(ctypes.Structure):
-    """One operation of a plan (C ``rk_op``; the operations and conditions: ``kernel.c``).
-
-    Fields: ``op`` (OP_STEP, OP_SET, OP_GET, OP_TABLE, OP_ROW), ``when`` (W_ALWAYS, W_START,
-    W_END, W_END_OR_LAST, W_SAMPLE), ``period`` (the instance's decimation), ``type`` (0 Real,
-    1 Integer, 2 Boolean), ``n`` (values for SET/GET, bytes for TABLE, runs for ROW), ``first``
-    (SET: first gather; ROW: first run), ``component`` and ``fn`` (the FMU's handle and C
-    function), ``vr`` (value references), ``dst``, ``table`` (TABLE: row 0) and ``stride``
-    (TABLE: bytes per row).
-    """
-
-    _fields_ = [
-        ("op", ctypes.c_int32),
-        ("when", ctypes.c_int32),
-        ("period", ctypes.c_int32),
-        ("type", ctypes.c_int32),
-        ("n", ctypes.c_int64),
-        ("first", ctypes.c_int64),
-        ("component", ctypes.c_void_p),
-        ("fn", ctypes.c_void_p),
-        ("vr", ctypes.c_void_p),
-        ("dst", ctypes.c_void_p),
-        ("table", ctypes.c_void_p),
-        ("stride", ctypes.c_int64),
-    ]
-
-
-class Gather(ctypes.Structure):
-    """Where one input value of a SET comes from (C ``rk_gather``).
-
-    Fields: ``src`` (the source slot's address), ``type`` (its type code) and ``conv`` (0 none,
-    1 to Real, 2 to Integer rounding halves away from zero, 3 to Boolean).
-    """
-
-    _fields_ = [("src", ctypes.c_void_p), ("type", ctypes.c_int32), ("conv", ctypes.c_int32)]
-
-
-class Run(ctypes.Structure):
-    """A run of consecutive recorded values copied into the result rows (C ``rk_run_t``).
-
-    Fields: ``dst`` (address of row 0), ``stride`` (bytes per row), ``src`` (the buffer slots'
-    address) and ``bytes`` (how many bytes to copy).
-    """
-
-    _fields_ = [
-        ("dst", ctypes.c_void_p),
-        ("stride", ctypes.c_int64),
-        ("src", ctypes.c_void_p),
-        ("bytes", ctypes.c_int64),
-    ]
-
-
-class PlanStruct(ctypes.Structure):
-    """A whole plan (C ``rk_plan``): the operations, gathers and runs, and the time grid.
-
-    Fields: ``ops``/``n_ops``, ``gathers``, ``runs``, ``N`` (macro steps), ``every`` (output
-    interval in macro steps), ``exact`` (1 when h divides the span), ``start``, ``stop``, ``h``
-    and ``h_last`` [s], ``times`` (the recorder's time array), ``capacity`` (its rows),
-    ``progress`` (the cells of a :class:`cosim.progress.Progress`, or NULL), ``sites`` (per
-    operation, its site code) and ``check_finite`` (1: a non-finite Real read stops the run).
-    """
-
-    _fields_ = [
-        ("ops", ctypes.POINTER(Op)),
-        ("n_ops", ctypes.c_int64),
-        ("gathers", ctypes.POINTER(Gather)),
-        ("runs", ctypes.POINTER(Run)),
-        ("N", ctypes.c_int64),
-        ("every", ctypes.c_int64),
-        ("exact", ctypes.c_int64),
-        ("start", ctypes.c_double),
-        ("stop", ctypes.c_double),
-        ("h", ctypes.c_double),
-        ("h_last", ctypes.c_double),
-        ("times", ctypes.c_void_p),
-        ("capacity", ctypes.c_int64),
-        ("progress", ctypes.c_void_p),
-        ("sites", ctypes.c_void_p),
-        ("check_finite", ctypes.c_int64),
-    ]
-
-
-class State(ctypes.Structure):
-    """What ``rk_run`` reports (C ``rk_state``): ``row`` (next free result row, in and out),
-    and where it stopped: ``k`` (macro step), ``op`` (operation) and ``status`` (FMI status)."""
-
-    _fields_ = [
-        ("row", ctypes.c_int64),
-        ("k", ctypes.c_int64),
-        ("op", ctypes.c_int64),
-        ("status", ctypes.c_int64),
-    ]
-
-
-STRUCTS = (Op, Gather, Run, PlanStruct, State)
-
-
-# ---- the library ---------------------------------------------------------------------------
-_LIB: list[Any] = []  # [CDLL or None] once looked up in this process
-
-
-def library_path() -> Path | None:
-    """Where the compiled kernel is (or would be) cached; ``None`` where we do not compile.
-
-    Returns
-    -------
-    path : Path or None
-        ``<cache>/cosim_kernel_<hash><suffix>`` in the per-user cache of
-        :mod:`plant.compiled`, the hash covering ``kernel.c`` and :data:`CFLAGS`; None on a
-        platform without a shared-library suffix we build for.
-    """
-    from plant.compiled import cache_dir, library_suffix
-
-    suffix = library_suffix()
-    if suffix is None:
-        return None
-    key = hashlib.sha256(SOURCE.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()[:16]
-    return cache_dir() / f"cosim_kernel_{key}{suffix}"
-
-
-def build(path: Path) -> None:
-    """Compile ``kernel.c`` to ``path`` (atomically). RuntimeError without a compiler or when
-    it fails (the message has the command and the compiler's output).
-
-    Parameters
-    ----------
-    path : Path
-        The shared library to write (its folder is created).
-
-    Raises
-    ------
-    RuntimeError
-        When there is no C compiler or the compilation fails.
-    """
-    from plant.compiled import compiler
-
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler (gcc or cc) for the stepping kernel")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    staged = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    cmd = [cc, *CFLAGS, str(SOURCE), "-o", str(staged), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode:
-        raise RuntimeError(f"compiling the stepping kernel failed: {' '.join(cmd)}\n{proc.stderr}")
-    os.replace(staged, path)
-
-
-def library() -> Any | None:
-    """The loaded kernel (compiled first if needed and allowed), or ``None`` where it cannot be
-    had (see the module docstring). Looked up once per process.
-
-    Returns
-    -------
-    lib : ctypes.CDLL or None
-        The library with ``rk_run``, ``rk_layout`` and ``rk_logger``, its struct layout checked
-        against :data:`STRUCTS`; None when it cannot be built or loaded (logged as a warning).
-    """
-    if _LIB:
-        return _LIB[0]
-    lib = None
-    path = library_path()
-    try:
-        if path is not None:
-            if not path.is_file() and os.environ.get("ROBOCOSIM_NO_COMPILE") != "1":
-                build(path)
-            if path.is_file():
-                lib = ctypes.CDLL(str(path))
-                lib.rk_run.restype = ctypes.c_int
-                lib.rk_run.argtypes = [
-                    ctypes.POINTER(PlanStruct),
-                    ctypes.POINTER(State),
-                    ctypes.c_int64,
-                    ctypes.c_int64,
-                    ctypes.c_int64,
-                ]
-                lib.rk_layout.restype = ctypes.c_int64
-                lib.rk_layout.argtypes = [ctypes.c_int]
-                for name in ("rk_fenv_save", "rk_fenv_keep"):
-                    getattr(lib, name).restype = None
-                    getattr(lib, name).argtypes = [ctypes.c_void_p]
-                sizes = [ctypes.sizeof(s) for s in STRUCTS]
-                if [lib.rk_layout(i) for i in range(len(STRUCTS))] != sizes:
-                    raise RuntimeError(f"{path}: struct layout differs from cosim/kernel.py")
-    except (OSError, RuntimeError) as e:
-        log.warning("stepping kernel unavailable, the Python loop runs: %s", e)
-        lib = None
-    _LIB.append(lib)
-    return lib
-
-
-class LogEnv(ctypes.Structure):
-    """The logger environment the C logger receives: ``sink`` (the Python callback's address)
-    and ``env`` (passed on to it)."""
-
-    _fields_ = [("sink", ctypes.c_void_p), ("env", ctypes.c_void_p)]
-
-
-def formatting_logger(sink: Any) -> tuple[Any, Any] | None:
-    """``(logger, environment)`` for ``fmi2CallbackFunctions``: the kernel library's C logger,
-    which formats an FMU's printf-style message and passes it to ``sink`` (a ctypes
-    ``fmi2CallbackLoggerTYPE`` callback, kept alive by the caller) already formatted; ``None``
-    without the library (then the sink gets the format string itself).
-
-    Parameters
-    ----------
-    sink : ctypes callback
-        An ``fmi2CallbackLoggerTYPE`` callback; the caller keeps it (and the returned
-        environment) alive while the FMU may log.
-
-    Returns
-    -------
-    logger_env : tuple or None
-        ``(address of rk_logger, LogEnv)``, or None without the library.
-    """
-    lib = library()
-    if lib is None:
-        return None
-    env = LogEnv(ctypes.cast(sink, ctypes.c_void_p).value, None)
-    return ctypes.cast(lib.rk_logger, ctypes.c_void_p).value, env
-
 
 def enabled() -> bool:
     """False when ``ROBOCOSIM_KERNEL=0`` forces the Python loop.
@@ -349,7 +114,7 @@ def c_functions(component: Any) -> tuple[int, dict[str, int]] | None:
 
     Parameters
     ----------
-    component : cosim.components.FmiInstance
+    component : cosim.fmi.components.FmiInstance
         An instantiated component.
 
     Returns
@@ -359,7 +124,7 @@ def c_functions(component: Any) -> tuple[int, dict[str, int]] | None:
         missing. An FMI 3.0 instance gives its handle and ``fmi2DoStep``: the address of its
         ``fmi3DoStep`` (its getters and setters come per operation, :class:`Plan`).
     """
-    if hasattr(component, "kernel_handle"):  # FMI 3.0 (cosim.fmi3.Fmu3Component)
+    if hasattr(component, "kernel_handle"):  # FMI 3.0 (cosim.fmi.fmi3.Fmu3Component)
         return component.kernel_handle()
     found = {}
     handle = None
@@ -383,7 +148,7 @@ class Unsupported(Exception):  # noqa: N818 - a reason, not a failure
 class Plan:
     """The master's macro step as arrays for the kernel, and the block loop that runs it.
 
-    ``actions`` is :meth:`cosim.master.Master.schedule`'s list. Use :func:`plan_for`, which
+    ``actions`` is :meth:`cosim.engine.master.Master.schedule`'s list. Use :func:`plan_for`, which
     returns ``None`` where the kernel does not apply. Every address handed to the kernel is
     of an array the master, its execution or its recorder owns for the whole run (or of this
     plan's own arrays, kept here).
@@ -498,10 +263,10 @@ class Plan:
             Address of the first destination slot.
         recording : bool, default False
             A read for recording at an output point (named so in messages).
-        ports : sequence of cosim.components.Port, optional
+        ports : sequence of cosim.fmi.components.Port, optional
             The variables read (named when a value is not finite).
         """
-        from cosim.execution import call_name
+        from cosim.fmi.components import call_name
 
         call = (
             call_name(f"fmi2Get{kind}", list(ports), recording)
@@ -532,10 +297,10 @@ class Plan:
         sources : list of (int, str, str or None)
             Per value: the source slot's address, its kind, and the FMI type to convert to
             (None for no conversion).
-        ports : sequence of cosim.components.Port, optional
+        ports : sequence of cosim.fmi.components.Port, optional
             The inputs set (named in messages).
         """
-        from cosim.execution import call_name
+        from cosim.fmi.components import call_name
 
         first = len(self._gathers)
         self._gathers += [(a, TYPE_CODE[k], CONV_CODE[c]) for a, k, c in sources]
@@ -553,7 +318,7 @@ class Plan:
         return ctypes.addressof(arr)
 
     def get_derivatives(self, i: int) -> None:
-        """Add an fmi2GetRealOutputDerivatives of source ``i`` (:mod:`cosim.derivatives`).
+        """Add an fmi2GetRealOutputDerivatives of source ``i`` (:mod:`cosim.engine.derivatives`).
 
         Parameters
         ----------
@@ -584,7 +349,7 @@ class Plan:
         d : int
             The condition's period (the instance's decimation).
         """
-        from cosim.execution import SIZE
+        from cosim.fmi.buffers import SIZE
 
         dx = self.master.derivatives
         tg = dx.targets[i]
@@ -642,8 +407,8 @@ class Plan:
 
     def _layout(self, actions: list[tuple[str, int, int]]) -> None:
         """The operations of ``actions`` and of the recorder on the execution's typed buffers
-        (``buf``/``inbuf`` per kind, ``out``/``inp``/``samp`` slots; see cosim.execution)."""
-        from cosim.execution import SIZE
+        (``buf``/``inbuf`` per kind, ``out``/``inp``/``samp`` slots; see cosim.engine.execution)."""
+        from cosim.fmi.buffers import SIZE
 
         ex, sys_ = self.ex, self.master.system
 
@@ -693,7 +458,7 @@ class Plan:
 
     def _inputs(self) -> None:
         """Input-file values at t_{k+1}: one table-row copy per kind into its buffer slots."""
-        from cosim.execution import SIZE
+        from cosim.fmi.buffers import SIZE
 
         ex = self.ex
         tables = self.master.system.inputs.tables
@@ -722,7 +487,7 @@ class Plan:
         p.times, p.capacity = self._times.ctypes.data, len(self._times)
         progress = getattr(self.master, "progress", None)
         if progress is not None:
-            from cosim.progress import site
+            from cosim.engine.progress import site
 
             self._sites = (ctypes.c_int64 * max(1, len(ops)))(
                 *[site(i, call, at_end) if i >= 0 else -1 for i, call, at_end in self.calls]
@@ -855,7 +620,7 @@ def plan_for(master: Any, actions: list[tuple[str, int, int]]) -> Plan | None:
         The plan, or None when the kernel is disabled or unavailable, or the system has what
         it does not run (the module docstring lists them).
     """
-    from cosim.observers import Recorder
+    from cosim.engine.observers import Recorder
 
     why = None
     if not getattr(master, "kernel", True) or not enabled():

@@ -29,7 +29,7 @@ FMI version is read before any parser sees the rest.
 
 >>> import tempfile, zipfile
 >>> from pathlib import Path
->>> from cosim.archive import ArchiveError, Limits, MiB, extract, fmu_problem, problems
+>>> from cosim.fmi.archive import ArchiveError, Limits, MiB, extract, fmu_problem, problems
 >>> with tempfile.TemporaryDirectory() as tmp:
 ...     bomb = Path(tmp, "bomb.zip")
 ...     with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as z:
@@ -66,7 +66,7 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from cosim.outdir import pid_alive
+from cosim.common.processes import pid_alive
 
 MiB = 1024**2
 ENV = {

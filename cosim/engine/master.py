@@ -41,8 +41,8 @@ Multi-rate: an instance with decimation ``d`` steps at ``k = 0, d, 2d, ...`` wit
 see of it (connections) and everything recorded of it is held from the start to the end of its
 step, then updated at once (zero-order hold).
 
-Algebraic loops (see :mod:`cosim.graph`) are stepped as a group: save every member's FMU state,
-then repeat {restore, set inputs, step, read outputs} in Gauss-Seidel order until the loop's
+Algebraic loops (see :mod:`cosim.config.graph`) are stepped as a group: save every member's FMU
+state, then repeat {restore, set inputs, step, read outputs} in Gauss-Seidel order until the loop's
 outputs change by at most ``loop_tolerance * (1 + |value|)``. All members of a group share one
 decimation; a group publishes its outputs as soon as it has stepped. Every iteration counts as
 one FMU step in the summary.
@@ -51,11 +51,11 @@ Examples
 --------
 An integrator ``x' = u`` (explicit Euler inside its doStep) fed the constant ``u = 2`` from a
 source: every step adds ``h * 2``, so ``x(t) = 2 t`` exactly on the grid. Mock components
-(:mod:`cosim.mock`) stand in for FMUs.
+(:mod:`cosim.engine.mock`) stand in for FMUs.
 
 >>> import numpy as np
->>> from cosim.master import Master
->>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.engine.master import Master
+>>> from cosim.engine.mock import MockComponent, mock_system
 >>> parts = {
 ...     "src": MockComponent("Const", outputs={"y": 2.0}),
 ...     "int": MockComponent("Integrator", inputs={"u": 0.0}, outputs={"x": 0.0},
@@ -88,14 +88,15 @@ from typing import Any
 
 import numpy as np
 
-from cosim import kernel
-from cosim.components import KINDS, NUMERIC_KINDS, FmiInstance
-from cosim.derivatives import DerivativeExchange
-from cosim.execution import SIZE, Execution, Terminated, call_name, convert
-from cosim.observers import Observer, Recorder, Summary, row_times
-from cosim.problems import SimulationError
-from cosim.signals import STOP
-from cosim.validate import System
+from cosim.common.problems import SimulationError
+from cosim.config.validate import System
+from cosim.engine import kernel
+from cosim.engine.derivatives import DerivativeExchange
+from cosim.engine.execution import Execution, Terminated, convert
+from cosim.engine.observers import Observer, Recorder, Summary, row_times
+from cosim.engine.signals import STOP
+from cosim.fmi.buffers import SIZE
+from cosim.fmi.components import KINDS, NUMERIC_KINDS, FmiInstance, call_name
 
 log = logging.getLogger("cosim")
 
@@ -124,7 +125,7 @@ class RunResult:
     data : numpy.ndarray
         Samples, shape (n, len(names)), float64.
     summary : dict
-        The run summary (:class:`cosim.observers.Summary`): status, error, times [s], macro
+        The run summary (:class:`cosim.engine.observers.Summary`): status, error, times [s], macro
         and FMU steps, loop iterations, wall time [s], real-time factor.
     error : SimulationError, optional
         Why the run failed; None when it succeeded.
@@ -182,18 +183,18 @@ class Master:
     Parameters
     ----------
     system : System
-        The validated system (:func:`cosim.validate.validate`).
-    components : dict of str to cosim.components.FmiInstance, optional
+        The validated system (:func:`cosim.config.validate.validate`).
+    components : dict of str to cosim.fmi.components.FmiInstance, optional
         Components by instance name used instead of loading their FMUs (for example
-        :class:`cosim.mock.MockComponent`); the others are loaded from their FMU files.
+        :class:`cosim.engine.mock.MockComponent`); the others are loaded from their FMU files.
     observers : list of Observer, optional
         Further observers (progress, live output), called after the master's own recorder
         and summary.
-    progress : cosim.progress.Progress, optional
+    progress : cosim.engine.progress.Progress, optional
         A progress record to note every FMI call in (site and macro step) for a supervising
         process (:mod:`cosim.supervisor`); None (default) notes nothing.
     store : callable, optional
-        Where the recorder keeps its rows (:class:`cosim.observers.Recorder`'s ``store``).
+        Where the recorder keeps its rows (:class:`cosim.engine.observers.Recorder`'s ``store``).
     """
 
     def __init__(
@@ -223,8 +224,8 @@ class Master:
         span = sim.stop - sim.start
         self.exact = abs(self.N * self.h - span) <= 1e-11 * max(1.0, span / self.h) * self.h
         self.h_last = self.h if self.exact else sim.stop - (sim.start + (self.N - 1) * self.h)
-        self.kernel = True  # run blocks of macro steps in C where possible (cosim.kernel)
-        #: the connections' input derivatives (cosim.derivatives)
+        self.kernel = True  # run blocks of macro steps in C where possible (cosim.engine.kernel)
+        #: the connections' input derivatives (cosim.engine.derivatives)
         self.derivatives = DerivativeExchange(system, self.execution, sim.algorithm)
         self.stepping = ""  # which loop ran: "kernel" or "python"
 
@@ -287,7 +288,7 @@ class Master:
         return self._with_derivatives(acts, algorithm)
 
     def _with_derivatives(self, acts: list[Action], algorithm: str) -> list[Action]:
-        """Add the derivative exchange (cosim.derivatives): ``("getder", i, 1)`` after a
+        """Add the derivative exchange (cosim.engine.derivatives): ``("getder", i, 1)`` after a
         source's first read of its outputs, ``("setder", i, phase)`` after a target's last
         setting of its inputs before it steps (Jacobi) or just before its step (Gauss-Seidel)."""
         dx = self.derivatives
@@ -321,7 +322,7 @@ class Master:
         record; put the floating-point environment back."""
         before, after = [], []
         if self.progress is not None:
-            from cosim.progress import site
+            from cosim.engine.progress import site
 
             before.append(f"PR[0] = {site(i, call, at_end)}")
         fenv = self.execution._fenv
@@ -540,7 +541,7 @@ class Master:
         return env["loop"]
 
     def _derivative_lines(self, kind: str, i: int, a: int, env: dict[str, Any]) -> list[str]:
-        """Code of one derivative action of instance i (cosim.derivatives): read its output
+        """Code of one derivative action of instance i (cosim.engine.derivatives): read its output
         derivatives, or set its inputs' (values first where shifted; the kernel computes the
         same numbers)."""
         dx = self.derivatives
@@ -756,9 +757,9 @@ class Master:
         samples recorded before it are kept. An instance asking to terminate ends the run
         normally at its last successful time (``RunResult.terminated``).
 
-        Blocks of macro steps run in C (:mod:`cosim.kernel`) when the system allows it, else
+        Blocks of macro steps run in C (:mod:`cosim.engine.kernel`) when the system allows it, else
         in the compiled Python loop; :attr:`stepping` says which ran. A stop requested by a
-        signal (:mod:`cosim.signals`) ends the run at the next macro-step boundary as a
+        signal (:mod:`cosim.engine.signals`) ends the run at the next macro-step boundary as a
         failure (``RunInterruptedError``).
 
         Returns
@@ -797,7 +798,7 @@ class Master:
             compiled = True
             if progress is not None:
                 progress.enter("stepping")
-            if plan is not None:  # blocks of macro steps in C (cosim.kernel), same results
+            if plan is not None:  # blocks of macro steps in C (cosim.engine.kernel), same results
                 try:
                     plan.run(samplers, obs, progress_every, between=STOP.check)
                 finally:
@@ -890,7 +891,7 @@ def run(
     ----------
     system : System
         The validated system.
-    components : dict of str to cosim.components.FmiInstance, optional
+    components : dict of str to cosim.fmi.components.FmiInstance, optional
         Components by instance name used instead of their FMUs (mocks).
     observers : list of Observer, optional
         Further observers of the run.

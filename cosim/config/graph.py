@@ -19,7 +19,7 @@ Examples
 A chain ``a -> b -> c`` declared backwards, no feedthrough: the Gauss-Seidel order follows
 the connections, not the declaration.
 
->>> from cosim.graph import Edge, build_graph
+>>> from cosim.config.graph import Edge, build_graph
 >>> chain = build_graph(
 ...     ["c", "b", "a"], [["y"], ["y"], ["y"]], [{"y": []}, {"y": []}, {"y": []}],
 ...     [Edge(2, "y", 1, "u"), Edge(1, "y", 0, "u")])

@@ -7,7 +7,7 @@ so a user fixes a config in one round trip. Messages read
 
 Examples
 --------
->>> from cosim.problems import ConfigError, Problems
+>>> from cosim.common.problems import ConfigError, Problems
 >>> p = Problems("hri.toml")
 >>> p.warning("simulation.step", "0.3 s does not divide the interval")
 >>> p.error("connections[3]", "'plant.q[7]': FMU RobotPlant has no variable 'q[7]'")
@@ -163,3 +163,7 @@ class Problems:
         """
         if self.errors:
             raise ConfigError(self.items)
+
+
+class UserError(Exception):
+    """A user mistake outside a config (bad path, bad option): exit 2 with this message."""

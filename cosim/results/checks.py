@@ -19,7 +19,7 @@ config and the run's result):
 
 >>> from types import SimpleNamespace as NS
 >>> import numpy as np
->>> from cosim.checks import evaluate
+>>> from cosim.results.checks import evaluate
 >>> t = np.linspace(0.0, 1.0, 11)
 >>> result = NS(names=["y"], times=t, data=t[:, None], text={}, column=lambda n: t)
 >>> check = dict(signal="y", reference=None, rtol=0.0, atol=0.0, tolerance=1e-9, rms=None)
@@ -39,7 +39,14 @@ from typing import Any
 
 import numpy as np
 
-from cosim.compare import CompareInputError, Outcome, Signals, compare_signal, load, write_junit
+from cosim.results.compare import (
+    CompareInputError,
+    Outcome,
+    Signals,
+    compare_signal,
+    load,
+    write_junit,
+)
 
 
 def evaluate(config: Any, result: Any) -> list[Outcome]:

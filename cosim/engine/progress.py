@@ -12,7 +12,7 @@ child however it dies and cost no system call:
   the exit code the child chose. The master's compiled loop and the C kernel write the site
   before every FMI call and ``k`` once per macro step (two stores, no branch in the FMU's way).
 - :class:`SharedRows`, the recorder's row arrays (time, and one 2-D array per numeric kind),
-  which the recorder fills in place (:class:`cosim.observers.Recorder` with ``store``).
+  which the recorder fills in place (:class:`cosim.engine.observers.Recorder` with ``store``).
 
 Sites are small integers, ``(instance * 64 + call) * 2 + at_end``, ``call`` an index into
 :data:`CALLS`; ``at_end`` marks the calls that belong to the end of macro step k (outputs read
@@ -20,7 +20,7 @@ after the step, recordings), whose time is ``t_{k+1}``.
 
 Examples
 --------
->>> from cosim.progress import Progress, site, describe_site
+>>> from cosim.engine.progress import Progress, site, describe_site
 >>> p = Progress()
 >>> p.at(1, "fmi2DoStep"); p.step(500)
 >>> p.site == site(1, "fmi2DoStep"), p.k
@@ -63,7 +63,7 @@ CALLS = (
     "fmi2GetRealStatus",
     "fmi2GetRealOutputDerivatives",
     "fmi2SetRealInputDerivatives",
-    "fmi2GetInt64",  # the 64-bit kinds of FMI 3.0 values (cosim.fmi3)
+    "fmi2GetInt64",  # the 64-bit kinds of FMI 3.0 values (cosim.fmi.fmi3)
     "fmi2GetUInt64",
     "fmi2SetInt64",
     "fmi2SetUInt64",
@@ -224,14 +224,15 @@ class Progress:
 
 
 class SharedRows:
-    """The recorder's arrays in shared memory: a ``store`` for :class:`cosim.observers.Recorder`.
+    """The recorder's arrays in shared memory: a ``store`` for
+    :class:`cosim.engine.observers.Recorder`.
 
     Parameters
     ----------
     n_samples : int
         Rows to hold.
     counts : dict of str to int
-        Columns of each numeric kind (:data:`cosim.components.NUMERIC_KINDS`).
+        Columns of each numeric kind (:data:`cosim.fmi.components.NUMERIC_KINDS`).
     """
 
     DTYPES = {

@@ -2,14 +2,14 @@
 
 FMI 2.0 structured naming writes vector elements as ``q[1]``, ``q[2]``, ... A config may name the
 whole vector (``q``), a range (``q[2..4]``) or one element (``q[3]``). FMI 3.0 array variables
-get the same element names (``A[i,j]`` for 2-D, :mod:`cosim.fmi3`) and are named the same way.
+get the same element names (``A[i,j]`` for 2-D, :mod:`cosim.fmi.fmi3`) and are named the same way.
 
 Examples
 --------
 A component with a 3-vector output ``q`` and a scalar ``tau`` (a mock, no FMU file):
 
->>> from cosim.mock import MockComponent
->>> from cosim.names import compress_names, resolve
+>>> from cosim.engine.mock import MockComponent
+>>> from cosim.fmi.names import compress_names, resolve
 >>> info = MockComponent("Plant", outputs={"q[1]": 0, "q[2]": 0, "q[3]": 0, "tau": 0}).info
 >>> [p.name for p in resolve(info, "q")]
 ['q[1]', 'q[2]', 'q[3]']
@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import re
 
-from cosim.components import ComponentInfo, Port
-from cosim.problems import suggest
+from cosim.common.problems import suggest
+from cosim.fmi.components import ComponentInfo, Port
 
 _INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
 
@@ -43,7 +43,7 @@ def vector_elements(info: ComponentInfo, base: str) -> list[Port]:
 
     Returns
     -------
-    elements : list of cosim.components.Port
+    elements : list of cosim.fmi.components.Port
         The elements ``base[1]..base[n]`` in index order; ``[]`` when there are none or the
         indices are not exactly ``1..n`` (a gap or a 0-based vector is not a vector here).
     """
@@ -102,7 +102,7 @@ def resolve(info: ComponentInfo, var: str) -> list[Port] | None:
 
     Returns
     -------
-    ports : list of cosim.components.Port or None
+    ports : list of cosim.fmi.components.Port or None
         The variables named, in index order; ``None`` when the name matches nothing or the
         range is out of ``1..n``.
     """
@@ -167,3 +167,37 @@ def article(causality: str) -> str:
         ``"an input"``, ``"a parameter"``, ...
     """
     return f"an {causality}" if causality[0] in "aeiouAEIOU" else f"a {causality}"
+
+
+_HEAD = re.compile(r"^(.*?)(?:\s+\[([^\[\]]*)\])?$")
+
+
+def split_header(text: str) -> tuple[str, str | None]:
+    """A column header's name and unit: ``"name [unit]"`` or ``"name"``.
+
+    The unit is the last bracketed group after white space; brackets that follow the name
+    directly are part of it (an FMI vector element such as ``f_ext[1]``).
+
+    Parameters
+    ----------
+    text : str
+        The header cell (surrounding white space is ignored).
+
+    Returns
+    -------
+    name : str
+        The variable name (``"plant.f_ext[1]"``).
+    unit : str or None
+        The unit (``"N"``), or None when the header has none.
+
+    Examples
+    --------
+    >>> split_header("time [s]")
+    ('time', 's')
+    >>> split_header("plant.f_ext[1] [N]")
+    ('plant.f_ext[1]', 'N')
+    >>> split_header("plant.tau_d[1]")
+    ('plant.tau_d[1]', None)
+    """
+    name, unit = _HEAD.match(text.strip()).groups()
+    return name, unit

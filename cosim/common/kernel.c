@@ -1,4 +1,4 @@
-/* The master's macro steps in C: an interpreter of a flat schedule (see cosim/kernel.py).
+/* The master's macro steps in C: an interpreter of a flat schedule (see cosim/engine/kernel.py).
  *
  * A plan is a list of operations, executed in order once per macro step k = k0 .. k1-1 at
  * t = start + k*h (the same double arithmetic as the Python loop: compiled with
@@ -22,7 +22,7 @@
  *   ROW    one result row: times[row] = t_{k+1} (stop for the last step), then every run
  *          (dst_base + row * stride <- src, bytes); RK_FULL when the result rows are used up;
  *   GETDER fmi2GetRealOutputDerivatives(c, vr, n, order, dst) with order = vr + n (n ints);
- *   SETDER input derivatives (cosim/derivatives.py): dst holds n values then n slopes; for
+ *   SETDER input derivatives (cosim/engine/derivatives.py): dst holds n values then n slopes; for
  *          element j, slope = *gathers[first + 2j + 1].src and, when gathers[first + 2j].conv
  *          is 1 (a value from t_{k+1}), value = *gathers[first + 2j].src - hk * slope, else
  *          value = *src (hk: h, or h_last in the last macro step); then, when `table` is not
@@ -47,7 +47,7 @@
  * stops it too (RK_NONFINITE, `status` = the index of the first such value).
  *
  * Around the FMU: before every FMI call the site of the call (`sites[op]`) and k are stored in
- * `progress` when given (shared with a supervising process: cosim/progress.py); after every call
+ * `progress` when given (shared with a supervising process: cosim/engine/progress.py); after every call
  * the floating-point environment is put back as it was when rk_run was entered, so an FMU that
  * changes the rounding mode or leaves exception flags changes neither the master's arithmetic
  * nor the other FMUs' (on x86 the SSE control/status register is compared, one instruction; the

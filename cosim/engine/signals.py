@@ -12,7 +12,7 @@ folders may then stay behind; the next run removes those of dead processes).
 
 Examples
 --------
->>> from cosim.signals import RunInterruptedError, stop_on_signals
+>>> from cosim.engine.signals import RunInterruptedError, stop_on_signals
 >>> import signal
 >>> with stop_on_signals() as stop:
 ...     stop.signum = signal.SIGINT  # what the handler does on the first Ctrl-C
@@ -21,6 +21,7 @@ Examples
 ...     except RunInterruptedError as e:
 ...         print(e, "->", stop.exit_code)
 interrupted by SIGINT at t = 0.042 s (macro step 42) -> 130
+>>> stop.signum = 0  # the request outlives the block: no stop for later runs of this process
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import signal
 import threading
 from collections.abc import Iterator
 
-from cosim.problems import SimulationError
+from cosim.common.problems import SimulationError
 
 HANDLED = (signal.SIGINT, signal.SIGTERM)
 

@@ -15,7 +15,7 @@ Summary JSON also lists ``files`` (every file written before it, relative to the
 folder).
 
 Every file is written under a temporary name and renamed into place, the summary last
-(:mod:`cosim.outdir`), so a reader never sees a half-written file under its final name.
+(:mod:`cosim.results.outdir`), so a reader never sees a half-written file under its final name.
 
 Examples
 --------
@@ -26,8 +26,8 @@ back bit for bit:
 
 >>> import json, tempfile
 >>> from pathlib import Path
->>> from cosim.master import run
->>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.engine.master import run
+>>> from cosim.engine.mock import MockComponent, mock_system
 >>> from cosim.results import read_csv, write_results
 >>> parts = {"clock": MockComponent("Clock", outputs={"t": 0.0}, units={"t": "s"},
 ...                                 step=lambda t, h, v: v.update(t=t + h))}
@@ -53,51 +53,18 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from cosim.outdir import atomic_path, inside, write_json
+from cosim.fmi.names import split_header
+from cosim.results.outdir import atomic_path, inside, write_json
 from plant.extras import require_extra
-
-_HEAD = re.compile(r"^(.*?)(?:\s+\[([^\[\]]*)\])?$")
 
 
 def _header(name: str, unit: str) -> str:
     return f"{name} [{unit}]" if unit else name
-
-
-def split_header(text: str) -> tuple[str, str | None]:
-    """A column header's name and unit: ``"name [unit]"`` or ``"name"``.
-
-    The unit is the last bracketed group after white space; brackets that follow the name
-    directly are part of it (an FMI vector element such as ``f_ext[1]``).
-
-    Parameters
-    ----------
-    text : str
-        The header cell (surrounding white space is ignored).
-
-    Returns
-    -------
-    name : str
-        The variable name (``"plant.f_ext[1]"``).
-    unit : str or None
-        The unit (``"N"``), or None when the header has none.
-
-    Examples
-    --------
-    >>> split_header("time [s]")
-    ('time', 's')
-    >>> split_header("plant.f_ext[1] [N]")
-    ('plant.f_ext[1]', 'N')
-    >>> split_header("plant.tau_d[1]")
-    ('plant.tau_d[1]', None)
-    """
-    name, unit = _HEAD.match(text.strip()).groups()
-    return name, unit
 
 
 def _column_text(values: np.ndarray, typ: str) -> list[str]:
@@ -277,7 +244,7 @@ def write_npz(
 
 
 def write_summary(path: Path, summary: dict[str, Any]) -> None:
-    """Write the summary JSON atomically (:func:`cosim.outdir.write_json`).
+    """Write the summary JSON atomically (:func:`cosim.results.outdir.write_json`).
 
     Parameters
     ----------
@@ -380,7 +347,7 @@ def write_results(result: Any, config: Any, out_dir: Path) -> dict[str, Path]:
     Parameters
     ----------
     result : RunResult
-        The run's result (:class:`cosim.master.RunResult`).
+        The run's result (:class:`cosim.engine.master.RunResult`).
     config : Config
         The config: ``outputs.file`` names the CSV (the NPZ beside it), ``plots`` the PNGs.
     out_dir : Path
@@ -437,3 +404,25 @@ def write_results(result: Any, config: Any, out_dir: Path) -> dict[str, Path]:
 
 def _rel(p: Path, out_dir: Path) -> str:
     return p.relative_to(out_dir).as_posix()
+
+
+def results_written(rows: int, final_time: float | None, files: dict[str, Path]) -> str:
+    """The line saying what a failed run left: its rows up to a time, or none.
+
+    Parameters
+    ----------
+    rows : int
+        Result rows written.
+    final_time : float or None
+        The time the run reached [s].
+    files : dict of str to Path
+        What :func:`cosim.results.write_results` wrote (``"csv"``).
+
+    Returns
+    -------
+    line : str
+        For example ``"results up to t = 0.5 s written to out/results.csv"``.
+    """
+    if not rows:
+        return f"no result rows (the failure came first); summary in {files['csv'].parent}"
+    return f"results up to t = {final_time} s written to {files['csv']}"

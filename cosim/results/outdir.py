@@ -34,7 +34,7 @@ is refused, and a run that ends without writing its summary reads as killed:
 
 >>> import os, tempfile
 >>> from pathlib import Path
->>> from cosim.outdir import (OutputDirError, RunLock, holder, mark_running, prepare,
+>>> from cosim.results.outdir import (OutputDirError, RunLock, holder, mark_running, prepare,
 ...                           read_state, write_json)
 >>> with tempfile.TemporaryDirectory() as tmp:
 ...     out = Path(tmp, "run")
@@ -74,6 +74,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from cosim.common.processes import pid_alive
+
 log = logging.getLogger("cosim")
 LOCK_NAME = ".robocosim.lock"
 SUMMARY_NAME = "summary.json"
@@ -94,28 +96,6 @@ def now_iso() -> str:
         For example ``"2026-01-31T12:00:00+00:00"``.
     """
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-
-
-def pid_alive(pid: int) -> bool:
-    """Whether a process with this pid exists on this host (one we may not signal counts).
-
-    Parameters
-    ----------
-    pid : int
-        The process id.
-
-    Returns
-    -------
-    alive : bool
-        True when ``kill(pid, 0)`` finds the process (or is refused permission).
-    """
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def prepare(out: Path) -> list[Path]:

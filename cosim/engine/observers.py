@@ -14,9 +14,9 @@ Examples
 An observer that notes what it is told, on a 1 s run with 0.1 s steps recorded every 0.5 s
 (a mock component stands in for an FMU):
 
->>> from cosim.master import run
->>> from cosim.mock import MockComponent, mock_system
->>> from cosim.observers import Observer
+>>> from cosim.engine.master import run
+>>> from cosim.engine.mock import MockComponent, mock_system
+>>> from cosim.engine.observers import Observer
 >>> class Log(Observer):
 ...     def __init__(self):
 ...         self.seen = []
@@ -43,7 +43,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from cosim.components import KINDS, NUMERIC_KINDS
+from cosim.fmi.components import KINDS, NUMERIC_KINDS
 
 
 class Observer:
@@ -60,7 +60,7 @@ class Observer:
         system : System
             The validated system being run.
         execution : Execution
-            Its live instances and value buffers (:class:`cosim.execution.Execution`).
+            Its live instances and value buffers (:class:`cosim.engine.execution.Execution`).
         """
         pass
 
@@ -121,7 +121,7 @@ class Recorder(Observer):
     ----------
     store : callable, optional
         ``store(n_samples, counts) -> (times, {kind: rows})`` supplies the row arrays (zeros;
-        :class:`cosim.progress.SharedRows` keeps them where a supervising process can read
+        :class:`cosim.engine.progress.SharedRows` keeps them where a supervising process can read
         them); None (default) allocates them privately.
     """
 
@@ -139,7 +139,7 @@ class Recorder(Observer):
         self.types = [p.type for _, p in rec]
         n_samples, self._cols = row_layout(system)
         self._execution = execution
-        from cosim.execution import DTYPE, SIZE
+        from cosim.fmi.buffers import DTYPE, SIZE
 
         slots: dict[str, list[int]] = {k: [] for k in KINDS}
         for i, p in rec:
@@ -257,7 +257,7 @@ def row_layout(system: Any) -> tuple[int, dict[str, list[int]]]:
     n_samples : int
         Rows preallocated: one per output point, the start and a last partial step.
     columns : dict of str to list of int
-        For each kind of :data:`cosim.components.KINDS`, the indices of its columns among the
+        For each kind of :data:`cosim.fmi.components.KINDS`, the indices of its columns among the
         recorded variables.
     """
     cols: dict[str, list[int]] = {k: [] for k in KINDS}

@@ -15,9 +15,9 @@ it has (here a zip with only a modelDescription.xml, built in a temporary folder
 
 >>> import tempfile, zipfile
 >>> from pathlib import Path
->>> from cosim.mock import MockComponent, mock_system
->>> from cosim.probe import probe_instances
->>> from cosim.problems import Problems
+>>> from cosim.engine.mock import MockComponent, mock_system
+>>> from cosim.config.probe import probe_instances
+>>> from cosim.common.problems import Problems
 >>> parts = {"clock": MockComponent("Clock", outputs={"t": 0.0})}
 >>> system = mock_system(parts, [], stop=1.0, step=0.1)
 >>> with tempfile.TemporaryDirectory() as tmp:
@@ -39,8 +39,8 @@ import ctypes
 import zipfile
 from typing import Any
 
-from cosim.components import FmiInstance, status_name
-from cosim.problems import Problems
+from cosim.common.problems import Problems
+from cosim.fmi.components import FmiInstance, status_name
 
 LOG_LINES = 5
 
@@ -88,13 +88,13 @@ def probe_instances(cfg: Any, insts: list, p: Problems) -> None:
     cfg : Config
         The loaded config (its ``simulation`` start and stop [s] go to fmi2SetupExperiment).
     insts : list
-        The resolved instances (:class:`cosim.validate.ResolvedInstance`), each with its
+        The resolved instances (:class:`cosim.config.validate.ResolvedInstance`), each with its
         config, static info and the ``(port, value, key)`` settings to apply.
     p : Problems
         The collector every refusal is added to, as an error keyed ``instances.<name>.fmu``
         (or the setting's own key when a value is refused).
     """
-    from cosim.execution import extracted, fmu_component
+    from cosim.fmi.loader import extracted, fmu_component
 
     sim = cfg.simulation
     for r in insts:

@@ -30,7 +30,7 @@ at t = 1 s the results are interpolated between (0.8, 0.8) and (1.2, 1.2001), wh
 
 >>> import tempfile
 >>> from pathlib import Path
->>> from cosim.compare import compare_files
+>>> from cosim.results.compare import compare_files
 >>> with tempfile.TemporaryDirectory() as tmp:
 ...     ref = Path(tmp, "ref.csv")
 ...     _ = ref.write_text("time,q [rad],mode\n0,0,idle\n0.5,0.5,run\n1,1,run\n")
@@ -116,7 +116,7 @@ class Outcome:
     Parameters
     ----------
     signal : str
-        The signal's name (a check's ``key signal`` for :mod:`cosim.checks`).
+        The signal's name (a check's ``key signal`` for :mod:`cosim.results.checks`).
     ok : bool
         Whether it agrees.
     message : str
@@ -175,7 +175,7 @@ def load(path: str | Path) -> Signals:
         except (OSError, KeyError, ValueError) as e:
             raise CompareInputError(f"{path.name}: not a results .npz ({e})") from e
         return Signals(path, names, times, data.reshape(len(times), len(names)), text)
-    from cosim.results import read_csv_text
+    from cosim.results.files import read_csv_text
 
     try:
         names, _units, times, data, text = read_csv_text(path)
@@ -517,7 +517,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         For bad input (a negative tolerance, an unreadable file, a pattern that selects
         nothing): the command line exits with 2.
     """
-    from cosim.cli import UserError
+    from cosim.common.problems import UserError
 
     for name in ("rtol", "atol"):
         v = getattr(args, name)

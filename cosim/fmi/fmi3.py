@@ -1,6 +1,6 @@
 """FMI 3.0 co-simulation FMUs in the master: their variables as scalar ports, and live instances.
 
-The master moves values through typed buffers of a few kinds (:data:`cosim.components.KINDS`);
+The master moves values through typed buffers of a few kinds (:data:`cosim.fmi.components.KINDS`);
 an FMI 3.0 variable travels in the kind that holds every value of its type exactly:
 
 =============================================  ================================================
@@ -36,7 +36,7 @@ Not supported: clocks, event mode, early return, Scheduled Execution and Model E
 intermediate updates, changing a structural parameter (configuration mode), arrays of String
 or Binary in connections to FMI 2.0 vectors of another type.
 
-**The kernel.** The compiled stepping kernel (:mod:`cosim.kernel`) calls ``fmi3DoStep`` and
+**The kernel.** The compiled stepping kernel (:mod:`cosim.engine.kernel`) calls ``fmi3DoStep`` and
 the getters and setters itself where the FMU's C values are the buffer's: Float64, Int32, Int64
 and UInt64 variables read or set whole (:meth:`Fmu3Component.kernel_access`). Other types
 (which need a conversion), array variables read or set in part, and String or Binary values
@@ -46,7 +46,7 @@ Examples
 --------
 Element names of an array of shape (2, 3), row-major:
 
->>> from cosim.fmi3 import element_names
+>>> from cosim.fmi.fmi3 import element_names
 >>> element_names("A", (2, 3))
 ['A[1,1]', 'A[1,2]', 'A[1,3]', 'A[2,1]', 'A[2,2]', 'A[2,3]']
 >>> element_names("y", (2,)), element_names("k", ())
@@ -65,7 +65,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.components import (
+from cosim.fmi.components import (
     ComponentInfo,
     FmiInstance,
     Port,
@@ -245,7 +245,7 @@ def info_from_fmi3(md: Any) -> ComponentInfo:
 
 
 class StepFlags(ctypes.Structure):
-    """The out-arguments of ``fmi3DoStep`` (C ``rk_flags`` of ``cosim/kernel.c``):
+    """The out-arguments of ``fmi3DoStep`` (C ``rk_flags`` of ``cosim/common/kernel.c``):
     ``event`` (eventHandlingNeeded), ``terminate`` (terminateSimulation), ``early``
     (earlyReturn) and ``last`` (lastSuccessfulTime [s])."""
 
@@ -297,7 +297,7 @@ class _Access:
 class Fmu3Component(FmiInstance):
     """An FMI 3.0 co-simulation FMU instance through fmpy's ``FMU3Slave``.
 
-    It offers the master's calls on buffer kinds (:class:`cosim.components.FmiInstance`),
+    It offers the master's calls on buffer kinds (:class:`cosim.fmi.components.FmiInstance`),
     each one or more ``fmi3Get<Type>`` / ``fmi3Set<Type>`` calls of whole variables (see the
     module docstring); ``c_function`` is None, so the master calls these Python methods.
     The FMU's log messages are captured in ``log_lines`` (the last 200; warnings and worse also
@@ -442,7 +442,7 @@ class Fmu3Component(FmiInstance):
     def last_successful_time(self) -> float | None:
         return float(self._flags.last) if self._flags.terminate else None
 
-    # ---- the stepping kernel (cosim.kernel) ----------------------------------------------
+    # ---- the stepping kernel (cosim.engine.kernel) ----------------------------------------------
     def kernel_handle(self) -> tuple[int, dict[str, int]] | None:
         """The instance handle and ``{"fmi2DoStep": address of fmi3DoStep}`` for the kernel.
 
@@ -596,9 +596,9 @@ class Fmu3Component(FmiInstance):
             text = value if isinstance(value, str) else str(value)
             buf: Any = (ctypes.c_char_p * 1)(text.encode("utf-8"))
         else:
-            from cosim.execution import _CTYPE
+            from cosim.fmi.buffers import CTYPE
 
-            buf = (_CTYPE[kind] * 1)(value if kind != "Real" else float(value))
+            buf = (CTYPE[kind] * 1)(value if kind != "Real" else float(value))
         st = self.setter(kind)(vrs, 1, buf)
         self._plans.pop((ctypes.addressof(vrs), kind), None)
         return st

@@ -2,7 +2,7 @@
 
 A co-simulation with macro step ``h`` differs from its limit ``h -> 0`` by ``e(h) ~ C h^p``,
 with ``p = 1`` where any connection holds its value over the step (zero-order hold) and
-``p = 2`` where every Real connection passes its derivative (:mod:`cosim.derivatives`). The
+``p = 2`` where every Real connection passes its derivative (:mod:`cosim.engine.derivatives`). The
 same system run at ``h/2`` gives ``y_h - y_{h/2} ~ C h^p (1 - 2^-p)``, so
 
     e(h) ~ (y_h - y_{h/2}) 2^p / (2^p - 1)
@@ -18,7 +18,7 @@ Two runs of ``y = t^2`` stepped with a first-order error ``h t`` (the closed for
 ``h/2``): the estimate is that error.
 
 >>> import numpy as np
->>> from cosim.error_estimate import richardson
+>>> from cosim.results.error_estimate import richardson
 >>> t = np.linspace(0.0, 1.0, 11)
 >>> coarse, fine = t**2 + 0.1 * t, t**2 + 0.05 * t
 >>> est = richardson(t, coarse[:, None], t, fine[:, None], ["y"], order=1)
@@ -39,7 +39,7 @@ def assumed_order(system: Any) -> int:
 
     Parameters
     ----------
-    system : cosim.validate.System
+    system : cosim.config.validate.System
         The validated system.
 
     Returns
@@ -47,7 +47,7 @@ def assumed_order(system: Any) -> int:
     int
         1 or 2.
     """
-    from cosim.derivatives import decide
+    from cosim.engine.derivatives import decide
 
     real = [d for lk, d in zip(system.links, decide(system), strict=True)
             if lk.src_port.type == "Real"]  # fmt: skip

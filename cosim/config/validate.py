@@ -9,16 +9,16 @@ shortened last step are warnings. Connections may join any FMI type to the same 
 different numeric types need ``convert = true`` on the connection.
 
 ``validate(config)`` reads the FMUs (``fmpy.read_model_description``); tests pass ``infos`` (for
-example from :class:`cosim.mock.MockComponent`) to validate systems that need no FMU file.
+example from :class:`cosim.engine.mock.MockComponent`) to validate systems that need no FMU file.
 
 Examples
 --------
-Two mock components (:func:`cosim.mock.mock_system` builds the config and calls
+Two mock components (:func:`cosim.engine.mock.mock_system` builds the config and calls
 :func:`validate` with their infos): a vector connection expands to its elements, and
 1 s at a 0.25 s step recorded every 0.5 s is 4 macro steps, recorded every 2nd.
 
->>> from cosim.mock import MockComponent, mock_system
->>> from cosim.problems import ConfigError
+>>> from cosim.engine.mock import MockComponent, mock_system
+>>> from cosim.common.problems import ConfigError
 >>> def parts():
 ...     return {"src": MockComponent("Source", outputs={"y[1]": 0.0, "y[2]": 0.0}),
 ...             "sink": MockComponent("Sink", inputs={"u[1]": 0.0, "u[2]": 0.0})}
@@ -48,18 +48,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.archive import fmu_problem
-from cosim.components import (
+from cosim.common.problems import Problem, Problems, suggest
+from cosim.config.graph import Edge, SystemGraph, build_graph
+from cosim.config.schema import Config, InstanceConfig, Value, load_config
+from cosim.fmi.archive import fmu_problem
+from cosim.fmi.components import (
     INT_RANGE,
     ComponentInfo,
     Port,
     info_from_model_description,
     same_type,
 )
-from cosim.config import Config, InstanceConfig, Value, load_config
-from cosim.graph import Edge, SystemGraph, build_graph
-from cosim.names import article, compress_names, no_variable, resolve
-from cosim.problems import Problem, Problems, suggest
+from cosim.fmi.names import article, compress_names, no_variable, resolve
 
 SETTABLE = ("parameter", "input")
 
@@ -77,7 +77,7 @@ class ResolvedInstance:
     info : ComponentInfo
         Its FMU's (or mock's) static description; None when the FMU could not be read (the
         problem is reported).
-    settings : list of (cosim.components.Port, value, str)
+    settings : list of (cosim.fmi.components.Port, value, str)
         The values to set before initialisation, resolved to scalar ports and checked
         against their types and bounds, each with the config key it came from.
     """
@@ -104,11 +104,11 @@ class Link:
         connection gives one Link per element, all with the same key.
     src : int
         Index of the source instance.
-    src_port : cosim.components.Port
+    src_port : cosim.fmi.components.Port
         The source's output.
     dst : int
         Index of the target instance.
-    dst_port : cosim.components.Port
+    dst_port : cosim.fmi.components.Port
         The target's input.
     """
 
@@ -121,7 +121,7 @@ class Link:
 
 @dataclass
 class System:
-    """A validated, resolved co-simulation, ready for :mod:`cosim.master`.
+    """A validated, resolved co-simulation, ready for :mod:`cosim.engine.master`.
 
     Parameters
     ----------
@@ -132,7 +132,7 @@ class System:
         them).
     links : list of Link
         The scalar connections.
-    recorded : list of (int, cosim.components.Port)
+    recorded : list of (int, cosim.fmi.components.Port)
         The recorded variables ``(instance index, port)``, in recording (column) order.
     graph : SystemGraph
         Feedthrough, loops, exchange and Gauss-Seidel orders.
@@ -144,7 +144,7 @@ class System:
     warnings : list of Problem
         The warnings found (loading and validation).
     inputs : InputSignals, optional
-        The ``[[inputs]]`` signals (:class:`cosim.inputs.InputSignals`); None without them.
+        The ``[[inputs]]`` signals (:class:`cosim.config.inputs.InputSignals`); None without them.
     """
 
     config: Config
@@ -155,7 +155,7 @@ class System:
     n_steps: int
     output_every: int
     warnings: list[Problem]
-    inputs: Any = None  # cosim.inputs.InputSignals, from [[inputs]]
+    inputs: Any = None  # cosim.config.inputs.InputSignals, from [[inputs]]
 
     @property
     def names(self) -> list[str]:
@@ -182,7 +182,7 @@ def _read_info(inst: InstanceConfig, p: Problems, cache: dict[Path, ComponentInf
         p.error(key, f"cannot read the FMU's modelDescription ({path.name}): {e}")
         return None
     if md.fmiVersion == "3.0":
-        from cosim.fmi3 import info_from_fmi3, unsupported
+        from cosim.fmi.fmi3 import info_from_fmi3, unsupported
 
         if (why := unsupported(md)) is not None:
             p.error(key, f"{path.name} (FMI 3.0) cannot run: {why}")
@@ -567,7 +567,7 @@ def validate(
     ``problems`` carries what loading already found; ``infos`` maps instance names to
     ComponentInfo and replaces reading the FMU files (for mocks). ``probe`` also loads each
     FMU's binary, instantiates it and sets its parameters, without simulating
-    (:mod:`cosim.probe`), so that a missing binary or a refused value is found here.
+    (:mod:`cosim.config.probe`), so that a missing binary or a refused value is found here.
 
     Parameters
     ----------
@@ -617,7 +617,7 @@ def validate(
     )
     inputs = None
     if cfg.inputs:
-        from cosim.inputs import load_inputs
+        from cosim.config.inputs import load_inputs
 
         inputs = load_inputs(cfg, insts, links, n_steps, p)
     _warn_unconnected(insts, links, inputs, p)
@@ -656,7 +656,7 @@ def validate(
             )
     _check_capabilities(insts, n_steps, p, shortened)
     if probe and not p.errors:  # the FMUs are tried with a config that is valid so far
-        from cosim.probe import probe_instances
+        from cosim.config.probe import probe_instances
 
         probe_instances(cfg, insts, p)
     order = cfg.simulation.order
@@ -664,7 +664,7 @@ def validate(
         p.error("simulation.order", f"expected each instance exactly once, {names}, got {order}")
     p.raise_if_errors()
     if order is not None:
-        from cosim.graph import order_units
+        from cosim.config.graph import order_units
 
         graph.gs_units = order_units(graph.gs_units, [names.index(x) for x in order])
     return System(cfg, insts, links, recorded, graph, n_steps, every, p.warnings, inputs)
@@ -694,11 +694,11 @@ def load_and_validate(path: str | Path, probe: bool = False, **overrides: Any) -
     ConfigError
         When the file cannot be read or any error is found, listing every problem.
     """
-    from cosim.config import apply_overrides
+    from cosim.config.schema import apply_overrides
 
     path = Path(path)
     if path.suffix.lower() in (".ssd", ".ssp"):
-        from cosim.ssp import load_ssp
+        from cosim.config.ssp import load_ssp
 
         cfg, p = load_ssp(path, step=overrides.get("step"), stop_time=overrides.get("stop_time"))
     else:

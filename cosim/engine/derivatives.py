@@ -27,16 +27,16 @@ value the tangent at ``t_{k+1}`` gives at ``t_k``). In Jacobi every value is fro
 
 :class:`DerivativeExchange` holds the buffers and FMI calls: the sources' derivatives in one
 float64 array, and per target its value references, orders (all 1), values and slopes. The
-master runs it from its Python loop and from the kernel (:mod:`cosim.kernel`), making the same
-calls with the same numbers.
+master runs it from its Python loop and from the kernel (:mod:`cosim.engine.kernel`), making
+the same calls with the same numbers.
 
 Examples
 --------
 By default every connection holds its value; asked for derivatives, mock components still
 give none (they declare no ``maxOutputDerivativeOrder``):
 
->>> from cosim.derivatives import decide
->>> from cosim.mock import MockComponent, mock_system
+>>> from cosim.engine.derivatives import decide
+>>> from cosim.engine.mock import MockComponent, mock_system
 >>> parts = {"src": MockComponent("Const", outputs={"y": 2.0}),
 ...          "dst": MockComponent("Lag", inputs={"u": 0.0}, outputs={"x": 0.0})}
 >>> [d.reason for d in decide(mock_system(parts, ["src.y -> dst.u"], stop=1.0, step=0.1))]
@@ -79,7 +79,7 @@ def decide(system: Any) -> list[Decision]:
 
     Parameters
     ----------
-    system : cosim.validate.System
+    system : cosim.config.validate.System
         The validated system.
 
     Returns
@@ -120,7 +120,7 @@ def report(system: Any) -> list[str]:
 
     Parameters
     ----------
-    system : cosim.validate.System
+    system : cosim.config.validate.System
         The validated system.
 
     Returns
@@ -205,9 +205,9 @@ class DerivativeExchange:
 
     Parameters
     ----------
-    system : cosim.validate.System
+    system : cosim.config.validate.System
         The validated system.
-    execution : cosim.execution.Execution
+    execution : cosim.engine.execution.Execution
         Its execution (the value slots of the sources).
     algorithm : str
         ``"jacobi"`` or ``"gauss-seidel"`` (which values are shifted).

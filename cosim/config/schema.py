@@ -11,7 +11,7 @@ Schema (all times in seconds; see docs/config.md for the long version)::
     loop_tolerance = 1e-10      # algebraic loops: |change| <= tol * (1 + |value|)
     loop_max_iterations = 100
     input_derivatives = "auto"  # "off" (default): values held; "auto": pass output
-                                # derivatives where the FMUs can (cosim/derivatives.py)
+                                # derivatives where the FMUs can (cosim/engine/derivatives.py)
     call_timeout = 10.0         # s of wall time one FMI call may take (default: no limit)
     allow_non_finite = false    # true lets NaN / infinite outputs through (default: run fails)
 
@@ -44,12 +44,13 @@ Schema (all times in seconds; see docs/config.md for the long version)::
     file = "u.csv"
     interpolation = "hold"      # or "linear" (Real inputs only)
 
-    [[checks]]                  # evaluated after `robocosim run` (see cosim.checks)
+    [[checks]]                  # evaluated after `robocosim run` (see cosim.results.checks)
     signal = "plant.q[1]"
     max_abs = 3.2               # or final = ..., rms = ..., reference = "ref.csv"
 
 :func:`load_config` checks keys and value types and reports every problem at once
-(:class:`cosim.problems.ConfigError`); checks against the FMUs are in :mod:`cosim.validate`.
+(:class:`cosim.common.problems.ConfigError`); checks against the FMUs are in
+:mod:`cosim.config.validate`.
 
 Examples
 --------
@@ -88,7 +89,7 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from cosim.problems import Problems, suggest
+from cosim.common.problems import Problems, suggest
 
 Value = float | int | bool | str | list
 
@@ -117,7 +118,7 @@ SIM_KEYS = (
     "call_timeout",
     "allow_non_finite",
 )
-#: values of ``[simulation] input_derivatives`` (cosim.derivatives)
+#: values of ``[simulation] input_derivatives`` (cosim.engine.derivatives)
 INPUT_DERIVATIVES = ("auto", "off")
 INSTANCE_KEYS = ("fmu", "decimation", "feedthrough", "parameters")
 OUTPUT_KEYS = ("variables", "interval", "file")
@@ -206,7 +207,7 @@ class CheckConfig:
     """``[[checks]]``: one signal checked after a run, against a reference file or bounds.
 
     At least one of ``reference``, ``max_abs``, ``final`` and ``rms`` is given; every one given
-    must hold (see :mod:`cosim.checks`). Bounds are in the signal's own unit.
+    must hold (see :mod:`cosim.results.checks`). Bounds are in the signal's own unit.
 
     Parameters
     ----------
@@ -265,7 +266,7 @@ class SimulationConfig:
     input_derivatives : str, default "off"
         ``"auto"``: a connection passes the first derivative of its source output to the
         target where the source provides it and the target interpolates its inputs
-        (:mod:`cosim.derivatives`); ``"off"``: values only (zero-order hold), so that turning
+        (:mod:`cosim.engine.derivatives`); ``"off"``: values only (zero-order hold), so that turning
         it on is a choice (it changes the numbers of every such connection).
     call_timeout : float, optional
         Wall time [s] one FMI call may take before ``robocosim run`` ends the run as failed;
@@ -423,7 +424,7 @@ def _string_list(p: Problems, key: str, v: Any) -> list[str] | None:
 def _parse_simulation(p: Problems, raw: Any) -> SimulationConfig:
     sim = SimulationConfig(from_fmu={"start", "stop", "step"})
     if raw is None:
-        return sim  # every field from the FMUs' DefaultExperiment (cosim.validate)
+        return sim  # every field from the FMUs' DefaultExperiment (cosim.config.validate)
     t = _table(p, "simulation", raw)
     _check_keys(p, "simulation", t, SIM_KEYS)
     sim.from_fmu -= set(t)
@@ -773,7 +774,7 @@ def config_from_dict(data: Any, path: Path) -> tuple[Config, Problems]:
 def load_config(path: str | Path) -> tuple[Config, Problems]:
     """Read a TOML config. Returns (config, problems); the caller decides when to raise.
 
-    Use :func:`cosim.validate.load_and_validate` to get a checked, runnable system.
+    Use :func:`cosim.config.validate.load_and_validate` to get a checked, runnable system.
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 :class:`ComponentInfo` is the static description (from an FMU's modelDescription.xml, or from a
 mock); :class:`FmiInstance` is a live instance with the FMI 2.0 co-simulation calls the master
-makes (:class:`FmuComponent` an FMU through fmpy, :class:`cosim.mock.MockComponent` Python
+makes (:class:`FmuComponent` an FMU through fmpy, :class:`cosim.engine.mock.MockComponent` Python
 callables). Status codes are FMI's: 0 ok, 1 warning, 2 discard, 3 error, 4 fatal, 5 pending.
 
 The hot-path calls take ctypes arrays: ``get_real(vrs, n, values)`` / ``set_real(vrs, n, values)``
@@ -13,7 +13,7 @@ the master's own cost stays small.
 
 Examples
 --------
->>> from cosim.components import Port, status_name
+>>> from cosim.fmi.components import Port, status_name
 >>> status_name(2), status_name(9)
 ('fmi2Discard', 'illegal status 9')
 >>> Port("q[1]", vr=0, type="Enumeration").kind
@@ -34,7 +34,7 @@ from typing import Any
 log = logging.getLogger("cosim")
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
-#: FMI 2.0 types, then the FMI 3.0 types (:mod:`cosim.fmi3`)
+#: FMI 2.0 types, then the FMI 3.0 types (:mod:`cosim.fmi.fmi3`)
 TYPES = (
     "Real", "Integer", "Boolean", "String", "Enumeration",
     "Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
@@ -148,7 +148,7 @@ class Port:
     ref : tuple of (int, int, int) or None, optional
         FMI 3.0 only: the FMU's value reference of the variable, the element's index in it
         (row-major) and the variable's number of elements; ``vr`` is then the element's
-        number in the instance (:mod:`cosim.fmi3`). None for FMI 2.0.
+        number in the instance (:mod:`cosim.fmi.fmi3`). None for FMI 2.0.
     """
 
     name: str
@@ -353,7 +353,7 @@ def info_from_model_description(md: Any) -> ComponentInfo:
 class FmiInstance:
     """A live component instance the master drives through the FMI 2.0 co-simulation calls.
 
-    Abstract: subclasses (:class:`FmuComponent`, :class:`cosim.mock.MockComponent`) implement
+    Abstract: subclasses (:class:`FmuComponent`, :class:`cosim.engine.mock.MockComponent`) implement
     the lifecycle calls, each returning an FMI status, and bind the hot-path calls
     ``do_step(t, h, no_set_prior)``, ``get_real(vrs, n, values)`` / ``set_real(...)`` and the same
     for ``integer``, ``boolean`` and ``string`` (ctypes arrays, see the module docstring).
@@ -433,7 +433,7 @@ class FmiInstance:
 
         Parameters
         ----------
-        port : cosim.components.Port
+        port : cosim.fmi.components.Port
             The variable.
         value : object
             The value, converted to the variable's type.
@@ -455,7 +455,7 @@ class FmiInstance:
     set_boolean: Callable[[Any, int, Any], int]
     get_string: Callable[[Any, int, Any], int]
     set_string: Callable[[Any, int, Any], int]
-    get_int64: Callable[[Any, int, Any], int]  # the FMI 3.0 kinds (cosim.fmi3)
+    get_int64: Callable[[Any, int, Any], int]  # the FMI 3.0 kinds (cosim.fmi.fmi3)
     set_int64: Callable[[Any, int, Any], int]
     get_uint64: Callable[[Any, int, Any], int]
     set_uint64: Callable[[Any, int, Any], int]
@@ -607,7 +607,7 @@ class FmuComponent(FmiInstance):
         cb = fmi2CallbackFunctions()
         self._log_sink = fmi2CallbackLoggerTYPE(self._logger)
         cb.logger = self._log_sink
-        from cosim.kernel import formatting_logger  # formats the FMU's printf-style messages
+        from cosim.common.clib import formatting_logger
 
         formatting = formatting_logger(self._log_sink)
         if formatting is not None:
@@ -712,3 +712,30 @@ class FmuComponent(FmiInstance):
 
     def free_state(self, state: Any) -> None:
         self._raw("fmi2FreeFMUstate")(self._slave.component, ctypes.byref(state))
+
+
+def call_name(call: str, ports: list[Port], recording: bool = False) -> str:
+    """An FMI get or set call with the variables it passes, for messages.
+
+    Parameters
+    ----------
+    call : str
+        The FMI function (``"fmi2GetReal"``).
+    ports : list of cosim.fmi.components.Port
+        The variables (the first four are named).
+    recording : bool, default False
+        A read for recording at an output point.
+
+    Returns
+    -------
+    name : str
+        For example ``"fmi2GetReal of y, z (recording)"``.
+
+    Examples
+    --------
+    >>> from cosim.fmi.components import Port
+    >>> call_name("fmi2GetReal", [Port("y", 0), Port("z", 1)], recording=True)
+    'fmi2GetReal of y, z (recording)'
+    """
+    names = ", ".join(p.name for p in ports[:4]) + (", ..." if len(ports) > 4 else "")
+    return f"{call} of {names}" + (" (recording)" if recording else "") if ports else call

@@ -24,8 +24,8 @@ connection comes back as its scalar elements, the parameter and the settings SSP
 
 >>> import tempfile
 >>> from pathlib import Path
->>> from cosim.mock import MockComponent, mock_system
->>> from cosim.ssp import export_ssd, load_ssp
+>>> from cosim.engine.mock import MockComponent, mock_system
+>>> from cosim.config.ssp import export_ssd, load_ssp
 >>> parts = {"src": MockComponent("Source", outputs={"y[1]": 0.0, "y[2]": 0.0},
 ...                               parameters={"k": 1.0}),
 ...          "sink": MockComponent("Sink", inputs={"u[1]": 0.0, "u[2]": 0.0})}
@@ -50,7 +50,8 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-from cosim.config import (
+from cosim.common.problems import Problems
+from cosim.config.schema import (
     Config,
     ConnectionConfig,
     InstanceConfig,
@@ -59,7 +60,6 @@ from cosim.config import (
     _parse_outputs,
     _parse_simulation,
 )
-from cosim.problems import Problems
 
 NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -87,7 +87,7 @@ def load_ssp(
 
     ``step`` / ``stop_time`` (s) stand in for what the SSD does not say (command-line values).
 
-    An ``.ssp`` is checked against the archive limits (:mod:`cosim.archive`) and extracted
+    An ``.ssp`` is checked against the archive limits (:mod:`cosim.fmi.archive`) and extracted
     into a temporary folder removed at exit.
 
     Parameters
@@ -112,7 +112,7 @@ def load_ssp(
     root_dir = path.parent
     ssd = path
     if path.suffix.lower() == ".ssp":
-        from cosim.archive import ArchiveError, extract, temp_folder
+        from cosim.fmi.archive import ArchiveError, extract, temp_folder
 
         try:
             tmp = extract(path, temp_folder("ssp"))

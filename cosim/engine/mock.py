@@ -10,7 +10,7 @@ Examples
 --------
 An adder whose output changes only in doStep (no direct feedthrough):
 
->>> from cosim.mock import MockComponent
+>>> from cosim.engine.mock import MockComponent
 >>> add = MockComponent("Adder", inputs={"u": 0.0}, outputs={"y": 0.0},
 ...                     step=lambda t, h, v: v.update(y=v["u"] + 1.0))
 >>> add.info.dependencies
@@ -26,7 +26,7 @@ import copy
 from collections.abc import Callable
 from typing import Any
 
-from cosim.components import ComponentInfo, FmiInstance, Port
+from cosim.fmi.components import ComponentInfo, FmiInstance, Port
 
 
 class MockComponent(FmiInstance):
@@ -245,24 +245,24 @@ def mock_system(
 
     Returns
     -------
-    system : cosim.validate.System
-        The validated system, ready for :func:`cosim.master.run`.
+    system : cosim.config.validate.System
+        The validated system, ready for :func:`cosim.engine.master.run`.
 
     Raises
     ------
-    cosim.problems.ConfigError
+    cosim.common.problems.ConfigError
         When the system does not validate (unknown variable, bad connection, ...).
     """
     from pathlib import Path
 
-    from cosim.config import (
+    from cosim.config.schema import (
         Config,
         ConnectionConfig,
         InstanceConfig,
         OutputConfig,
         SimulationConfig,
     )
-    from cosim.validate import validate
+    from cosim.config.validate import validate
 
     instances = {
         name: InstanceConfig(
