@@ -1,1 +1,1 @@
-"""Reproductions of the calibration seeds (000: KR5 + LDPSO-BT, 001: MH-series + POE + stereo)."""
+"""Reproductions of published calibration experiments: KR5 + LDPSO-BT, MH-series + POE + stereo."""

@@ -28,13 +28,13 @@ draws / random sets: test RMS ... mm vs ... mm.
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
 import numpy as np
 
 from calibration.calibrate import calibrate, pose_errors, select_poses
+from calibration.experiments.command import ExperimentCommand, write_report
 from calibration.measurements import Measurements
 from calibration.models import make_model
 from calibration.report import error_stats, plot_convergence, plot_xyz_errors
@@ -238,30 +238,12 @@ def run(out: Path, seeds: int = 5, n_train: int = 50, n_test: int = 30) -> Path:
         *[f"![{m}](errors_{m}.png)" for m in results],
         "",
     ]
-    path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_report(out, lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point: ``--out`` folder, ``--seeds``; prints the report.
-
-    Parameters
-    ----------
-    argv : list of str or None, optional
-        The arguments (default ``None``: ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        0.
-    """
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/ldpso_bt_kr5")
-    parser.add_argument("--seeds", type=int, default=5)
-    args = parser.parse_args(argv)
-    print(run(Path(args.out), seeds=args.seeds).read_text())
-    return 0
+#: ``python -m calibration.experiments.ldpso_bt_kr5 [--out DIR] [--seeds N]``: runs, prints the
+#: report.
+main = ExperimentCommand(run, __doc__, "out/ldpso_bt_kr5", {"seeds": 5})
 
 
 if __name__ == "__main__":

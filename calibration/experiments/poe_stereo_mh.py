@@ -33,13 +33,13 @@ A noise-free rig measures the same flange pose every time: the repeatability is 
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from calibration.calibrate import calibrate, pose_errors
+from calibration.experiments.command import ExperimentCommand, write_report
 from calibration.handeye import camera_board_model, frames_of
 from calibration.measurements import Measurements
 from calibration.models import make_model
@@ -321,29 +321,11 @@ def run(out: Path, n_train: int = 60, n_test: int = 20) -> Path:
         "",
         *unknown_frames(nominal, true, camera, board, q, n_train, sp, sr, rng),
     ]
-    path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_report(out, lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point: ``--out`` folder; prints the report.
-
-    Parameters
-    ----------
-    argv : list of str or None, optional
-        The arguments (default ``None``: ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        0.
-    """
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/poe_stereo_mh")
-    args = parser.parse_args(argv)
-    print(run(Path(args.out)).read_text())
-    return 0
+#: ``python -m calibration.experiments.poe_stereo_mh [--out DIR]``: runs, prints the report.
+main = ExperimentCommand(run, __doc__, "out/poe_stereo_mh")
 
 
 if __name__ == "__main__":
