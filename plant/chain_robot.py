@@ -115,22 +115,7 @@ class ChainRobot(JointSpace):
     joint_max: np.ndarray
     link_names: tuple[str, ...]
     tip: str
-    base: np.ndarray = field(default_factory=lambda: np.eye(4))
-    tool: np.ndarray = field(default_factory=lambda: np.eye(4))
-    mass: np.ndarray | None = None
-    com: np.ndarray | None = None
-    inertia: np.ndarray | None = None
-    viscous: np.ndarray | None = None
-    coulomb: np.ndarray | None = None
-    armature: np.ndarray | None = None
-    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
-    description: str = ""
-    source: str = ""
-    urdf_path: str = ""
-    joint_coupling: np.ndarray | None = None
-    joint_direction: np.ndarray | None = None
-    targets: dict = field(default_factory=dict)
-    calibration: dict = field(default_factory=dict)
+    urdf_path: str = field(default="", kw_only=True)
 
     @property
     def n(self) -> int:

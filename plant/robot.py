@@ -210,20 +210,35 @@ def _inertia_to_vector(inertia: np.ndarray) -> np.ndarray:
     )
 
 
+@dataclass(frozen=True, kw_only=True, init=False)
 class JointSpace:
-    """Joint-space behaviour shared by every robot model: joint map, limits and sampling.
+    """What every robot model shares: its fields besides the joint geometry (frames, inertial
+    and friction parameters, gravity, joint map, provenance) and its joint-space behaviour.
 
-    Subclasses (:class:`Robot`, :class:`plant.chain_robot.ChainRobot`) are dataclasses with the
-    fields ``joint_min``, ``joint_max`` [rad or m], ``joint_coupling``, ``joint_direction`` and
-    ``mass`` and the property ``n``.
+    Subclasses (:class:`Robot`, :class:`plant.chain_robot.ChainRobot`) are frozen dataclasses
+    that add their joint geometry, ``name``, ``joint_min`` and ``joint_max`` [rad or m] and the
+    property ``n``; their constructors take the fields below as keywords (their docstrings give
+    units and shapes): ``base``, ``tool`` (4x4), ``mass`` (n,), ``com`` (n, 3), ``inertia``
+    (n, 3, 3), ``viscous``, ``coulomb``, ``armature`` (n,) or None, ``gravity`` (3,),
+    ``description``, ``source``, ``joint_coupling`` (n, n) or None, ``joint_direction`` (n,) or
+    None, ``targets`` and ``calibration``.
     """
 
-    n: int
-    joint_min: np.ndarray
-    joint_max: np.ndarray
-    joint_coupling: np.ndarray | None
-    joint_direction: np.ndarray | None
-    mass: np.ndarray | None
+    base: np.ndarray = field(default_factory=lambda: np.eye(4))
+    tool: np.ndarray = field(default_factory=lambda: np.eye(4))
+    mass: np.ndarray | None = None
+    com: np.ndarray | None = None
+    inertia: np.ndarray | None = None
+    viscous: np.ndarray | None = None
+    coulomb: np.ndarray | None = None
+    armature: np.ndarray | None = None
+    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+    description: str = ""
+    source: str = ""
+    joint_coupling: np.ndarray | None = None  # (n, n); None = identity
+    joint_direction: np.ndarray | None = None  # (n,) of +1/-1; None = all +1
+    targets: dict = field(default_factory=dict)  # name -> (3,) point in the tool frame [m]
+    calibration: dict = field(default_factory=dict)  # provenance of a calibrated robot
 
     @property
     def has_joint_map(self) -> bool:
@@ -428,21 +443,6 @@ class Robot(JointSpace):
     beta: np.ndarray
     joint_min: np.ndarray
     joint_max: np.ndarray
-    base: np.ndarray = field(default_factory=lambda: np.eye(4))
-    tool: np.ndarray = field(default_factory=lambda: np.eye(4))
-    mass: np.ndarray | None = None
-    com: np.ndarray | None = None
-    inertia: np.ndarray | None = None
-    viscous: np.ndarray | None = None
-    coulomb: np.ndarray | None = None
-    armature: np.ndarray | None = None
-    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
-    description: str = ""
-    source: str = ""
-    joint_coupling: np.ndarray | None = None  # (n, n); None = identity
-    joint_direction: np.ndarray | None = None  # (n,) of +1/-1; None = all +1
-    targets: dict = field(default_factory=dict)  # name -> (3,) point in the tool frame [m]
-    calibration: dict = field(default_factory=dict)  # provenance of a calibrated robot
 
     @property
     def n(self) -> int:
