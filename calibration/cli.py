@@ -60,6 +60,7 @@ from calibration.solvers import LdpsoBtOptions, PsoOptions
 from calibration.stereo import StereoCamera
 from calibration.validation import cross_validate, group_splits, kfold_splits
 from plant.chain_robot import ChainRobot
+from plant.cli_help import HelpParser
 from plant.robot import Robot
 
 
@@ -609,6 +610,21 @@ def run_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``python -m calibration.cli``: the three subcommands, with the help
+    formatter of every robocosim command line (:mod:`plant.cli_help`: defaults shown).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        A parser whose subparsers are those :func:`register` adds to ``robocosim``.
+    """
+    parser = HelpParser(prog="python -m calibration.cli")
+    sub = parser.add_subparsers(dest="command", required=True)
+    register(sub)
+    return parser
+
+
 def main(argv: list[str] | None = None) -> int:
     """Standalone entry point with the three subcommands.
 
@@ -622,10 +638,7 @@ def main(argv: list[str] | None = None) -> int:
     int
         The handler's exit code.
     """
-    parser = argparse.ArgumentParser(prog="robocosim")
-    sub = parser.add_subparsers(dest="command", required=True)
-    register(sub)
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     return int(args.func(args))
 
 

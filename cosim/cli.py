@@ -53,6 +53,7 @@ from pathlib import Path
 
 from cosim.common.problems import ConfigError, SimulationError, UserError
 from cosim.results.files import results_written
+from plant.cli_help import HelpParser
 from plant.extras import MissingExtraError
 
 #: The exit code when stdout's reader has gone: 128 + SIGPIPE, what a shell reports for a
@@ -62,37 +63,10 @@ PLUGINS = ("fmus.cli", "calibration.cli", "cosim.sweep.cli", "cosim.examples")
 log = logging.getLogger("cosim")
 
 
-class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """``--help`` with "(default: ...)" after each option whose default says something.
-
-    Defaults of ``None`` (the option is unset unless given) and ``False`` (a flag) are left
-    out; such options state their behaviour when absent in their own help text.
-
-    Parameters
-    ----------
-    prog : str
-        The program name in the usage line.
-    indent_increment : int, default 2
-        Indentation per nesting level [characters].
-    max_help_position : int, default 24
-        Column where option help starts at most [characters].
-    width : int, optional
-        Line width [characters]; None takes the terminal's width minus 2.
-    """
-
-    def _get_help_string(self, action: argparse.Action) -> str | None:
-        if action.default is None or action.default is False:
-            return action.help
-        return super()._get_help_string(action)
-
-
-class _Parser(argparse.ArgumentParser):
+class _Parser(HelpParser):
     """The robocosim parser: bad options raise :class:`UserError` (exit 2, no traceback), and
-    every parser, subcommands included, uses :class:`HelpFormatter` unless told otherwise."""
-
-    def __init__(self, *args, **kwargs):
-        kwargs.setdefault("formatter_class", HelpFormatter)
-        super().__init__(*args, **kwargs)
+    every parser, subcommands included, uses :class:`plant.cli_help.HelpFormatter` unless told
+    otherwise (:class:`plant.cli_help.HelpParser`)."""
 
     def error(self, message: str):  # argparse exits 2 on its own; keep its usage line
         self.print_usage(sys.stderr)

@@ -2,7 +2,8 @@
 
 Inside ``cosim`` the rooms do the same: common <- fmi <- config <- engine <- results <- the
 command line on top (``cosim/*.py``, ``cosim/sweep/``); a room imports only rooms below it, and
-the modules of one room import each other without a circle.
+the modules of one room import each other without a circle, as do the modules of every other
+package.
 
 Every ``import`` and ``from ... import`` of every Python file outside ``tests/`` is read with
 ``ast`` (imports inside functions included), so a lazy import against the layering fails too.
@@ -110,17 +111,23 @@ def imported_modules(path: Path, package: str) -> list[tuple[int, str]]:
 
 
 def room_of(module: str) -> str:
-    """The room of a ``cosim`` module (``""`` for the top)."""
+    """The room of a ``cosim`` module (``""`` for the top, and for every module of the other
+    packages: each is one room)."""
     parts = module.split(".")
-    return parts[1] if len(parts) > 1 and parts[1] in ROOMS else ""
+    return parts[1] if parts[0] == "cosim" and len(parts) > 1 and parts[1] in ROOMS else ""
 
 
-def cosim_imports(root: Path = ROOT) -> dict[str, list[tuple[int, str]]]:
-    """Module of cosim -> the cosim modules it imports, with their lines."""
+def package_imports(package: str) -> dict[str, list[tuple[int, str]]]:
+    """Module of ``package`` -> the modules of the same package it imports, with their lines."""
     return {
-        module_name(path): imported_modules(path, "cosim")
-        for path in sorted((root / "cosim").rglob("*.py"))
+        module_name(path): imported_modules(path, package)
+        for path in sorted((ROOT / package).rglob("*.py"))
     }
+
+
+def cosim_imports() -> dict[str, list[tuple[int, str]]]:
+    """Module of cosim -> the cosim modules it imports, with their lines."""
+    return package_imports("cosim")
 
 
 def room_violations(graph: dict[str, list[tuple[int, str]]]) -> list[str]:
@@ -165,8 +172,9 @@ def test_cosim_rooms_import_only_rooms_below():
     assert room_violations(graph) == []
 
 
-def test_no_import_circle_inside_a_room_of_cosim():
-    assert circles(cosim_imports()) == []
+@pytest.mark.parametrize("package", OURS)
+def test_no_import_circle_inside_a_package_or_a_room_of_cosim(package):
+    assert circles(package_imports(package)) == []
 
 
 def test_the_room_check_sees_an_upward_import_and_a_circle():

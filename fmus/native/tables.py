@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from xml.etree import ElementTree as ET
 
-from fmus.build import postprocess_model_description
+from fmus.model_description import postprocess_model_description
 from fmus.ports import FmuSpec
 
 #: Log categories of the native FMUs (fmi2_wrapper.c knows the same three).
@@ -227,7 +227,7 @@ def model_description(
     interpolates_inputs: bool = False,
 ) -> bytes:
     """The FMI 2.0 ``modelDescription.xml`` (units, outputs and initial unknowns added by
-    :func:`fmus.build.postprocess_model_description`, exactly as for the Python FMUs).
+    :func:`fmus.model_description.postprocess_model_description`, exactly as for the Python FMUs).
 
     Parameters
     ----------
