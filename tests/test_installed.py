@@ -121,3 +121,60 @@ def test_examples_fmus_a_shipped_config_and_the_demo_from_the_wheel(installed, t
         return float(np.sqrt(np.mean(err**2)))
 
     assert rms(calibrated) < rms(nominal) / 10
+
+
+USER_SCRIPT = '''
+import json, subprocess, sys, sysconfig
+from pathlib import Path
+
+import fmpy
+
+import cosim
+import plant
+from plant.catalog import load_robot
+
+load_robot("kr5_arc")
+worker = subprocess.run(  # a worker: a process of its own, importing the sweep runner by name
+    [sys.executable, "-c",
+     "import json, plant, cosim.sweep.runs as r; "
+     "print(json.dumps([r.__file__, plant.__file__]))"],
+    capture_output=True, text=True, check=True,
+)
+rows = {}
+for fmu in sys.argv[1:]:  # two Python FMUs, one after the other, in this process
+    rows[Path(fmu).stem] = len(fmpy.simulate_fmu(fmu, stop_time=0.05, output_interval=0.01))
+print(json.dumps({
+    "site": sysconfig.get_paths()["purelib"],
+    "script": [cosim.__file__, plant.__file__, sys.modules["plant.catalog"].__file__],
+    "worker": json.loads(worker.stdout),
+    "rows": rows,
+    "fmu_code": {m: sys.modules[m].__file__ for m in sys.modules
+                 if m.startswith("robocosim_") and m.endswith(".fmus.ports")},
+    "plant_after": sys.modules["plant"].__file__,
+}))
+'''
+
+
+def test_a_script_a_worker_and_an_fmu_host_import_the_same_installed_names(installed, tmp_path):
+    """docs/architecture.md, "Installed names": a user script and a worker import ``cosim`` and
+    ``plant`` by those names from the venv's site-packages; two Python FMUs simulated in the
+    script's process (the pair that collided with the installed names) run, each from its own
+    copy under its own name, and leave the installed ``plant`` in place."""
+    import json
+
+    fmus = [BUILD / "JointDisturbance.fmu", BUILD / "Human.fmu"]
+    if not all(f.is_file() for f in fmus):
+        pytest.skip("needs the Python FMUs of `make fmus`")
+    script = tmp_path / "user.py"
+    script.write_text(USER_SCRIPT)
+    proc = _run(installed, [installed.python, script, *fmus], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    seen = json.loads(proc.stdout.strip().splitlines()[-1])
+    site = Path(seen["site"]).resolve()
+    for file in [*seen["script"], *seen["worker"], seen["plant_after"]]:
+        assert Path(file).resolve().is_relative_to(site), file
+    assert seen["rows"] == {"JointDisturbance": 6, "Human": 6}
+    code = seen["fmu_code"]
+    assert sorted(m.split("_")[1] for m in code) == ["human", "jointdisturbance"], code
+    for file in code.values():
+        assert not Path(file).resolve().is_relative_to(site), file
