@@ -1,7 +1,8 @@
 """Build the small C test FMUs (FMI 2.0 co-simulation) with gcc, and cache them.
 
 Four C sources, one or more models each, one model per build (``-DMODEL_<name>``), listed in
-:data:`FAMILIES`:
+:data:`FAMILIES`; their fmi2Get/fmi2Set functions come from the macros of one header,
+:data:`GETSET` (``fmu_c/fmu_getset.h``):
 
 - ``small_fmu`` (``fmu_c/small_fmu.c``), for the stepping kernel's tests and bench:
   ``VanDerPol`` (x1' = x2, x2' = mu (1 - x1^2) x2 - x1 + u) and ``Feedthrough`` (y, yi, yb =
@@ -55,6 +56,8 @@ ROOT = HERE.parents[1]
 CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-D_POSIX_C_SOURCE=200809L")
 #: the warnings a source is held to, as errors
 STRICT = ("-Wall", "-Wextra", "-Werror")
+#: The fmi2Get/fmi2Set block every C test FMU includes (part of each family's hash).
+GETSET = HERE / "fmu_c" / "fmu_getset.h"
 RESOURCE_TEXT = "42.5 héllo wörld"
 #: the Resource FMU is copied here: spaces and non-ASCII characters in the extracted path
 RESOURCE_NAME = "dir with spaces ü/Résource modèl.fmu"
@@ -330,6 +333,7 @@ def _hash(family: Family) -> str:
 
     h = hashlib.sha256()
     h.update(family.source.read_bytes())
+    h.update(GETSET.read_bytes())
     h.update(Path(__file__).read_bytes())
     h.update(fmpy.__version__.encode())
     proc = subprocess.run([compiler(), "--version"], capture_output=True, text=True)

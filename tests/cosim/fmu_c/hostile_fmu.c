@@ -35,6 +35,7 @@
 
 #include "fmi2Functions.h"
 #include "model.h"
+#include "fmu_getset.h"
 
 typedef struct {
     fmi2CallbackFunctions cb;
@@ -139,69 +140,24 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 
 fmi2Status fmi2Reset(fmi2Component c) { reset((Instance *)c); return fmi2OK; }
 
-#define CHECK_VR(limit)                                      \
-    for (size_t k = 0; k < n; k++)                           \
-        if (vr[k] >= (limit)) {                              \
-            say(s, fmi2Error, "value reference out of range"); \
-            return fmi2Error;                                \
+/* fmi2Get/fmi2Set: the shared block (fmu_getset.h); mode 12 refuses to give z. */
+#define FMU_INSTANCE Instance
+#define FMU_BAD_VR(s, r) say(s, fmi2Error, "value reference out of range")
+#define FMU_NONE(s, what) (void)(what) /* no message */
+#define REFUSE_Z                                                                              \
+    for (size_t k = 0; k < n; k++)                                                            \
+        if (vr[k] == R_z && mode(s) == 12) {                                                  \
+            say(s, fmi2Error, "z cannot be read");                                            \
+            return fmi2Error;                                                                 \
         }
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NR)
-    for (size_t k = 0; k < n; k++) {
-        if (vr[k] == R_z && mode(s) == 12) {
-            say(s, fmi2Error, "z cannot be read");
-            return fmi2Error;
-        }
-        v[k] = s->reals[vr[k]];
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NI)
-    for (size_t k = 0; k < n; k++) v[k] = s->integers[vr[k]];
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
-    (void)c; (void)vr; (void)v;
-    return n ? fmi2Error : fmi2OK; /* no Boolean variables */
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
-    (void)c; (void)vr; (void)v;
-    return n ? fmi2Error : fmi2OK;
-}
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NR)
-    for (size_t k = 0; k < n; k++) s->reals[vr[k]] = v[k];
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                          const fmi2Integer v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NI)
-    for (size_t k = 0; k < n; k++) s->integers[vr[k]] = v[k];
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                          const fmi2Boolean v[]) {
-    (void)c; (void)vr; (void)v;
-    return n ? fmi2Error : fmi2OK;
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                         const fmi2String v[]) {
-    (void)c; (void)vr; (void)v;
-    return n ? fmi2Error : fmi2OK;
-}
+FMU_GETTER(fmi2GetReal, fmi2Real, NR, REFUSE_Z, v[k] = s->reals[vr[k]])
+FMU_GETTER(fmi2GetInteger, fmi2Integer, NI, ;, v[k] = s->integers[vr[k]])
+FMU_NO_VALUES(fmi2GetBoolean, fmi2Boolean, "Boolean")
+FMU_NO_VALUES(fmi2GetString, fmi2String, "String")
+FMU_SETTER(fmi2SetReal, fmi2Real, NR, s->reals[vr[k]] = v[k], ;)
+FMU_SETTER(fmi2SetInteger, fmi2Integer, NI, s->integers[vr[k]] = v[k], ;)
+FMU_NO_VALUES(fmi2SetBoolean, const fmi2Boolean, "Boolean")
+FMU_NO_VALUES(fmi2SetString, const fmi2String, "String")
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st) { (void)c; (void)st; return fmi2Error; }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) { (void)c; (void)st; return fmi2Error; }

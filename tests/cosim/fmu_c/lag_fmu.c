@@ -21,6 +21,7 @@
 
 #include "fmi2Functions.h"
 #include "model.h"
+#include "fmu_getset.h"
 
 typedef struct {
     fmi2CallbackFunctions cb;
@@ -89,34 +90,18 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) { reset((Instance *)c); return fmi2OK; }
 
-static int bad_vr(Instance *s, const fmi2ValueReference vr[], size_t n) {
-    for (size_t k = 0; k < n; k++)
-        if (vr[k] >= NR) {
-            say(s, "value reference out of range");
-            return 1;
-        }
-    return 0;
-}
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
-    Instance *s = (Instance *)c;
-    if (bad_vr(s, vr, n)) return fmi2Error;
-    for (size_t k = 0; k < n; k++) v[k] = s->reals[vr[k]];
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
-    Instance *s = (Instance *)c;
-    if (bad_vr(s, vr, n)) return fmi2Error;
-    for (size_t k = 0; k < n; k++) {
-        s->reals[vr[k]] = v[k];
-        if (vr[k] == R_u) {
-            s->du = 0.0; /* a new value without a derivative is held */
-            s->u_end = v[k];
-        }
+/* fmi2Get/fmi2Set: the shared block (fmu_getset.h); a new u without a derivative is held. */
+#define FMU_INSTANCE Instance
+#define FMU_BAD_VR(s, r) say(s, "value reference out of range")
+#define FMU_NONE(s, what) say(s, "only Real variables")
+#define STORE_REAL                                                                            \
+    s->reals[vr[k]] = v[k];                                                                   \
+    if (vr[k] == R_u) {                                                                       \
+        s->du = 0.0;                                                                          \
+        s->u_end = v[k];                                                                      \
     }
-    return fmi2OK;
-}
+FMU_GETTER(fmi2GetReal, fmi2Real, NR, ;, v[k] = s->reals[vr[k]])
+FMU_SETTER(fmi2SetReal, fmi2Real, NR, STORE_REAL, ;)
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real v[]) {
@@ -156,21 +141,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_se
 }
 
 /* ---- the rest of the API: nothing to do, or not supported */
-#define NO_VALUES(T, Name)                                                                   \
-    fmi2Status fmi2Get##Name(fmi2Component c, const fmi2ValueReference vr[], size_t n, T v[]) { \
-        (void)vr; (void)v;                                                                   \
-        if (n) say((Instance *)c, "only Real variables");                                    \
-        return n ? fmi2Error : fmi2OK;                                                       \
-    }                                                                                        \
-    fmi2Status fmi2Set##Name(fmi2Component c, const fmi2ValueReference vr[], size_t n,        \
-                             const T v[]) {                                                  \
-        (void)vr; (void)v;                                                                   \
-        if (n) say((Instance *)c, "only Real variables");                                    \
-        return n ? fmi2Error : fmi2OK;                                                       \
-    }
-NO_VALUES(fmi2Integer, Integer)
-NO_VALUES(fmi2Boolean, Boolean)
-NO_VALUES(fmi2String, String)
+FMU_NO_VALUES(fmi2GetInteger, fmi2Integer, "Integer")
+FMU_NO_VALUES(fmi2GetBoolean, fmi2Boolean, "Boolean")
+FMU_NO_VALUES(fmi2GetString, fmi2String, "String")
+FMU_NO_VALUES(fmi2SetInteger, const fmi2Integer, "Integer")
+FMU_NO_VALUES(fmi2SetBoolean, const fmi2Boolean, "Boolean")
+FMU_NO_VALUES(fmi2SetString, const fmi2String, "String")
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Instance *copy = *state ? (Instance *)*state : (Instance *)malloc(sizeof(Instance));

@@ -23,6 +23,7 @@
 
 #include "fmi2Functions.h"
 #include "model.h"
+#include "fmu_getset.h"
 
 typedef struct {
     fmi2CallbackFunctions cb;
@@ -122,80 +123,18 @@ static void outputs(Instance *c) {
 #endif
 }
 
-#define CHECK_VR(limit)                                                         \
-    for (size_t k = 0; k < n; k++)                                              \
-        if (vr[k] >= (limit)) {                                                 \
-            say(s, fmi2Error, "value reference %u out of range", (unsigned)vr[k]); \
-            return fmi2Error;                                                   \
-        }
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NR)
-    outputs(s);
-    for (size_t k = 0; k < n; k++) v[k] = s->reals[vr[k]];
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NI)
-    outputs(s);
-    for (size_t k = 0; k < n; k++) v[k] = s->integers[vr[k]];
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NB)
-    outputs(s);
-    for (size_t k = 0; k < n; k++) v[k] = s->booleans[vr[k]];
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
-    Instance *s = (Instance *)c;
-    (void)vr; (void)v;
-    if (n) {
-        say(s, fmi2Error, "no String variables");
-        return fmi2Error;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NR)
-    for (size_t k = 0; k < n; k++) s->reals[vr[k]] = v[k];
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                          const fmi2Integer v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NI)
-    for (size_t k = 0; k < n; k++) s->integers[vr[k]] = v[k];
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                          const fmi2Boolean v[]) {
-    Instance *s = (Instance *)c;
-    CHECK_VR(NB)
-    for (size_t k = 0; k < n; k++) s->booleans[vr[k]] = v[k] != fmi2False;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                         const fmi2String v[]) {
-    Instance *s = (Instance *)c;
-    (void)vr; (void)v;
-    if (n) {
-        say(s, fmi2Error, "no String variables");
-        return fmi2Error;
-    }
-    return fmi2OK;
-}
+/* fmi2Get/fmi2Set: the shared block (fmu_getset.h); a get first updates the outputs. */
+#define FMU_INSTANCE Instance
+#define FMU_BAD_VR(s, r) say(s, fmi2Error, "value reference %u out of range", (unsigned)(r))
+#define FMU_NONE(s, what) say(s, fmi2Error, "no " what " variables")
+FMU_GETTER(fmi2GetReal, fmi2Real, NR, outputs(s), v[k] = s->reals[vr[k]])
+FMU_GETTER(fmi2GetInteger, fmi2Integer, NI, outputs(s), v[k] = s->integers[vr[k]])
+FMU_GETTER(fmi2GetBoolean, fmi2Boolean, NB, outputs(s), v[k] = s->booleans[vr[k]])
+FMU_NO_VALUES(fmi2GetString, fmi2String, "String")
+FMU_SETTER(fmi2SetReal, fmi2Real, NR, s->reals[vr[k]] = v[k], ;)
+FMU_SETTER(fmi2SetInteger, fmi2Integer, NI, s->integers[vr[k]] = v[k], ;)
+FMU_SETTER(fmi2SetBoolean, fmi2Boolean, NB, s->booleans[vr[k]] = v[k] != fmi2False, ;)
+FMU_NO_VALUES(fmi2SetString, const fmi2String, "String")
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Instance *s = (Instance *)c;

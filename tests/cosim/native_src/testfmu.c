@@ -14,6 +14,7 @@
 
 #include "fmi2Functions.h"
 #include "model.h"
+#include "../fmu_c/fmu_getset.h"
 
 typedef struct {
     double r[NR + 1];
@@ -209,59 +210,22 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) { set_start((Inst *)c); return fmi2OK; }
 
-#define CHECK_VR(n) for (size_t k = 0; k < nvr; k++) if (vr[k] >= (n)) return fmi2Error;
-fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real v[]) {
-    Inst *c = comp;
-    CHECK_VR(NR)
-    for (size_t k = 0; k < nvr; k++) v[k] = c->r[vr[k]];
-    return fmi2OK;
-}
-fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer v[]) {
-    Inst *c = comp;
-    CHECK_VR(NI)
-    for (size_t k = 0; k < nvr; k++) v[k] = c->i[vr[k]];
-    return fmi2OK;
-}
-fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean v[]) {
-    return fmi2GetInteger(comp, vr, nvr, v);
-}
-fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String v[]) {
-    Inst *c = comp;
-    CHECK_VR(NS)
-    for (size_t k = 0; k < nvr; k++) v[k] = c->s[vr[k]];
-    return fmi2OK;
-}
-fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real v[]) {
-    Inst *c = comp;
-    CHECK_VR(NR)
-    for (size_t k = 0; k < nvr; k++) c->r[vr[k]] = v[k];
-    model_compute(c);
-    return fmi2OK;
-}
-fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer v[]) {
-    Inst *c = comp;
-    CHECK_VR(NI)
-    for (size_t k = 0; k < nvr; k++) c->i[vr[k]] = v[k];
-    model_compute(c);
-    return fmi2OK;
-}
-fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean v[]) {
-    Inst *c = comp;
-    CHECK_VR(NI)
-    for (size_t k = 0; k < nvr; k++) c->i[vr[k]] = v[k] ? 1 : 0;
-    model_compute(c);
-    return fmi2OK;
-}
-fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String v[]) {
-    Inst *c = comp;
-    CHECK_VR(NS)
-    for (size_t k = 0; k < nvr; k++) {
-        free(c->s[vr[k]]);
-        c->s[vr[k]] = dup(v[k]);
-    }
-    model_compute(c);
-    return fmi2OK;
-}
+/* fmi2Get/fmi2Set: the shared block (../fmu_c/fmu_getset.h); a set recomputes the outputs;
+ * Boolean values live in the Integer array. */
+#define FMU_INSTANCE Inst
+#define FMU_BAD_VR(s, r) (void)(r) /* no message */
+#define FMU_NONE(s, what) (void)(what)
+#define STORE_STRING                                                                          \
+    free(s->s[vr[k]]);                                                                        \
+    s->s[vr[k]] = dup(v[k])
+FMU_GETTER(fmi2GetReal, fmi2Real, NR, ;, v[k] = s->r[vr[k]])
+FMU_GETTER(fmi2GetInteger, fmi2Integer, NI, ;, v[k] = s->i[vr[k]])
+FMU_GETTER(fmi2GetBoolean, fmi2Boolean, NI, ;, v[k] = s->i[vr[k]])
+FMU_GETTER(fmi2GetString, fmi2String, NS, ;, v[k] = s->s[vr[k]])
+FMU_SETTER(fmi2SetReal, fmi2Real, NR, s->r[vr[k]] = v[k], model_compute(s))
+FMU_SETTER(fmi2SetInteger, fmi2Integer, NI, s->i[vr[k]] = v[k], model_compute(s))
+FMU_SETTER(fmi2SetBoolean, fmi2Boolean, NI, s->i[vr[k]] = v[k] ? 1 : 0, model_compute(s))
+FMU_SETTER(fmi2SetString, fmi2String, NS, STORE_STRING, model_compute(s))
 
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
     Inst *c = comp;
