@@ -50,6 +50,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+from cosim.components import same_type
 from cosim.config import (
     Config,
     ConnectionConfig,
@@ -69,10 +70,14 @@ NS = {
 ANNOTATION = "org.robocosim.settings"
 SETTINGS_NS = "urn:org.robocosim:settings"
 SETTINGS_TAG = f"{{{SETTINGS_NS}}}Settings"
+#: OMSimulator's vendor annotation type and the namespace its ``oms:`` elements use
+OMS_ANNOTATION = "org.openmodelica"
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 for _p, _u in NS.items():
     ET.register_namespace(_p, _u)
 ET.register_namespace("rcs", SETTINGS_NS)
+ET.register_namespace("oms", OMS_NS)
 
 
 def _q(tag: str) -> str:
@@ -141,7 +146,8 @@ def load_ssp(
     cfg = Config(path, {}, [], SimulationConfig(), OutputConfig())
     _read_components(system, root_dir, settings, cfg, p)
     _read_connections(system, cfg, p)
-    _read_experiment(root, settings, cfg, p, step, stop_time)
+    _read_moved_connections(settings, cfg, p)
+    _read_experiment(root, settings, cfg, p, step, stop_time, _oms_step(system, p))
     return cfg, p
 
 
@@ -233,6 +239,7 @@ def _read_components(system, root_dir, settings, cfg, p) -> None:
                     inst.parameters[prefix + pname] = _value(par[0])
                 except ValueError as e:
                     p.error(f"{bkey}: '{pname}'", str(e))
+        _read_moved_parameters(inst, per.get(name, {}), p)
         cfg.instances[name] = inst
 
 
@@ -256,6 +263,75 @@ def _read_connections(system, cfg, p) -> None:
             p.error(key, f"connection transformations are not supported ({kinds})")
             continue
         cfg.connections.append(ConnectionConfig(f"{se}.{sc}", f"{ee}.{ec}", key))
+
+
+def _insert(items: list, at: Any, item: Any) -> None:
+    """Put ``item`` at its place ``at`` of the exported order (after those before it)."""
+    items.insert(at if isinstance(at, int) and not isinstance(at, bool) else len(items), item)
+
+
+def _read_moved_parameters(inst: InstanceConfig, extra: Any, p: Problems) -> None:
+    """The instance's settings an SSV cannot hold (String, Binary, integers beyond 32 bits),
+    from the annotation, put back at their place among the ParameterSet's."""
+    moved = extra.get("parameters", []) if isinstance(extra, dict) else []
+    key = f"Annotation[{ANNOTATION}] instances.{inst.name}.parameters"
+    if not isinstance(moved, list):
+        p.error(key, f"expected a list, got {moved!r:.60}")
+        return
+    items = list(inst.parameters.items())
+    for k, m in enumerate(moved):
+        ok = isinstance(m, dict) and isinstance(m.get("name"), str) and "value" in m
+        if not ok or not isinstance(m["value"], bool | int | float | str):
+            p.error(f"{key}[{k}]", f"expected {{at, name, value}} (a scalar), got {m!r:.60}")
+            continue
+        _insert(items, m.get("at"), (m["name"], m["value"]))
+    inst.parameters = dict(items)
+
+
+def _read_moved_connections(settings: dict[str, Any], cfg: Config, p: Problems) -> None:
+    """Connections the SSD does not hold (String or Binary ports, or ports of SSP types that
+    differ), and the SSD connections that convert between types, from the annotation."""
+    key = f"Annotation[{ANNOTATION}]"
+    convert = settings.get("convert", [])
+    pairs = {(c.source, c.target): c for c in cfg.connections}
+    for k, pair in enumerate(convert if isinstance(convert, list) else [convert]):
+        c = pairs.get(tuple(pair)) if isinstance(pair, list) and len(pair) == 2 else None
+        if c is None:
+            p.error(f"{key} convert[{k}]", f"{pair!r:.60} is not a connection of the SSD")
+        else:
+            c.convert = True
+    moved = settings.get("connections", [])
+    if not isinstance(moved, list):
+        p.error(f"{key} connections", f"expected a list, got {moved!r:.60}")
+        return
+    for k, m in enumerate(moved):
+        ckey = f"{key} connections[{k}]"
+        ends = isinstance(m, dict) and all(isinstance(m.get(e), str) for e in ("from", "to"))
+        if not ends or not isinstance(m.get("convert", False), bool):
+            p.error(ckey, f"expected {{at, from, to, convert}}, got {m!r:.60}")
+            continue
+        conn = ConnectionConfig(m["from"], m["to"], ckey, m.get("convert", False))
+        _insert(cfg.connections, m.get("at"), conn)
+
+
+def _oms_step(system: ET.Element, p: Problems) -> float | None:
+    """The macro step [s] of OMSimulator's annotation (``oms:FixedStepMaster stepSize``)."""
+    for ann in system.findall("ssd:Annotations/ssc:Annotation", NS):
+        if ann.get("type") != OMS_ANNOTATION:
+            continue
+        master = ann.find(f".//{{{OMS_NS}}}FixedStepMaster")
+        if master is None or master.get("stepSize") is None:
+            return None
+        try:
+            h = float(master.get("stepSize"))
+        except ValueError:
+            h = math.nan
+        if not (math.isfinite(h) and h > 0):
+            key = f"System/Annotations[{OMS_ANNOTATION}] FixedStepMaster stepSize"
+            p.error(key, f"expected a number > 0, got {master.get('stepSize')!r:.60}")
+            return None
+        return h
+    return None
 
 
 def _read_instance_settings(inst: InstanceConfig, extra: Any, p: Problems) -> None:
@@ -283,7 +359,7 @@ def _time_attr(text: str) -> Any:
         return text  # reported by the TOML checks as "expected a finite number"
 
 
-def _read_experiment(root, settings, cfg, p, step, stop_time) -> None:
+def _read_experiment(root, settings, cfg, p, step, stop_time, oms_step=None) -> None:
     """Start/stop from DefaultExperiment and the rest from the annotation, checked by the same
     rules as a TOML [simulation] and [outputs]; problems are keyed by the SSD element. A value
     given on the command line (``step``, ``stop_time``) replaces the SSD's and is checked by
@@ -303,6 +379,7 @@ def _read_experiment(root, settings, cfg, p, step, stop_time) -> None:
         "step",
         "algorithm",
         "order",
+        "input_derivatives",
         "loop_tolerance",
         "loop_max_iterations",
         "call_timeout",
@@ -320,8 +397,14 @@ def _read_experiment(root, settings, cfg, p, step, stop_time) -> None:
     if step is not None:
         raw["step"] = step
         skip.add("simulation.step")
+    elif "step" not in raw and oms_step is not None:
+        raw["step"] = oms_step
     elif "step" not in raw:
-        p.error(ann, "no macro step size in the SSD (use --step)")
+        p.error(
+            ann,
+            f"no macro step size in the SSD (nor in an {OMS_ANNOTATION} FixedStepMaster; "
+            "use --step)",
+        )
         skip.add("simulation.step")
     sub = Problems(p.file)
     cfg.simulation = _parse_simulation(sub, raw)
@@ -349,23 +432,105 @@ def _num(v: float) -> str:
 
 #: the SSP 1.0 connector type of an FMI type (SSP 1.0 knows the FMI 2.0 types and Binary)
 SSP_TYPE = {
-    "Enumeration": "Integer",
+    "Real": "Real",
     "Float64": "Real",
     "Float32": "Real",
+    "Integer": "Integer",
     **{t: "Integer" for t in ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64")},
     "UInt64": "Integer",
+    "Enumeration": "Enumeration",
+    "Boolean": "Boolean",
+    "String": "String",
+    "Binary": "Binary",
 }
+#: the connector types every OMSimulator release imports (String and Binary are refused)
+OMS_CONNECTOR_TYPES = ("Real", "Integer", "Boolean", "Enumeration")
+#: the values an ``ssv:Integer`` holds (the schema's ``xs:int``; OMSimulator reads an ``int``)
+SSV_INT_RANGE = (-(2**31), 2**31 - 1)
 
 
-def _typed(parent: ET.Element, ns: str, value: Any) -> None:
-    if isinstance(value, bool):
-        ET.SubElement(parent, _q(f"{ns}:Boolean"), value="true" if value else "false")
-    elif isinstance(value, int):
-        ET.SubElement(parent, _q(f"{ns}:Integer"), value=str(value))
-    elif isinstance(value, float):
-        ET.SubElement(parent, _q(f"{ns}:Real"), value=repr(value))
-    else:
-        ET.SubElement(parent, _q(f"{ns}:String"), value=str(value))
+def _ssv_value(port: Any, value: Any) -> tuple[str, str] | None:
+    """The ``ssv:`` element and value text of a parameter, or None when it goes to our
+    annotation (a String or Binary, or an integer beyond 32 bits)."""
+    if port.kind == "Real":
+        return "Real", repr(float(value))
+    if port.kind == "Boolean":
+        return "Boolean", "true" if value else "false"
+    if port.kind == "String":
+        return None
+    lo, hi = SSV_INT_RANGE
+    return ("Integer", str(int(value))) if lo <= int(value) <= hi else None
+
+
+def _oms_connection(src: Any, dst: Any) -> bool:
+    """Whether OMSimulator takes a connection between these ports: both connector types it
+    imports, equal or Integer with Enumeration."""
+    a, b = SSP_TYPE[src.type], SSP_TYPE[dst.type]
+    if a not in OMS_CONNECTOR_TYPES or b not in OMS_CONNECTOR_TYPES:
+        return False
+    return a == b or {a, b} == {"Integer", "Enumeration"}
+
+
+def _connectors(comp: ET.Element, r: Any, enums: dict, units: dict) -> None:
+    conns = ET.SubElement(comp, _q("ssd:Connectors"))
+    for port in r.info.variables.values():
+        if port.causality not in ("input", "output", "parameter"):
+            continue
+        tag = SSP_TYPE[port.type]
+        if tag not in OMS_CONNECTOR_TYPES:
+            continue  # its connections and values travel in our annotation
+        c = ET.SubElement(conns, _q("ssd:Connector"), name=port.name, kind=port.causality)
+        if tag == "Enumeration" and port.declared_type in r.info.enumerations:
+            enums.setdefault(port.declared_type, r.info.enumerations[port.declared_type])
+            ET.SubElement(c, _q("ssc:Enumeration"), name=port.declared_type)
+            continue
+        tag = "Integer" if tag == "Enumeration" else tag
+        attrs = {"unit": port.unit} if (port.unit and tag == "Real") else {}
+        if attrs:
+            units.setdefault(port.unit, r.info.units.get(port.unit, {}))
+        ET.SubElement(c, _q(f"ssc:{tag}"), attrs)
+
+
+def _parameter_set(comp: ET.Element, r: Any) -> list[dict[str, Any]]:
+    """Write the instance's ParameterSet; returns the settings it cannot hold (with their
+    place among the instance's settings, so an import sets them in the same order)."""
+    params = None
+    moved = []
+    for k, (port, value, _key) in enumerate(r.settings):
+        typed = _ssv_value(port, value)
+        if typed is None:
+            moved.append({"at": k, "name": port.name, "value": value})
+            continue
+        if params is None:
+            pb = ET.SubElement(
+                ET.SubElement(comp, _q("ssd:ParameterBindings")), _q("ssd:ParameterBinding")
+            )
+            pv = ET.SubElement(pb, _q("ssd:ParameterValues"))
+            ps = ET.SubElement(pv, _q("ssv:ParameterSet"), version="1.0", name=r.name)
+            params = ET.SubElement(ps, _q("ssv:Parameters"))
+        el = ET.SubElement(params, _q("ssv:Parameter"), name=port.name)
+        ET.SubElement(el, _q(f"ssv:{typed[0]}"), value=typed[1])
+    return moved
+
+
+def _oms_annotation(sysel: ET.Element, sim: Any) -> None:
+    """OMSimulator's system annotation: a weakly coupled system (``oms:FixedStepMaster``,
+    its ``oms-ma`` master) with our macro step; our loop tolerance (a change
+    ≤ tol·(1 + |value|)) as both its absolute and relative tolerance."""
+    ann = ET.SubElement(
+        ET.SubElement(sysel, _q("ssd:Annotations")), _q("ssc:Annotation"), type=OMS_ANNOTATION
+    )
+    info = ET.SubElement(
+        ET.SubElement(ann, f"{{{OMS_NS}}}Annotations"), f"{{{OMS_NS}}}SimulationInformation"
+    )
+    ET.SubElement(
+        info,
+        f"{{{OMS_NS}}}FixedStepMaster",
+        description="oms-ma",
+        stepSize=repr(sim.step),
+        absoluteTolerance=repr(sim.loop_tolerance),
+        relativeTolerance=repr(sim.loop_tolerance),
+    )
 
 
 def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
@@ -395,37 +560,25 @@ def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
     elements = ET.SubElement(sysel, _q("ssd:Elements"))
     enums: dict[str, list[tuple[str, int]]] = {}
     units: dict[str, dict[str, float]] = {}
+    moved_parameters: dict[str, list[dict[str, Any]]] = {}
     for r in system.instances:
         comp = ET.SubElement(
             elements, _q("ssd:Component"), name=r.name, type=FMU_TYPE, source=sources[r.name]
         )
-        conns = ET.SubElement(comp, _q("ssd:Connectors"))
-        for port in r.info.variables.values():
-            if port.causality not in ("input", "output", "parameter"):
-                continue
-            c = ET.SubElement(conns, _q("ssd:Connector"), name=port.name, kind=port.causality)
-            if port.type == "Enumeration" and port.declared_type in r.info.enumerations:
-                enums.setdefault(port.declared_type, r.info.enumerations[port.declared_type])
-                ET.SubElement(c, _q("ssc:Enumeration"), name=port.declared_type)
-                continue
-            tag = SSP_TYPE.get(port.type, port.type)
-            attrs = {"unit": port.unit} if (port.unit and tag == "Real") else {}
-            if attrs:
-                units.setdefault(port.unit, r.info.units.get(port.unit, {}))
-            ET.SubElement(c, _q(f"ssc:{tag}"), attrs)
-        if r.settings:
-            pb = ET.SubElement(
-                ET.SubElement(comp, _q("ssd:ParameterBindings")), _q("ssd:ParameterBinding")
-            )
-            pv = ET.SubElement(pb, _q("ssd:ParameterValues"))
-            ps = ET.SubElement(pv, _q("ssv:ParameterSet"), version="1.0", name=r.name)
-            params = ET.SubElement(ps, _q("ssv:Parameters"))
-            for port, value, _key in r.settings:
-                el = ET.SubElement(params, _q("ssv:Parameter"), name=port.name)
-                v = float(value) if port.kind == "Real" else value
-                _typed(el, "ssv", v)
+        _connectors(comp, r, enums, units)
+        moved_parameters[r.name] = _parameter_set(comp, r)
     connections = ET.SubElement(sysel, _q("ssd:Connections"))
-    for lk in system.links:
+    moved_connections: list[dict[str, Any]] = []
+    convert: list[list[str]] = []
+    for k, lk in enumerate(system.links):
+        src = f"{system.names[lk.src]}.{lk.src_port.name}"
+        dst = f"{system.names[lk.dst]}.{lk.dst_port.name}"
+        needs_convert = not same_type(lk.src_port.type, lk.dst_port.type)
+        if not _oms_connection(lk.src_port, lk.dst_port):
+            moved_connections.append({"at": k, "from": src, "to": dst, "convert": needs_convert})
+            continue
+        if needs_convert:
+            convert.append([src, dst])
         ET.SubElement(
             connections,
             _q("ssd:Connection"),
@@ -434,6 +587,9 @@ def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
             endElement=system.names[lk.dst],
             endConnector=lk.dst_port.name,
         )
+    if not len(connections):
+        sysel.remove(connections)  # the schema wants at least one Connection in it
+    _oms_annotation(sysel, cfg.simulation)
     if enums:
         el = ET.SubElement(root, _q("ssd:Enumerations"))
         for name, items in enums.items():
@@ -456,6 +612,11 @@ def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
             "loop_tolerance": sim.loop_tolerance,
             "loop_max_iterations": sim.loop_max_iterations,
             **({"order": sim.order} if sim.order else {}),
+            **(
+                {"input_derivatives": sim.input_derivatives}
+                if sim.input_derivatives != "off"
+                else {}
+            ),
             **({"call_timeout": sim.call_timeout} if sim.call_timeout else {}),
             **({"allow_non_finite": True} if sim.allow_non_finite else {}),
         },
@@ -467,9 +628,12 @@ def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
                     if r.config.feedthrough is not None
                     else {}
                 ),
+                **({"parameters": moved_parameters[r.name]} if moved_parameters[r.name] else {}),
             }
             for r in system.instances
         },
+        **({"connections": moved_connections} if moved_connections else {}),
+        **({"convert": convert} if convert else {}),
         "outputs": {
             "variables": [f"{system.names[i]}.{port.name}" for i, port in system.recorded],
             **({"interval": cfg.outputs.interval} if cfg.outputs.interval else {}),

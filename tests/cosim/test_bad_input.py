@@ -117,7 +117,11 @@ def _edit(ssd: Path, fn) -> Path:
 def _set_annotation(root, **sim):
     import json
 
-    ann = next(a for a in root.iter(f"{{{NS['ssc']}}}Annotation"))
+    ann = next(
+        a
+        for a in root.iter(f"{{{NS['ssc']}}}Annotation")
+        if a.get("type") == "org.robocosim.settings"
+    )
     ann = ann[0] if len(ann) else ann  # the JSON is the text of its one element
     data = json.loads(ann.text)
     data["simulation"].update(sim)
