@@ -4,17 +4,23 @@ Import reads one ``ssd:System``: ``Elements/Component`` (FMU ``source`` relative
 to the archive root for .ssp), ``Connections/Connection`` between components,
 ``ParameterBindings`` (inline ``ssv:ParameterSet`` or an external ``.ssv`` file named by
 ``source``, with Real/Integer/Boolean/String values; a binding ``prefix`` is prepended), and
-``DefaultExperiment`` start/stop. What SSP 1.0 cannot say (step,
-algorithm, decimation, recorded variables) travels in an annotation of type
-``org.robocosim.settings`` (JSON text); a foreign SSD without it needs ``--step``, else the step
-is an error. Not supported (reported by name): nested systems, system-level connectors,
-connection transformations, parameter mappings.
+``DefaultExperiment`` start/stop. What SSP 1.0 cannot say (step, algorithm, decimation,
+recorded variables) travels in an annotation of type ``org.robocosim.settings`` (JSON text);
+without it the step is OMSimulator's (``org.openmodelica`` annotation, ``oms:FixedStepMaster
+stepSize``), else ``--step`` must give it. Not supported (reported by name): nested systems,
+system-level connectors, connection transformations, parameter mappings.
 
-Export writes the validated system with scalar connections (vectors expanded), the connectors of
-every component (kind, type; Real with its unit, defined in ``ssd:Units`` from the FMU's
-UnitDefinitions; Enumeration with its type, defined in ``ssd:Enumerations``), parameters as an
-inline ParameterSet, and the annotation (its JSON as the text of an ``rcs:Settings`` element,
-as the schema wants elements there). The SSD is valid against the SSP 1.0 schema.
+Export writes the validated system so that the SSP 1.0 schema, ``fmpy.ssp`` and OMSimulator's
+SSD import all take it (the rules are in docs/config.md, "SSP"): scalar connections (vectors
+and FMI 3.0 arrays expanded), the Real, Integer, Boolean and Enumeration connectors of every
+component (Real with its unit, defined in ``ssd:Units``; Enumeration with its type, defined
+in ``ssd:Enumerations``), the parameters an ``ssv:ParameterSet`` holds (Real, Boolean,
+integers of 32 bits), OMSimulator's system annotation (a weakly coupled system with its fixed
+step master, our step and loop tolerance) and ours (its JSON as the text of an
+``rcs:Settings`` element, as the schema wants elements there). OMSimulator refuses String
+and Binary connectors, ``ssv:String`` values and integers beyond 32 bits, and connections
+between connectors of different types: those settings and connections travel in our
+annotation, each with its place in the order, so our import gives back the same system.
 
 Examples
 --------
