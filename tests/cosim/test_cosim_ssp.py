@@ -145,3 +145,12 @@ def test_external_parameter_file_is_read(tmp_path, fmus):
     r = run(load_and_validate(ssd, step=0.1))
     assert r.ok
     assert np.allclose(r.column("src.y"), -2.5 * np.arange(6) * 0.1, rtol=1e-14)
+
+
+def test_input_derivatives_travel_through_an_export(tmp_path, fmus):
+    text = config(tmp_path, fmus).read_text()
+    text = text.replace('algorithm = "gauss-seidel"', 'input_derivatives = "auto"')
+    system = load_and_validate(write(tmp_path / "d.toml", text))
+    assert system.config.simulation.input_derivatives == "auto"
+    back = load_and_validate(export_ssd(system, tmp_path / "d.ssd"))
+    assert back.config.simulation.input_derivatives == "auto"
