@@ -176,65 +176,39 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 }
 
 /* ---- values --------------------------------------------------------------------------- */
-fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                          fmi3Float64 values[], size_t nValues) {
-    rcs3_instance *w = (rcs3_instance *)instance;
-    size_t k = 0;
-    for (size_t j = 0; j < nvr; j++) {
-        if (vr[j] == 0 && k < nValues) { /* time */
-            values[k++] = w->time;
-            continue;
-        }
-        const rcs3_variable *v = rcs3_find(w, "fmi3GetFloat64", vr[j], RCS3_FLOAT64);
-        if (!v || !rcs3_room(w, v, vr[j], k, nValues)) return fmi3Error;
-        fmi2Status st = fmi2GetReal(w->c2, RCS3_VR2 + v->first, v->n, values + k);
-        if (st > fmi2Warning) return (fmi3Status)st;
-        k += v->n;
+/* fmi3<NAME>: the values of the variables vr[0 .. nvr-1] in turn, each variable's elements in
+ * one call FMI2 of the FMI 2.0 layer, for a type T3 whose C type is its FMI 2.0 twin's
+ * (Float64 = fmi2Real, Int32 = fmi2Integer, String = fmi2String). CONST is `const` for a
+ * setter; FIRST is a statement run first for each value reference (RCS3_TIME gives `time`).
+ * The Boolean pair, which converts (fmi3Boolean is a bool, fmi2Boolean an int), is below. */
+#define RCS3_VALUES(NAME, CONST, T3, TYPE, FMI2, FIRST)                                      \
+    fmi3Status fmi3##NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,   \
+                          CONST T3 values[], size_t nValues) {                               \
+        rcs3_instance *w = (rcs3_instance *)instance;                                        \
+        size_t k = 0;                                                                        \
+        for (size_t j = 0; j < nvr; j++) {                                                   \
+            FIRST                                                                            \
+            const rcs3_variable *v = rcs3_find(w, "fmi3" #NAME, vr[j], TYPE);                 \
+            if (!v || !rcs3_room(w, v, vr[j], k, nValues)) return fmi3Error;                 \
+            fmi2Status st = FMI2(w->c2, RCS3_VR2 + v->first, v->n, values + k);              \
+            if (st > fmi2Warning) return (fmi3Status)st;                                     \
+            k += v->n;                                                                       \
+        }                                                                                    \
+        return rcs3_count(w, k, nValues);                                                    \
     }
-    return rcs3_count(w, k, nValues);
-}
+#define RCS3_TIME                                                                            \
+    if (vr[j] == 0 && k < nValues) { /* the independent variable */                          \
+        values[k++] = w->time;                                                               \
+        continue;                                                                            \
+    }
+#define RCS3_NOTHING
 
-fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                          const fmi3Float64 values[], size_t nValues) {
-    rcs3_instance *w = (rcs3_instance *)instance;
-    size_t k = 0;
-    for (size_t j = 0; j < nvr; j++) {
-        const rcs3_variable *v = rcs3_find(w, "fmi3SetFloat64", vr[j], RCS3_FLOAT64);
-        if (!v || !rcs3_room(w, v, vr[j], k, nValues)) return fmi3Error;
-        fmi2Status st = fmi2SetReal(w->c2, RCS3_VR2 + v->first, v->n, values + k);
-        if (st > fmi2Warning) return (fmi3Status)st;
-        k += v->n;
-    }
-    return rcs3_count(w, k, nValues);
-}
-
-fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        fmi3Int32 values[], size_t nValues) {
-    rcs3_instance *w = (rcs3_instance *)instance;
-    size_t k = 0;
-    for (size_t j = 0; j < nvr; j++) {
-        const rcs3_variable *v = rcs3_find(w, "fmi3GetInt32", vr[j], RCS3_INT32);
-        if (!v || !rcs3_room(w, v, vr[j], k, nValues)) return fmi3Error;
-        fmi2Status st = fmi2GetInteger(w->c2, RCS3_VR2 + v->first, v->n, values + k);
-        if (st > fmi2Warning) return (fmi3Status)st;
-        k += v->n;
-    }
-    return rcs3_count(w, k, nValues);
-}
-
-fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        const fmi3Int32 values[], size_t nValues) {
-    rcs3_instance *w = (rcs3_instance *)instance;
-    size_t k = 0;
-    for (size_t j = 0; j < nvr; j++) {
-        const rcs3_variable *v = rcs3_find(w, "fmi3SetInt32", vr[j], RCS3_INT32);
-        if (!v || !rcs3_room(w, v, vr[j], k, nValues)) return fmi3Error;
-        fmi2Status st = fmi2SetInteger(w->c2, RCS3_VR2 + v->first, v->n, values + k);
-        if (st > fmi2Warning) return (fmi3Status)st;
-        k += v->n;
-    }
-    return rcs3_count(w, k, nValues);
-}
+RCS3_VALUES(GetFloat64, , fmi3Float64, RCS3_FLOAT64, fmi2GetReal, RCS3_TIME)
+RCS3_VALUES(SetFloat64, const, fmi3Float64, RCS3_FLOAT64, fmi2SetReal, RCS3_NOTHING)
+RCS3_VALUES(GetInt32, , fmi3Int32, RCS3_INT32, fmi2GetInteger, RCS3_NOTHING)
+RCS3_VALUES(SetInt32, const, fmi3Int32, RCS3_INT32, fmi2SetInteger, RCS3_NOTHING)
+RCS3_VALUES(GetString, , fmi3String, RCS3_STRING, fmi2GetString, RCS3_NOTHING)
+RCS3_VALUES(SetString, const, fmi3String, RCS3_STRING, fmi2SetString, RCS3_NOTHING)
 
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           fmi3Boolean values[], size_t nValues) {
@@ -261,34 +235,6 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
         if (!v || !rcs3_room(w, v, vr[j], k, nValues)) return fmi3Error;
         for (size_t e = 0; e < v->n; e++) b[e] = values[k + e] ? fmi2True : fmi2False;
         fmi2Status st = fmi2SetBoolean(w->c2, RCS3_VR2 + v->first, v->n, b);
-        if (st > fmi2Warning) return (fmi3Status)st;
-        k += v->n;
-    }
-    return rcs3_count(w, k, nValues);
-}
-
-fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                         fmi3String values[], size_t nValues) {
-    rcs3_instance *w = (rcs3_instance *)instance;
-    size_t k = 0;
-    for (size_t j = 0; j < nvr; j++) {
-        const rcs3_variable *v = rcs3_find(w, "fmi3GetString", vr[j], RCS3_STRING);
-        if (!v || !rcs3_room(w, v, vr[j], k, nValues)) return fmi3Error;
-        fmi2Status st = fmi2GetString(w->c2, RCS3_VR2 + v->first, v->n, values + k);
-        if (st > fmi2Warning) return (fmi3Status)st;
-        k += v->n;
-    }
-    return rcs3_count(w, k, nValues);
-}
-
-fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                         const fmi3String values[], size_t nValues) {
-    rcs3_instance *w = (rcs3_instance *)instance;
-    size_t k = 0;
-    for (size_t j = 0; j < nvr; j++) {
-        const rcs3_variable *v = rcs3_find(w, "fmi3SetString", vr[j], RCS3_STRING);
-        if (!v || !rcs3_room(w, v, vr[j], k, nValues)) return fmi3Error;
-        fmi2Status st = fmi2SetString(w->c2, RCS3_VR2 + v->first, v->n, values + k);
         if (st > fmi2Warning) return (fmi3Status)st;
         k += v->n;
     }
