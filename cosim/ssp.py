@@ -19,8 +19,8 @@ integers of 32 bits), OMSimulator's system annotation (a weakly coupled system w
 step master, our step and loop tolerance) and ours (its JSON as the text of an
 ``rcs:Settings`` element, as the schema wants elements there). OMSimulator refuses String
 and Binary connectors, ``ssv:String`` values and integers beyond 32 bits, and connections
-between connectors of different types: those settings and connections travel in our
-annotation, each with its place in the order, so our import gives back the same system.
+between connectors of different types or base units: those settings and connections travel in
+our annotation, each with its place in the order, so our import gives back the same system.
 
 Examples
 --------
@@ -468,12 +468,26 @@ def _ssv_value(port: Any, value: Any) -> tuple[str, str] | None:
     return ("Integer", str(int(value))) if lo <= int(value) <= hi else None
 
 
-def _oms_connection(src: Any, dst: Any) -> bool:
+#: the base units whose exponents OMSimulator compares on a connection
+OMS_BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _base_exponents(base: dict[str, float]) -> dict[str, str]:
+    """A unit's base-unit exponents as the SSD writes them, "0" for those it leaves out."""
+    return {u: _num(base[u]) if u in base else "0" for u in OMS_BASE_UNITS}
+
+
+def _oms_connection(src: Any, dst: Any, units: dict[str, dict[str, float]]) -> bool:
     """Whether OMSimulator takes a connection between these ports: both connector types it
-    imports, equal or Integer with Enumeration."""
+    imports, equal or Integer with Enumeration, and (both with units) the same base-unit
+    exponents in ``units`` (the SSD's unit definitions)."""
     a, b = SSP_TYPE[src.type], SSP_TYPE[dst.type]
     if a not in OMS_CONNECTOR_TYPES or b not in OMS_CONNECTOR_TYPES:
         return False
+    if a == b == "Real" and src.unit and dst.unit:
+        same = _base_exponents(units.get(src.unit, {})) == _base_exponents(units.get(dst.unit, {}))
+        if not same:
+            return False
     return a == b or {a, b} == {"Integer", "Enumeration"}
 
 
@@ -580,7 +594,7 @@ def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
         src = f"{system.names[lk.src]}.{lk.src_port.name}"
         dst = f"{system.names[lk.dst]}.{lk.dst_port.name}"
         needs_convert = not same_type(lk.src_port.type, lk.dst_port.type)
-        if not _oms_connection(lk.src_port, lk.dst_port):
+        if not _oms_connection(lk.src_port, lk.dst_port, units):
             moved_connections.append({"at": k, "from": src, "to": dst, "convert": needs_convert})
             continue
         if needs_convert:

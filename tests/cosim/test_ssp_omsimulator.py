@@ -162,6 +162,36 @@ def rule_connections(doc) -> list[str]:
     return out
 
 
+def rule_units(doc) -> list[str]:
+    """``Connection.cpp``, ``Connection::isValidUnits`` / ``getSIUnits`` (called by
+    ``System::addConnection``): when both connectors of a connection have a unit, the
+    exponents of kg, m, s, A, K, mol, cd and rad of their ``ssd:Units`` definitions are the
+    same text ("0" for one left out), else "Unit mismatch in connection"."""
+    base = {}
+    for u in doc.getElementsByTagName("ssc:Unit"):
+        b = _child(u, "ssc:BaseUnit")
+        base[u.getAttribute("name")] = {
+            k: (b.getAttribute(k) if b is not None and b.hasAttribute(k) else "0")
+            for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+        }
+    system = _child(doc.documentElement, "ssd:System")
+    unit = {}
+    for comp in _children(_child(system, "ssd:Elements")):
+        for c in _children(_child(comp, "ssd:Connectors")):
+            real = _child(c, "ssc:Real")
+            if real is not None and real.getAttribute("unit"):
+                unit[(comp.getAttribute("name"), c.getAttribute("name"))] = real.getAttribute(
+                    "unit"
+                )
+    out = []
+    for conn in _children(_child(system, "ssd:Connections")):
+        a = (conn.getAttribute("startElement"), conn.getAttribute("startConnector"))
+        b = (conn.getAttribute("endElement"), conn.getAttribute("endConnector"))
+        if a in unit and b in unit and base.get(unit[a], {}) != base.get(unit[b], {}):
+            out.append(f"{a} -> {b}: unit mismatch {unit[a]} -> {unit[b]}")
+    return out
+
+
 def rule_parameters(doc) -> list[str]:
     """``Values.cpp``, ``Values::importFromSnapshot`` / ``importStartValuesHelper``: an inline
     binding is ``ssd:ParameterBinding/ssd:ParameterValues/ssv:ParameterSet/ssv:Parameters``
@@ -191,6 +221,7 @@ def omsimulator_problems(ssd_text: str, fmi_versions: dict[str, str]) -> list[st
         + rule_elements(doc, fmi_versions)
         + rule_connectors(doc)
         + rule_connections(doc)
+        + rule_units(doc)
         + rule_parameters(doc)
     )
 
@@ -436,3 +467,38 @@ def test_ssd_export_references_fmi3_fmus_where_they_are(tmp_path, native3):
     a, b = Master(system).run(), Master(load_and_validate(ssd)).run()
     assert a.ok and b.ok and np.array_equal(a.times, b.times)
     assert a.data.tobytes() == b.data.tobytes()
+
+
+def test_a_connection_across_units_goes_to_our_annotation(tmp_path):
+    """m into s: our validation warns, OMSimulator would refuse it (``rule_units``); the SSD
+    leaves it out, our annotation keeps it in its place."""
+    from cosim.mock import MockComponent, mock_system
+    from cosim.ssp import load_ssp
+
+    src = MockComponent("Source", outputs={"x": 0.0, "t": 0.0}, units={"x": "m", "t": "s"})
+    dst = MockComponent("Sink", inputs={"u": 0.0, "v": 0.0}, units={"u": "s", "v": "s"})
+    src.info.units = {"m": {"m": 1}, "s": {"s": 1}}
+    dst.info.units = {"s": {"s": 1}}
+    system = mock_system({"src": src, "dst": dst}, ["src.x -> dst.u", "src.t -> dst.v"],
+                         stop=1.0, step=0.5)  # fmt: skip
+    ssd = export_ssd(system, tmp_path / "units.ssd")
+    text = ssd.read_text()
+    doc = minidom.parseString(text)
+    mock = {c.getAttribute("source"): "2.0" for c in doc.getElementsByTagName("ssd:Component")}
+    assert omsimulator_problems(text, mock) == []
+    kept = [c.getAttribute("startConnector") for c in doc.getElementsByTagName("ssd:Connection")]
+    assert kept == ["t"]
+    # the rule does catch it when the connection is written into the SSD
+    conns = doc.getElementsByTagName("ssd:Connections")[0]
+    extra = doc.createElement("ssd:Connection")
+    for k, v in (("startElement", "src"), ("startConnector", "x"), ("endElement", "dst"),
+                 ("endConnector", "u")):  # fmt: skip
+        extra.setAttribute(k, v)
+    conns.appendChild(extra)
+    assert rule_units(doc) == ["('src', 'x') -> ('dst', 'u'): unit mismatch m -> s"]
+    cfg, problems = load_ssp(ssd)
+    assert problems.items == []
+    assert [(c.source, c.target) for c in cfg.connections] == [
+        ("src.x", "dst.u"),
+        ("src.t", "dst.v"),
+    ]
