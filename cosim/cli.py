@@ -390,7 +390,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     ConfigError
         When the config has errors (exit 2).
     """
-    from cosim.ssp import export_ssd, export_ssp
+    from cosim.ssp_export import export_ssd, export_ssp
     from cosim.validate import load_and_validate
 
     target = Path(args.target)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main
-from cosim.ssp import export_ssd, export_ssp
+from cosim.ssp_export import export_ssd, export_ssp
 from cosim.validate import load_and_validate
 from tests.cosim.conftest import write
 

@@ -21,7 +21,7 @@ import pytest
 
 from cosim.master import Master
 from cosim.problems import ConfigError
-from cosim.ssp import export_ssd, export_ssp
+from cosim.ssp_export import export_ssd, export_ssp
 from cosim.validate import load_and_validate
 from tests.cosim.conftest import write
 
