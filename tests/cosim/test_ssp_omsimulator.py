@@ -19,10 +19,10 @@ from xml.dom import minidom
 import numpy as np
 import pytest
 
-from cosim.master import Master
-from cosim.problems import ConfigError
-from cosim.ssp_export import export_ssd, export_ssp
-from cosim.validate import load_and_validate
+from cosim.common.problems import ConfigError
+from cosim.config.ssp_export import export_ssd, export_ssp
+from cosim.config.validate import load_and_validate
+from cosim.engine.master import Master
 from tests.cosim.conftest import write
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -472,8 +472,8 @@ def test_ssd_export_references_fmi3_fmus_where_they_are(tmp_path, native3):
 def test_a_connection_across_units_goes_to_our_annotation(tmp_path):
     """m into s: our validation warns, OMSimulator would refuse it (``rule_units``); the SSD
     leaves it out, our annotation keeps it in its place."""
-    from cosim.mock import MockComponent, mock_system
-    from cosim.ssp import load_ssp
+    from cosim.config.ssp import load_ssp
+    from cosim.engine.mock import MockComponent, mock_system
 
     src = MockComponent("Source", outputs={"x": 0.0, "t": 0.0}, units={"x": "m", "t": "s"})
     dst = MockComponent("Sink", inputs={"u": 0.0, "v": 0.0}, units={"u": "s", "v": "s"})
