@@ -339,7 +339,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     ConfigError
         When the config has errors (exit 2).
     """
-    from cosim.config.ssp import export_ssd, export_ssp
+    from cosim.config.ssp_export import export_ssd, export_ssp
     from cosim.config.validate import load_and_validate
 
     target = Path(args.target)
