@@ -4,7 +4,8 @@
  * Ports: fmus/ports.py HUMAN (slot macros in model_tables.h). Per task axis
  * K_h df/dt + K_f f = K_c (x_d - x) (plant.human), RK4 with `substeps` substeps
  * (human_step_4, else `substeps` calls of human_step_1 with h / substeps). Over a step the
- * human uses its own x_d(t) and the input x(t), both held. Outputs f [N] and the task trajectory
+ * human uses its own x_d(t) and the input x(t), both held; given the derivative of x, it
+ * extrapolates both (x with dx/dt, x_d with v_d) to the middle of each substep. Outputs f [N] and the task trajectory
  * x_d [m], v_d [m/s], a_d [m/s2] (task_trajectory at t + h; at the start time initially).
  * The trajectory runs on the absolute time; omega = 2 pi / period. No state besides the outputs.
  */
@@ -143,10 +144,17 @@ static int human_do_step(rcs_instance *c, double t, double h) {
     arg[3] = &dt;
     for (int k = 0; k < calls; k++) {
         /* x extrapolated with its input derivative, held at the middle of each substep: the
-         * input's integral over it to O(dt^3), so the coupling error is of second order */
+         * input's integral over it to O(dt^3), so the coupling error is of second order. The
+         * human's own x_d is then extrapolated alike with its v_d: the error it perceives,
+         * x_d - x, is that of the middle of the substep, not a held x_d against a moving x
+         * (which would add -v_d (t - t_k), a force the outer-loop model does not have) */
         for (int i = 0; i < NA; i++) {
             const double dx = c->din[RCS_R_x + i];
-            if (dx != 0.0) w[W_U + NA + i] = r[RCS_R_x + i] + dx * ((k + 0.5) * dt);
+            if (dx != 0.0) {
+                const double tau = (k + 0.5) * dt;
+                w[W_U + NA + i] = r[RCS_R_x + i] + dx * tau;
+                w[W_U + i] = r[RCS_R_x_d + i] + r[RCS_R_v_d + i] * tau;
+            }
         }
         arg[0] = w + W_FS;
         res[0] = w + W_F;
