@@ -10,6 +10,11 @@ connection and macro step: fmi2GetRealOutputDerivatives and fmi2SetRealInputDeri
 Gauss-Seidel one fmi2SetReal more for the shifted value). A figure is the slope between a run
 of ``steps`` and one of ``steps / 5`` steps, each the best of ``repeat`` runs with the variants
 interleaved in this process, so loading cancels and the ratios come from one run.
+
+Then the all-native HRI scenario (``configs/hri_kr5_native.toml``, 10 ms; FMUs built by
+``make fmus``), where the plant's ``x`` goes to the human with its derivative: the same
+comparison per macro step in CPU time (the FMUs' work dominates, and the machine may be
+shared), from runs to 2.4 s and to 12 s.
 """
 
 from __future__ import annotations
@@ -62,11 +67,55 @@ def seconds(cfg: Path) -> float:
     return dt
 
 
+def hri_seconds(algorithm: str, derivatives: str, stop: float) -> float:
+    """CPU time of configs/hri_kr5_native.toml (five native FMUs) to ``stop`` in the kernel."""
+    from cosim.master import Master
+    from cosim.validate import load_and_validate
+
+    system = load_and_validate(ROOT / "configs" / "hri_kr5_native.toml", stop_time=stop)
+    system.config.simulation.algorithm = algorithm
+    system.config.simulation.input_derivatives = derivatives
+    m = Master(system)
+    m.kernel = True
+    t0 = time.process_time()
+    r = m.run()
+    dt = time.process_time() - t0
+    assert r.ok and m.stepping == "kernel", (r.error, m.stepping)
+    return dt
+
+
+def hri(repeat: int) -> None:
+    """The all-native HRI scenario, 10 ms: per macro step, the slope between 12 s and 2.4 s."""
+    import warnings
+
+    stops = (2.4, 12.0)
+    best: dict[tuple[str, str, float], float] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the IOIC's notes on its learning data
+        for _ in range(repeat):
+            for a in ("jacobi", "gauss-seidel"):
+                for d in ("off", "auto"):
+                    for stop in stops:
+                        dt = hri_seconds(a, d, stop)
+                        best[(a, d, stop)] = min(best.get((a, d, stop), float("inf")), dt)
+    steps = round((stops[1] - stops[0]) / 0.01)
+    print(f"configs/hri_kr5_native.toml (five native FMUs, 10 ms), kernel, best of {repeat}")
+    for a in ("jacobi", "gauss-seidel"):
+        per = {d: (best[(a, d, stops[1])] - best[(a, d, stops[0])]) / steps * 1e6
+               for d in ("off", "auto")}  # fmt: skip
+        print(f"  {a:<13} values only {per['off']:.1f} µs/step (CPU), with derivatives "
+              f"{per['auto']:.1f} µs/step: {100 * (per['auto'] / per['off'] - 1):+.1f} %")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--hri-repeat", type=int, default=3,
+                    help="best of this many runs of the HRI scenario (0: skip it)")
     args = ap.parse_args()
+    if args.hri_repeat:
+        hri(args.hri_repeat)
     from tests.cosim.c_fmus import build_all
 
     lag = build_all("lag_fmu")["Lag"]
@@ -86,7 +135,7 @@ def main() -> None:
         per = {d: (best[(a, d, steps)] - best[(a, d, small)]) / (steps - small) * 1e6
                for d in ("off", "auto")}  # fmt: skip
         print(f"  {a:<13} values only {per['off']:.3f} µs/step, with derivatives "
-              f"{per['auto']:.3f} µs/step: +{100 * (per['auto'] / per['off'] - 1):.1f} %")
+              f"{per['auto']:.3f} µs/step: {100 * (per['auto'] / per['off'] - 1):+.1f} %")
 
 
 if __name__ == "__main__":

@@ -7,7 +7,8 @@ outputs ``M_d, B_d, K_d`` at the end and compared with three references
 (``AxisParameters.references``): the continuous LQR gain K* of the nominal model, the
 sampled-data optimum (ZOH plant, exactly discretised cost), and the continuous LQR gain of the
 plant the data come from (the co-simulated human holds the robot position over a step: a
-perception delay of h/2), which is what the data-driven iteration converges to. The cost ratio
+perception delay of h/2; none when the position travels with its derivative), which is what
+the data-driven iteration converges to. The cost ratio
 is ``tr P_K / tr P*`` on the continuous nominal model (identity initial covariance). Figures
 only, no assertions.
 """
@@ -41,6 +42,14 @@ def run_config(path: Path, algorithm: str, stop: float | None, derivatives: str 
     t0 = time.perf_counter()
     result = run(system)
     return system, result, time.perf_counter() - t0
+
+
+def perceives_each_instant(system) -> bool:
+    """The human gets the tool's position with its derivative (no h/2 perception delay)."""
+    from cosim.derivatives import decide
+
+    return any(d.order and system.names[lk.dst] == "human" and lk.dst_port.name.startswith("x[")
+               for lk, d in zip(system.links, decide(system), strict=True))
 
 
 def column(result, name: str, i: int) -> np.ndarray:
@@ -83,6 +92,8 @@ def main(argv: list[str] | None = None) -> int:
                 gain = gain_from_impedance(M, B, K)
                 fallback = column(result, "ioic.fallback", i)[-1]
                 refs = ax.references(h)
+                if perceives_each_instant(system):  # the human is not h/2 late
+                    refs["data"] = refs["continuous"]
                 err = {k: np.linalg.norm(gain - v) / np.linalg.norm(v) for k, v in refs.items()}
                 A, Bm = ax.matrices()
                 R = np.array([[ax.R]])
