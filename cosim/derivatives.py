@@ -23,7 +23,9 @@ already second order in the coupling).
 When the value the target gets is not from its own communication point, it is shifted along
 the derivative: in Gauss-Seidel a target that steps after its source sees the source's output
 at ``t_{k+1}``, so it is set ``u(t_{k+1}) - h u'(t_{k+1})`` with the slope ``u'(t_{k+1})`` (the
-value the tangent at ``t_{k+1}`` gives at ``t_k``). In Jacobi every value is from ``t_k``.
+value the tangent at ``t_{k+1}`` gives at ``t_k``), by the setting of its inputs before its step
+(:meth:`DerivativeExchange.shifts`): each value is set once. In Jacobi every value is from
+``t_k``.
 
 :class:`DerivativeExchange` holds the buffers and FMI calls: the sources' derivatives in one
 float64 array, and per target its value references, orders (all 1), values and slopes. The
@@ -182,14 +184,15 @@ class Target:
     order : ctypes array of c_int
         Their orders (all :data:`ORDER`).
     values : ctypes array of c_double
-        The values set again when one is shifted (``shifted``).
+        The values :meth:`DerivativeExchange.gather` computes (shifted where ``shifted``).
     slopes : ctypes array of c_double
         The derivatives set [unit/s].
     elements : list of (int, int, bool)
         Per input: the source value's slot in ``buf["Real"]``, the derivative's slot in
         ``der``, and whether the value is shifted back by one macro step along it.
     shifted : bool
-        Any element shifted (the values are set again before the derivatives).
+        Any element shifted (its setting before the step writes it shifted,
+        :meth:`DerivativeExchange.shifts`).
     """
 
     vr: Any
@@ -274,6 +277,32 @@ class DerivativeExchange:
 
     def __bool__(self) -> bool:
         return bool(self.targets)
+
+    def shifts(self, i: int, vrs: Any) -> dict[int, int]:
+        """Which of the values a Gauss-Seidel target gets before its step are shifted.
+
+        The setting of its inputs before its step writes ``u(t_{k+1}) - hk u'(t_{k+1})``
+        itself, so each value is set once (the derivatives follow, slopes only).
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        vrs : sequence of int
+            The value references of the Real inputs set, in their order.
+
+        Returns
+        -------
+        dict of int to int
+            Position in ``vrs`` -> the slot of the slope in :attr:`der`, for every shifted
+            value (empty for an instance that is no target, and in Jacobi).
+        """
+        tg = self.targets.get(i)
+        if tg is None or not tg.shifted:
+            return {}
+        slope = {vr: ds for vr, (_vs, ds, fresh) in zip(tg.vr, tg.elements, strict=True)
+                 if fresh}
+        return {j: slope[vr] for j, vr in enumerate(vrs) if vr in slope}
 
     def gather(self, i: int, values: np.ndarray, hk: float) -> None:
         """Fill target ``i``'s values and slopes from the buffers (the Python path; the kernel

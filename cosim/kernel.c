@@ -16,18 +16,18 @@
  *          step. Decimation d > 1: hk = d*h, and a step that would pass N ends at stop:
  *          (N-k)*h when h divides the span exactly (`exact`), else stop - t;
  *   SET    n values gathered into `dst` (element j from gathers[first + j]: a source address,
- *          its type and a conversion), then fmi2Set<Type>(c, vr, n, dst);
+ *          its type and a conversion; conversion 6, a Real shifted back along its slope
+ *          (cosim/derivatives.py): value = *src - hk * *slope, hk as in SETDER), then
+ *          fmi2Set<Type>(c, vr, n, dst);
  *   GET    fmi2Get<Type>(c, vr, n, dst);
  *   TABLE  copy `n` bytes from row k+1 of a table (row stride `stride` bytes) to `dst`;
  *   ROW    one result row: times[row] = t_{k+1} (stop for the last step), then every run
  *          (dst_base + row * stride <- src, bytes); RK_FULL when the result rows are used up;
  *   GETDER fmi2GetRealOutputDerivatives(c, vr, n, order, dst) with order = vr + n (n ints);
- *   SETDER input derivatives (cosim/derivatives.py): dst holds n values then n slopes; for
- *          element j, slope = *gathers[first + 2j + 1].src and, when gathers[first + 2j].conv
- *          is 1 (a value from t_{k+1}), value = *gathers[first + 2j].src - hk * slope, else
- *          value = *src (hk: h, or h_last in the last macro step); then, when `table` is not
- *          NULL, fmi2SetReal (`table`) of the values, and fmi2SetRealInputDerivatives (`fn`)
- *          of the slopes with order = vr + n.
+ *   SETDER input derivatives (cosim/derivatives.py): the n slopes gathered into `dst`
+ *          (slope j = *gathers[first + j].src), then fmi2SetRealInputDerivatives (`fn`) with
+ *          order = vr + n. hk (of SET's shifted values) is h, or h_last in the last macro
+ *          step.
  *
  * Types: 0 Real (double), 1 Integer, 2 Boolean (both int in FMI 2.0), 3 Int64 (int64_t),
  * 4 UInt64 (uint64_t). Conversions of a gathered value: 0 none (same type), 1 to Real (the
@@ -101,6 +101,7 @@ typedef struct {
 typedef struct {
     const void *src;
     int32_t type, conv;
+    const double *slope; /* conversion 6: the slope the value is shifted back along */
 } rk_gather;
 
 typedef struct {
@@ -176,11 +177,13 @@ static int to_int(double x) {
     return (int)(uint32_t)(uint64_t)(int64_t)r;
 }
 
-static void gather(const rk_op *o, const rk_gather *g) {
+static void gather(const rk_op *o, const rk_gather *g, double hk) {
     const int type = o->type & 7;
     if (type == 0) {
         double *dst = (double *)o->dst;
-        for (int64_t j = 0; j < o->n; j++) dst[j] = as_double(&g[j]);
+        for (int64_t j = 0; j < o->n; j++)
+            dst[j] = g[j].conv == 6 ? *(const double *)g[j].src - hk * *g[j].slope
+                                    : as_double(&g[j]);
         return;
     }
     if (type >= 3) { /* Int64, UInt64: 8-byte patterns */
@@ -269,7 +272,7 @@ int rk_run(const rk_plan *p, rk_state *s, int64_t k0, int64_t k1, int64_t a0) {
                 break;
             }
             case OP_SET:
-                gather(o, p->gathers + o->first);
+                gather(o, p->gathers + o->first, k + 1 < N ? p->h : p->h_last);
                 if (o->type & FMI3)
                     st = ((rk_values3)o->fn)(o->component, o->vr, (size_t)o->stride, o->dst,
                                              (size_t)o->n);
@@ -301,18 +304,8 @@ int rk_run(const rk_plan *p, rk_state *s, int64_t k0, int64_t k1, int64_t a0) {
                 break;
             case OP_SETDER: {
                 const rk_gather *g = p->gathers + o->first;
-                double *value = (double *)o->dst, *slope = value + o->n;
-                const double hk = k + 1 < N ? p->h : p->h_last;
-                for (int64_t j = 0; j < o->n; j++) {
-                    const double v = *(const double *)g[2 * j].src;
-                    slope[j] = *(const double *)g[2 * j + 1].src;
-                    value[j] = g[2 * j].conv == 1 ? v - hk * slope[j] : v;
-                }
-                if (o->table != NULL) {
-                    st = ((rk_values)(void *)o->table)(o->component, o->vr, (size_t)o->n, value);
-                    fenv_keep(&fe);
-                    if (st != 0) break;
-                }
+                double *slope = (double *)o->dst;
+                for (int64_t j = 0; j < o->n; j++) slope[j] = *(const double *)g[j].src;
                 st = ((rk_derivatives)o->fn)(o->component, o->vr, (size_t)o->n,
                                              (const int *)(o->vr + o->n), slope);
                 fenv_keep(&fe);

@@ -82,6 +82,8 @@ OP_STEP, OP_SET, OP_GET, OP_TABLE, OP_ROW, OP_GETDER, OP_SETDER = 0, 1, 2, 3, 4,
 W_ALWAYS, W_START, W_END, W_END_OR_LAST, W_SAMPLE = 0, 1, 2, 3, 4
 RK_DONE, RK_STATUS, RK_FULL, RK_NONFINITE = 0, 1, 2, 3
 #: value types in the kernel, and the conversions of a gathered value
+#: The conversion code of a Real value set ``value - hk * slope`` (cosim.derivatives).
+SHIFTED = 6
 TYPE_CODE = {"Real": 0, "Integer": 1, "Boolean": 2, "Int64": 3, "UInt64": 4}
 NUMERIC = ("Real", "Integer", "Boolean", "Int64", "UInt64")
 #: the conversion of a gathered value, by the target's FMI type (only the types an operation
@@ -140,11 +142,13 @@ class Op(ctypes.Structure):
 class Gather(ctypes.Structure):
     """Where one input value of a SET comes from (C ``rk_gather``).
 
-    Fields: ``src`` (the source slot's address), ``type`` (its type code) and ``conv`` (0 none,
-    1 to Real, 2 to Integer rounding halves away from zero, 3 to Boolean).
+    Fields: ``src`` (the source slot's address), ``type`` (its type code), ``conv`` (0 none,
+    1 to Real, 2 to Integer rounding halves away from zero, 3 to Boolean, :data:`SHIFTED` a
+    Real shifted back along its slope) and ``slope`` (the slope's address for ``SHIFTED``).
     """
 
-    _fields_ = [("src", ctypes.c_void_p), ("type", ctypes.c_int32), ("conv", ctypes.c_int32)]
+    _fields_ = [("src", ctypes.c_void_p), ("type", ctypes.c_int32), ("conv", ctypes.c_int32),
+                ("slope", ctypes.c_void_p)]
 
 
 class Run(ctypes.Structure):
@@ -529,16 +533,18 @@ class Plan:
             The inputs' value references.
         dst : int
             Address of the first slot of the inputs' buffer.
-        sources : list of (int, str, str or None)
+        sources : list of (int, str, str or None) or (int, str, str or None, int)
             Per value: the source slot's address, its kind, and the FMI type to convert to
-            (None for no conversion).
+            (None for no conversion); a fourth entry is the address of the slope the value is
+            shifted back along (``value - hk * slope``, :data:`SHIFTED`).
         ports : sequence of cosim.components.Port, optional
             The inputs set (named in messages).
         """
         from cosim.execution import call_name
 
         first = len(self._gathers)
-        self._gathers += [(a, TYPE_CODE[k], CONV_CODE[c]) for a, k, c in sources]
+        self._gathers += [(e[0], TYPE_CODE[e[1]], CONV_CODE[e[2]]) if len(e) == 3 else
+                          (e[0], TYPE_CODE[e[1]], SHIFTED, e[3]) for e in sources]
         self._add(OP_SET, when, d, TYPE_CODE[kind], len(sources), first, i, f"fmi2Set{kind}",
                   self._vr(vrs), dst, call_name(f"fmi2Set{kind}", list(ports)), False,
                   ports=ports)  # fmt: skip
@@ -573,7 +579,8 @@ class Plan:
         )
 
     def set_derivatives(self, i: int, when: int, d: int) -> None:
-        """Add the input derivatives of target ``i``: values (where shifted) and slopes.
+        """Add the input derivatives of target ``i``: the slopes (a shifted value is set by
+        its SET, :meth:`cosim.derivatives.DerivativeExchange.shifts`).
 
         Parameters
         ----------
@@ -584,26 +591,20 @@ class Plan:
         d : int
             The condition's period (the instance's decimation).
         """
-        from cosim.execution import SIZE
-
         dx = self.master.derivatives
         tg = dx.targets[i]
         n = len(tg.vr)
-        values = np.zeros(2 * n)
-        self._keep.append(values)
+        slopes = np.zeros(n)
+        self._keep.append(slopes)
         first = len(self._gathers)
-        buf = self.ex.buf["Real"]
-        for vs, ds, fresh in tg.elements:
-            self._gathers.append((buf.ctypes.data + SIZE["Real"] * vs, 0, 1 if fresh else 0))
-            self._gathers.append((dx.der.ctypes.data + 8 * ds, 0, 0))
-        setreal = self._function(i, "fmi2SetReal") if tg.shifted else 0
+        self._gathers += [(dx.der.ctypes.data + 8 * ds, 0, 0) for _vs, ds, _f in tg.elements]
         self._add(OP_SETDER, when, d, 0, n, first, i, "", 0, 0,
                   "fmi2SetRealInputDerivatives", False)  # fmt: skip
         self._ops[-1] = self._ops[-1][:7] + (
             self._function(i, "fmi2SetRealInputDerivatives"),
             self._vr_order(tg.vr, tg.order),
-            values.ctypes.data,
-            setreal,
+            slopes.ctypes.data,
+            0,
             0,
         )
 
@@ -674,6 +675,10 @@ class Plan:
                     sl = ex.inp[K][i]
                     if sl.n:
                         src = [(addr(ex.buf[sk], sk, slot), sk, c) for sk, slot, c in sl.src]
+                        der = getattr(self.master, "derivatives", None)
+                        if der and K == "Real" and not phase:  # values shifted along a slope
+                            for j, ds in der.shifts(i, sl.vr).items():
+                                src[j] = (*src[j], der.der.ctypes.data + 8 * ds)
                         self.set(i, K, when, d, sl.vr, addr(ex.inbuf[K], K, sl.lo), src,
                                  ports=sl.ports)  # fmt: skip
             else:

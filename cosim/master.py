@@ -496,7 +496,8 @@ class Master:
                     tag = f"{a}{TAG[K]}"
                     c = self._call(i, f"fmi2Set{K}", comp.setter(K), f"set{tag}", env)
                     env[f"vr{tag}"], env[f"val{tag}"] = sl.vr, sl.view
-                    body += self._copy_lines(K, sl, tag, env)
+                    shift = self.derivatives.shifts(i, sl.vr) if K == "Real" and not phase else {}
+                    body += self._copy_lines(K, sl, tag, env, shift)
                     before, after = self._around(i, f"fmi2Set{K}", False, env)
                     body += [
                         *before,
@@ -541,8 +542,8 @@ class Master:
 
     def _derivative_lines(self, kind: str, i: int, a: int, env: dict[str, Any]) -> list[str]:
         """Code of one derivative action of instance i (cosim.derivatives): read its output
-        derivatives, or set its inputs' (values first where shifted; the kernel computes the
-        same numbers)."""
+        derivatives, or set its inputs' (the slopes; a shifted value was written by the
+        setting of its inputs, :meth:`cosim.derivatives.DerivativeExchange.shifts`)."""
         dx = self.derivatives
         if kind == "getder":
             src = dx.sources[i]
@@ -558,26 +559,8 @@ class Master:
         tg = dx.targets[i]
         m = len(tg.vr)
         env["D_der"] = np.ctypeslib.as_ctypes(dx.der)
-        env.setdefault("B_Real", np.ctypeslib.as_ctypes(self.execution.buf["Real"]))
-        env[f"vrS{a}"], env[f"ordS{a}"] = tg.vr, tg.order
-        env[f"valS{a}"], env[f"slS{a}"] = tg.values, tg.slopes
-        body = []
-        for j, (vs, ds, fresh) in enumerate(tg.elements):
-            body.append(f"slS{a}[{j}] = D_der[{ds}]")
-            if fresh:
-                body.append(f"valS{a}[{j}] = B_Real[{vs}] - hk * D_der[{ds}]")
-        if tg.shifted:
-            for j, (vs, _ds, fresh) in enumerate(tg.elements):
-                if not fresh:
-                    body.append(f"valS{a}[{j}] = B_Real[{vs}]")
-            self._direct(i, "fmi2SetReal", f"setv{a}", env)
-            before, after = self._around(i, "fmi2SetRealInputDerivatives", False, env)
-            body += [
-                *before,
-                f"st = setv{a}(C{i}, vrS{a}, {m}, valS{a})",
-                *after,
-                f"if st: fail(st, {i}, 'fmi2SetRealInputDerivatives', t)",
-            ]
+        env[f"vrS{a}"], env[f"ordS{a}"], env[f"slS{a}"] = tg.vr, tg.order, tg.slopes
+        body = [f"slS{a}[{j}] = D_der[{ds}]" for j, (_vs, ds, _f) in enumerate(tg.elements)]
         self._direct(i, "fmi2SetRealInputDerivatives", f"sder{a}", env)
         before, after = self._around(i, "fmi2SetRealInputDerivatives", False, env)
         return body + [
@@ -635,18 +618,29 @@ class Master:
         self._direct(i, fname, "f", env)
         return env["f"], env[f"C{i}"]
 
-    def _copy_lines(self, kind: str, sl, tag: str, env: dict[str, Any]) -> list[str]:
+    def _copy_lines(self, kind: str, sl, tag: str, env: dict[str, Any],
+                    shift: dict[int, int] | None = None) -> list[str]:  # fmt: skip
         """Copy one kind of instance inputs from the buffers: runs of consecutive same-kind
-        sources by one memmove, others (conversions, strings) by index."""
+        sources by one memmove, others (conversions, strings, values shifted back along
+        their slope: ``shift``, position -> slope slot, cosim.derivatives) by index."""
         ex = self.execution
         src = sl.src
+        shift = shift or {}
+        if shift:
+            env["D_der"] = np.ctypeslib.as_ctypes(self.derivatives.der)
+            env.setdefault("B_Real", np.ctypeslib.as_ctypes(ex.buf["Real"]))
         lines, j = [], 0
         while j < len(src):
             sk, slot, conv = src[j]
+            if j in shift:
+                lines.append(f"val{tag}[{j}] = B_Real[{slot}] - hk * D_der[{shift[j]}]")
+                j += 1
+                continue
             r = j
             if kind != "String" and sk == kind and conv is None:
                 while (
                     r + 1 < len(src)
+                    and r + 1 not in shift
                     and src[r + 1][0] == kind
                     and src[r + 1][2] is None
                     and src[r + 1][1] == src[r][1] + 1
