@@ -19,7 +19,12 @@ Joint limits are respected strictly: after every integration substep ``q`` is cl
 Integration over a communication step ``h``: the inputs are held (sampled at ``t_k``) and define
 the Cartesian reference inside the step as its Taylor polynomial ``x(τ) = x_r + v_r τ + a_r τ²/2``,
 ``v(τ) = v_r + a_r τ``; the law is integrated with :func:`plant.integrators.rk4_step_function`
-(state ``[q; τ]``, ``τ̇ = 1``) over ``substeps`` substeps.
+(state ``[q; τ]``, ``τ̇ = 1``) over ``substeps`` substeps. Given the derivative of the
+acceleration input, ``j_r = ȧ_r`` [m/s³] (an FMI input derivative: the acceleration extrapolated
+over the step as ``a_r + j_r τ``), the polynomial is the integral of that ramp,
+``x(τ) = x_r + v_r τ + a_r τ²/2 + j_r τ³/6``, ``v(τ) = v_r + a_r τ + j_r τ²/2``
+(``ik_ode_function(n, jerk=True)``); the derivatives of ``x_r`` and ``v_r`` are ``v_r`` and
+``a_r`` themselves, already in it.
 
 ``q̈_r`` is the exact time derivative of the DLS law along the reference,
 ``q̈ = ∂q̇/∂q · q̇ + ∂q̇/∂x · v_r + ∂q̇/∂v · a_r``, taken by CasADi (forward mode) from the same
@@ -196,13 +201,17 @@ def _outward_mask(q: ca.SX, qd: ca.SX, q_min: ca.SX, q_max: ca.SX) -> ca.SX:
 
 
 @cache
-def ik_ode_function(n: object) -> ca.Function:
+def ik_ode_function(n: object, jerk: bool = False) -> ca.Function:
     """``ik_ode(x=[q; τ], u=[x_r; v_r; a_r], p=[p_kin; p_ik]) -> [q̇; 1]`` (Taylor reference).
 
     Parameters
     ----------
     n : int or plant.structure.ChainStructure
         The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
+    jerk : bool, optional
+        ``True``: ``u = [x_r; v_r; a_r; j_r]`` (12), the reference polynomial one degree
+        higher with the acceleration's derivative ``j_r`` [m/s³] (module docstring); default
+        ``False`` (9 inputs, the acceleration held).
 
     Returns
     -------
@@ -214,12 +223,15 @@ def ik_ode_function(n: object) -> ca.Function:
     chain = as_structure(n)
     n, nk = chain.n, chain.n_kinematic_parameters
     xs = ca.SX.sym("x", n + 1)
-    u = ca.SX.sym("u", 9)
+    u = ca.SX.sym("u", 12 if jerk else 9)
     p = ca.SX.sym("p", nk + n_ik_parameters(n))
     q, tau = xs[:n], xs[n]
     x_r, v_r, a_r = u[0:3], u[3:6], u[6:9]
     x = x_r + v_r * tau + a_r * tau**2 / 2
     v = v_r + a_r * tau
+    if jerk:
+        x = x + u[9:12] * tau**3 / 6
+        v = v + u[9:12] * tau**2 / 2
     qd = rate_expression(q, x, v, p[:nk], p[nk:], chain)
     _, _, q_min, q_max = _split(p[nk:], n)
     qd = qd * _outward_mask(q, qd, q_min, q_max)
@@ -259,7 +271,9 @@ def ik_reference_function(n: object) -> ca.Function:
     )
 
 
-def ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: object, substeps: int) -> tuple:
+def ik_expressions(
+    q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: object, substeps: int, j_r=None
+) -> tuple:
     """Symbolic ``(q_r, qd_r, qdd_r, q_ik_next)`` of one IK step from the state ``q_ik``.
 
     Parameters
@@ -282,6 +296,10 @@ def ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: object, substeps: int
         The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
     substeps : int
         RK4 substeps over ``h``; ``q`` is clamped to the limits after each.
+    j_r : casadi.SX or None, optional
+        Derivative of ``a_r`` [m/s³], (3,): the integrated reference then follows the
+        extrapolated acceleration ``a_r + j_r τ`` (:func:`ik_ode_function` with ``jerk``);
+        default ``None``: ``a_r`` held.
 
     Returns
     -------
@@ -293,9 +311,10 @@ def ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, n: object, substeps: int
     n = chain.n
     _, _, q_min, q_max = _split(p_ik, n)
     qd_r, qdd_r = ik_reference_function(chain)(q_ik, x_r, v_r, a_r, p_kin, p_ik)
-    step = rk4_step_function(ik_ode_function(chain), 1, name="ik_substep")
+    jerk = j_r is not None
+    step = rk4_step_function(ik_ode_function(chain, jerk), 1, name="ik_substep")
     xk = ca.vertcat(q_ik, 0)
-    u = ca.vertcat(x_r, v_r, a_r)
+    u = ca.vertcat(x_r, v_r, a_r, j_r) if jerk else ca.vertcat(x_r, v_r, a_r)
     p = ca.vertcat(p_kin, p_ik)
     for _ in range(substeps):
         xk = step(xk, u, p, h / substeps)

@@ -157,7 +157,7 @@ def unpack_ntsm(p_ntsm: Any, n: int) -> dict[str, Any]:
 
 
 @cache
-def trajectory_step_function(n: object, ik_substeps: int = 2) -> ca.Function:
+def trajectory_step_function(n: object, ik_substeps: int = 2, jerk: bool = False) -> ca.Function:
     """One step of the trajectory controller (IK + NTSM) as one CasADi function.
 
     Parameters
@@ -166,6 +166,11 @@ def trajectory_step_function(n: object, ik_substeps: int = 2) -> ca.Function:
         The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
     ik_substeps : int, optional
         RK4 substeps of the IK state per step (default 2).
+    jerk : bool, optional
+        ``True``: one more input, ``j_r`` (3) after ``h``, the derivative of ``a_r``
+        [m/s³] (an FMI input derivative): the IK integrates the reference of the extrapolated
+        acceleration ``a_r + j_r τ`` (:func:`controllers.ik.ik_expressions`); default
+        ``False``. The command ``tau`` is the sampled law's either way.
 
     Returns
     -------
@@ -187,18 +192,21 @@ def trajectory_step_function(n: object, ik_substeps: int = 2) -> ca.Function:
     p_ntsm = sym("p_ntsm", n_ntsm_parameters(n))
     p_ik = sym("p_ik", n_ik_parameters(n))
     h = sym("h")
+    j_r = sym("j_r", 3) if jerk else None
     p_kin = p_dyn[: chain.n_kinematic_parameters]
     q_r, qd_r, qdd_r, q_next = ik_expressions(q_ik, x_r, v_r, a_r, p_kin, p_ik, h, chain,
-                                              ik_substeps)
+                                              ik_substeps, j_r)
     law = ntsm_function(chain)(
         q=q, qd=qd, q_r=q_r, qd_r=qd_r, qdd_r=qdd_r, f_ext=f_ext, p_dyn=p_dyn,
         **unpack_ntsm(p_ntsm, n),
     )
+    names = ["q", "qd", "x_r", "v_r", "a_r", "f_ext", "q_ik", "p_dyn", "p_ntsm", "p_ik", "h"]
+    inputs = [q, qd, x_r, v_r, a_r, f_ext, q_ik, p_dyn, p_ntsm, p_ik, h]
     return ca.Function(
         "trajectory_step",
-        [q, qd, x_r, v_r, a_r, f_ext, q_ik, p_dyn, p_ntsm, p_ik, h],
+        inputs + ([j_r] if jerk else []),
         [law["tau"], q_r, law["e"], law["s"], q_next],
-        ["q", "qd", "x_r", "v_r", "a_r", "f_ext", "q_ik", "p_dyn", "p_ntsm", "p_ik", "h"],
+        names + (["j_r"] if jerk else []),
         ["tau", "q_r", "e", "s", "q_ik_next"],
     )
 

@@ -47,7 +47,7 @@ static const char *const LOG_CATEGORY_NAMES[] = {"logStatusError", "logAll", "lo
 #define N_LOG_CATEGORIES 3
 
 #define MSG_LEN 1024
-#define STATE_MAGIC "RCSFMUS1"
+#define STATE_MAGIC "RCSFMUS2" /* 2: with the input derivatives */
 
 /* ------------------------------------------------------------------------------ logging */
 
@@ -871,6 +871,7 @@ typedef struct {
     int *integers;
     char **strings;
     double *x;
+    double *din; /* the input derivatives (n_real), part of the inputs' state */
 } rcs_state;
 
 static void free_state(rcs_instance *c, rcs_state *s) {
@@ -880,6 +881,7 @@ static void free_state(rcs_instance *c, rcs_state *s) {
     rcs_free(c, s->reals);
     rcs_free(c, s->integers);
     rcs_free(c, s->x);
+    rcs_free(c, s->din);
     rcs_free(c, s);
 }
 
@@ -894,7 +896,9 @@ static rcs_state *new_state(rcs_instance *c) {
     s->integers = rcs_alloc(c, m->n_integer, sizeof(int));
     s->strings = rcs_alloc(c, m->n_string, sizeof(char *));
     s->x = rcs_alloc(c, m->n_state, sizeof(double));
-    if (s->reals == NULL || s->integers == NULL || s->strings == NULL || s->x == NULL) {
+    s->din = rcs_alloc(c, m->n_real, sizeof(double));
+    if (s->reals == NULL || s->integers == NULL || s->strings == NULL || s->x == NULL ||
+        s->din == NULL) {
         free_state(c, s);
         return NULL;
     }
@@ -913,6 +917,7 @@ static int capture(rcs_instance *c, rcs_state *s) {
     memcpy(s->reals, c->reals, m->n_real * sizeof(double));
     memcpy(s->integers, c->integers, m->n_integer * sizeof(int));
     memcpy(s->x, c->x, m->n_state * sizeof(double));
+    memcpy(s->din, c->din, m->n_real * sizeof(double));
     free_strings(c, s->strings);
     for (size_t i = 0; i < m->n_string; i++) {
         s->strings[i] = rcs_strdup(c, c->strings[i]);
@@ -979,6 +984,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate) {
     memcpy(c->reals, s->reals, m->n_real * sizeof(double));
     memcpy(c->integers, s->integers, m->n_integer * sizeof(int));
     memcpy(c->x, s->x, m->n_state * sizeof(double));
+    memcpy(c->din, s->din, m->n_real * sizeof(double));
     c->phase = s->phase;
     c->outputs_stale = s->outputs_stale;
     c->time = s->time;
@@ -1000,11 +1006,13 @@ fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
 /* Serialised layout (native byte order, this build only): magic[8], guid length (u64) + bytes,
  * counts n_real, n_integer, n_string, n_state (u64), phase, outputs_stale (i32), time,
  * start time, grid step,
- * reals, integers (i32), each string as length (u64) + bytes, x. */
+ * reals, integers (i32), each string as length (u64) + bytes, x, then the input derivatives
+ * din (n_real doubles: a step after a restore integrates with the derivatives set before the
+ * state was taken, so they are state; 8 n_real bytes more than without them). */
 static size_t serialized_size(const rcs_instance *c, const rcs_state *s) {
     const rcs_model *m = c->model;
     size_t n = 8 + 8 + strlen(m->guid) + 4 * 8 + 2 * 4 + 3 * 8;
-    n += m->n_real * 8 + m->n_integer * 4 + m->n_state * 8;
+    n += m->n_real * 8 + m->n_integer * 4 + m->n_state * 8 + m->n_real * 8;
     for (size_t i = 0; i < m->n_string; i++) n += 8 + strlen(s->strings[i]);
     return n;
 }
@@ -1064,6 +1072,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate,
         put(&p, s->strings[i], strlen(s->strings[i]));
     }
     for (size_t i = 0; i < m->n_state; i++) put(&p, &s->x[i], 8);
+    for (size_t i = 0; i < m->n_real; i++) put(&p, &s->din[i], 8);
     return fmi2OK;
 }
 
@@ -1133,6 +1142,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
         }
     }
     for (size_t i = 0; !bad && i < m->n_state; i++) bad = take(&r, &s->x[i], 8);
+    for (size_t i = 0; !bad && i < m->n_real; i++) bad = take(&r, &s->din[i], 8);
     if (!bad && (phase < PHASE_INSTANTIATED || phase > PHASE_ERROR || r.p != r.end)) bad = 1;
     if (bad) {
         free_state(c, s);

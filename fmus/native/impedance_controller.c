@@ -6,6 +6,14 @@
  * is held and integrated exactly over the step into x_r, v_r; M_d, B_d, K_d are the impedance
  * of the gain in use, phase the IOIC phase, fallback 1 on an axis that kept K0.
  *
+ * Input derivatives (canInterpolateInputs): with the inputs extrapolated over the step,
+ * X(t') = X + X' (t' - t) and a_d(t') = a_d + a_d' (t' - t), the acceleration a_r is the ramp
+ * a_r + j (t' - t) with j = a_d' - u_e'(X') (the gain and the exploration held, as the sample
+ * is), integrated exactly: v_r gains j h^2 / 2, x_r j h^3 / 6, and a_r is published at t + h.
+ * With no derivative set (all zero) every operation is the held one, bit for bit.
+ * Output derivatives (maxOutputDerivativeOrder 1): dx_r/dt = v_r and dv_r/dt = a_r (exact: the
+ * reference is the integral of its acceleration), da_r/dt = j of the inputs' derivatives.
+ *
  * What is CasADi in Python is CasADi-generated here: the soft blend (controllers.blend,
  * ioic_blend), the gain -> impedance map (controllers.ioic_model, ioic_impedance) and the
  * nominal outer loop A, B (ioic_outer_loop). What is numpy in Python is written here in the
@@ -748,6 +756,18 @@ static int ioic_initialize(rcs_instance *c) {
     return write_impedance(c);
 }
 
+/* da_r/dt [m/s^3] on axis a from the input derivatives (0 when none is set): a_d' - u_e' with
+ * u_e' the feedback of the gain in use on X' = [x_d' - x', v_d' - v', f']. */
+static double input_jerk(const rcs_instance *c, int a) {
+    const double *d = c->din;
+    double dX[NX] = {d[RCS_R_x_d + a] - d[RCS_R_x + a], d[RCS_R_v_d + a] - d[RCS_R_v + a],
+                     d[RCS_R_f + a]};
+    if (dX[0] == 0.0 && dX[1] == 0.0 && dX[2] == 0.0) {
+        return d[RCS_R_a_d + a];
+    }
+    return d[RCS_R_a_d + a] - feedback_1(c->x + S_GAIN + NX * a, dX);
+}
+
 static int ioic_do_step(rcs_instance *c, double t, double h) {
     static const struct { const char *name; int slot; } inputs[] = {
         {"x", RCS_R_x}, {"v", RCS_R_v}, {"f", RCS_R_f},
@@ -774,9 +794,32 @@ static int ioic_do_step(rcs_instance *c, double t, double h) {
     }
     for (int a = 0; a < NA; a++) {
         double a_r = r[RCS_R_a_d + a] - u[a];
-        r[RCS_R_x_r + a] = r[RCS_R_x_r + a] + r[RCS_R_v_r + a] * h + a_r * (h * h / 2);
-        r[RCS_R_v_r + a] = r[RCS_R_v_r + a] + a_r * h;
-        r[RCS_R_a_r + a] = a_r;
+        double jerk = input_jerk(c, a);
+        if (jerk == 0.0) {
+            r[RCS_R_x_r + a] = r[RCS_R_x_r + a] + r[RCS_R_v_r + a] * h + a_r * (h * h / 2);
+            r[RCS_R_v_r + a] = r[RCS_R_v_r + a] + a_r * h;
+            r[RCS_R_a_r + a] = a_r;
+        } else {
+            r[RCS_R_x_r + a] = r[RCS_R_x_r + a] + r[RCS_R_v_r + a] * h + a_r * (h * h / 2) +
+                               jerk * (h * h * h / 6);
+            r[RCS_R_v_r + a] = r[RCS_R_v_r + a] + a_r * h + jerk * (h * h / 2);
+            r[RCS_R_a_r + a] = a_r + jerk * h;
+        }
+    }
+    return 0;
+}
+
+/* dx_r/dt = v_r, dv_r/dt = a_r, da_r/dt = the jerk of the current input derivatives. */
+static int ioic_output_derivative(const rcs_instance *c, int slot, double *value) {
+    const double *r = c->reals;
+    if (slot >= RCS_R_x_r && slot < RCS_R_x_r + NA) {
+        *value = r[RCS_R_v_r + (slot - RCS_R_x_r)];
+    } else if (slot >= RCS_R_v_r && slot < RCS_R_v_r + NA) {
+        *value = r[RCS_R_a_r + (slot - RCS_R_v_r)];
+    } else if (slot >= RCS_R_a_r && slot < RCS_R_a_r + NA) {
+        *value = input_jerk(c, slot - RCS_R_a_r);
+    } else {
+        return 1;
     }
     return 0;
 }
@@ -784,5 +827,5 @@ static int ioic_do_step(rcs_instance *c, double t, double h) {
 const rcs_model rcs_this_model = {
     RCS_MODEL_NAME, RCS_MODEL_IDENTIFIER, RCS_GUID, RCS_N_VARS, rcs_vars,
     RCS_N_REAL, RCS_N_INTEGER, RCS_N_STRING, rcs_real_start, rcs_integer_start, rcs_string_start,
-    N_STATE, N_WORK, ioic_initialize, ioic_do_step, NULL, 0,
+    N_STATE, N_WORK, ioic_initialize, ioic_do_step, ioic_output_derivative, 1,
 };

@@ -4,11 +4,14 @@ hand-written C model file and the extra tables that C file needs.
 - ``RobotPlantNative`` (model ``RobotPlant``): :func:`plant.plant_model.plant_step_function`
   with 4 substeps (the default, as shipped in the Python FMU) and with 1 substep (called
   ``substeps`` times with ``h / substeps`` for any other value: the same operations as the
-  ``substeps``-step function), :func:`plant.blocks.plant_output_function` and the
-  Python FMU's ``plant_orientation``.
+  ``substeps``-step function), :func:`plant.blocks.plant_output_function`, the
+  Python FMU's ``plant_orientation`` and :func:`plant.plant_model.plant_ode_function` (the
+  acceleration, the derivative of the output ``qd``).
 - ``TrajectoryControllerNative`` (model ``TrajectoryController``):
   :func:`controllers.trajectory.trajectory_step_function` for each supported ``ik_substeps``
-  and :func:`controllers.ntsm.ntsm_function` for the initial command; the packed NTSM vector
+  (``trajectory_step_<k>``, and ``trajectory_jstep_<k>`` with ``jerk``: the IK on the
+  extrapolated ``a_r`` when its input derivative is set) and
+  :func:`controllers.ntsm.ntsm_function` for the initial command; the packed NTSM vector
   is laid out by :data:`controllers.trajectory.NTSM_LAYOUT`, the IK vector and the
   ``mass_scale`` perturbation as the Python code does
   (:func:`fmus.native.codegen.pack_table`, :func:`~fmus.native.codegen.scaled_indices`).
@@ -154,10 +157,12 @@ class NativeModel:
 
 def _plant_functions(n: int = PLANT_JOINTS) -> dict[str, ca.Function]:
     from fmus.robot_plant_fmu import plant_orientation, plant_output, plant_step
+    from plant.plant_model import plant_ode_function
 
     fns = {f"plant_step_{k}": plant_step(k, n) for k in PLANT_SUBSTEPS}
     fns["plant_output"] = plant_output(n)
     fns["plant_orientation"] = plant_orientation(n)
+    fns["plant_ode"] = plant_ode_function(n)
     return fns
 
 
@@ -197,6 +202,7 @@ def _trajectory_functions(n: int = PLANT_JOINTS) -> dict[str, ca.Function]:
     from controllers.trajectory import trajectory_step_function
 
     fns = {f"trajectory_step_{k}": trajectory_step_function(n, k) for k in IK_SUBSTEPS}
+    fns |= {f"trajectory_jstep_{k}": trajectory_step_function(n, k, True) for k in IK_SUBSTEPS}
     fns["ntsm"] = ntsm_function(n)
     return fns
 
@@ -370,6 +376,7 @@ def _trajectory_header(spec: FmuSpec = TRAJECTORY, robots: list | None = None) -
         [
             _FN_TYPEDEF,
             _variants_header("trajectory_step", IK_SUBSTEPS),
+            _variants_header("trajectory_jstep", IK_SUBSTEPS),
             f"#define RCS_N_PNTSM {len(ntsm)}",
             f"#define RCS_N_PIK {len(ik)}",
             f"#define RCS_N_MASS_SCALED {len(scaled)}",
@@ -392,6 +399,7 @@ def _trajectory_source(spec: FmuSpec = TRAJECTORY, robots: list | None = None) -
     return "\n".join(
         [
             _variants("trajectory_step", IK_SUBSTEPS),
+            _variants("trajectory_jstep", IK_SUBSTEPS),
             pack_table_source("rcs_pack_ntsm", ntsm),
             pack_table_source("rcs_pack_ik", ik_layout(spec, robots[0][1] if robots else None)),
             "const int rcs_mass_scaled[RCS_N_MASS_SCALED] = {"
@@ -614,6 +622,7 @@ MODELS: dict[str, NativeModel] = {
         functions=_trajectory_functions,
         extra_header=_trajectory_header,
         extra_source=_trajectory_source,
+        interpolates_inputs=True,
     ),
     "Human": NativeModel(
         spec=HUMAN,
@@ -640,6 +649,8 @@ MODELS: dict[str, NativeModel] = {
         extra_header=_ioic_header,
         extra_source=_ioic_source,
         c_sources=("rcs_linalg.c",),
+        max_output_derivative_order=1,
+        interpolates_inputs=True,
     ),
 }
 
@@ -707,6 +718,7 @@ def robot_models(robot) -> dict[str, NativeModel]:
             functions=partial(_trajectory_functions, n),
             extra_header=partial(_trajectory_header, trajectory_spec, robots),
             extra_source=partial(_trajectory_source, trajectory_spec, robots),
+            interpolates_inputs=True,
             **common,
         ),
     }

@@ -9,6 +9,11 @@
  * The step is plant_step_4 (plant.plant_model.plant_step_function(6, 4)) for substeps = 4 and
  * otherwise `substeps` calls of plant_step_1 with h / substeps (the same RK4 operations).
  * State: [q; qd] (the outputs q, qd) and p_dyn in x.
+ *
+ * Output derivatives (maxOutputDerivativeOrder 1), exact at the instance's time: dq/dt = qd,
+ * dx/dt = v and dqd/dt = the forward-dynamics acceleration of plant_ode (the model's one
+ * equation, plant.plant_model.plant_ode_function) at the current q, qd and inputs; it is
+ * computed once for a given [q; qd; u] and kept in w.
  */
 #include <math.h>
 #include <stdio.h>
@@ -28,18 +33,23 @@
 #define X_PDYN 0
 #define N_STATE RCS_N_DYN
 
-/* w: [q; qd] now, u, [q; qd] next, tool outputs, then CasADi work */
+/* w: [q; qd] now, u, [q; qd] next, tool outputs, the acceleration's [q; qd; u; p_dyn] (NaN:
+ * none yet), its [qd; qdd], then CasADi work */
 #define W_XS 0
 #define W_U (W_XS + NX)
 #define W_XN (W_U + NU)
 #define W_X (W_XN + NX)
 #define W_V (W_X + 3)
 #define W_R (W_V + 3)
-#define W_CASADI (W_R + 9)
+#define W_ACC_AT (W_R + 9)
+#define N_ACC_AT (NX + NU + RCS_N_DYN)
+#define W_XDOT (W_ACC_AT + N_ACC_AT)
+#define W_CASADI (W_XDOT + NX)
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define CASADI_W                                                                           \
-    MAX2(MAX2(plant_step_1_SZ_W, plant_step_4_SZ_W),                                       \
-         MAX2(plant_output_SZ_W, plant_orientation_SZ_W))
+    MAX2(MAX2(MAX2(plant_step_1_SZ_W, plant_step_4_SZ_W),                                  \
+              MAX2(plant_output_SZ_W, plant_orientation_SZ_W)),                            \
+         plant_ode_SZ_W)
 #define N_WORK (W_CASADI + CASADI_W)
 
 #if RCS_N_q != NJ || RCS_N_qd != NJ || RCS_N_tau != NJ || RCS_N_tau_d != NJ
@@ -98,6 +108,7 @@ static int plant_initialize(rcs_instance *c) {
     memcpy(xs + NJ, c->reals + RCS_R_qd0, NJ * sizeof(double));
     tool_outputs(c, xs);
     commit(c, xs);
+    c->w[W_ACC_AT] = NAN; /* another robot: no acceleration computed yet */
     rcs_log_info(c, "robot %s, %d RK4 substeps", robot->name, substeps);
     return 0;
 }
@@ -164,10 +175,40 @@ static int plant_do_step(rcs_instance *c, double t, double h) {
     return 0;
 }
 
-/* Output derivatives from the state: dx/dt = v (the tool velocity J(q) qd, an output
- * itself) and dq/dt = qd; qd has none here. */
+/* [qd; qdd] = plant_ode([q; qd], u, p_dyn) at the current q, qd and inputs into w + W_XDOT,
+ * unless it is there for these values already (a restored FMU state may bring another p_dyn). */
+static void acceleration(const rcs_instance *c) {
+    double *w = c->w;
+    const double *r = c->reals;
+    double at[N_ACC_AT];
+    memcpy(at, r + RCS_R_q, NJ * sizeof(double));
+    memcpy(at + NJ, r + RCS_R_qd, NJ * sizeof(double));
+    memcpy(at + NX, r + RCS_R_tau, NJ * sizeof(double));
+    memcpy(at + NX + NJ, r + RCS_R_f_ext, 6 * sizeof(double));
+    memcpy(at + NX + NJ + 6, r + RCS_R_tau_d, NJ * sizeof(double));
+    memcpy(at + NX + NU, c->x + X_PDYN, RCS_N_DYN * sizeof(double));
+    if (memcmp(at, w + W_ACC_AT, sizeof at) == 0) {
+        return;
+    }
+    memcpy(w + W_ACC_AT, at, sizeof at);
+    const double *arg[plant_ode_SZ_ARG];
+    double *res[plant_ode_SZ_RES];
+    arg[0] = w + W_ACC_AT;
+    arg[1] = w + W_ACC_AT + NX;
+    arg[2] = w + W_ACC_AT + NX + NU;
+    res[0] = w + W_XDOT;
+    plant_ode(arg, res, NULL, w + W_CASADI, 0);
+}
+
+/* Output derivatives: dx/dt = v (the tool velocity J(q) qd, an output itself), dq/dt = qd and
+ * dqd/dt = qdd (acceleration). v and R_ee have none. */
 static int plant_output_derivative(const rcs_instance *c, int slot, double *value) {
     const double *r = c->reals;
+    if (slot >= RCS_R_qd && slot < RCS_R_qd + NJ) {
+        acceleration(c);
+        *value = c->w[W_XDOT + NJ + (slot - RCS_R_qd)];
+        return 0;
+    }
     if (slot >= RCS_R_x && slot < RCS_R_x + 3) {
         *value = r[RCS_R_v + (slot - RCS_R_x)];
         return 0;

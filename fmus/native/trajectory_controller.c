@@ -8,6 +8,13 @@
  * outputs tau [N.m], q_r [rad], e [rad] are published at t + h (no direct feedthrough).
  * Initial outputs: tau = NTSM command at rest in q0 (ntsm), q_r = q0, e = 0.
  * State x: p_dyn, p_ntsm, p_ik, the IK joint state q_ik [rad] and the sliding variable s.
+ *
+ * Input derivatives (canInterpolateInputs): the derivative of a_r, j_r [m/s^3], makes the step
+ * trajectory_jstep_<ik_substeps>, whose IK integrates the reference of the extrapolated
+ * acceleration a_r + j_r (t' - t) (controllers.ik); with j_r = 0 it is trajectory_step, bit
+ * for bit as without derivatives. The derivatives of x_r and v_r are v_r and a_r, already in
+ * the IK's reference polynomial; those of q, qd and f_ext do not enter: the command tau is the
+ * law at the sample, held over the step by design.
  */
 #include <math.h>
 #include <stdio.h>
@@ -34,12 +41,15 @@
 #define W_QN (W_S + NJ)
 #define W_ZERO (W_QN + NJ)
 #define W_SCRATCH (W_ZERO + NJ)
-#define W_CASADI (W_SCRATCH + 3 * NJ + 6)
+#define W_JERK (W_SCRATCH + 3 * NJ + 6)
+#define W_CASADI (W_JERK + 3)
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define CASADI_W                                                                           \
-    MAX2(MAX2(trajectory_step_1_SZ_W, trajectory_step_2_SZ_W),                             \
-         MAX2(trajectory_step_4_SZ_W, ntsm_SZ_W))
-#define CASADI_ARG MAX2(trajectory_step_1_SZ_ARG, ntsm_SZ_ARG)
+    MAX2(MAX2(MAX2(trajectory_step_1_SZ_W, trajectory_step_2_SZ_W),                        \
+              MAX2(trajectory_step_4_SZ_W, ntsm_SZ_W)),                                    \
+         MAX2(MAX2(trajectory_jstep_1_SZ_W, trajectory_jstep_2_SZ_W), trajectory_jstep_4_SZ_W))
+#define CASADI_ARG                                                                         \
+    MAX2(MAX2(trajectory_jstep_1_SZ_ARG, trajectory_jstep_4_SZ_ARG), ntsm_SZ_ARG)
 #define CASADI_RES MAX2(trajectory_step_1_SZ_RES, ntsm_SZ_RES)
 #define N_WORK (W_CASADI + CASADI_W)
 
@@ -70,6 +80,16 @@ static rcs_casadi_fn step_variant(int substeps) {
     for (int i = 0; i < RCS_N_TRAJECTORY_STEP_VARIANTS; i++) {
         if (rcs_trajectory_step_variants[i] == substeps) {
             return rcs_trajectory_step_fns[i];
+        }
+    }
+    return NULL;
+}
+
+/* The step with the derivative of a_r as its last input (same substeps as step_variant). */
+static rcs_casadi_fn jerk_variant(int substeps) {
+    for (int i = 0; i < RCS_N_TRAJECTORY_JSTEP_VARIANTS; i++) {
+        if (rcs_trajectory_jstep_variants[i] == substeps) {
+            return rcs_trajectory_jstep_fns[i];
         }
     }
     return NULL;
@@ -242,7 +262,18 @@ static int trajectory_do_step(rcs_instance *c, double t, double h) {
     res[2] = w + W_E;
     res[3] = w + W_S;
     res[4] = w + W_QN;
-    step_variant(c->integers[RCS_I_ik_substeps])(arg, res, NULL, w + W_CASADI, 0);
+    int jerk = 0;
+    for (int i = 0; i < 3; i++) {
+        w[W_JERK + i] = c->din[RCS_R_a_r + i];
+        jerk |= w[W_JERK + i] != 0.0;
+    }
+    int substeps = c->integers[RCS_I_ik_substeps];
+    if (jerk) {
+        arg[11] = w + W_JERK;
+        jerk_variant(substeps)(arg, res, NULL, w + W_CASADI, 0);
+    } else {
+        step_variant(substeps)(arg, res, NULL, w + W_CASADI, 0);
+    }
     static const char *const names[] = {"tau", "q_r", "e", "s", "q_ik"};
     for (int i = 0; i < 5 * NJ; i++) {
         if (!isfinite(w[W_TAU + i])) {
@@ -262,5 +293,5 @@ static int trajectory_do_step(rcs_instance *c, double t, double h) {
 const rcs_model rcs_this_model = {
     RCS_MODEL_NAME, RCS_MODEL_IDENTIFIER, RCS_GUID, RCS_N_VARS, rcs_vars,
     RCS_N_REAL, RCS_N_INTEGER, RCS_N_STRING, rcs_real_start, rcs_integer_start, rcs_string_start,
-    N_STATE, N_WORK, trajectory_initialize, trajectory_do_step, NULL, 0,
+    N_STATE, N_WORK, trajectory_initialize, trajectory_do_step, NULL, 1,
 };
