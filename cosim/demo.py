@@ -11,9 +11,11 @@ r"""`make demo`: the three papers joined in one experiment, written up under ``o
    The calibrated run is native C too: its trajectory controller is built for the calibrated
    robot (``robocosim build-fmus --robot``, into ``out/demo/fmus/``, the robot compiled in), and
    its config, ``configs/hri_kr5_native.toml`` pointing at that FMU, is written beside it.
-3. A Markdown report with plots: calibration before/after, Cartesian accuracy of each controller
-   model, tracking error, interaction force, learned impedance and the LQR check of the learned
-   gain (python-control).
+3. The true-kinematics run again at 10 ms with every value held and with input derivatives,
+   and at 1 ms (``[simulation] input_derivatives``, docs/config.md "Input derivatives").
+4. A Markdown report with plots: calibration before/after, Cartesian accuracy of each controller
+   model, tracking error, interaction force, learned impedance, the LQR check of the learned
+   gain (python-control) and the held-against-derivatives table of 3.
 
 Run with ``python -m cosim.demo --out out/demo`` (after ``make fmus``). Where robocosim is
 installed, not cloned: ``robocosim examples DIR``, build the FMUs in ``DIR`` (as that command
@@ -94,6 +96,11 @@ class Run:
         Where its results were written, once run.
     model_error : numpy.ndarray, optional
         ``|x_true - fk_model(q)|`` per sample [m], once computed.
+    step : float, optional
+        The macro step [s] instead of the config's (below 2.5 ms the plant and the human take
+        one RK4 substep per step, as at one substep per 2.5 ms).
+    input_derivatives : str, optional
+        ``"auto"`` or ``"off"`` instead of the config's ``[simulation] input_derivatives``.
     """
 
     label: str
@@ -103,6 +110,8 @@ class Run:
     result: object = None
     out: Path | None = None
     model_error: np.ndarray | None = None  # |x_true - fk_model(q)| per sample [m]
+    step: float | None = None
+    input_derivatives: str | None = None
 
 
 def calibrate(out: Path, poses: int, sigma: float, seed: int) -> tuple[Path, Path]:
@@ -276,7 +285,11 @@ def co_simulate(run: Run, out: Path, stop_time: float | None = None) -> None:
 
     x0 = tool_position(load_robot(run.robot), Q0[None, :])[0]
     sets = [f'ntsm.robot="{run.robot_parameter or run.robot}"', f"ioic.x0={x0.tolist()}"]
-    system = load_and_validate(run.config, sets=sets, stop_time=stop_time)
+    if run.step is not None and run.step < 0.0025:
+        sets += ["plant.substeps=1", "human.substeps=1"]
+    system = load_and_validate(run.config, sets=sets, stop_time=stop_time, step=run.step)
+    if run.input_derivatives is not None:
+        system.config.simulation.input_derivatives = run.input_derivatives
     t0 = time.perf_counter()
     run.result = run_system(system)
     run.out = out / run.label.split()[0]
@@ -389,6 +402,86 @@ def gain_rows(runs: list[Run]) -> list[str]:
     return lines
 
 
+def late_rms(result, name: str) -> float:
+    """RMS over the run after learning (``t >= LEARNING_END``) of the norm of a 3-vector.
+
+    Parameters
+    ----------
+    result : RunResult
+        A run's result.
+    name : str
+        ``"instance.variable"`` of a vector of 3, or ``"task"`` for ``human.x_d - plant.x``.
+
+    Returns
+    -------
+    float
+        The RMS, in the signal's unit (NaN when the run ends before learning does).
+    """
+    late = result.times >= LEARNING_END
+    if name == "task":
+        value = vector(result, "human.x_d", 3) - vector(result, "plant.x", 3)
+    else:
+        value = vector(result, name, 3)
+    if not late.any():
+        return float("nan")
+    return float(np.sqrt(np.mean(np.sum(value[late] ** 2, axis=1))))
+
+
+def coupling_rows(runs: list[Run]) -> list[str]:
+    """Held values against input derivatives: the same run at 10 ms both ways and at 1 ms.
+
+    Parameters
+    ----------
+    runs : list of Run
+        The finished runs; the last one is the reference (the finest step).
+
+    Returns
+    -------
+    lines : list of str
+        A Markdown table, one row per run: the learned gain's largest relative error over the
+        axes against python-control's continuous K*, the axes that kept K0, the task error
+        and force RMS after learning and the learned impedance of axis x, each with its
+        relative difference from the reference run.
+    """
+    from controllers.ioic import IoicParameters, gain_from_impedance
+
+    axes = IoicParameters.default(3).axes
+    ref = runs[-1].result
+
+    def impedance(res) -> np.ndarray:
+        return np.array([[res.column(f"ioic.{n}[{i + 1}]")[-1] for n in ("M_d", "B_d", "K_d")]
+                         for i in range(len(axes))])
+
+    def versus(value: float, reference: float) -> str:
+        return "" if value is reference else f" ({value / reference - 1:+.2%})"
+
+    ref_task, ref_force, ref_imp = late_rms(ref, "task"), late_rms(ref, "human.f"), impedance(ref)
+    lines = [
+        "| run | gain error vs K*, worst axis | axes that kept K0 | task error RMS after "
+        "learning [mm] | force RMS after learning [N] | M_d / B_d / K_d (x) "
+        "| impedance, largest difference over the axes |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in runs:
+        res = r.result
+        imp = impedance(res)
+        errors = []
+        for ax, (M, B, K) in zip(axes, imp, strict=True):
+            K_opt = ax.optimal_gain()
+            gain = gain_from_impedance(M, B, K)
+            errors.append(np.linalg.norm(gain - K_opt) / np.linalg.norm(K_opt))
+        fell = [a for i, a in enumerate("xyz") if res.column(f"ioic.fallback[{i + 1}]")[-1]]
+        task, force = late_rms(res, "task"), late_rms(res, "human.f")
+        diff = "" if res is ref else f"{np.max(np.abs(imp / ref_imp - 1)):.2%}"
+        lines.append(
+            f"| {r.label} | {max(errors):.3%} | {', '.join(fell) or 'none'} "
+            f"| {task * 1e3:.4f}{'' if res is ref else versus(task, ref_task)} "
+            f"| {force:.4f}{'' if res is ref else versus(force, ref_force)} "
+            f"| {imp[0, 0]:.3f} / {imp[0, 1]:.2f} / {imp[0, 2]:.1f} | {diff or '(reference)'} |"
+        )
+    return lines
+
+
 def plots(runs: list[Run], out: Path) -> list[str]:
     """The report's PNGs: tracking error, interaction force, joint error, learned impedance.
 
@@ -478,7 +571,8 @@ def native_rows(native: Run, python: Run) -> list[str]:
 
 
 def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Run],
-                 wall: float, python: Run | None = None) -> Path:
+                 wall: float, python: Run | None = None,
+                 coupling: list[Run] | None = None) -> Path:  # fmt: skip
     """Write ``out/report.md``: calibration, accuracy, interaction, LQR check, native vs Python.
 
     Parameters
@@ -495,6 +589,9 @@ def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Ru
         The demo's wall time so far [s].
     python : Run, optional
         The true-kinematics run on the Python FMUs, compared with the last of ``runs``.
+    coupling : list of Run, optional
+        The true-kinematics run at 10 ms with values held, with input derivatives, and at
+        1 ms (:func:`coupling_rows`).
 
     Returns
     -------
@@ -553,10 +650,22 @@ def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Ru
         "",
         *(native_rows(runs[-1], python) if python is not None else ["(not run)"]),
         "",
+        "### Values held or with their derivatives",
+        "",
+        "The true-kinematics run (all native) with `[simulation] input_derivatives` \"off\" "
+        "(every value held over the 10 ms step) and \"auto\" (the plant's tool position "
+        "travels to the human with its velocity, so the human perceives the error of each "
+        "instant instead of h/2 late, and so on wherever both FMUs allow), and at a 1 ms step, "
+        "the reference of the last columns (same components and parameters).",
+        "",
+        *(coupling_rows(coupling) if coupling and all(r.result is not None and r.result.ok
+                                                      for r in coupling)
+          else ["(not run, or a run failed)"]),
+        "",
         "## Runs",
         "",
     ]
-    for r in [*runs, *([python] if python is not None else [])]:
+    for r in [*runs, *([python] if python is not None else []), *(coupling or [])]:
         status = "not run" if r.result is None else ("ok" if r.result.ok else
                                                      f"FAILED: {r.result.error}")
         rtf = "" if r.result is None else \
@@ -572,7 +681,7 @@ def write_report(out: Path, cal_report: Path, accuracy: list[str], runs: list[Ru
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m cosim.demo``: calibrate, co-simulate the four runs, write the report.
+    """``python -m cosim.demo``: calibrate, co-simulate the runs, write the report.
 
     Parameters
     ----------
@@ -642,12 +751,23 @@ def main(argv: list[str] | None = None) -> int:
                 tool_position(model, q) - vector(run.result, "plant.x", 3), axis=1)
             failed |= not run.result.ok
         co_simulate(python, out, args.stop_time)
+        coupling = [
+            Run("held-10ms (values held, 10 ms)", native, "kr5_arc_true", input_derivatives="off"),
+            Run("derivatives-10ms (input derivatives, 10 ms)", native, "kr5_arc_true",
+                input_derivatives="auto"),
+            Run("derivatives-1ms (input derivatives, 1 ms)", native, "kr5_arc_true", step=0.001,
+                input_derivatives="auto"),
+        ]
+        for run in coupling:
+            co_simulate(run, out, args.stop_time)
+            failed |= not run.result.ok
     except ConfigError as exc:  # e.g. FMUs not built
         print(f"demo: {exc}\n(build the FMUs the configs name: `robocosim build-fmus` in the "
               "configs' parent folder)", file=sys.stderr)
         return 2
     failed |= not python.result.ok
-    report = write_report(out, cal_report, accuracy, runs, time.perf_counter() - wall, python)
+    report = write_report(out, cal_report, accuracy, runs, time.perf_counter() - wall, python,
+                          coupling)
     print(f"demo: report in {report}")
     return 1 if failed else 0
 

@@ -15,7 +15,10 @@ why not otherwise:
 - ``"off"`` in the config; a connection that is not Real to Real, or not continuous;
 - the source has ``maxOutputDerivativeOrder`` 0, or the target cannot interpolate inputs;
 - the source is decimated (its held output is older than the target's communication point)
-  or either end is iterated in an algebraic loop.
+  or either end is iterated in an algebraic loop;
+- another connected input of the target stays held for one of these reasons: an FMU that
+  interpolates extrapolates its inputs together, and one held beside one extrapolated gives it
+  an inconsistent step (a difference of the two, such as an error ``x_d - x``, drifts).
 
 Only order 1 is passed (an FMU may provide more; the extrapolation over one macro step is then
 already second order in the coupling).
@@ -114,6 +117,27 @@ def decide(system: Any) -> list[Decision]:
             out.append(Decision(ORDER, f"order {ORDER}"))
             continue
         out.append(Decision(0, why))
+    return _whole_targets(system, out)
+
+
+def _whole_targets(system: Any, decisions: list[Decision]) -> list[Decision]:
+    """Values only into a target some of whose connected inputs would stay held.
+
+    An FMU that interpolates extrapolates its inputs together: one held beside one that
+    moves gives it an inconsistent picture of the step (the IOIC's error ``x_d - x`` from a
+    held ``x_d`` and a moving ``x`` drifts by ``-v_d (t - t_k)``), worse than holding both.
+    """
+    held: dict[int, tuple[str, str]] = {}
+    for lk, d in zip(system.links, decisions, strict=True):
+        if not d.order and lk.dst not in held:
+            held[lk.dst] = (lk.dst_port.name, d.reason)
+    out = []
+    for lk, d in zip(system.links, decisions, strict=True):
+        if d.order and lk.dst in held:
+            port, why = held[lk.dst]
+            d = Decision(0, f"target {system.names[lk.dst]} holds its input {port} beside "
+                            f"it: {why}")
+        out.append(d)
     return out
 
 

@@ -298,6 +298,33 @@ def plant_output_function(n: object) -> ca.Function:
     return ca.Function("plant_output", [xs, p_kin], [pos, vel], ["x", "p_kin"], ["x_tool", "v"])
 
 
+def plant_tool_acceleration_function(n: object) -> ca.Function:
+    """The time derivative of the tool velocity of :func:`plant_output_function`.
+
+    ``a = d/dt v(q, qd) = (∂v/∂[q; qd]) [qd; qdd]`` (CasADi's ``jtimes`` of that function's
+    ``v``: ``J(q) qdd + J̇(q, qd) qd``).
+
+    Parameters
+    ----------
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
+
+    Returns
+    -------
+    plant_tool_acceleration : casadi.Function
+        ``plant_tool_acceleration(x=[q; qd], xdot=[qd; qdd], p_kin) -> a [m/s²]`` in the world
+        frame.
+    """
+    chain = as_structure(n)
+    xs = ca.SX.sym("x", 2 * chain.n)
+    xdot = ca.SX.sym("xdot", 2 * chain.n)
+    p_kin = ca.SX.sym("p_kin", chain.n_kinematic_parameters)
+    _, vel = plant_output_function(chain)(xs, p_kin)
+    acc = ca.jtimes(vel, xs, xdot)
+    return ca.Function("plant_tool_acceleration", [xs, xdot, p_kin], [acc],
+                       ["x", "xdot", "p_kin"], ["a"])
+
+
 class PlantComponent(SampleHoldBlock):
     """RobotPlant: the (true) robot of :func:`plant.plant_model.plant_step_function`, RK4.
 

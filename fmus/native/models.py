@@ -157,12 +157,14 @@ class NativeModel:
 
 def _plant_functions(n: int = PLANT_JOINTS) -> dict[str, ca.Function]:
     from fmus.robot_plant_fmu import plant_orientation, plant_output, plant_step
+    from plant.blocks import plant_tool_acceleration_function
     from plant.plant_model import plant_ode_function
 
     fns = {f"plant_step_{k}": plant_step(k, n) for k in PLANT_SUBSTEPS}
     fns["plant_output"] = plant_output(n)
     fns["plant_orientation"] = plant_orientation(n)
     fns["plant_ode"] = plant_ode_function(n)
+    fns["plant_tool_acceleration"] = plant_tool_acceleration_function(n)
     return fns
 
 

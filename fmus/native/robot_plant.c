@@ -49,7 +49,7 @@
 #define CASADI_W                                                                           \
     MAX2(MAX2(MAX2(plant_step_1_SZ_W, plant_step_4_SZ_W),                                  \
               MAX2(plant_output_SZ_W, plant_orientation_SZ_W)),                            \
-         plant_ode_SZ_W)
+         MAX2(plant_ode_SZ_W, plant_tool_acceleration_SZ_W))
 #define N_WORK (W_CASADI + CASADI_W)
 
 #if RCS_N_q != NJ || RCS_N_qd != NJ || RCS_N_tau != NJ || RCS_N_tau_d != NJ
@@ -200,13 +200,27 @@ static void acceleration(const rcs_instance *c) {
     plant_ode(arg, res, NULL, w + W_CASADI, 0);
 }
 
-/* Output derivatives: dx/dt = v (the tool velocity J(q) qd, an output itself), dq/dt = qd and
- * dqd/dt = qdd (acceleration). v and R_ee have none. */
+/* Output derivatives: dx/dt = v (the tool velocity J(q) qd, an output itself), dq/dt = qd,
+ * dqd/dt = qdd (acceleration) and dv/dt = plant_tool_acceleration([q; qd], [qd; qdd]), the
+ * derivative of v's own function. R_ee has none. */
 static int plant_output_derivative(const rcs_instance *c, int slot, double *value) {
     const double *r = c->reals;
     if (slot >= RCS_R_qd && slot < RCS_R_qd + NJ) {
         acceleration(c);
         *value = c->w[W_XDOT + NJ + (slot - RCS_R_qd)];
+        return 0;
+    }
+    if (slot >= RCS_R_v && slot < RCS_R_v + 3) {
+        acceleration(c);
+        double a[3];
+        const double *arg[plant_tool_acceleration_SZ_ARG];
+        double *res[plant_tool_acceleration_SZ_RES];
+        arg[0] = c->w + W_ACC_AT; /* [q; qd] */
+        arg[1] = c->w + W_XDOT;   /* [qd; qdd] */
+        arg[2] = c->x + X_PDYN;   /* p_dyn starts with p_kin */
+        res[0] = a;
+        plant_tool_acceleration(arg, res, NULL, c->w + W_CASADI, 0);
+        *value = a[slot - RCS_R_v];
         return 0;
     }
     if (slot >= RCS_R_x && slot < RCS_R_x + 3) {

@@ -161,3 +161,29 @@ def test_error_estimate_matches_the_true_error(tmp_path, lag, capsys, mode):
         assert got["max"] == pytest.approx(error.max(), rel=0.1), name
         assert got["rms"] == pytest.approx(np.sqrt(np.mean(error**2)), rel=0.1), name
         assert abs(got["time_of_max"] - r.times[np.argmax(error)]) <= 0.1, name
+
+
+def test_a_target_gets_derivatives_of_all_its_inputs_or_of_none():
+    """Truth by construction: a target with one input from a source with derivatives and one
+    from a source without gets none (a held and an extrapolated input would disagree over the
+    step); with the second input unconnected (a constant) the first passes its derivative."""
+    from cosim.derivatives import decide
+    from cosim.mock import MockComponent, mock_system
+
+    def parts():
+        smooth = MockComponent("Smooth", outputs={"y": 1.0})
+        smooth.info.max_output_derivative_order = 1
+        held = MockComponent("Held", outputs={"y": 2.0})
+        target = MockComponent("Target", inputs={"u1": 0.0, "u2": 0.0}, outputs={"x": 0.0})
+        target.info.can_interpolate_inputs = True
+        return {"smooth": smooth, "held": held, "dst": target}
+
+    both = mock_system(parts(), ["smooth.y -> dst.u1", "held.y -> dst.u2"], stop=1.0,
+                       step=0.1, input_derivatives="auto")
+    assert [(d.order, d.reason) for d in decide(both)] == [
+        (0, "target dst holds its input u2 beside it: source held has maxOutputDerivativeOrder 0"),
+        (0, "source held has maxOutputDerivativeOrder 0"),
+    ]
+    one = mock_system(parts(), ["smooth.y -> dst.u1"], stop=1.0, step=0.1,
+                      input_derivatives="auto")
+    assert [d.order for d in decide(one)] == [1]

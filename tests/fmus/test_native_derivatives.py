@@ -1,6 +1,6 @@
 """Derivatives of the native FMUs.
 
-- RobotPlantNative gives the time derivatives of ``x``, ``q`` and ``qd``
+- RobotPlantNative gives the time derivatives of ``x``, ``q``, ``qd`` and ``v``
   (``maxOutputDerivativeOrder`` 1), checked against central finite differences of its own
   trajectory; that of ``qd`` (the forward-dynamics acceleration) also against the change of
   ``qd`` over one tiny step from the same state and inputs.
@@ -52,12 +52,12 @@ def test_model_descriptions_declare_the_capabilities(fmus, name, order, interpol
     assert cs.canInterpolateInputs == interpolates
 
 
-def test_plant_output_derivatives_are_the_time_derivatives_of_x_q_and_qd(fmus):
+def test_plant_output_derivatives_are_the_time_derivatives_of_x_q_qd_and_v(fmus):
     ex = fmus["RobotPlant"]
     inst = ex.instance("der")
     inst.init({"substeps": 4})
     names = [f"x[{i}]" for i in (1, 2, 3)] + [f"q[{j}]" for j in range(1, 7)]
-    names += [f"qd[{j}]" for j in range(1, 7)]
+    names += [f"qd[{j}]" for j in range(1, 7)] + [f"v[{i}]" for i in (1, 2, 3)]
     vr = inst.vrs(names)
     h, rows, slopes = 1e-4, [], []
     for k in range(400):  # falling under gravity: x and q accelerate
@@ -71,9 +71,9 @@ def test_plant_output_derivatives_are_the_time_derivatives_of_x_q_and_qd(fmus):
     assert np.abs(slopes[-1]).max() > 0.1  # it moves
     from fmpy.fmi1 import FMICallException
 
-    with pytest.raises(FMICallException):  # v has no derivative: an error, logged
-        inst.slave.getRealOutputDerivatives(inst.vrs(["v[1]"]), [1])
-    assert any("v[1]" in m for _, _, m in inst.messages)
+    with pytest.raises(FMICallException):  # the orientation has no derivative: an error, logged
+        inst.slave.getRealOutputDerivatives(inst.vrs(["R_ee[1]"]), [1])
+    assert any("R_ee[1]" in m for _, _, m in inst.messages)
     inst.free()
 
 
