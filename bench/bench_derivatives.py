@@ -55,8 +55,8 @@ variables = ["a.y", "b.y", "c.y"]
 
 
 def seconds(cfg: Path) -> float:
-    from cosim.master import Master
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import Master
 
     m = Master(load_and_validate(cfg))
     m.kernel = True
@@ -69,8 +69,8 @@ def seconds(cfg: Path) -> float:
 
 def hri_seconds(algorithm: str, derivatives: str, stop: float) -> float:
     """CPU time of configs/hri_kr5_native.toml (five native FMUs) to ``stop`` in the kernel."""
-    from cosim.master import Master
-    from cosim.validate import load_and_validate
+    from cosim.config.validate import load_and_validate
+    from cosim.engine.master import Master
 
     system = load_and_validate(ROOT / "configs" / "hri_kr5_native.toml", stop_time=stop)
     system.config.simulation.algorithm = algorithm

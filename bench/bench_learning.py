@@ -28,9 +28,9 @@ sys.path.insert(0, str(ROOT))
 
 
 def run_config(path: Path, algorithm: str, stop: float | None, derivatives: str | None = None):
-    from cosim.config import apply_overrides, load_config
-    from cosim.master import run
-    from cosim.validate import validate
+    from cosim.config.schema import apply_overrides, load_config
+    from cosim.config.validate import validate
+    from cosim.engine.master import run
 
     cfg, problems = load_config(path)
     cfg.simulation.algorithm = algorithm
@@ -46,7 +46,7 @@ def run_config(path: Path, algorithm: str, stop: float | None, derivatives: str 
 
 def perceives_each_instant(system) -> bool:
     """The human gets the tool's position with its derivative (no h/2 perception delay)."""
-    from cosim.derivatives import decide
+    from cosim.engine.derivatives import decide
 
     return any(d.order and system.names[lk.dst] == "human" and lk.dst_port.name.startswith("x[")
                for lk, d in zip(system.links, decide(system), strict=True))

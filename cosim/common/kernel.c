@@ -1,4 +1,4 @@
-/* The master's macro steps in C: an interpreter of a flat schedule (see cosim/kernel.py).
+/* The master's macro steps in C: an interpreter of a flat schedule (see cosim/engine/kernel.py).
  *
  * A plan is a list of operations, executed in order once per macro step k = k0 .. k1-1 at
  * t = start + k*h (the same double arithmetic as the Python loop: compiled with
@@ -17,14 +17,14 @@
  *          (N-k)*h when h divides the span exactly (`exact`), else stop - t;
  *   SET    n values gathered into `dst` (element j from gathers[first + j]: a source address,
  *          its type and a conversion; conversion 6, a Real shifted back along its slope
- *          (cosim/derivatives.py): value = *src - hk * *slope, hk as in SETDER), then
+ *          (cosim/engine/derivatives.py): value = *src - hk * *slope, hk as in SETDER), then
  *          fmi2Set<Type>(c, vr, n, dst);
  *   GET    fmi2Get<Type>(c, vr, n, dst);
  *   TABLE  copy `n` bytes from row k+1 of a table (row stride `stride` bytes) to `dst`;
  *   ROW    one result row: times[row] = t_{k+1} (stop for the last step), then every run
  *          (dst_base + row * stride <- src, bytes); RK_FULL when the result rows are used up;
  *   GETDER fmi2GetRealOutputDerivatives(c, vr, n, order, dst) with order = vr + n (n ints);
- *   SETDER input derivatives (cosim/derivatives.py): the n slopes gathered into `dst`
+ *   SETDER input derivatives (cosim/engine/derivatives.py): the n slopes gathered into `dst`
  *          (slope j = *gathers[first + j].src), then fmi2SetRealInputDerivatives (`fn`) with
  *          order = vr + n. hk (of SET's shifted values) is h, or h_last in the last macro
  *          step.
@@ -47,7 +47,7 @@
  * stops it too (RK_NONFINITE, `status` = the index of the first such value).
  *
  * Around the FMU: before every FMI call the site of the call (`sites[op]`) and k are stored in
- * `progress` when given (shared with a supervising process: cosim/progress.py); after every call
+ * `progress` when given (shared with a supervising process: cosim/engine/progress.py); after every call
  * the floating-point environment is put back as it was when rk_run was entered, so an FMU that
  * changes the rounding mode or leaves exception flags changes neither the master's arithmetic
  * nor the other FMUs' (on x86 the SSE control/status register is compared, one instruction; the
