@@ -76,6 +76,22 @@ def task_function() -> ca.Function:
     )
 
 
+def task_jerk_function() -> ca.Function:
+    """``task_jerk(t, c(3), A, omega, T_ramp) -> j_d``: the time derivative of ``a_d`` of
+    :func:`task_function` (by CasADi, from that function).
+
+    Returns
+    -------
+    casadi.Function
+        The inputs of :func:`task_function`; output ``j_d`` [m/s³] (3).
+    """
+    t, c = ca.SX.sym("t"), ca.SX.sym("c", 3)
+    A, omega, T_ramp = ca.SX.sym("A"), ca.SX.sym("omega"), ca.SX.sym("T_ramp")
+    _, _, a = task_function()(t, c, A, omega, T_ramp)
+    return ca.Function("task_jerk", [t, c, A, omega, T_ramp], [ca.jacobian(a, t)],
+                       ["t", "c", "A", "omega", "T_ramp"], ["j_d"])
+
+
 @dataclass(frozen=True, eq=False)
 class TaskTrajectory:
     """Figure eight ``x_d(t)`` [m] around ``center`` in the world y-z plane (module docstring).

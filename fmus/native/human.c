@@ -29,9 +29,18 @@
 #define W_FS (W_P + 3 * NA)
 #define W_CASADI (W_FS + NA)
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
-#define CASADI_W MAX2(MAX2(human_step_1_SZ_W, human_step_4_SZ_W), task_trajectory_SZ_W)
-#define CASADI_ARG MAX2(human_step_1_SZ_ARG, task_trajectory_SZ_ARG)
-#define CASADI_RES MAX2(human_step_1_SZ_RES, task_trajectory_SZ_RES)
+#define CASADI_W                                                                           \
+    MAX2(MAX2(MAX2(human_step_1_SZ_W, human_step_4_SZ_W), task_trajectory_SZ_W),           \
+         MAX2(task_jerk_SZ_W, human_force_rate_SZ_W))
+#define CASADI_ARG                                                                         \
+    MAX2(MAX2(human_step_1_SZ_ARG, task_trajectory_SZ_ARG),                                \
+         MAX2(task_jerk_SZ_ARG, human_force_rate_SZ_ARG))
+#define CASADI_RES                                                                         \
+    MAX2(MAX2(human_step_1_SZ_RES, task_trajectory_SZ_RES),                                \
+         MAX2(task_jerk_SZ_RES, human_force_rate_SZ_RES))
+/* x: the length of the last step [s] (the force derivative extrapolates x over it) */
+#define X_H 0
+#define N_STATE 1
 #define N_WORK (W_CASADI + CASADI_W)
 
 #if RCS_N_x != NA || RCS_N_f != NA || RCS_N_K_h != NA
@@ -105,6 +114,7 @@ static int human_initialize(rcs_instance *c) {
         return 1;
     }
     memcpy(c->reals + RCS_R_f, c->reals + RCS_R_f0, NA * sizeof(double));
+    c->x[X_H] = 0.0;
     trajectory(c, c->time); /* the start time of the experiment */
     commit_trajectory(c);
     return 0;
@@ -173,11 +183,57 @@ static int human_do_step(rcs_instance *c, double t, double h) {
     }
     memcpy(r + RCS_R_f, w + W_F, NA * sizeof(double));
     commit_trajectory(c);
+    c->x[X_H] = h;
     return 0;
+}
+
+/* Output derivatives at the communication point t: x_d' = v_d, v_d' = a_d, a_d' = the task's
+ * jerk (task_jerk), f' = human_force_rate(f, x_d, x_e) (the model's own rate) with the input
+ * position extrapolated to t over the last step h, x_e = x + x' h (x as it was set, x' its
+ * derivative: 0 when held, so x_e = x). */
+static int human_output_derivative(const rcs_instance *c, int slot, double *value) {
+    const double *r = c->reals;
+    if (slot >= RCS_R_x_d && slot < RCS_R_x_d + NA) {
+        *value = r[RCS_R_v_d + (slot - RCS_R_x_d)];
+        return 0;
+    }
+    if (slot >= RCS_R_v_d && slot < RCS_R_v_d + NA) {
+        *value = r[RCS_R_a_d + (slot - RCS_R_v_d)];
+        return 0;
+    }
+    const double *arg[CASADI_ARG];
+    double *res[CASADI_RES];
+    double out[NA];
+    res[0] = out;
+    if (slot >= RCS_R_a_d && slot < RCS_R_a_d + NA) {
+        double t = c->time, omega = 2 * M_PI / r[RCS_R_period];
+        arg[0] = &t;
+        arg[1] = r + RCS_R_center;
+        arg[2] = r + RCS_R_amplitude;
+        arg[3] = &omega;
+        arg[4] = r + RCS_R_ramp;
+        task_jerk(arg, res, NULL, c->w + W_CASADI, 0);
+        *value = out[slot - RCS_R_a_d];
+        return 0;
+    }
+    if (slot >= RCS_R_f && slot < RCS_R_f + NA) {
+        double x_e[NA];
+        for (int i = 0; i < NA; i++) x_e[i] = r[RCS_R_x + i] + c->din[RCS_R_x + i] * c->x[X_H];
+        arg[0] = r + RCS_R_f;
+        arg[1] = r + RCS_R_x_d;
+        arg[2] = x_e;
+        arg[3] = r + RCS_R_K_h;
+        arg[4] = r + RCS_R_K_f;
+        arg[5] = r + RCS_R_K_c;
+        human_force_rate(arg, res, NULL, c->w + W_CASADI, 0);
+        *value = out[slot - RCS_R_f];
+        return 0;
+    }
+    return 1;
 }
 
 const rcs_model rcs_this_model = {
     RCS_MODEL_NAME, RCS_MODEL_IDENTIFIER, RCS_GUID, RCS_N_VARS, rcs_vars,
     RCS_N_REAL, RCS_N_INTEGER, RCS_N_STRING, rcs_real_start, rcs_integer_start, rcs_string_start,
-    0, N_WORK, human_initialize, human_do_step, NULL, 1,
+    N_STATE, N_WORK, human_initialize, human_do_step, human_output_derivative, 1,
 };

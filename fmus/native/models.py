@@ -421,11 +421,14 @@ HUMAN_SUBSTEPS = (1, 4)
 
 
 def _human_functions() -> dict[str, ca.Function]:
-    from controllers.scenario import task_function
+    from controllers.scenario import task_function, task_jerk_function
     from plant.blocks import human_step_function
+    from plant.human import human_force_rate_function
 
     fns = {f"human_step_{k}": human_step_function(k) for k in HUMAN_SUBSTEPS}
     fns["task_trajectory"] = task_function()
+    fns["task_jerk"] = task_jerk_function()
+    fns["human_force_rate"] = human_force_rate_function(3)
     return fns
 
 
@@ -633,6 +636,7 @@ MODELS: dict[str, NativeModel] = {
         functions=_human_functions,
         extra_header=_human_header,
         extra_source=_human_source,
+        max_output_derivative_order=1,
         interpolates_inputs=True,
     ),
     "JointDisturbance": NativeModel(

@@ -41,7 +41,7 @@ def fmus():
     ("name", "order", "interpolates"),
     [
         ("RobotPlant", 1, False),
-        ("Human", 0, True),
+        ("Human", 1, True),
         ("ImpedanceController", 1, True),
         ("TrajectoryController", 0, True),
     ],
@@ -301,3 +301,34 @@ def test_input_derivatives_are_part_of_the_fmu_state(fmus):
     assert kept[2] == pytest.approx(0.2 + 3.0 * 0.01, rel=1e-12)  # a_r = a_d + a_d' h
     for i in (inst, other):
         i.free()
+
+
+def test_human_output_derivatives_are_the_time_derivatives_of_its_outputs(fmus):
+    """x_d, v_d, a_d and f against central differences of the human's own outputs, with its
+    input on a smooth path ``x(t) = x_d(t) - 0.01 sin(3 t)`` set with its derivative at every
+    step (the force derivative extrapolates the input over the last step)."""
+    ex = fmus["Human"]
+    inst = ex.instance("outder")
+    inst.init({"amplitude": 0.2, "period": 2.0, "ramp": 0.5, "substeps": 4})
+    ports = [f"{p}[{i}]" for p in ("x_d", "v_d", "a_d", "f") for i in (1, 2, 3)]
+    vr = inst.vrs(ports)
+    xs = [f"x[{i}]" for i in (1, 2, 3)]
+    h, rows, slopes = 1e-3, [], []
+    for k in range(1200):
+        t = k * h
+        x_d, v_d = np.array(inst.get(ports[:3])), np.array(inst.get(ports[3:6]))
+        inst.set(dict(zip(xs, x_d - 0.01 * np.sin(3 * t), strict=True)))
+        inst.slave.setRealInputDerivatives(inst.vrs(xs), [1, 1, 1],
+                                           list(v_d - 0.03 * np.cos(3 * t)))
+        assert inst.step(t, h) == "ok"
+        rows.append(inst.get(ports))
+        slopes.append(inst.slave.getRealOutputDerivatives(vr, [1] * len(vr)))
+    rows, slopes = np.array(rows), np.array(slopes)
+    central = (rows[2:] - rows[:-2]) / (2 * h)
+    scale = np.abs(slopes[1:-1]).max(axis=0) + 1e-3
+    err = np.abs(slopes[1:-1] - central) / scale
+    t = h * np.arange(2, len(rows))  # the centre of each difference
+    smooth = np.abs(t - 0.5) > 3 * h  # the quintic ramp's jerk jumps where it ends (0.5 s)
+    assert np.max(err[smooth]) < 1e-3  # central differences: O(h^2)
+    assert np.abs(slopes[-1, 9:]).max() > 0.1  # the force moves
+    inst.free()
