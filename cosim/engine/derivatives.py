@@ -15,7 +15,10 @@ why not otherwise:
 - ``"off"`` in the config; a connection that is not Real to Real, or not continuous;
 - the source has ``maxOutputDerivativeOrder`` 0, or the target cannot interpolate inputs;
 - the source is decimated (its held output is older than the target's communication point)
-  or either end is iterated in an algebraic loop.
+  or either end is iterated in an algebraic loop;
+- another connected input of the target stays held for one of these reasons: an FMU that
+  interpolates extrapolates its inputs together, and one held beside one extrapolated gives it
+  an inconsistent step (a difference of the two, such as an error ``x_d - x``, drifts).
 
 Only order 1 is passed (an FMU may provide more; the extrapolation over one macro step is then
 already second order in the coupling).
@@ -23,7 +26,9 @@ already second order in the coupling).
 When the value the target gets is not from its own communication point, it is shifted along
 the derivative: in Gauss-Seidel a target that steps after its source sees the source's output
 at ``t_{k+1}``, so it is set ``u(t_{k+1}) - h u'(t_{k+1})`` with the slope ``u'(t_{k+1})`` (the
-value the tangent at ``t_{k+1}`` gives at ``t_k``). In Jacobi every value is from ``t_k``.
+value the tangent at ``t_{k+1}`` gives at ``t_k``), by the setting of its inputs before its step
+(:meth:`DerivativeExchange.shifts`): each value is set once. In Jacobi every value is from
+``t_k``.
 
 :class:`DerivativeExchange` holds the buffers and FMI calls: the sources' derivatives in one
 float64 array, and per target its value references, orders (all 1), values and slopes. The
@@ -112,6 +117,27 @@ def decide(system: Any) -> list[Decision]:
             out.append(Decision(ORDER, f"order {ORDER}"))
             continue
         out.append(Decision(0, why))
+    return _whole_targets(system, out)
+
+
+def _whole_targets(system: Any, decisions: list[Decision]) -> list[Decision]:
+    """Values only into a target some of whose connected inputs would stay held.
+
+    An FMU that interpolates extrapolates its inputs together: one held beside one that
+    moves gives it an inconsistent picture of the step (the IOIC's error ``x_d - x`` from a
+    held ``x_d`` and a moving ``x`` drifts by ``-v_d (t - t_k)``), worse than holding both.
+    """
+    held: dict[int, tuple[str, str]] = {}
+    for lk, d in zip(system.links, decisions, strict=True):
+        if not d.order and lk.dst not in held:
+            held[lk.dst] = (lk.dst_port.name, d.reason)
+    out = []
+    for lk, d in zip(system.links, decisions, strict=True):
+        if d.order and lk.dst in held:
+            port, why = held[lk.dst]
+            d = Decision(0, f"target {system.names[lk.dst]} holds its input {port} beside "
+                            f"it: {why}")
+        out.append(d)
     return out
 
 
@@ -182,14 +208,15 @@ class Target:
     order : ctypes array of c_int
         Their orders (all :data:`ORDER`).
     values : ctypes array of c_double
-        The values set again when one is shifted (``shifted``).
+        The values :meth:`DerivativeExchange.gather` computes (shifted where ``shifted``).
     slopes : ctypes array of c_double
         The derivatives set [unit/s].
     elements : list of (int, int, bool)
         Per input: the source value's slot in ``buf["Real"]``, the derivative's slot in
         ``der``, and whether the value is shifted back by one macro step along it.
     shifted : bool
-        Any element shifted (the values are set again before the derivatives).
+        Any element shifted (its setting before the step writes it shifted,
+        :meth:`DerivativeExchange.shifts`).
     """
 
     vr: Any
@@ -274,6 +301,32 @@ class DerivativeExchange:
 
     def __bool__(self) -> bool:
         return bool(self.targets)
+
+    def shifts(self, i: int, vrs: Any) -> dict[int, int]:
+        """Which of the values a Gauss-Seidel target gets before its step are shifted.
+
+        The setting of its inputs before its step writes ``u(t_{k+1}) - hk u'(t_{k+1})``
+        itself, so each value is set once (the derivatives follow, slopes only).
+
+        Parameters
+        ----------
+        i : int
+            The instance's index.
+        vrs : sequence of int
+            The value references of the Real inputs set, in their order.
+
+        Returns
+        -------
+        dict of int to int
+            Position in ``vrs`` -> the slot of the slope in :attr:`der`, for every shifted
+            value (empty for an instance that is no target, and in Jacobi).
+        """
+        tg = self.targets.get(i)
+        if tg is None or not tg.shifted:
+            return {}
+        slope = {vr: ds for vr, (_vs, ds, fresh) in zip(tg.vr, tg.elements, strict=True)
+                 if fresh}
+        return {j: slope[vr] for j, vr in enumerate(vrs) if vr in slope}
 
     def gather(self, i: int, values: np.ndarray, hk: float) -> None:
         """Fill target ``i``'s values and slopes from the buffers (the Python path; the kernel
