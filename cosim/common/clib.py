@@ -73,11 +73,13 @@ class Op(ctypes.Structure):
 class Gather(ctypes.Structure):
     """Where one input value of a SET comes from (C ``rk_gather``).
 
-    Fields: ``src`` (the source slot's address), ``type`` (its type code) and ``conv`` (0 none,
-    1 to Real, 2 to Integer rounding halves away from zero, 3 to Boolean).
+    Fields: ``src`` (the source slot's address), ``type`` (its type code), ``conv`` (0 none,
+    1 to Real, 2 to Integer rounding halves away from zero, 3 to Boolean, 6 a Real shifted back
+    along its slope, ``cosim.engine.kernel.SHIFTED``) and ``slope`` (the slope's address for 6).
     """
 
-    _fields_ = [("src", ctypes.c_void_p), ("type", ctypes.c_int32), ("conv", ctypes.c_int32)]
+    _fields_ = [("src", ctypes.c_void_p), ("type", ctypes.c_int32), ("conv", ctypes.c_int32),
+                ("slope", ctypes.c_void_p)]
 
 
 class Run(ctypes.Structure):
