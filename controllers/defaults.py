@@ -3,19 +3,34 @@
 The parameter classes (:class:`controllers.ioic.AxisParameters`, :class:`~controllers.ioic.
 IoicParameters`, :class:`~controllers.ioic_data.ExplorationParameters`,
 :class:`controllers.ntsm.NtsmParameters`, :class:`controllers.ik.IkParameters`), the scenario
-(:mod:`controllers.scenario`), the FMU port start values (:mod:`fmus.ports`) and the configs read
-these values; a test compares the built FMUs' ``modelDescription.xml`` with them. Why each value
-was chosen: ``docs/hri_scenario.md``. Plain Python numbers only (no imports), so that the port
-declarations can read them cheaply.
+(:mod:`controllers.scenario`), the FMU port start values (:mod:`fmus.ports`,
+:mod:`fmus.controller_ports`) and the configs read these values; a test compares the built FMUs'
+``modelDescription.xml`` with them. The plant side's values (robot, start posture, human, task
+trajectory, disturbance, step, substeps) live in :mod:`plant.defaults`, where the plant FMU reads
+them, and are re-exported here: every scenario default is read from this module. Why each value
+was chosen: ``docs/hri_scenario.md``. Plain Python numbers only (no other imports), so that the
+port declarations can read them cheaply.
 """
 
 from __future__ import annotations
 
-#: Task axes of the outer loop (x, y, z).
-N_AXES = 3
+from plant.defaults import (
+    DISTURBANCE,
+    HUMAN,
+    N_AXES,
+    PLANT_ROBOT,
+    Q0,
+    STEP,
+    SUBSTEP,
+    TRAJECTORY,
+    substeps_for_step,
+)
 
-#: Nominal human arm of each axis (eq. 2): ``K_h ḟ + K_f f = K_c (x_d − x)``.
-HUMAN = {"K_h": 0.2, "K_f": 1.0, "K_c": 500.0}  # s, 1, N/m
+__all__ = [
+    "COST_Q_DIAG", "COST_R", "DISTURBANCE", "EXPLORATION", "HUMAN", "IK", "IOIC", "K0",
+    "K0_IMPEDANCE", "MASS_SCALE", "NTSM", "NTSM_FINE", "NTSM_FINE_STEP", "N_AXES", "PLANT_ROBOT",
+    "Q0", "STEP", "STOP_TIME", "SUBSTEP", "TRAJECTORY", "ntsm_for_step", "substeps_for_step",
+]
 
 #: Outer-loop cost (eq. 6) on ``X = [e, ė, f]`` and ``u_e = ë``, and the initial impedance.
 COST_Q_DIAG = (100.0, 1.0, 0.1)
@@ -59,41 +74,9 @@ NTSM_FINE = {**NTSM, "lambda1": 20.0, "lambda2": 4.0, "eta": 5.0, "beta": 40.0, 
 #: Inverse kinematics (DLS resolved rate).
 IK = {"damping": 0.01, "gain": 20.0, "k_null": 1.0, "k_limit": 10.0, "margin": 0.1, "substeps": 2}
 
-#: Scenario: robots, start posture, task trajectory, disturbance, steps.
-PLANT_ROBOT = "kr5_arc_true"
+#: Scenario: the controller's model error and the stop time (the plant side: plant.defaults).
 MASS_SCALE = 0.9
-Q0 = (0.0, -1.0, 1.0, 0.0, 1.0, 0.0)  # rad
-TRAJECTORY = {"amplitude": 0.05, "period": 8.0, "ramp": 1.0}  # m, s, s
-DISTURBANCE = {
-    "amplitude": (3.0, 3.0, 1.5, 0.2, 0.2, 0.05),  # N·m
-    "frequency": (1.1, 2.7),  # Hz (ω = 2π f)
-    "seed": 2,
-}
-STEP = 0.01  # s, the paper's
 STOP_TIME = 12.0  # s
-SUBSTEP = 0.0025  # s, RK4 substep length of the plant and the human (at least one per step)
-
-
-def substeps_for_step(step: float) -> int:
-    """RK4 substeps of the plant and the human for a communication step [s].
-
-    Parameters
-    ----------
-    step : float
-        Communication step [s].
-
-    Returns
-    -------
-    int
-        ``step / SUBSTEP`` rounded, at least 1: substeps of about :data:`SUBSTEP` (2.5 ms).
-
-    Examples
-    --------
-    >>> from controllers.defaults import substeps_for_step
-    >>> substeps_for_step(0.01), substeps_for_step(0.001)
-    (4, 1)
-    """
-    return max(1, int(round(step / SUBSTEP)))
 
 
 def ntsm_for_step(step: float) -> dict:

@@ -171,7 +171,8 @@ def robot_shells(robot) -> dict[str, ShellInfo]:
     """The RobotPlant and TrajectoryController shells built for one robot.
 
     Each carries the robot in its resources (:func:`fmus.embedded.embedded_files`), has the
-    ports of :func:`fmus.ports.robot_specs` and ships the functions for the robot's chain.
+    ports of :func:`fmus.controller_ports.robot_specs` and ships the functions for the robot's
+    chain.
 
     Parameters
     ----------
@@ -188,8 +189,8 @@ def robot_shells(robot) -> dict[str, ShellInfo]:
     ValueError
         When the robot has no dynamics.
     """
+    from fmus.controller_ports import robot_specs
     from fmus.embedded import chain_spec, embedded_files
-    from fmus.ports import robot_specs
 
     if not robot.has_dynamics:
         raise ValueError(f"robot {robot.name!r} has no dynamics (masses, inertias)")

@@ -4,9 +4,9 @@ A RobotPlant or TrajectoryController FMU built for one robot carries that robot 
 script, in its resources: ``embedded_robot.toml`` (:func:`plant.catalog.save_robot`) for a robot
 file, or ``embedded_robot.urdf`` (the URDF as given) with its tip link in ``embedded_robot.tip``.
 Its shell reads the file when the script is imported, so that the FMU's ports are sized to the
-robot (:func:`fmus.ports.robot_specs`), and the ``robot`` parameter's default, the robot's name,
-means that robot. Without the file (the FMUs of ``make fmus``, or the checkout itself) the shells
-are the 6-joint FMUs of the catalog.
+robot (:func:`fmus.controller_ports.robot_specs`), and the ``robot`` parameter's default, the
+robot's name, means that robot. Without the file (the FMUs of ``make fmus``, or the checkout
+itself) the shells are the 6-joint FMUs of the catalog.
 
 Examples
 --------

@@ -2,9 +2,9 @@
 :mod:`controllers.ioic` plus the reference integrator), the same object the monolithic
 simulation steps.
 
-Ports: :data:`fmus.ports.IMPEDANCE` (docs/architecture.md, "The HRI scenario"). The nominal
-human, the cost, the initial gain and the exploration amplitude are per task axis. At ``t_k``:
-``X = [x_d - x, v_d - v, f]`` per axis,
+Ports: :data:`fmus.controller_ports.IMPEDANCE` (docs/architecture.md, "The HRI scenario"). The
+nominal human, the cost, the initial gain and the exploration amplitude are per task axis. At
+``t_k``: ``X = [x_d - x, v_d - v, f]`` per axis,
 ``u_e = IOIC.step(t_k, X)``, ``a_r = a_d - u_e`` held and integrated exactly over the step; the
 outputs are the values at ``t_k + h`` (no direct feedthrough). State: the IOIC's complete state
 (learning buffers, interval index, phase, iteration history, blend start, exploration tones) and
@@ -21,7 +21,7 @@ import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 
 from fmus.component_shell import ComponentShell
-from fmus.ports import IMPEDANCE
+from fmus.controller_ports import IMPEDANCE
 
 #: Packages of the project this FMU imports (bundled in its resources by the build).
 PACKAGES = ("plant", "controllers", "fmus")

@@ -23,18 +23,23 @@ unit, description), turned into rows by :func:`signal_ports`, which adds only wh
 (causality, variability, start values, initial dependencies). This module declares the FMU
 parameters and the FMI-only extras (the plant's ``R_ee``).
 
-``SCENARIO_X0`` (the tool position at ``SCENARIO_Q0``) and the two specs that start from it
-(``HUMAN``, ``IMPEDANCE``, and ``SPECS``) are computed on first use, by forward kinematics of
-the scenario robot (:func:`scenario_x0`): importing this module costs no CasADi import.
+This module declares the plant-side FMUs (RobotPlant, Human, JointDisturbance) and reads only
+:mod:`plant` (its defaults, :mod:`plant.defaults`), so that the plant FMU, which imports it,
+carries no controller code. The controller FMUs' ports and the list of every FMU's spec are in
+:mod:`fmus.controller_ports`.
+
+``SCENARIO_X0`` (the tool position at ``SCENARIO_Q0``), ``HUMAN``, which starts from it, and
+``PLANT_SIDE_SPECS`` are computed on first use, by forward kinematics of the scenario robot
+(:func:`scenario_x0`): importing this module costs no CasADi import.
 
 Examples
 --------
->>> from fmus.ports import TRAJECTORY
->>> [p.name for p in TRAJECTORY.by_causality("output")]
-['tau', 'q_r', 'e']
->>> TRAJECTORY.port("f_ext").scalar_names()[:2]
+>>> from fmus.ports import DISTURBANCE, ROBOT_PLANT
+>>> [p.name for p in DISTURBANCE.by_causality("output")]
+['tau_d']
+>>> ROBOT_PLANT.port("f_ext").scalar_names()[:2]
 ['f_ext[1]', 'f_ext[2]']
->>> TRAJECTORY.port("f_ext").units()
+>>> ROBOT_PLANT.port("f_ext").units()
 ['N', 'N', 'N', 'N.m', 'N.m', 'N.m']
 """
 
@@ -44,13 +49,7 @@ import math
 from dataclasses import dataclass, field
 from functools import cache
 
-from controllers import defaults
-from controllers.signals import (
-    IMPEDANCE_INPUTS,
-    IMPEDANCE_OUTPUTS,
-    TRAJECTORY_INPUTS,
-    TRAJECTORY_OUTPUTS,
-)
+from plant import defaults
 from plant.signals import (
     DISTURBANCE_OUTPUTS,
     HUMAN_INPUTS,
@@ -302,11 +301,54 @@ class FmuSpec:
         return [s for p in self.ports for s in p.scalar_names()]
 
 
-def _vec(n: int, value: float) -> tuple[float, ...]:
+def repeated(n: int, value: float) -> tuple[float, ...]:
+    """``n`` copies of ``value`` as floats (the start value of a vector port).
+
+    Parameters
+    ----------
+    n : int
+        Vector length.
+    value : float
+        The value of every element.
+
+    Returns
+    -------
+    tuple of float
+        ``(value, ..., value)``.
+    """
     return tuple([float(value)] * n)
 
 
-def _p(name, unit, start, description, size=None, type="Real"):
+def parameter(
+    name: str,
+    unit: str | None,
+    start: object,
+    description: str,
+    size: int | None = None,
+    type: str = "Real",
+) -> Port:
+    """A fixed parameter port with ``initial="exact"`` (arguments as :class:`Port`'s).
+
+    Parameters
+    ----------
+    name : str
+        Port name.
+    unit : str or None
+        FMI unit name.
+    start : object
+        Start value (a tuple for a vector).
+    description : str
+        What the parameter is.
+    size : int or None, optional
+        Vector length; None (default) for a scalar.
+    type : str, optional
+        FMI type (default ``"Real"``).
+
+    Returns
+    -------
+    Port
+        The parameter's port.
+    """
     return Port(
         name, "parameter", "fixed", unit, start, description, size=size, type=type, initial="exact"
     )
@@ -365,7 +407,7 @@ def signal_ports(
     for s in signals:
         m = s.length(n)
         size = None if m == 1 else m
-        start = None if causality == "output" else (0.0 if size is None else _vec(m, 0.0))
+        start = None if causality == "output" else (0.0 if size is None else repeated(m, 0.0))
         ports.append(
             Port(
                 s.name,
@@ -395,7 +437,7 @@ def scenario_x0() -> tuple[float, float, float]:
     """The tool position of the scenario's plant robot at the start posture.
 
     Forward kinematics (:func:`plant.kinematics.position_function`) of
-    :data:`controllers.defaults.Q0` on :data:`controllers.defaults.PLANT_ROBOT`, as the scenario
+    :data:`plant.defaults.Q0` on :data:`plant.defaults.PLANT_ROBOT`, as the scenario
     (:func:`controllers.scenario.default_scenario`) centres its task trajectory; computed once.
 
     Returns
@@ -456,10 +498,10 @@ def robot_plant_spec(
             "the tool point, base frame), tau_d; RK4 over each communication step, inputs held."
         ),
         ports=(
-            _p("robot", None, robot, robot_description, type="String"),
-            _p("q0", "rad", tuple(q0), "Initial joint angles", size=n),
-            _p("qd0", "rad/s", _vec(n, 0.0), "Initial joint velocities", size=n),
-            _p(
+            parameter("robot", None, robot, robot_description, type="String"),
+            parameter("q0", "rad", tuple(q0), "Initial joint angles", size=n),
+            parameter("qd0", "rad/s", repeated(n, 0.0), "Initial joint velocities", size=n),
+            parameter(
                 "substeps",
                 None,
                 defaults.substeps_for_step(defaults.STEP),
@@ -500,7 +542,7 @@ ROBOT_PLANT = robot_plant_spec()
 # --------------------------------------------------------------------------------------------
 # Human (Liu et al. 2025, eq. 2): K_h fdot + K_f f = K_c (x_d - x) per task axis, following the task
 # trajectory x_d(t) of controllers.scenario (docs/architecture.md, "The HRI scenario").
-# Defaults: controllers.defaults (the default scenario's).
+# Defaults: plant.defaults (the default scenario's).
 # --------------------------------------------------------------------------------------------
 HUMAN_AXES = defaults.N_AXES
 _TRAJECTORY_PARAMETERS = ("center", "amplitude", "period", "ramp")
@@ -516,20 +558,20 @@ def _human_spec() -> FmuSpec:
             "following a figure-eight task trajectory x_d(t); RK4, inputs held over the step."
         ),
         ports=(
-            _p("K_h", "s", _vec(ax, defaults.HUMAN["K_h"]),
+            parameter("K_h", "s", repeated(ax, defaults.HUMAN["K_h"]),
                "Human force time constant per axis (> 0)", ax),
-            _p("K_f", "1", _vec(ax, defaults.HUMAN["K_f"]),
+            parameter("K_f", "1", repeated(ax, defaults.HUMAN["K_f"]),
                "Human force feedback gain per axis (> 0)", ax),
-            _p("K_c", "N/m", _vec(ax, defaults.HUMAN["K_c"]),
+            parameter("K_c", "N/m", repeated(ax, defaults.HUMAN["K_c"]),
                "Human arm stiffness per axis (>= 0)", ax),
-            _p("f0", "N", _vec(ax, 0.0), "Initial human force per axis", ax),
-            _p("substeps", None, defaults.substeps_for_step(defaults.STEP),
+            parameter("f0", "N", repeated(ax, 0.0), "Initial human force per axis", ax),
+            parameter("substeps", None, defaults.substeps_for_step(defaults.STEP),
                "RK4 substeps per communication step (>= 1)", type="Integer"),
-            _p("center", "m", scenario_x0(), "Centre c of the task trajectory (world)", 3),
-            _p("amplitude", "m", defaults.TRAJECTORY["amplitude"],
+            parameter("center", "m", scenario_x0(), "Centre c of the task trajectory (world)", 3),
+            parameter("amplitude", "m", defaults.TRAJECTORY["amplitude"],
                "Figure-eight amplitude A: x_d = c + w(t) [0, A sin wt, A/2 sin 2wt]"),
-            _p("period", "s", defaults.TRAJECTORY["period"], "Figure-eight period (> 0)"),
-            _p("ramp", "s", defaults.TRAJECTORY["ramp"],
+            parameter("period", "s", defaults.TRAJECTORY["period"], "Figure-eight period (> 0)"),
+            parameter("ramp", "s", defaults.TRAJECTORY["ramp"],
                "Duration of the quintic start ramp w: 0 -> 1 (> 0)"),
             *signal_ports(HUMAN_INPUTS, "input", PLANT_JOINTS),
             *signal_ports(
@@ -544,177 +586,6 @@ def _human_spec() -> FmuSpec:
         ),
     )
 
-
-# --------------------------------------------------------------------------------------------
-# ImpedanceController: IOIC outer loop (Liu et al. 2025, eqs. 1-10) + reference integrator; nominal
-# human, cost, initial gain and exploration amplitude per task axis. Defaults: controllers.defaults.
-# --------------------------------------------------------------------------------------------
-_IOIC_INIT = ("K0", "x0")
-_AX = defaults.N_AXES
-_IO = defaults.IOIC
-_EX = defaults.EXPLORATION
-
-
-def _impedance_spec() -> FmuSpec:
-    return FmuSpec(
-        name="ImpedanceController",
-        description=(
-            "Iterative optimal impedance controller (IOIC, Liu et al. 2025, eqs. 1-10): learns the "
-            "impedance from data by policy iteration, blends it in softly, and integrates the "
-            "Cartesian reference a_r = a_d - u_e; nominal human, cost and initial gain per task "
-            "axis."
-        ),
-        ports=(
-            _p("K_h", "s", _vec(_AX, defaults.HUMAN["K_h"]),
-               "Nominal human time constant per axis (checks K0, reports; > 0)", _AX),
-            _p("K_f", "1", _vec(_AX, defaults.HUMAN["K_f"]), "Nominal human force gain per axis",
-               _AX),
-            _p("K_c", "N/m", _vec(_AX, defaults.HUMAN["K_c"]),
-               "Nominal human arm stiffness per axis (> 0)", _AX),
-            _p("Q", "1", defaults.COST_Q_DIAG * _AX,
-               "Diagonal of the state weight Q on [e, de/dt, f], per axis (x, then y, then z)",
-               3 * _AX),
-            _p("R", "1", _vec(_AX, defaults.COST_R), "Input weight R on u_e per axis (> 0)",
-               _AX),
-            _p(
-                "K0",
-                "1",
-                defaults.K0 * _AX,
-                "Initial stabilising gain [K_d/M_d, B_d/M_d, 1/M_d] per axis (x, then y, then "
-                "z; default 5 kg, 50 N.s/m, 200 N/m)",
-                3 * _AX,
-            ),
-            _p("interval", "s", _IO["interval"], "Length of one learning interval"),
-            _p("n_intervals", None, _IO["n_intervals"],
-               "Learning intervals (>= 9, the rank condition)", type="Integer"),
-            _p("T_s", "s", _IO["T_s"], "Duration of the soft gain blend (eq. 10)"),
-            _p("tol", "1", _IO["tol"], "Relative stop criterion |dP| <= tol |P| of the iteration"),
-            _p("max_iter", None, _IO["max_iter"], "Maximum policy iterations", type="Integer"),
-            _p("iterations_per_step", None, _IO["iterations_per_step"],
-               "Policy iterations per communication step", type="Integer"),
-            _p("rank_rtol", "1", _IO["rank_rtol"],
-               "Relative singular-value tolerance of the rank check"),
-            _p("residual_tol", "1", _IO["residual_tol"],
-               "Largest relative Bellman residual of a converged iteration"),
-            _p("cond_warn", "1", _IO["cond_warn"], "Data condition number above which to warn"),
-            _p("exploration_amplitude", "m/s2", _vec(_AX, _EX["amplitude"]),
-               "Peak of the exploration signal v_e per axis", _AX),
-            _p("band_min", "rad/s", _EX["band"][0], "Lowest exploration frequency"),
-            _p("band_max", "rad/s", _EX["band"][1], "Highest exploration frequency"),
-            _p("n_tones", None, _EX["n_tones"], "Exploration sinusoids per axis",
-               type="Integer"),
-            _p("seed", None, _EX["seed"], "Seed of the exploration frequencies and phases",
-               type="Integer"),
-            _p(
-                "x0",
-                "m",
-                scenario_x0(),
-                "Initial Cartesian reference (the robot's initial tool position)",
-                size=3,
-            ),
-            *signal_ports(IMPEDANCE_INPUTS, "input", PLANT_JOINTS),
-            *signal_ports(
-                IMPEDANCE_OUTPUTS,
-                "output",
-                PLANT_JOINTS,
-                init={
-                    **{k: ("x0",) for k in ("x_r", "v_r", "a_r")},
-                    **{k: _IOIC_INIT for k in ("M_d", "B_d", "K_d", "phase", "fallback")},
-                },
-                variability={"phase": "discrete", "fallback": "discrete"},
-            ),
-        ),
-    )
-
-
-# --------------------------------------------------------------------------------------------
-# TrajectoryController: DLS resolved-rate IK + NTSM (Liu et al. 2025, eqs. 11-26) on the
-# controller's own robot model. Defaults: controllers.defaults (the 10 ms NTSM set).
-# --------------------------------------------------------------------------------------------
-_NT = defaults.NTSM
-_IK = defaults.IK
-
-
-def trajectory_spec(
-    n: int = PLANT_JOINTS,
-    robot: str = defaults.PLANT_ROBOT,
-    q0: tuple[float, ...] = SCENARIO_Q0,
-    q_rest: tuple[float, ...] = SCENARIO_Q0,
-    robot_description: str = "Controller robot model: catalog name or .toml path",
-) -> FmuSpec:
-    """The TrajectoryController port table for an ``n``-joint robot (:data:`TRAJECTORY` for the
-    catalog).
-
-    Parameters
-    ----------
-    n : int, optional
-        Joints: the length of ``q0``, the per-joint NTSM gains, ``ik_q_rest``, ``q``, ``qd``,
-        ``tau``, ``q_r`` and ``e`` (default :data:`PLANT_JOINTS`).
-    robot : str, optional
-        Start value of the ``robot`` parameter (default the scenario's plant robot).
-    q0 : tuple of float, optional
-        Start value of ``q0`` [rad], ``n`` entries (default :data:`SCENARIO_Q0`).
-    q_rest : tuple of float, optional
-        Start value of ``ik_q_rest`` [rad], ``n`` entries (default :data:`SCENARIO_Q0`).
-    robot_description : str, optional
-        Description of the ``robot`` parameter.
-
-    Returns
-    -------
-    FmuSpec
-        The ports in the order of :data:`TRAJECTORY`.
-
-    Examples
-    --------
-    >>> trajectory_spec(2, "planar2", (0.0, 0.5), (0.0, 0.5)).port("eta").scalar_names()
-    ['eta[1]', 'eta[2]']
-    """
-    return FmuSpec(
-        name="TrajectoryController",
-        description=(
-            "Inverse kinematics (damped least squares, resolved rate) from the Cartesian reference "
-            "to the joint reference, then the nonsingular terminal sliding-mode torque law (NTSM, "
-            "Liu et al. (2025)) on the controller's robot model."
-        ),
-        ports=(
-            _p("robot", None, robot, robot_description, type="String"),
-            _p("mass_scale", "1", defaults.MASS_SCALE,
-               "Model error: masses and inertias times this factor (> 0)"),
-            _p("q0", "rad", tuple(q0), "Initial IK state (the plant's initial joint angles)",
-               size=n),
-            _p("lambda1", "1/s", _vec(n, _NT["lambda1"]),
-               "Sliding surface gain lambda1 (> 0)", size=n),
-            _p("lambda2", "1", _vec(n, _NT["lambda2"]), "Terminal term gain lambda2 (> 0)", size=n),
-            _p("ratio", "1", _NT["ratio"], "Exponent b/a, 1/2 < b/a < 1"),
-            _p("mu", "rad", _NT["mu"], "Band |e| <= mu of the nonsingular extension (> 0)"),
-            _p("eta", "rad/s2", _vec(n, _NT["eta"]), "Switching gain eta (> 0)", size=n),
-            _p("beta", "1/s", _vec(n, _NT["beta"]), "Proportional reaching gain beta (> 0)",
-               size=n),
-            _p("delta", "rad/s", _vec(n, _NT["delta"]),
-               "Saturation boundary layer delta (> 0)", size=n),
-            _p("switching", None, _NT["switching"],
-               "Switching function: 'sat' or 'sign'", type="String"),
-            _p("ik_damping", "m", _IK["damping"], "IK damping lambda (> 0)"),
-            _p("ik_gain", "1/s", _IK["gain"], "IK position gain (> 0)"),
-            _p("ik_k_null", "1/s", _IK["k_null"], "IK null-space gain towards q_rest (>= 0)"),
-            _p("ik_k_limit", "1/s", _IK["k_limit"], "IK joint-limit repulsion gain (>= 0)"),
-            _p("ik_margin", "rad", _IK["margin"], "IK joint-limit margin (>= 0)"),
-            _p("ik_q_rest", "rad", tuple(q_rest), "IK rest posture", size=n),
-            _p("ik_substeps", None, _IK["substeps"], "IK RK4 substeps per step (>= 1)",
-               type="Integer"),
-            *signal_ports(TRAJECTORY_INPUTS, "input", n),
-            *signal_ports(
-                TRAJECTORY_OUTPUTS,
-                "output",
-                n,
-                init={"tau": ("robot", "mass_scale", "q0"), "q_r": ("q0",), "e": ("q0",)},
-            ),
-        ),
-    )
-
-
-#: The TrajectoryController of the catalog's 6-joint robots.
-TRAJECTORY = trajectory_spec()
 
 def robot_start_posture(robot) -> tuple[float, ...]:
     """Default ``q0`` of a robot's FMUs: zero, moved into the joint limits where it is outside.
@@ -739,30 +610,24 @@ def robot_start_posture(robot) -> tuple[float, ...]:
     return tuple(float(min(max(0.0, lo), hi)) for lo, hi in limits)
 
 
-def robot_specs(robot) -> tuple[FmuSpec, FmuSpec]:
-    """The RobotPlant and TrajectoryController port tables of the FMUs built for one robot.
+def embedded_plant_spec(robot) -> FmuSpec:
+    """The RobotPlant port table of the FMU built for one robot.
 
-    Sized to its ``n`` joints; the ``robot`` parameter starts at the robot's name, ``q0`` and
-    ``ik_q_rest`` at :func:`robot_start_posture`.
+    Sized to its ``n`` joints; the ``robot`` parameter starts at the robot's name, ``q0`` at
+    :func:`robot_start_posture`.
 
     Parameters
     ----------
     robot : plant.robot.Robot
-        The robot embedded in the FMUs.
+        The robot embedded in the FMU.
 
     Returns
     -------
-    plant : FmuSpec
+    FmuSpec
         :func:`robot_plant_spec` for the robot.
-    trajectory : FmuSpec
-        :func:`trajectory_spec` for the robot.
     """
-    q0 = robot_start_posture(robot)
-    about = f"Robot embedded in this FMU ({robot.name!r})"
-    return (
-        robot_plant_spec(robot.n, robot.name, q0, about + "; RobotPlant.fmu also reads a path"),
-        trajectory_spec(robot.n, robot.name, q0, q0, about + "; the Python FMU also reads a path"),
-    )
+    about = f"Robot embedded in this FMU ({robot.name!r}); RobotPlant.fmu also reads a path"
+    return robot_plant_spec(robot.n, robot.name, robot_start_posture(robot), about)
 
 
 # --------------------------------------------------------------------------------------------
@@ -778,11 +643,12 @@ DISTURBANCE = FmuSpec(
         "from a seeded generator; a signal source for RobotPlant.tau_d."
     ),
     ports=(
-        _p("amplitude", "N.m", defaults.DISTURBANCE["amplitude"], "Amplitude A_i per joint",
+        parameter("amplitude", "N.m", defaults.DISTURBANCE["amplitude"], "Amplitude A_i per joint",
            PLANT_JOINTS),
-        _p("omega", "rad/s", tuple(2 * math.pi * f for f in defaults.DISTURBANCE["frequency"]),
-           "Angular frequencies omega_j of the tones", DISTURBANCE_TONES),
-        _p("seed", None, defaults.DISTURBANCE["seed"], "Seed of the random phases phi_ij",
+        parameter("omega", "rad/s",
+                  tuple(2 * math.pi * f for f in defaults.DISTURBANCE["frequency"]),
+                  "Angular frequencies omega_j of the tones", DISTURBANCE_TONES),
+        parameter("seed", None, defaults.DISTURBANCE["seed"], "Seed of the random phases phi_ij",
            type="Integer"),
         *signal_ports(
             DISTURBANCE_OUTPUTS,
@@ -794,17 +660,16 @@ DISTURBANCE = FmuSpec(
 )
 
 
-def _specs() -> dict[str, FmuSpec]:
-    lazy = [__getattr__(name) for name in ("HUMAN", "IMPEDANCE")]  # a module's own names skip it
-    return {s.name: s for s in (lazy[0], ROBOT_PLANT, lazy[1], TRAJECTORY, DISTURBANCE)}
+def _plant_side_specs() -> dict[str, FmuSpec]:
+    human = __getattr__("HUMAN")  # a module's own names skip its __getattr__
+    return {s.name: s for s in (human, ROBOT_PLANT, DISTURBANCE)}
 
 
 #: Names computed on first use (they need forward kinematics, hence CasADi): name -> builder.
 _LAZY = {
     "SCENARIO_X0": scenario_x0,  # tool position of the scenario robot at SCENARIO_Q0 [m]
     "HUMAN": _human_spec,
-    "IMPEDANCE": _impedance_spec,
-    "SPECS": _specs,  # every FMU spec by model name (the build adds those whose models import)
+    "PLANT_SIDE_SPECS": _plant_side_specs,  # the specs of the FMUs that run no controller code
 }
 
 

@@ -10,7 +10,7 @@ build writes that robot's plant and trajectory controller, Python and native:
   read at run time.
 
 All four have the port scheme of the catalog FMUs sized to the robot's ``n`` joints
-(:func:`fmus.ports.robot_specs`): ``q0[1..n]``, ``qd0``, ``substeps``, ``tau[1..n]``,
+(:func:`fmus.controller_ports.robot_specs`): ``q0[1..n]``, ``qd0``, ``substeps``, ``tau[1..n]``,
 ``f_ext[1..6]``, ``tau_d[1..n]``, ``q``, ``qd``, ``x[1..3]``, ``v[1..3]``, ``R_ee[1..9]`` for the
 plant; the ``robot`` parameter's default is the robot's name. Gravity is the robot file's
 (``[dynamics] gravity``, default -9.81 m/s² along the base z axis).

@@ -33,17 +33,17 @@ from pythonfmu.default_experiment import DefaultExperiment
 from fmus.component_shell import ComponentShell
 from fmus.embedded import chain_spec, embedded_robot, resolve_robot
 from fmus.functions import load_function
-from fmus.ports import PLANT_JOINTS, ROBOT_PLANT, robot_specs
+from fmus.ports import PLANT_JOINTS, ROBOT_PLANT, embedded_plant_spec
 
 #: Packages of the project this FMU imports (bundled in its resources by the build).
-PACKAGES = ("plant", "controllers", "fmus")
+PACKAGES = ("plant", "fmus")
 DEFAULT_SUBSTEPS = 4
 #: Substeps whose plant step is shipped pre-built (10 ms and 1 ms HRI scenarios).
 SHIPPED_SUBSTEPS = (1, 4)
 #: The robot this FMU was built for (``None``: the catalog's 6-joint FMU).
 EMBEDDED = embedded_robot(Path(__file__).parent)
 #: The FMU's ports.
-SPEC = ROBOT_PLANT if EMBEDDED is None else robot_specs(EMBEDDED)[0]
+SPEC = ROBOT_PLANT if EMBEDDED is None else embedded_plant_spec(EMBEDDED)
 #: The FMU's joints.
 JOINTS = SPEC.port("tau").length
 #: The chain the functions are built for: the joint count (DH) or the embedded robot's structure.

@@ -5,8 +5,8 @@ IK is part of this FMU, not an FMU of its own: the IK integrates its joint refer
 lock-step with the NTSM that differentiates it (``qd_r``, ``qdd_r`` come from the same call),
 so splitting them would put a communication delay and a zero-order hold inside one control law.
 
-Ports: :data:`fmus.ports.TRAJECTORY` (docs/architecture.md, "The HRI scenario"), or those of
-the robot the FMU was built for (:mod:`fmus.embedded`, sized to its joints). The
+Ports: :data:`fmus.controller_ports.TRAJECTORY` (docs/architecture.md, "The HRI scenario"),
+or those of the robot the FMU was built for (:mod:`fmus.embedded`, sized to its joints). The
 controller's robot model is ``robot`` with masses and inertias scaled by ``mass_scale``
 (:func:`controllers.scenario.perturbed_dynamics`). Commands are computed from the ``t_k``
 samples, held, and output at ``t_k + h`` (no direct feedthrough). State: the IK joint state and
@@ -27,9 +27,10 @@ import casadi as ca
 from pythonfmu.default_experiment import DefaultExperiment
 
 from fmus.component_shell import ComponentShell
+from fmus.controller_ports import TRAJECTORY, robot_specs
 from fmus.embedded import chain_spec, embedded_robot, resolve_robot
 from fmus.functions import load_function
-from fmus.ports import PLANT_JOINTS, TRAJECTORY, robot_specs
+from fmus.ports import PLANT_JOINTS
 
 #: Packages of the project this FMU imports (bundled in its resources by the build).
 PACKAGES = ("plant", "controllers", "fmus")

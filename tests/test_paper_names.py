@@ -41,7 +41,7 @@ def test_no_tracked_file_names_a_paper_by_number():
 
 
 def test_fmu_descriptions_name_the_papers_by_authors():
-    from fmus.ports import SPECS
+    from fmus.controller_ports import SPECS
 
     for spec in SPECS.values() if isinstance(SPECS, dict) else SPECS:
         assert not NUMBERED.search(spec.description), spec.name

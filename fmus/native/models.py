@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from fmus.controller_ports import IMPEDANCE, TRAJECTORY
 from fmus.native.codegen import (
     SRC_REAL,
     SRC_SWITCHING,
@@ -50,10 +51,8 @@ from fmus.ports import (
     DISTURBANCE,
     DISTURBANCE_TONES,
     HUMAN,
-    IMPEDANCE,
     PLANT_JOINTS,
     ROBOT_PLANT,
-    TRAJECTORY,
     FmuSpec,
 )
 
@@ -231,7 +230,8 @@ def ntsm_layout(spec: FmuSpec = TRAJECTORY) -> tuple[list[tuple[int, int]], dict
     Parameters
     ----------
     spec : fmus.ports.FmuSpec, optional
-        The TrajectoryController's ports (default :data:`fmus.ports.TRAJECTORY`, 6 joints).
+        The TrajectoryController's ports (default :data:`fmus.controller_ports.TRAJECTORY`,
+        6 joints).
 
     Returns
     -------
@@ -277,7 +277,8 @@ def ik_layout(spec: FmuSpec = TRAJECTORY, robot=None) -> list[tuple[int, int]]:
     Parameters
     ----------
     spec : fmus.ports.FmuSpec, optional
-        The TrajectoryController's ports (default :data:`fmus.ports.TRAJECTORY`, 6 joints).
+        The TrajectoryController's ports (default :data:`fmus.controller_ports.TRAJECTORY`,
+        6 joints).
     robot : plant.robot.Robot or None, optional
         A robot of the spec's joint count (default ``None``: the first embedded catalog robot);
         only its joint count matters, the limits are markers.
@@ -666,7 +667,7 @@ def robot_models(robot) -> dict[str, NativeModel]:
 
     The FMUs embed this robot alone (its packed dynamic parameters and joint limits, see
     :func:`fmus.native.codegen.robots_source`), under its name; their ports are
-    :func:`fmus.ports.robot_specs`. They read no file at run time.
+    :func:`fmus.controller_ports.robot_specs`. They read no file at run time.
 
     Parameters
     ----------
@@ -693,7 +694,7 @@ def robot_models(robot) -> dict[str, NativeModel]:
     import hashlib
     from functools import partial
 
-    from fmus.ports import robot_specs
+    from fmus.controller_ports import robot_specs
 
     if not robot.has_dynamics:
         raise ValueError(f"robot {robot.name!r} has no dynamics (masses, inertias)")

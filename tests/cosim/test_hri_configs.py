@@ -12,7 +12,7 @@ import pytest
 from controllers.monolithic import CONNECTIONS
 from cosim import hri_configs
 from cosim.config.validate import load_and_validate
-from fmus.ports import SPECS
+from fmus.controller_ports import SPECS
 
 CONFIGS = hri_configs.configs()
 MODELS = {"plant": "RobotPlant", "human": "Human", "ioic": "ImpedanceController",

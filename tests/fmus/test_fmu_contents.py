@@ -4,8 +4,11 @@ Truth: the closure of the shell module's imports, read with ``ast`` (imports ins
 included: the FMU runs those too) from the shell through every module of ours it reaches, gives
 the packages the FMU needs; the built ``.fmu`` (a zip) is listed for the packages it carries
 under its vendored package (``resources/robocosim_<model>_<hash>/``). The two must be equal, and
-equal to the ``PACKAGES`` the shell declares for the build. The catalog and Python packages of
-the host (numpy, CasADi) are not ours and are not counted.
+equal to the ``PACKAGES`` the shell declares for the build, and equal to the set written here
+for each FMU: the plant FMU runs only the plant model and the FMU layer; the human and the
+disturbance FMUs run the scenario's task trajectory and disturbance (:mod:`controllers.scenario`,
+:mod:`controllers.components`), so carrying ``controllers`` is right for them. The catalog and
+Python packages of the host (numpy, CasADi) are not ours and are not counted.
 """
 
 from __future__ import annotations
@@ -87,10 +90,29 @@ def test_the_closure_follows_imports_inside_functions(tmp_path, monkeypatch):
 
 SHELLS, _ = build.available_shells()
 
+#: What each FMU runs: model name -> the packages of ours it must carry.
+EXPECTED = {
+    "RobotPlant": {"plant", "fmus"},
+    "Human": {"plant", "controllers", "fmus"},  # controllers.scenario.TaskTrajectory
+    "JointDisturbance": {"plant", "controllers", "fmus"},  # controllers.scenario.Disturbance
+    "ImpedanceController": {"plant", "controllers", "fmus"},
+    "TrajectoryController": {"plant", "controllers", "fmus"},
+}
+
+
+def test_every_python_fmu_has_its_expected_packages():
+    assert set(SHELLS) == set(EXPECTED)
+
 
 @pytest.mark.parametrize("name", sorted(SHELLS))
 def test_each_fmu_carries_the_packages_its_code_runs(name, built_fmus):
     info = SHELLS[name]
     needed = needed_packages(info.script)
+    assert needed == EXPECTED[name], f"{name}: its imports reach {needed}"
     assert set(info.packages) == needed, f"{name}: PACKAGES {info.packages}, imports {needed}"
     assert carried_packages(built_fmus[name]) == needed, name
+
+
+def test_the_plant_fmu_carries_no_controller_code(built_fmus):
+    carried = carried_packages(built_fmus["RobotPlant"])
+    assert "controllers" not in carried and carried == {"plant", "fmus"}

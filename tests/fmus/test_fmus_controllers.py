@@ -9,8 +9,9 @@ import math
 import numpy as np
 import pytest
 
+from fmus.controller_ports import IMPEDANCE, TRAJECTORY
 from fmus.impedance_fmu import ImpedanceController
-from fmus.ports import IMPEDANCE, SCENARIO_Q0, SCENARIO_X0, TRAJECTORY
+from fmus.ports import SCENARIO_Q0, SCENARIO_X0
 from fmus.shell import FmuParameterError
 from fmus.trajectory_fmu import TrajectoryController
 from tests.fmus.fmu_helpers import Extracted

@@ -14,7 +14,8 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from fmus import build
-from fmus.ports import SPECS, UNITS, FmuSpec, Port
+from fmus.controller_ports import SPECS
+from fmus.ports import UNITS, FmuSpec, Port
 from fmus.vendor import vendor_name
 
 PY = sys.executable

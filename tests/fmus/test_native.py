@@ -21,9 +21,10 @@ from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.model_description import read_build_description
 from fmpy.validation import validate_fmu
 
+from fmus.controller_ports import TRAJECTORY
 from fmus.native import build
 from fmus.native.models import MODELS
-from fmus.ports import HUMAN, ROBOT_PLANT, TRAJECTORY
+from fmus.ports import HUMAN, ROBOT_PLANT
 from tests.fmus.fmu_helpers import Extracted
 
 pytestmark = pytest.mark.fmu
