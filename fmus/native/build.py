@@ -14,8 +14,11 @@ For each model of :data:`fmus.native.models.MODELS` the build
 
 Idempotent and fast when up to date: the FMU stores a hash of everything that goes into it
 (project sources, robot catalog, CasADi and compiler versions, flags); a matching FMU is left
-alone without generating anything. Object files are cached by content in
-``<out>/.native_cache`` so that a change in one file recompiles only that file. Needs only
+alone without generating anything. Object files are cached by content in a per-user folder
+(:func:`object_cache`, in the folder of :mod:`plant.compiled`'s CasADi libraries), shared by
+every build whatever its ``--out``: a change in one file recompiles only that file, and a DH
+robot's FMUs (``build-fmus --robot``, the demo's calibrated controller) reuse the objects of the
+catalog's CasADi functions, which are the same files. Needs only
 ``gcc`` and this virtualenv (the FMI 2.0 headers come from fmpy's ``c-code`` folder).
 
 Examples
@@ -50,6 +53,7 @@ from xml.etree import ElementTree as ET
 
 import casadi as ca
 
+from fmus.native.codegen import GLIBC_HEADER
 from fmus.native.models import MODELS, NativeModel
 
 HERE = Path(__file__).resolve().parent
@@ -354,6 +358,24 @@ def write_guid_header(model: NativeModel, folder: Path, guid: str) -> None:
     (folder / "model_tables.h").write_text(tables_header(model.spec, model.identifier, guid))
 
 
+def object_cache() -> Path:
+    """The per-user folder of compiled objects that every native build shares.
+
+    An object is named by the hash of its source, the flags, the compiler version and the
+    headers it can include (all headers of its folder for the hand-written files, ``rcs_glibc.h``
+    for the CasADi-generated ones), so an object found there is the one the compiler would make.
+
+    Returns
+    -------
+    pathlib.Path
+        ``native_objects`` in :func:`plant.compiled.cache_dir` (``$ROBOCOSIM_CACHE``, else
+        ``~/.cache/robocosim/casadi``); it need not exist yet.
+    """
+    from plant.compiled import cache_dir
+
+    return cache_dir() / "native_objects"
+
+
 def _compile(cc: str, src: Path, strict: bool, cache: Path, headers_digest: str) -> Path:
     flags = [*BASE_FLAGS, *(STRICT_FLAGS if strict else CASADI_FLAGS)]
     h = hashlib.sha256(src.read_bytes())
@@ -361,6 +383,8 @@ def _compile(cc: str, src: Path, strict: bool, cache: Path, headers_digest: str)
     h.update(compiler_version(cc).encode())
     if strict:
         h.update(headers_digest.encode())
+    elif (src.parent / GLIBC_HEADER).is_file():  # the one header the generated files include
+        h.update((src.parent / GLIBC_HEADER).read_bytes())
     obj = cache / f"{src.stem}-{h.hexdigest()[:24]}.o"
     if obj.is_file():
         return obj
@@ -458,7 +482,7 @@ def build_model(
     force : bool, optional
         Rebuild even if up to date (default False).
     cache : pathlib.Path or None, optional
-        Object-file cache (default ``None``: ``<out>/.native_cache``).
+        Object-file cache (default ``None``: :func:`object_cache`).
 
     Returns
     -------
@@ -487,7 +511,7 @@ def build_model(
         guid = guid_of(digest)
         write_guid_header(model, sources, guid)
         so = Path(tmp) / "binaries" / PLATFORM / f"{model.identifier}.so"
-        compile_library(sources, c_files, so, cache or out / ".native_cache")
+        compile_library(sources, c_files, so, cache or object_cache())
         part = fmu.with_suffix(f".fmu.{os.getpid()}.tmp")
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr(

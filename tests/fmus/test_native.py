@@ -35,7 +35,7 @@ TOL = 1e-12
 @cache
 def native_fmus() -> dict[str, Path]:
     """Model name -> an up-to-date native FMU (``build/fmus`` if current, else built afresh into
-    a temporary folder, sharing the object cache of ``build/fmus``)."""
+    a temporary folder, with the object cache every build shares)."""
     import tempfile
 
     out = None
@@ -46,7 +46,7 @@ def native_fmus() -> dict[str, Path]:
             paths[name] = made
             continue
         out = out or Path(tempfile.mkdtemp(prefix="rcs_native_"))
-        paths[name], _ = build.build_model(model, out, cache=BUILD / ".native_cache")
+        paths[name], _ = build.build_model(model, out)
     return paths
 
 
@@ -151,10 +151,9 @@ def test_build_is_idempotent(tmp_path):
     model = MODELS["TrajectoryController"]
     src = native_fmus()["TrajectoryController"]
     shutil.copy2(src, tmp_path / src.name)
-    cache = BUILD / ".native_cache"
-    build.build_model(model, tmp_path, cache=cache)  # rebuilds only if a source just changed
+    build.build_model(model, tmp_path)  # rebuilds only if a source just changed
     before = (tmp_path / src.name).stat().st_mtime_ns
-    path, rebuilt = build.build_model(model, tmp_path, cache=cache)
+    path, rebuilt = build.build_model(model, tmp_path)
     assert not rebuilt and path.stat().st_mtime_ns == before
     assert build.stored_hash(path) == build.current_hash(model, path)
 

@@ -6,7 +6,9 @@ numbers of one that counts steps; the status inquiries."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import ctypes
+import os
 import re
 import shutil
 import subprocess
@@ -73,14 +75,25 @@ def _source_files(ex: Extracted) -> list[str]:
 
 def _compile_from_sources(ex: Extracted, out: Path) -> Path:
     """What a host does: compile every listed file of ``sources/`` with its own FMI headers
-    (fmpy's) into one shared library; replaces the FMU's binary."""
+    (fmpy's) and flags into one shared library; replaces the FMU's binary. The files are
+    compiled one per CPU at a time, the largest first (``make -j``), then linked."""
     src = Path(ex.dir) / "sources"
-    files = _source_files(ex)
+    files = sorted(_source_files(ex), key=lambda f: -(src / f).stat().st_size)
     cc = build.compiler()
+    flags = ["-fPIC", "-O1", "-std=c99", "-I", str(src), "-I", str(build.fmi_headers())]
+
+    def compile_one(name: str) -> Path:
+        obj = out / f"{Path(name).stem}.o"
+        cmd = [cc, *flags, "-c", str(src / name), "-o", str(obj)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        return obj
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        objects = list(pool.map(compile_one, files))
     lib = out / "lib.so"
-    cmd = [cc, "-shared", "-fPIC", "-O1", "-std=c99", "-I", str(src)]
-    cmd += ["-I", str(build.fmi_headers()), *(str(src / f) for f in files), "-o", str(lib), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
+    cmd = [cc, "-shared", *map(str, objects), "-o", str(lib), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     shutil.copy2(lib, _library(ex))
     return lib

@@ -345,7 +345,7 @@ def build_fmi3(fmu2: Path, out: Path, force: bool = False) -> tuple[Path, bool]:
     fmus.native.build.BuildError
         When compiling or linking fails.
     """
-    from fmus.native.build import compile_library, fmi_headers
+    from fmus.native.build import compile_library, fmi_headers, object_cache
 
     target = out / fmu2.name
     digest = _digest(fmu2)
@@ -382,9 +382,8 @@ def build_fmi3(fmu2: Path, out: Path, force: bool = False) -> tuple[Path, bool]:
         c_files["fmi3_stubs.c"] = False  # the stubs ignore their arguments
         identifier = fmu2.stem
         so = Path(tmp) / f"{identifier}.so"
-        # the FMI 2.0 build's object cache: the model's objects are the same (content, flags)
-        shared = fmu2.parent / ".native_cache"
-        compile_library(sources, c_files, so, shared if shared.is_dir() else out / ".native_cache")
+        # the object cache of the FMI 2.0 builds: the model's objects are the same
+        compile_library(sources, c_files, so, object_cache())
         out.mkdir(parents=True, exist_ok=True)
         part = target.with_suffix(f".fmu.{os.getpid()}.tmp")
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zo:
