@@ -135,9 +135,9 @@ def build_robot_fmus(
         precompile([shells[n] for n in names])
         done += [build_fmu(shells[n], out, force) for n in names]
     if "native" in kinds:
-        from fmus.native.build import build_model
+        from fmus.native.build import build_models
         from fmus.native.models import robot_models
 
         models = robot_models(robot)
-        done += [build_model(models[n], out, force) for n in names]
+        done += build_models([models[n] for n in names], out, force)
     return done

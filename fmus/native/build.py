@@ -398,6 +398,72 @@ def _compile(cc: str, src: Path, strict: bool, cache: Path, headers_digest: str)
     return obj
 
 
+def compile_objects(units: list[tuple[Path, dict[str, bool]]], cache: Path) -> list[list[Path]]:
+    """Compile the C files of several source folders at once, one compiler per CPU.
+
+    The files of all folders share one queue, the largest first: a large generated file of one
+    FMU compiles while the other CPU takes the smaller files of every FMU.
+
+    Parameters
+    ----------
+    units : list of tuple
+        ``(sources, c_files)`` per FMU: the folder of its C files and C file -> strict flags
+        (:func:`generate_sources`).
+    cache : pathlib.Path
+        Object-file cache, by content, flags and compiler (created).
+
+    Returns
+    -------
+    list of list of pathlib.Path
+        The object files of each unit, in the order of its ``c_files``.
+
+    Raises
+    ------
+    BuildError
+        When compiling fails (message holds the command and its output).
+    """
+    cc = compiler()
+    cache.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for sources, c_files in units:
+        headers = hashlib.sha256()
+        for hdr in sorted(sources.glob("*.h")):
+            headers.update(hdr.name.encode() + hdr.read_bytes())
+        jobs += [(sources / f, c_files[f], headers.hexdigest()) for f in c_files]
+    order = sorted(range(len(jobs)), key=lambda k: -jobs[k][0].stat().st_size)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        futures = {k: pool.submit(_compile, cc, jobs[k][0], jobs[k][1], cache, jobs[k][2])
+                   for k in order}  # fmt: skip
+        objects = [futures[k].result() for k in range(len(jobs))]
+    found, start = [], 0
+    for _, c_files in units:
+        found.append(objects[start : start + len(c_files)])
+        start += len(c_files)
+    return found
+
+
+def link_library(objects: list[Path], out_so: Path) -> None:
+    """Link ``objects`` and ``libm`` into the shared library ``out_so`` (no undefined symbol).
+
+    Parameters
+    ----------
+    objects : list of pathlib.Path
+        The object files.
+    out_so : pathlib.Path
+        The shared library to write (its folder is created).
+
+    Raises
+    ------
+    BuildError
+        When linking fails (message holds the command and its output).
+    """
+    out_so.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [compiler(), "-shared", "-Wl,-z,defs", "-o", str(out_so), *map(str, objects), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"linking {out_so.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+
+
 def compile_library(sources: Path, c_files: dict[str, bool], out_so: Path, cache: Path) -> None:
     """Compile ``c_files`` (in ``sources``) in parallel and link ``out_so``.
 
@@ -417,22 +483,8 @@ def compile_library(sources: Path, c_files: dict[str, bool], out_so: Path, cache
     BuildError
         When compiling or linking fails (message holds the command and its output).
     """
-    cc = compiler()
-    cache.mkdir(parents=True, exist_ok=True)
-    headers = hashlib.sha256()
-    for hdr in sorted(sources.glob("*.h")):
-        headers.update(hdr.name.encode() + hdr.read_bytes())
-    digest = headers.hexdigest()
-    # the big generated files first, so that the two cores stay busy
-    order = sorted(c_files, key=lambda f: -(sources / f).stat().st_size)
-    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        jobs = [pool.submit(_compile, cc, sources / f, c_files[f], cache, digest) for f in order]
-        objects = [job.result() for job in jobs]
-    out_so.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, "-shared", "-Wl,-z,defs", "-o", str(out_so), *map(str, objects), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise BuildError(f"linking {out_so.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+    [objects] = compile_objects([(sources, c_files)], cache)
+    link_library(objects, out_so)
 
 
 def build_description(model: NativeModel, c_files: dict[str, bool]) -> bytes:
@@ -496,43 +548,86 @@ def build_model(
     BuildError
         When there is no compiler, or compiling or linking fails.
     """
-    from fmus.native.tables import model_description
+    [done] = build_models([model], out, force, cache)
+    return done
 
+
+def build_models(
+    models: list[NativeModel], out: Path, force: bool = False, cache: Path | None = None
+) -> list[tuple[Path, bool]]:
+    """Build several native FMUs into ``out``, each unless it is up to date; the C files of
+    all that are built compile together (:func:`compile_objects`).
+
+    Parameters
+    ----------
+    models : list of fmus.native.models.NativeModel
+        The models (distinct identifiers).
+    out : pathlib.Path
+        Output folder (created).
+    force : bool, optional
+        Rebuild even if up to date (default False).
+    cache : pathlib.Path or None, optional
+        Object-file cache (default ``None``: :func:`object_cache`).
+
+    Returns
+    -------
+    list of tuple
+        ``(path, rebuilt)`` per model, in order: ``<out>/<modelIdentifier>.fmu`` and whether it
+        was built.
+
+    Raises
+    ------
+    BuildError
+        When there is no compiler, or compiling or linking fails.
+    """
     cc = compiler()
     out.mkdir(parents=True, exist_ok=True)
-    fmu = out / f"{model.identifier}.fmu"
-    if not force and up_to_date(model, fmu):
-        return fmu, False
-    with tempfile.TemporaryDirectory(prefix=f"rcs_{model.identifier}_") as tmp:
-        sources = Path(tmp) / "sources"
-        c_files = generate_sources(model, sources)
-        inputs = imported_project_files()
-        digest = input_hash(model, cc, inputs + fixed_inputs())
-        guid = guid_of(digest)
-        write_guid_header(model, sources, guid)
-        so = Path(tmp) / "binaries" / PLATFORM / f"{model.identifier}.so"
-        compile_library(sources, c_files, so, cache or object_cache())
-        part = fmu.with_suffix(f".fmu.{os.getpid()}.tmp")
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr(
-                "modelDescription.xml",
-                model_description(
-                    model.spec,
-                    model.identifier,
-                    guid,
-                    list(c_files),
-                    model.max_output_derivative_order,
-                    model.interpolates_inputs,
-                ),
-            )
-            z.write(so, f"binaries/{PLATFORM}/{so.name}")
-            for f in sorted(sources.iterdir()):
-                z.write(f, f"sources/{f.name}")
-            z.writestr("sources/buildDescription.xml", build_description(model, c_files))
-            z.writestr(HASH_FILE, digest + "\n")
-            z.writestr(INPUTS_FILE, "".join(f"{f.relative_to(ROOT)}\n" for f in inputs))
-        part.replace(fmu)
-    return fmu, True
+    fmus = [out / f"{model.identifier}.fmu" for model in models]
+    stale = [k for k, model in enumerate(models) if force or not up_to_date(model, fmus[k])]
+    with tempfile.TemporaryDirectory(prefix="rcs_native_") as tmp:
+        staged = {}
+        for k in stale:  # generated one after the other (CasADi), compiled all at once
+            sources = Path(tmp) / models[k].identifier / "sources"
+            c_files = generate_sources(models[k], sources)
+            inputs = imported_project_files()
+            digest = input_hash(models[k], cc, inputs + fixed_inputs())
+            write_guid_header(models[k], sources, guid_of(digest))
+            staged[k] = (sources, c_files, inputs, digest)
+        units = [(staged[k][0], staged[k][1]) for k in stale]
+        objects = compile_objects(units, cache or object_cache())
+        for k, found in zip(stale, objects, strict=True):
+            _package(models[k], fmus[k], *staged[k], found)
+    return [(fmu, k in staged) for k, fmu in enumerate(fmus)]
+
+
+def _package(model: NativeModel, fmu: Path, sources: Path, c_files: dict[str, bool],
+             inputs: list[Path], digest: str, objects: list[Path]) -> None:  # fmt: skip
+    """Link the library of ``model`` and zip ``fmu`` (written atomically)."""
+    from fmus.native.tables import model_description
+
+    so = sources.parent / "binaries" / PLATFORM / f"{model.identifier}.so"
+    link_library(objects, so)
+    guid = guid_of(digest)
+    part = fmu.with_suffix(f".fmu.{os.getpid()}.tmp")
+    with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr(
+            "modelDescription.xml",
+            model_description(
+                model.spec,
+                model.identifier,
+                guid,
+                list(c_files),
+                model.max_output_derivative_order,
+                model.interpolates_inputs,
+            ),
+        )
+        z.write(so, f"binaries/{PLATFORM}/{so.name}")
+        for f in sorted(sources.iterdir()):
+            z.write(f, f"sources/{f.name}")
+        z.writestr("sources/buildDescription.xml", build_description(model, c_files))
+        z.writestr(HASH_FILE, digest + "\n")
+        z.writestr(INPUTS_FILE, "".join(f"{f.relative_to(ROOT)}\n" for f in inputs))
+    part.replace(fmu)
 
 
 def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> int:
@@ -558,8 +653,7 @@ def build_all(out: Path, force: bool = False, only: list[str] | None = None) -> 
         print(f"fmus.native.build: unknown model {unknown}; expected some of {sorted(MODELS)}")
         return 2
     try:
-        for name in names:
-            path, rebuilt = build_model(MODELS[name], out, force)
+        for path, rebuilt in build_models([MODELS[name] for name in names], out, force):
             print(f"{'built' if rebuilt else 'ok   '} {path}")
     except BuildError as exc:
         print(f"fmus.native.build: {exc}", file=sys.stderr)
