@@ -430,11 +430,11 @@ def compile_objects(units: list[tuple[Path, dict[str, bool]]], cache: Path) -> l
         for hdr in sorted(sources.glob("*.h")):
             headers.update(hdr.name.encode() + hdr.read_bytes())
         jobs += [(sources / f, c_files[f], headers.hexdigest()) for f in c_files]
-    order = sorted(range(len(jobs)), key=lambda k: -jobs[k][0].stat().st_size)
+    largest_first = sorted(jobs, key=lambda job: -job[0].stat().st_size)
     with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        futures = {k: pool.submit(_compile, cc, jobs[k][0], jobs[k][1], cache, jobs[k][2])
-                   for k in order}  # fmt: skip
-        objects = [futures[k].result() for k in range(len(jobs))]
+        started = {src: pool.submit(_compile, cc, src, strict, cache, headers)
+                   for src, strict, headers in largest_first}  # fmt: skip
+        objects = [started[src].result() for src, _, _ in jobs]
     found, start = [], 0
     for _, c_files in units:
         found.append(objects[start : start + len(c_files)])
