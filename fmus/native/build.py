@@ -529,24 +529,18 @@ def build_model(
     ----------
     model : fmus.native.models.NativeModel
         The model.
-    out : pathlib.Path
-        Output folder (created).
-    force : bool, optional
-        Rebuild even if up to date (default False).
-    cache : pathlib.Path or None, optional
-        Object-file cache (default ``None``: :func:`object_cache`).
+    out, force, cache
+        As for :func:`build_models`.
 
     Returns
     -------
-    path : pathlib.Path
-        ``<out>/<modelIdentifier>.fmu``.
-    rebuilt : bool
-        Whether it was built.
+    tuple of (pathlib.Path, bool)
+        ``<out>/<modelIdentifier>.fmu`` and whether it was built.
 
     Raises
     ------
     BuildError
-        When there is no compiler, or compiling or linking fails.
+        As :func:`build_models`.
     """
     [done] = build_models([model], out, force, cache)
     return done
