@@ -1,20 +1,16 @@
-"""SSP 1.0 import and export: ``.ssd`` system structures and ``.ssp`` archives <-> our Config.
+"""SSP 1.0 import: ``.ssd`` system structures and ``.ssp`` archives -> our Config.
 
 Import reads one ``ssd:System``: ``Elements/Component`` (FMU ``source`` relative to the .ssd, or
 to the archive root for .ssp), ``Connections/Connection`` between components,
 ``ParameterBindings`` (inline ``ssv:ParameterSet`` or an external ``.ssv`` file named by
 ``source``, with Real/Integer/Boolean/String values; a binding ``prefix`` is prepended), and
-``DefaultExperiment`` start/stop. What SSP 1.0 cannot say (step,
-algorithm, decimation, recorded variables) travels in an annotation of type
-``org.robocosim.settings`` (JSON text); a foreign SSD without it needs ``--step``, else the step
-is an error. Not supported (reported by name): nested systems, system-level connectors,
-connection transformations, parameter mappings.
+``DefaultExperiment`` start/stop. What SSP 1.0 cannot say (step, algorithm, decimation,
+recorded variables) travels in an annotation of type ``org.robocosim.settings`` (JSON text);
+without it the step is OMSimulator's (``org.openmodelica`` annotation, ``oms:FixedStepMaster
+stepSize``), else ``--step`` must give it. Not supported (reported by name): nested systems,
+system-level connectors, connection transformations, parameter mappings.
 
-Export writes the validated system with scalar connections (vectors expanded), the connectors of
-every component (kind, type; Real with its unit, defined in ``ssd:Units`` from the FMU's
-UnitDefinitions; Enumeration with its type, defined in ``ssd:Enumerations``), parameters as an
-inline ParameterSet, and the annotation (its JSON as the text of an ``rcs:Settings`` element,
-as the schema wants elements there). The SSD is valid against the SSP 1.0 schema.
+Export is :mod:`cosim.config.ssp_export`.
 
 Examples
 --------
@@ -25,7 +21,8 @@ connection comes back as its scalar elements, the parameter and the settings SSP
 >>> import tempfile
 >>> from pathlib import Path
 >>> from cosim.engine.mock import MockComponent, mock_system
->>> from cosim.config.ssp import export_ssd, load_ssp
+>>> from cosim.config.ssp import load_ssp
+>>> from cosim.config.ssp_export import export_ssd
 >>> parts = {"src": MockComponent("Source", outputs={"y[1]": 0.0, "y[2]": 0.0},
 ...                               parameters={"k": 1.0}),
 ...          "sink": MockComponent("Sink", inputs={"u[1]": 0.0, "u[2]": 0.0})}
@@ -46,7 +43,6 @@ from __future__ import annotations
 import json
 import math
 import xml.etree.ElementTree as ET
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -69,13 +65,29 @@ NS = {
 ANNOTATION = "org.robocosim.settings"
 SETTINGS_NS = "urn:org.robocosim:settings"
 SETTINGS_TAG = f"{{{SETTINGS_NS}}}Settings"
+#: OMSimulator's vendor annotation type and the namespace its ``oms:`` elements use
+OMS_ANNOTATION = "org.openmodelica"
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 for _p, _u in NS.items():
     ET.register_namespace(_p, _u)
 ET.register_namespace("rcs", SETTINGS_NS)
+ET.register_namespace("oms", OMS_NS)
 
 
-def _q(tag: str) -> str:
+def qname(tag: str) -> str:
+    """A prefixed SSP name as ElementTree writes it.
+
+    Parameters
+    ----------
+    tag : str
+        ``"prefix:Name"`` with a prefix of :data:`NS` (``"ssd:System"``).
+
+    Returns
+    -------
+    name : str
+        ``"{namespace}Name"``.
+    """
     prefix, name = tag.split(":")
     return f"{{{NS[prefix]}}}{name}"
 
@@ -130,7 +142,7 @@ def load_ssp(
         p.error("", f"cannot read the SSD XML: {e}")
         return _empty(path), p
     root = tree.getroot()
-    if root.tag != _q("ssd:SystemStructureDescription"):
+    if root.tag != qname("ssd:SystemStructureDescription"):
         p.error("", f"expected an ssd:SystemStructureDescription root element, got {root.tag}")
         return _empty(path), p
     system = root.find("ssd:System", NS)
@@ -141,7 +153,8 @@ def load_ssp(
     cfg = Config(path, {}, [], SimulationConfig(), OutputConfig())
     _read_components(system, root_dir, settings, cfg, p)
     _read_connections(system, cfg, p)
-    _read_experiment(root, settings, cfg, p, step, stop_time)
+    _read_moved_connections(settings, cfg, p)
+    _read_experiment(root, settings, cfg, p, step, stop_time, _oms_step(system, p))
     return cfg, p
 
 
@@ -150,7 +163,7 @@ def _empty(path: Path) -> Config:
 
 
 def _read_settings(root: ET.Element, p: Problems) -> dict[str, Any]:
-    for ann in root.iter(_q("ssc:Annotation")):
+    for ann in root.iter(qname("ssc:Annotation")):
         if ann.get("type") == ANNOTATION:
             child = ann.find(SETTINGS_TAG)
             text = child.text if child is not None else ann.text
@@ -233,6 +246,7 @@ def _read_components(system, root_dir, settings, cfg, p) -> None:
                     inst.parameters[prefix + pname] = _value(par[0])
                 except ValueError as e:
                     p.error(f"{bkey}: '{pname}'", str(e))
+        _read_moved_parameters(inst, per.get(name, {}), p)
         cfg.instances[name] = inst
 
 
@@ -256,6 +270,75 @@ def _read_connections(system, cfg, p) -> None:
             p.error(key, f"connection transformations are not supported ({kinds})")
             continue
         cfg.connections.append(ConnectionConfig(f"{se}.{sc}", f"{ee}.{ec}", key))
+
+
+def _insert(items: list, at: Any, item: Any) -> None:
+    """Put ``item`` at its place ``at`` of the exported order (after those before it)."""
+    items.insert(at if isinstance(at, int) and not isinstance(at, bool) else len(items), item)
+
+
+def _read_moved_parameters(inst: InstanceConfig, extra: Any, p: Problems) -> None:
+    """The instance's settings an SSV cannot hold (String, Binary, integers beyond 32 bits),
+    from the annotation, put back at their place among the ParameterSet's."""
+    moved = extra.get("parameters", []) if isinstance(extra, dict) else []
+    key = f"Annotation[{ANNOTATION}] instances.{inst.name}.parameters"
+    if not isinstance(moved, list):
+        p.error(key, f"expected a list, got {moved!r:.60}")
+        return
+    items = list(inst.parameters.items())
+    for k, m in enumerate(moved):
+        ok = isinstance(m, dict) and isinstance(m.get("name"), str) and "value" in m
+        if not ok or not isinstance(m["value"], bool | int | float | str):
+            p.error(f"{key}[{k}]", f"expected {{at, name, value}} (a scalar), got {m!r:.60}")
+            continue
+        _insert(items, m.get("at"), (m["name"], m["value"]))
+    inst.parameters = dict(items)
+
+
+def _read_moved_connections(settings: dict[str, Any], cfg: Config, p: Problems) -> None:
+    """Connections the SSD does not hold (String or Binary ports, or ports of SSP types that
+    differ), and the SSD connections that convert between types, from the annotation."""
+    key = f"Annotation[{ANNOTATION}]"
+    convert = settings.get("convert", [])
+    pairs = {(c.source, c.target): c for c in cfg.connections}
+    for k, pair in enumerate(convert if isinstance(convert, list) else [convert]):
+        c = pairs.get(tuple(pair)) if isinstance(pair, list) and len(pair) == 2 else None
+        if c is None:
+            p.error(f"{key} convert[{k}]", f"{pair!r:.60} is not a connection of the SSD")
+        else:
+            c.convert = True
+    moved = settings.get("connections", [])
+    if not isinstance(moved, list):
+        p.error(f"{key} connections", f"expected a list, got {moved!r:.60}")
+        return
+    for k, m in enumerate(moved):
+        ckey = f"{key} connections[{k}]"
+        ends = isinstance(m, dict) and all(isinstance(m.get(e), str) for e in ("from", "to"))
+        if not ends or not isinstance(m.get("convert", False), bool):
+            p.error(ckey, f"expected {{at, from, to, convert}}, got {m!r:.60}")
+            continue
+        conn = ConnectionConfig(m["from"], m["to"], ckey, m.get("convert", False))
+        _insert(cfg.connections, m.get("at"), conn)
+
+
+def _oms_step(system: ET.Element, p: Problems) -> float | None:
+    """The macro step [s] of OMSimulator's annotation (``oms:FixedStepMaster stepSize``)."""
+    for ann in system.findall("ssd:Annotations/ssc:Annotation", NS):
+        if ann.get("type") != OMS_ANNOTATION:
+            continue
+        master = ann.find(f".//{{{OMS_NS}}}FixedStepMaster")
+        if master is None or master.get("stepSize") is None:
+            return None
+        try:
+            h = float(master.get("stepSize"))
+        except ValueError:
+            h = math.nan
+        if not (math.isfinite(h) and h > 0):
+            key = f"System/Annotations[{OMS_ANNOTATION}] FixedStepMaster stepSize"
+            p.error(key, f"expected a number > 0, got {master.get('stepSize')!r:.60}")
+            return None
+        return h
+    return None
 
 
 def _read_instance_settings(inst: InstanceConfig, extra: Any, p: Problems) -> None:
@@ -283,7 +366,7 @@ def _time_attr(text: str) -> Any:
         return text  # reported by the TOML checks as "expected a finite number"
 
 
-def _read_experiment(root, settings, cfg, p, step, stop_time) -> None:
+def _read_experiment(root, settings, cfg, p, step, stop_time, oms_step=None) -> None:
     """Start/stop from DefaultExperiment and the rest from the annotation, checked by the same
     rules as a TOML [simulation] and [outputs]; problems are keyed by the SSD element. A value
     given on the command line (``step``, ``stop_time``) replaces the SSD's and is checked by
@@ -303,6 +386,7 @@ def _read_experiment(root, settings, cfg, p, step, stop_time) -> None:
         "step",
         "algorithm",
         "order",
+        "input_derivatives",
         "loop_tolerance",
         "loop_max_iterations",
         "call_timeout",
@@ -320,8 +404,14 @@ def _read_experiment(root, settings, cfg, p, step, stop_time) -> None:
     if step is not None:
         raw["step"] = step
         skip.add("simulation.step")
+    elif "step" not in raw and oms_step is not None:
+        raw["step"] = oms_step
     elif "step" not in raw:
-        p.error(ann, "no macro step size in the SSD (use --step)")
+        p.error(
+            ann,
+            f"no macro step size in the SSD (nor in an {OMS_ANNOTATION} FixedStepMaster; "
+            "use --step)",
+        )
         skip.add("simulation.step")
     sub = Problems(p.file)
     cfg.simulation = _parse_simulation(sub, raw)
@@ -338,209 +428,3 @@ def _read_experiment(root, settings, cfg, p, step, stop_time) -> None:
         if prob.key not in skip:
             key = where.get(prob.key, f"{ann} {prob.key}")
             (p.error if prob.severity == "error" else p.warning)(key, prob.message)
-
-
-# ---- export ------------------------------------------------------------------------------
-
-
-def _num(v: float) -> str:
-    return str(int(v)) if float(v).is_integer() and not isinstance(v, float) else repr(v)
-
-
-#: the SSP 1.0 connector type of an FMI type (SSP 1.0 knows the FMI 2.0 types and Binary)
-SSP_TYPE = {
-    "Enumeration": "Integer",
-    "Float64": "Real",
-    "Float32": "Real",
-    **{t: "Integer" for t in ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64")},
-    "UInt64": "Integer",
-}
-
-
-def _typed(parent: ET.Element, ns: str, value: Any) -> None:
-    if isinstance(value, bool):
-        ET.SubElement(parent, _q(f"{ns}:Boolean"), value="true" if value else "false")
-    elif isinstance(value, int):
-        ET.SubElement(parent, _q(f"{ns}:Integer"), value=str(value))
-    elif isinstance(value, float):
-        ET.SubElement(parent, _q(f"{ns}:Real"), value=repr(value))
-    else:
-        ET.SubElement(parent, _q(f"{ns}:String"), value=str(value))
-
-
-def system_to_ssd(system: Any, sources: dict[str, str]) -> ET.ElementTree:
-    """The SSD XML tree of a validated System; ``sources[instance]`` is each FMU's source.
-
-    Parameters
-    ----------
-    system : System
-        The validated system.
-    sources : dict of str to str
-        Each instance's FMU ``source`` attribute (a path relative to the .ssd, or inside the
-        .ssp).
-
-    Returns
-    -------
-    tree : xml.etree.ElementTree.ElementTree
-        The ``ssd:SystemStructureDescription`` (see the module docstring for what it holds).
-    """
-    cfg: Config = system.config
-    root = ET.Element(
-        _q("ssd:SystemStructureDescription"),
-        version="1.0",
-        name=cfg.path.stem,
-        generationTool="robocosim",
-    )
-    sysel = ET.SubElement(root, _q("ssd:System"), name=cfg.path.stem)
-    elements = ET.SubElement(sysel, _q("ssd:Elements"))
-    enums: dict[str, list[tuple[str, int]]] = {}
-    units: dict[str, dict[str, float]] = {}
-    for r in system.instances:
-        comp = ET.SubElement(
-            elements, _q("ssd:Component"), name=r.name, type=FMU_TYPE, source=sources[r.name]
-        )
-        conns = ET.SubElement(comp, _q("ssd:Connectors"))
-        for port in r.info.variables.values():
-            if port.causality not in ("input", "output", "parameter"):
-                continue
-            c = ET.SubElement(conns, _q("ssd:Connector"), name=port.name, kind=port.causality)
-            if port.type == "Enumeration" and port.declared_type in r.info.enumerations:
-                enums.setdefault(port.declared_type, r.info.enumerations[port.declared_type])
-                ET.SubElement(c, _q("ssc:Enumeration"), name=port.declared_type)
-                continue
-            tag = SSP_TYPE.get(port.type, port.type)
-            attrs = {"unit": port.unit} if (port.unit and tag == "Real") else {}
-            if attrs:
-                units.setdefault(port.unit, r.info.units.get(port.unit, {}))
-            ET.SubElement(c, _q(f"ssc:{tag}"), attrs)
-        if r.settings:
-            pb = ET.SubElement(
-                ET.SubElement(comp, _q("ssd:ParameterBindings")), _q("ssd:ParameterBinding")
-            )
-            pv = ET.SubElement(pb, _q("ssd:ParameterValues"))
-            ps = ET.SubElement(pv, _q("ssv:ParameterSet"), version="1.0", name=r.name)
-            params = ET.SubElement(ps, _q("ssv:Parameters"))
-            for port, value, _key in r.settings:
-                el = ET.SubElement(params, _q("ssv:Parameter"), name=port.name)
-                v = float(value) if port.kind == "Real" else value
-                _typed(el, "ssv", v)
-    connections = ET.SubElement(sysel, _q("ssd:Connections"))
-    for lk in system.links:
-        ET.SubElement(
-            connections,
-            _q("ssd:Connection"),
-            startElement=system.names[lk.src],
-            startConnector=lk.src_port.name,
-            endElement=system.names[lk.dst],
-            endConnector=lk.dst_port.name,
-        )
-    if enums:
-        el = ET.SubElement(root, _q("ssd:Enumerations"))
-        for name, items in enums.items():
-            en = ET.SubElement(el, _q("ssc:Enumeration"), name=name)
-            for item, value in items:
-                ET.SubElement(en, _q("ssc:Item"), name=item, value=str(value))
-    if units:
-        el = ET.SubElement(root, _q("ssd:Units"))
-        for name, base in units.items():
-            u = ET.SubElement(el, _q("ssc:Unit"), name=name)
-            ET.SubElement(u, _q("ssc:BaseUnit"), {k: _num(v) for k, v in base.items()})
-    sim = cfg.simulation
-    exp = ET.SubElement(
-        root, _q("ssd:DefaultExperiment"), startTime=repr(sim.start), stopTime=repr(sim.stop)
-    )
-    settings = {
-        "simulation": {
-            "step": sim.step,
-            "algorithm": sim.algorithm,
-            "loop_tolerance": sim.loop_tolerance,
-            "loop_max_iterations": sim.loop_max_iterations,
-            **({"order": sim.order} if sim.order else {}),
-            **({"call_timeout": sim.call_timeout} if sim.call_timeout else {}),
-            **({"allow_non_finite": True} if sim.allow_non_finite else {}),
-        },
-        "instances": {
-            r.name: {
-                "decimation": r.decimation,
-                **(
-                    {"feedthrough": r.config.feedthrough}
-                    if r.config.feedthrough is not None
-                    else {}
-                ),
-            }
-            for r in system.instances
-        },
-        "outputs": {
-            "variables": [f"{system.names[i]}.{port.name}" for i, port in system.recorded],
-            **({"interval": cfg.outputs.interval} if cfg.outputs.interval else {}),
-        },
-    }
-    anns = ET.SubElement(exp, _q("ssd:Annotations"))
-    ann = ET.SubElement(anns, _q("ssc:Annotation"), type=ANNOTATION)
-    # the schema allows only elements in an annotation: the JSON is the text of one
-    ET.SubElement(ann, SETTINGS_TAG).text = json.dumps(settings)
-    ET.indent(root)
-    return ET.ElementTree(root)
-
-
-def export_ssd(system: Any, path: str | Path) -> Path:
-    """Write ``path`` (.ssd) referencing the FMUs where they are (relative paths if possible).
-
-    Parameters
-    ----------
-    system : System
-        The validated system.
-    path : str or Path
-        The ``.ssd`` file to write.
-
-    Returns
-    -------
-    path : Path
-        The file written.
-    """
-    path = Path(path)
-    import os
-
-    sources = {
-        r.name: Path(os.path.relpath(r.config.fmu, path.parent.resolve())).as_posix()
-        for r in system.instances
-    }
-    system_to_ssd(system, sources).write(path, encoding="utf-8", xml_declaration=True)
-    return path
-
-
-def export_ssp(system: Any, path: str | Path) -> Path:
-    """Write an .ssp archive: SystemStructure.ssd plus the FMUs under resources/.
-
-    Two different FMU files with the same name are stored as ``resources/<instance>_<name>``.
-
-    Parameters
-    ----------
-    system : System
-        The validated system (its FMU files must exist).
-    path : str or Path
-        The ``.ssp`` file to write.
-
-    Returns
-    -------
-    path : Path
-        The archive written.
-    """
-    path = Path(path)
-    sources: dict[str, str] = {}
-    files: dict[str, Path] = {}
-    for r in system.instances:
-        arc = f"resources/{r.config.fmu.name}"
-        if arc in files and files[arc] != r.config.fmu:
-            arc = f"resources/{r.name}_{r.config.fmu.name}"
-        files[arc] = r.config.fmu
-        sources[r.name] = arc
-    tree = system_to_ssd(system, sources)
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr(
-            "SystemStructure.ssd",
-            ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True),
-        )
-        for arc, src in files.items():
-            z.write(src, arc)
-    return path
