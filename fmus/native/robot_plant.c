@@ -44,7 +44,8 @@
 #define W_ACC_AT (W_R + 9)
 #define N_ACC_AT (NX + NU + RCS_N_DYN)
 #define W_XDOT (W_ACC_AT + N_ACC_AT)
-#define W_CASADI (W_XDOT + NX)
+#define W_TOOL_ACC (W_XDOT + NX) /* the tool acceleration at W_ACC_AT, then 1 when it is there */
+#define W_CASADI (W_TOOL_ACC + 4)
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define CASADI_W                                                                           \
     MAX2(MAX2(MAX2(plant_step_1_SZ_W, plant_step_4_SZ_W),                                  \
@@ -191,6 +192,7 @@ static void acceleration(const rcs_instance *c) {
         return;
     }
     memcpy(w + W_ACC_AT, at, sizeof at);
+    w[W_TOOL_ACC + 3] = 0.0; /* the tool acceleration is for other values */
     const double *arg[plant_ode_SZ_ARG];
     double *res[plant_ode_SZ_RES];
     arg[0] = w + W_ACC_AT;
@@ -212,15 +214,18 @@ static int plant_output_derivative(const rcs_instance *c, int slot, double *valu
     }
     if (slot >= RCS_R_v && slot < RCS_R_v + 3) {
         acceleration(c);
-        double a[3];
-        const double *arg[plant_tool_acceleration_SZ_ARG];
-        double *res[plant_tool_acceleration_SZ_RES];
-        arg[0] = c->w + W_ACC_AT; /* [q; qd] */
-        arg[1] = c->w + W_XDOT;   /* [qd; qdd] */
-        arg[2] = c->x + X_PDYN;   /* p_dyn starts with p_kin */
-        res[0] = a;
-        plant_tool_acceleration(arg, res, NULL, c->w + W_CASADI, 0);
-        *value = a[slot - RCS_R_v];
+        double *w = c->w;
+        if (w[W_TOOL_ACC + 3] == 0.0) { /* once for the three components */
+            const double *arg[plant_tool_acceleration_SZ_ARG];
+            double *res[plant_tool_acceleration_SZ_RES];
+            arg[0] = w + W_ACC_AT; /* [q; qd] */
+            arg[1] = w + W_XDOT;   /* [qd; qdd] */
+            arg[2] = c->x + X_PDYN; /* p_dyn starts with p_kin */
+            res[0] = w + W_TOOL_ACC;
+            plant_tool_acceleration(arg, res, NULL, w + W_CASADI, 0);
+            w[W_TOOL_ACC + 3] = 1.0;
+        }
+        *value = w[W_TOOL_ACC + slot - RCS_R_v];
         return 0;
     }
     if (slot >= RCS_R_x && slot < RCS_R_x + 3) {
