@@ -27,7 +27,10 @@
 #define W_U (W_TRAJ + 3 * NA)
 #define W_P (W_U + 2 * NA)
 #define W_FS (W_P + 3 * NA)
-#define W_CASADI (W_FS + NA)
+#define W_DER_AT (W_FS + NA) /* t, h, x, x', f the derivatives below are for (NaN: none) */
+#define N_DER_AT (2 + 3 * NA)
+#define W_DER (W_DER_AT + N_DER_AT) /* a_d' (task jerk) and f' */
+#define W_CASADI (W_DER + 2 * NA)
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define CASADI_W                                                                           \
     MAX2(MAX2(MAX2(human_step_1_SZ_W, human_step_4_SZ_W), task_trajectory_SZ_W),           \
@@ -115,6 +118,7 @@ static int human_initialize(rcs_instance *c) {
     }
     memcpy(c->reals + RCS_R_f, c->reals + RCS_R_f0, NA * sizeof(double));
     c->x[X_H] = 0.0;
+    c->w[W_DER_AT] = NAN; /* no derivatives computed yet */
     trajectory(c, c->time); /* the start time of the experiment */
     commit_trajectory(c);
     return 0;
@@ -187,6 +191,43 @@ static int human_do_step(rcs_instance *c, double t, double h) {
     return 0;
 }
 
+/* [a_d'; f'] (below) into w + W_DER, unless they are there for this t, h, x, x' and f already
+ * (a restored FMU state brings its own). */
+static const double *derivatives(const rcs_instance *c) {
+    const double *r = c->reals;
+    double *w = c->w;
+    double at[N_DER_AT];
+    at[0] = c->time;
+    at[1] = c->x[X_H];
+    memcpy(at + 2, r + RCS_R_x, NA * sizeof(double));
+    memcpy(at + 2 + NA, c->din + RCS_R_x, NA * sizeof(double));
+    memcpy(at + 2 + 2 * NA, r + RCS_R_f, NA * sizeof(double));
+    if (memcmp(at, w + W_DER_AT, sizeof at) == 0) {
+        return w + W_DER;
+    }
+    memcpy(w + W_DER_AT, at, sizeof at);
+    const double *arg[CASADI_ARG];
+    double *res[CASADI_RES];
+    double t = c->time, omega = 2 * M_PI / r[RCS_R_period], x_e[NA];
+    arg[0] = &t;
+    arg[1] = r + RCS_R_center;
+    arg[2] = r + RCS_R_amplitude;
+    arg[3] = &omega;
+    arg[4] = r + RCS_R_ramp;
+    res[0] = w + W_DER;
+    task_jerk(arg, res, NULL, w + W_CASADI, 0);
+    for (int i = 0; i < NA; i++) x_e[i] = r[RCS_R_x + i] + c->din[RCS_R_x + i] * c->x[X_H];
+    arg[0] = r + RCS_R_f;
+    arg[1] = r + RCS_R_x_d;
+    arg[2] = x_e;
+    arg[3] = r + RCS_R_K_h;
+    arg[4] = r + RCS_R_K_f;
+    arg[5] = r + RCS_R_K_c;
+    res[0] = w + W_DER + NA;
+    human_force_rate(arg, res, NULL, w + W_CASADI, 0);
+    return w + W_DER;
+}
+
 /* Output derivatives at the communication point t: x_d' = v_d, v_d' = a_d, a_d' = the task's
  * jerk (task_jerk), f' = human_force_rate(f, x_d, x_e) (the model's own rate) with the input
  * position extrapolated to t over the last step h, x_e = x + x' h (x as it was set, x' its
@@ -201,32 +242,12 @@ static int human_output_derivative(const rcs_instance *c, int slot, double *valu
         *value = r[RCS_R_a_d + (slot - RCS_R_v_d)];
         return 0;
     }
-    const double *arg[CASADI_ARG];
-    double *res[CASADI_RES];
-    double out[NA];
-    res[0] = out;
     if (slot >= RCS_R_a_d && slot < RCS_R_a_d + NA) {
-        double t = c->time, omega = 2 * M_PI / r[RCS_R_period];
-        arg[0] = &t;
-        arg[1] = r + RCS_R_center;
-        arg[2] = r + RCS_R_amplitude;
-        arg[3] = &omega;
-        arg[4] = r + RCS_R_ramp;
-        task_jerk(arg, res, NULL, c->w + W_CASADI, 0);
-        *value = out[slot - RCS_R_a_d];
+        *value = derivatives(c)[slot - RCS_R_a_d];
         return 0;
     }
     if (slot >= RCS_R_f && slot < RCS_R_f + NA) {
-        double x_e[NA];
-        for (int i = 0; i < NA; i++) x_e[i] = r[RCS_R_x + i] + c->din[RCS_R_x + i] * c->x[X_H];
-        arg[0] = r + RCS_R_f;
-        arg[1] = r + RCS_R_x_d;
-        arg[2] = x_e;
-        arg[3] = r + RCS_R_K_h;
-        arg[4] = r + RCS_R_K_f;
-        arg[5] = r + RCS_R_K_c;
-        human_force_rate(arg, res, NULL, c->w + W_CASADI, 0);
-        *value = out[slot - RCS_R_f];
+        *value = derivatives(c)[NA + slot - RCS_R_f];
         return 0;
     }
     return 1;
