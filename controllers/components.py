@@ -94,6 +94,30 @@ class BufferedTaskTrajectory:
         # outputs may be structurally sparse (x_d's first entry is constant): scatter them
         self._rows = [np.array(fn.sparsity_out(i).row(), dtype=int) for i in range(fn.n_out())]
         self._dense = [np.zeros(fn.size1_out(i)) for i in range(fn.n_out())]
+        self._jerk: BufferedCall | None = None  # task_jerk_function, built when first asked
+
+    def jerk(self, t: float) -> np.ndarray:
+        """``da_d/dt`` [m/s³] at time ``t`` [s] (:func:`controllers.scenario.task_jerk_function`).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            3 values (a new array).
+        """
+        if self._jerk is None:
+            from controllers.scenario import task_jerk_function
+
+            self._jerk = BufferedCall(task_jerk_function())
+            for k in (1, 2, 3, 4):
+                self._jerk.args[k][:] = self._call.args[k]
+        self._jerk.args[0][0] = t
+        self._jerk()
+        return self._jerk.res[0].copy()
 
     def __call__(self, t: float) -> list[np.ndarray]:
         """``[x_d [m], v_d [m/s], a_d [m/s²]]`` at time ``t`` [s].
@@ -155,7 +179,11 @@ class ImpedanceComponent(SampleHoldBlock):
     a_r`` the Cartesian reference, ``M_d, B_d, K_d`` the impedance in use, ``phase`` the IOIC
     phase number and ``fallback``, 1 on an axis where learning failed and ``K₀`` is kept, else
     0). At ``t_k``: ``X = [x_d - x, v_d - v, f]`` per axis, ``u_e = IOIC.step(t_k, X)``,
-    ``a_r = a_d - u_e`` held and integrated exactly over the step (module docstring).
+    ``a_r = a_d - u_e`` held and integrated exactly over the step (module docstring). Given
+    input derivatives (``input_derivatives``), ``a_r`` ramps over the step with the jerk
+    ``j = a_d' - u_e(X')`` (:meth:`jerk`; the gain and the exploration held, as the sample is),
+    integrated exactly: ``x_r`` gains ``j h³/6``, ``v_r`` ``j h²/2``, and ``a_r`` is published at
+    ``t + h``. Output derivatives: ``x_r' = v_r``, ``v_r' = a_r``, ``a_r' = j``.
 
     Parameters
     ----------
@@ -173,6 +201,8 @@ class ImpedanceComponent(SampleHoldBlock):
     name = "ioic"
     input_signals = IMPEDANCE_INPUTS
     output_signals = IMPEDANCE_OUTPUTS
+    interpolates_inputs = True
+    max_output_derivative_order = 1
 
     def __init__(self, params: IoicParameters, x0: Any) -> None:
         from controllers.ioic import IoicController
@@ -227,10 +257,48 @@ class ImpedanceComponent(SampleHoldBlock):
         u_e = self.ioic.step(t, X)
         o = self.outputs
         a_r = i["a_d"] - u_e
-        o["x_r"][:] = o["x_r"] + o["v_r"] * h + a_r * (h * h / 2)
-        o["v_r"][:] = o["v_r"] + a_r * h
-        o["a_r"][:] = a_r
+        jerk = self.jerk()
+        if not jerk.any():
+            o["x_r"][:] = o["x_r"] + o["v_r"] * h + a_r * (h * h / 2)
+            o["v_r"][:] = o["v_r"] + a_r * h
+            o["a_r"][:] = a_r
+        else:
+            o["x_r"][:] = o["x_r"] + o["v_r"] * h + a_r * (h * h / 2) + jerk * (h * h * h / 6)
+            o["v_r"][:] = o["v_r"] + a_r * h + jerk * (h * h / 2)
+            o["a_r"][:] = a_r + jerk * h
         self._update_impedance()
+
+    def jerk(self) -> np.ndarray:
+        """``da_r/dt`` [m/s³] from the input derivatives: ``a_d' - u_e'``, ``u_e'`` the feedback
+        of the gain in use on ``X' = [x_d' - x', v_d' - v', f']`` (zero when none is set).
+
+        Returns
+        -------
+        numpy.ndarray
+            One value per task axis (3).
+        """
+        d = self.input_derivatives
+        dX = np.empty((3, 3))
+        np.subtract(d["x_d"], d["x"], out=dX[:, 0])
+        np.subtract(d["v_d"], d["v"], out=dX[:, 1])
+        dX[:, 2] = d["f"]
+        if not dX.any():
+            return d["a_d"].copy()
+        return d["a_d"] - (-np.sum(self.ioic.gain * dX, axis=1))
+
+    def output_derivatives(self) -> dict[str, np.ndarray]:
+        """``x_r' = v_r``, ``v_r' = a_r`` (exact: the reference integrates its acceleration),
+        ``a_r' =`` :meth:`jerk`, and 0 for ``M_d, B_d, K_d`` (the impedance of the gain in use,
+        held over a step as the sample is).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``"x_r"`` [m/s], ``"v_r"`` [m/s²], ``"a_r"`` [m/s³], ``"M_d"``, ``"B_d"``, ``"K_d"``.
+        """
+        o = self.outputs
+        held = {k: np.zeros_like(o[k]) for k in ("M_d", "B_d", "K_d")}
+        return {"x_r": o["v_r"].copy(), "v_r": o["a_r"].copy(), "a_r": self.jerk(), **held}
 
     def get_state(self) -> dict:
         """The IOIC's state (keys ``"ioic.<key>"``) and the ports' values.

@@ -76,6 +76,28 @@ def task_function() -> ca.Function:
     )
 
 
+@cache
+def task_jerk_function() -> ca.Function:
+    """``task_jerk(t, c(3), A, omega, T_ramp) -> j_d``: the time derivative of ``a_d`` of
+    :func:`task_function` [m/s³] (CasADi differentiates the same expression once more).
+
+    Returns
+    -------
+    casadi.Function
+        The inputs of :func:`task_function`; output ``j_d`` (3).
+    """
+    t, c = ca.SX.sym("t"), ca.SX.sym("c", 3)
+    A, omega, T_ramp = ca.SX.sym("A"), ca.SX.sym("omega"), ca.SX.sym("T_ramp")
+    a = task_function()(t, c, A, omega, T_ramp)[2]
+    return ca.Function(
+        "task_jerk",
+        [t, c, A, omega, T_ramp],
+        [ca.densify(ca.jacobian(a, t))],
+        ["t", "c", "A", "omega", "T_ramp"],
+        ["j_d"],
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class TaskTrajectory:
     """Figure eight ``x_d(t)`` [m] around ``center`` in the world y-z plane (module docstring).

@@ -230,6 +230,10 @@ class TrajectoryController(SampleHoldBlock):
     ntsm_fn : casadi.Function, optional
         Pre-built :func:`controllers.ntsm.ntsm_function` ``(n)`` for the initial command;
         default: built here.
+    jerk_fn : casadi.Function, optional
+        Pre-built ``trajectory_step_function(n, ik.substeps, jerk=True)``, the step used when
+        ``input_derivatives["a_r"]`` is not zero (the IK follows the ramping acceleration);
+        default: built at the first such step.
 
     Raises
     ------
@@ -241,6 +245,7 @@ class TrajectoryController(SampleHoldBlock):
     name = "ntsm"
     input_signals = TRAJECTORY_INPUTS
     output_signals = TRAJECTORY_OUTPUTS
+    interpolates_inputs = True
 
     def __init__(
         self,
@@ -250,6 +255,7 @@ class TrajectoryController(SampleHoldBlock):
         q0: Any = None,
         step_fn: ca.Function | None = None,
         ntsm_fn: ca.Function | None = None,
+        jerk_fn: ca.Function | None = None,
     ) -> None:
         n = robot.n
         if ntsm.n != n:
@@ -268,6 +274,8 @@ class TrajectoryController(SampleHoldBlock):
         check_function(step_fn, sizes, [n, n, n, n, n], "ntsm step")
         self._call = BufferedCall(step_fn)
         self._ntsm_fn = ntsm_fn
+        self._jerk_fn = jerk_fn
+        self._jerk: BufferedCall | None = None
         a = self._call.args
         a[7][:] = p_dyn
         a[8][:] = p_ntsm
@@ -317,14 +325,29 @@ class TrajectoryController(SampleHoldBlock):
             When an input is not finite (naming it).
         """
         self._check_inputs(t)
-        c = self._call
+        jerk = self.input_derivatives["a_r"]
+        c = self._call if not jerk.any() else self._jerk_call()
         c.args_flat[: self._inputs_flat.size] = self._inputs_flat  # arguments 0-5: the inputs
         c.args[6][:] = self.q_ik
         c.args[10][0] = h
+        if c is not self._call:
+            c.args[11][:] = jerk
         c()
         self._outputs_flat[:] = c.res_flat[: self._outputs_flat.size]  # tau, q_r, e
         self.s = c.res[3].copy()
         self.q_ik = c.res[4].copy()
+
+    def _jerk_call(self) -> BufferedCall:
+        """The step with the derivative of ``a_r`` (``trajectory_step_function(..., jerk=True)``),
+        built at the first step that has one."""
+        if self._jerk is None:
+            fn = self._jerk_fn or trajectory_step_function(
+                self.robot.structure, self.ik_params.substeps, jerk=True
+            )
+            self._jerk = BufferedCall(fn)
+            for k in (7, 8, 9):
+                self._jerk.args[k][:] = self._call.args[k]
+        return self._jerk
 
     def get_state(self) -> dict:
         """The IK state, the sliding variable and the ports' values.

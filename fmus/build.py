@@ -275,7 +275,9 @@ def _indices(root: ET.Element) -> dict[str, int]:
     return {sv.get("name"): i + 1 for i, sv in enumerate(variables.findall("ScalarVariable"))}
 
 
-def postprocess_model_description(xml_text: bytes, spec: FmuSpec) -> bytes:
+def postprocess_model_description(
+    xml_text: bytes, spec: FmuSpec, capabilities: dict | None = None
+) -> bytes:
     """Add units, UnitDefinitions, Outputs dependencies and InitialUnknowns from ``spec``.
 
     Also sets the :data:`CAPABILITIES` flags on ``<CoSimulation>`` and rewrites Real start
@@ -287,6 +289,9 @@ def postprocess_model_description(xml_text: bytes, spec: FmuSpec) -> bytes:
         A ``modelDescription.xml`` whose variables are ``spec``'s scalars.
     spec : fmus.ports.FmuSpec
         The port table.
+    capabilities : dict or None, optional
+        Further ``<CoSimulation>`` flags of this FMU (:func:`derivative_capabilities`), over
+        :data:`CAPABILITIES`; default none.
 
     Returns
     -------
@@ -296,7 +301,7 @@ def postprocess_model_description(xml_text: bytes, spec: FmuSpec) -> bytes:
     """
     root = ET.fromstring(xml_text)
     cosim = root.find("CoSimulation")
-    for key, value in CAPABILITIES.items():
+    for key, value in {**CAPABILITIES, **(capabilities or {})}.items():
         cosim.set(key, str(value).lower())
 
     used_units = sorted({u for p in spec.ports for u in p.units() if u is not None})
@@ -401,7 +406,32 @@ def compile_status_shim(out: Path) -> Path | None:
     return out
 
 
-def _rewrite_fmu(fmu: Path, spec: FmuSpec, build_hash: str, shim: Path | None = None) -> None:
+def derivative_capabilities(shell: type) -> dict:
+    """The derivative flags of a shell class (:mod:`fmus.shell`, "Derivatives").
+
+    Parameters
+    ----------
+    shell : type
+        A :class:`fmus.shell.Shell` subclass.
+
+    Returns
+    -------
+    dict
+        ``canInterpolateInputs`` and ``maxOutputDerivativeOrder`` for ``<CoSimulation>``.
+    """
+    return {
+        "canInterpolateInputs": bool(shell.interpolates_inputs),
+        "maxOutputDerivativeOrder": int(shell.max_output_derivative_order),
+    }
+
+
+def _rewrite_fmu(
+    fmu: Path,
+    spec: FmuSpec,
+    build_hash: str,
+    shim: Path | None = None,
+    capabilities: dict | None = None,
+) -> None:
     tmp = fmu.with_suffix(".fmu.tmp")
     library = f"binaries/linux64/{spec.name}.so"
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
@@ -409,7 +439,7 @@ def _rewrite_fmu(fmu: Path, spec: FmuSpec, build_hash: str, shim: Path | None = 
             data = src.read(item.filename)
             name = item.filename
             if name == "modelDescription.xml":
-                data = postprocess_model_description(data, spec)
+                data = postprocess_model_description(data, spec, capabilities)
             elif name == library and shim is not None:
                 name = library[: -len(".so")] + INNER_SUFFIX
                 dst.writestr(library, shim.read_bytes())
@@ -482,7 +512,8 @@ def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bo
             if str(stage) in sys.path:
                 sys.path.remove(str(stage))
         shim = compile_status_shim(Path(tmp) / "status_shim.so")
-        _rewrite_fmu(Path(built), info.spec, digest, shim)
+        shell = getattr(info.module, info.name)
+        _rewrite_fmu(Path(built), info.spec, digest, shim, derivative_capabilities(shell))
         shutil.move(str(built), fmu)
     return fmu, True
 

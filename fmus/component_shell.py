@@ -128,6 +128,33 @@ class ComponentShell(Shell):
         self.component = component
         self._copy_in = _copy_plan(component.inputs, self.values)
         self._copy_out = _copy_plan(self.values, component.outputs)
+        din = {p.name: self._din[k : k + p.length] for p, k in self._din_offsets()}
+        self._copy_din = (
+            _copy_plan(component.input_derivatives, din) if self.interpolates_inputs else []
+        )
+
+    def _din_offsets(self) -> list[tuple[Any, int]]:
+        """The Real input ports and their offsets in the flat input (and derivative) array."""
+        return [
+            (p, self._offset[p.name])
+            for p in self.spec.by_causality("input")
+            if p.type == "Real" and p.name in self._offset
+        ]
+
+    def output_derivatives(self) -> dict[str, Any]:
+        """The block's output derivatives (:meth:`plant.blocks.SampleHoldBlock.output_derivatives`)
+        at the current inputs and input derivatives.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Output port -> its first time derivative [unit/s].
+        """
+        if self.component is None or not self.max_output_derivative_order:
+            return {}
+        for dst, src in self._copy_in + self._copy_din:
+            dst[:] = src
+        return self.component.output_derivatives()
 
     def _copy_outputs(self) -> None:
         for dst, src in self._copy_out:
@@ -144,6 +171,8 @@ class ComponentShell(Shell):
             Communication step [s].
         """
         for dst, src in self._copy_in:
+            dst[:] = src
+        for dst, src in self._copy_din:
             dst[:] = src
         self.component.do_step(t, h)
         self._copy_outputs()

@@ -6,6 +6,9 @@ Ports: :data:`fmus.ports.HUMAN` (docs/architecture.md, "The HRI scenario"). Inpu
 held over the step; the force ``f`` and the trajectory ``x_d, v_d, a_d`` are the values at the
 end of the step (no direct feedthrough). The trajectory clock starts at the experiment's start
 time. State: the component's state (``f``, the held input, the trajectory outputs).
+``canInterpolateInputs``: given the derivative of ``x`` the human holds the extrapolated
+position at the middle of the step; ``maxOutputDerivativeOrder`` 1: ``f`` (its rate from the
+model's equation), ``x_d``, ``v_d``, ``a_d`` (:class:`plant.blocks.HumanComponent`).
 """
 
 from __future__ import annotations
@@ -101,6 +104,8 @@ class Human(ComponentShell):
 
     spec = HUMAN
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
+    interpolates_inputs = True
+    max_output_derivative_order = 1
 
     def setup(self) -> None:
         self._t0 = 0.0

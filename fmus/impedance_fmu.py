@@ -8,7 +8,10 @@ human, the cost, the initial gain and the exploration amplitude are per task axi
 ``u_e = IOIC.step(t_k, X)``, ``a_r = a_d - u_e`` held and integrated exactly over the step; the
 outputs are the values at ``t_k + h`` (no direct feedthrough). State: the IOIC's complete state
 (learning buffers, interval index, phase, iteration history, blend start, exploration tones) and
-the reference integrator, from ``IoicController.get_state``.
+the reference integrator, from ``IoicController.get_state``. Derivatives
+(``canInterpolateInputs``, ``maxOutputDerivativeOrder`` 1): with input derivatives ``a_r`` ramps
+over the step and is integrated exactly; ``x_r``, ``v_r``, ``a_r`` give their derivatives
+(:class:`~controllers.components.ImpedanceComponent`).
 """
 
 from __future__ import annotations
@@ -57,6 +60,8 @@ class ImpedanceController(ComponentShell):
 
     spec = IMPEDANCE
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
+    interpolates_inputs = True
+    max_output_derivative_order = 1
 
     def make_component(self):
         from controllers.components import ImpedanceComponent

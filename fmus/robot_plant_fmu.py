@@ -13,7 +13,10 @@ scenario at 1 ms and 10 ms; other values build it at initialisation, ~0.2 s, and
 interpreted unless the user's :mod:`plant.compiled` cache has it). Outputs ``q``, ``qd``, the
 tool position ``x``, velocity ``v`` (the component's) and orientation ``R_ee`` (row-major, from
 :func:`plant.kinematics.fk_function`) are the values at the end of the step (no direct
-feedthrough). State: the component's (``[q; qd]`` and its ports).
+feedthrough). State: the component's (``[q; qd]`` and its ports). Output derivatives
+(``maxOutputDerivativeOrder`` 1), all outputs: ``q`` -> ``qd``, ``x`` -> ``v``, ``qd`` -> the
+acceleration of :func:`plant.plant_model.plant_ode_function` at the current state and inputs,
+``v`` and ``R_ee`` -> :func:`plant_output_rate` along ``[qd; qdd]``.
 """
 
 from __future__ import annotations
@@ -112,6 +115,41 @@ def plant_orientation(n: Any = PLANT_JOINTS) -> ca.Function:
     return ca.Function("plant_orientation", [q, p_kin], [R_rows], ["q", "p_kin"], ["R"])
 
 
+@cache
+def plant_output_rate(n: Any = PLANT_JOINTS) -> ca.Function:
+    """``plant_output_rate(x, xdot, p_kin) -> (v_rate, R_rate)``: the time derivatives of the
+    tool velocity and orientation outputs along ``xdot`` (CasADi forward mode of
+    :func:`plant_output` and :func:`plant_orientation`: the same equations, differentiated).
+
+    Parameters
+    ----------
+    n : int or plant.structure.ChainStructure, optional
+        The chain: a joint count (DH) or a structure (default :data:`fmus.ports.PLANT_JOINTS`).
+
+    Returns
+    -------
+    casadi.Function
+        ``x = [q; qd]`` [rad, rad/s], ``xdot = [qd; qdd]`` [rad/s, rad/s²], ``p_kin``;
+        ``v_rate`` the tool acceleration [m/s²] (3), ``R_rate`` dR/dt row-major [1/s] (9).
+    """
+    from plant.structure import as_structure
+
+    chain = as_structure(n)
+    x = ca.SX.sym("x", 2 * chain.n)
+    xdot = ca.SX.sym("xdot", 2 * chain.n)
+    p_kin = ca.SX.sym("p_kin", chain.n_kinematic_parameters)
+    _, v = plant_output(n)(x, p_kin)
+    R = plant_orientation(n)(x[: chain.n], p_kin)
+    rate = ca.jtimes(ca.vertcat(v, R), x, xdot)
+    return ca.Function(
+        "plant_output_rate",
+        [x, xdot, p_kin],
+        [rate[0:3], rate[3:12]],
+        ["x", "xdot", "p_kin"],
+        ["v_rate", "R_rate"],
+    )
+
+
 def _step_name(substeps: int) -> str:
     return f"plant_step_{substeps}"
 
@@ -197,6 +235,7 @@ class RobotPlant(ComponentShell):
 
     spec = SPEC
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
+    max_output_derivative_order = 1
 
     def setup(self) -> None:
         from plant.compiled import BufferedCall
@@ -208,6 +247,7 @@ class RobotPlant(ComponentShell):
         self._rot = BufferedCall(rot)
         self._steps: dict[int, ca.Function] = {}
         self._robot = None
+        self._rate = None  # plant_output_rate, built at the first derivative asked
 
     def extra_checks(self) -> list[str]:
         v = self.values
@@ -261,3 +301,27 @@ class RobotPlant(ComponentShell):
         r.args[1][:] = self.component._out.args[1]
         r()
         self.values["R_ee"][:] = r.res[0]
+
+    def output_derivatives(self) -> dict[str, np.ndarray]:
+        """Those of the block (``q``, ``qd``, ``x``) and of ``v`` and ``R_ee``
+        (:func:`plant_output_rate` along ``[qd; qdd]``).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Output port -> its first time derivative.
+        """
+        from plant.compiled import BufferedCall
+
+        out = super().output_derivatives()
+        if not out:
+            return out
+        if self._rate is None:
+            self._rate = BufferedCall(plant_output_rate(CHAIN))
+        rate = self._rate
+        rate.args[0][:] = self.component.state
+        rate.args[1][:JOINTS] = out["q"]
+        rate.args[1][JOINTS:] = out["qd"]
+        rate.args[2][:] = self.component._out.args[1]
+        rate()
+        return {**out, "v": rate.res[0].copy(), "R_ee": rate.res[1].copy()}

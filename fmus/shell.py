@@ -54,6 +54,15 @@ interpreter at process exit, after CasADi's library is gone.
 
 The native FMUs (``fmus/native/``) need neither Python nor the status layer.
 
+Derivatives: pythonfmu's library answers ``fmi2SetRealInputDerivatives`` and
+``fmi2GetRealOutputDerivatives`` with "not supported", so the status layer implements them on
+``fmi2SetReal`` / ``fmi2GetReal`` of the value references plus :data:`DERIVATIVE_VR` (order 1
+only): a shell whose class sets ``interpolates_inputs`` keeps the derivatives of its Real
+inputs (reset to 0 when ``fmi2SetReal`` sets the input, part of the FMU state) and its block
+integrates with them; one with ``max_output_derivative_order`` 1 answers from its block's
+``output_derivatives()`` (:mod:`plant.blocks`). The build writes both flags into
+``modelDescription.xml``.
+
 Time: each ``doStep`` is checked against the instance's clock and the model is stepped by
 :func:`fmus.host_time.model_step` of the host's time (the native FMUs do the same): a host
 that counts steps, one that accumulates ``t += h`` and OMSimulator's running sum give the same
@@ -101,6 +110,11 @@ LOG_CATEGORIES: dict[str, str] = {
     "logParameters": "Parameter values and how the pre-built functions were loaded.",
     "logEvents": "Controller events: learning finished, gain blend started/ended.",
 }
+
+#: Offset of the derivative channel: the status layer (fmus/status_shim.c) sets the input
+#: derivative of value reference ``vr`` as ``fmi2SetReal(vr + DERIVATIVE_VR)`` and reads an
+#: output derivative as ``fmi2GetReal(vr + DERIVATIVE_VR)`` (order 1). No variable has it.
+DERIVATIVE_VR = 1 << 30
 
 _VAR_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _DTYPE = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_}
@@ -179,6 +193,10 @@ class Shell(Fmi2Slave):
 
     spec: ClassVar[FmuSpec]
     log_categories = LOG_CATEGORIES
+    #: canInterpolateInputs: the model integrates with the derivatives of its Real inputs.
+    interpolates_inputs: ClassVar[bool] = False
+    #: maxOutputDerivativeOrder (0 or 1): :meth:`output_derivatives` gives some outputs'.
+    max_output_derivative_order: ClassVar[int] = 0
 
     def __init__(self, **kwargs: Any) -> None:
         lifetime.forget_stale_modules()  # an earlier FMU's deleted folder (fmus.lifetime)
@@ -213,6 +231,10 @@ class Shell(Fmi2Slave):
                 self._offset[p.name] = k
                 k += p.length
         self._flat_vr: dict[str, dict[int, int]] = {"input": {}, "output": {}}
+        #: The derivatives of the Real inputs [unit/s] (flat, as the inputs; 0: held).
+        self._din = np.zeros_like(self._flat["input"])
+        #: Real output value reference -> (port name, index), for the output derivatives.
+        self._output_port: dict[int, tuple[str, int]] = {}
         self._index_cache: dict[str, dict[tuple, np.ndarray | None]] = {"input": {}, "output": {}}
         for port in self.spec.ports:
             self._register_port(port)
@@ -264,6 +286,8 @@ class Shell(Fmi2Slave):
                     self._real_set[var.value_reference] = (store, i)
                 if port.name in self._offset:
                     self._flat_vr[port.causality][var.value_reference] = self._offset[port.name] + i
+                if is_output:
+                    self._output_port[var.value_reference] = (port.name, i)
 
     def _make_getter(self, port: Port, store: Any, i: int, is_output: bool):
         if not is_output:
@@ -624,6 +648,8 @@ class Shell(Fmi2Slave):
             Their values, in the order of ``vrs``.
         """
         try:
+            if vrs and vrs[0] >= DERIVATIVE_VR:
+                return self._output_derivatives_of(vrs)
             if not (self._dirty and (self._mode != "step" or self._has_feedthrough)):
                 idx = self._flat_index(vrs, "output")
                 if idx is not None:
@@ -696,15 +722,21 @@ class Shell(Fmi2Slave):
             Their new values, in the order of ``vrs``.
         """
         try:
+            if vrs and vrs[0] >= DERIVATIVE_VR:
+                self._set_input_derivatives(vrs, values)
+                return
             idx = self._flat_index(vrs, "input")
             if idx is not None and len(values) == idx.size:
                 self._flat["input"][idx] = values
+                self._din[idx] = 0.0  # a value without a derivative is held
             else:
                 loc = self._real_set
                 if all(vr in loc for vr in vrs) and len(values) == len(vrs):
                     for vr, value in zip(vrs, values, strict=True):
                         store, i = loc[vr]
                         store[i] = value
+                        if vr in self._flat_vr["input"]:
+                            self._din[self._flat_vr["input"][vr]] = 0.0
                 else:
                     super().set_real(vrs, values)  # raises the TypeError naming the variable
             self._dirty = True
@@ -751,6 +783,63 @@ class Shell(Fmi2Slave):
         """
         super().set_string(vrs, values)
 
+    # ----------------------------------------------------------------- derivatives
+    def _set_input_derivatives(self, vrs: list[int], values: list[float]) -> None:
+        """``fmi2SetRealInputDerivatives`` (order 1) through the status layer: ``vrs`` are the
+        inputs' value references plus :data:`DERIVATIVE_VR`. An error is logged (``fmi2Error``)
+        and nothing set when the FMU cannot interpolate inputs, a reference is not a Real input
+        or a value is not finite."""
+        where = self._flat_vr["input"]
+        names = self._vr_names()
+        for vr, value in zip(vrs, values, strict=True):
+            ref = vr - DERIVATIVE_VR
+            name = names.get(ref, f"value reference {ref}")
+            if not self.interpolates_inputs:
+                self.log_error(
+                    f"fmi2SetRealInputDerivatives: {name}: canInterpolateInputs is false"
+                )
+                return
+            if ref not in where or not math.isfinite(value):
+                self.log_error(
+                    f"fmi2SetRealInputDerivatives: {name}, value {value!r}: expected a Real "
+                    "input and a finite value"
+                )
+                return
+        for vr, value in zip(vrs, values, strict=True):
+            self._din[where[vr - DERIVATIVE_VR]] = value
+
+    def _output_derivatives_of(self, vrs: list[int]) -> list[float]:
+        """``fmi2GetRealOutputDerivatives`` (order 1) through the status layer: the derivatives
+        of the outputs ``vr - DERIVATIVE_VR`` (:meth:`output_derivatives`); an error is logged
+        (``fmi2Error``) and zeros returned when one has none or the instance is not stepping."""
+        names = self._vr_names()
+        derivatives = self.output_derivatives() if self._mode == "step" else {}
+        out = []
+        for vr in vrs:
+            port, i = self._output_port.get(vr - DERIVATIVE_VR, (None, 0))
+            if port not in derivatives:
+                name = names.get(vr - DERIVATIVE_VR, f"value reference {vr - DERIVATIVE_VR}")
+                self.log_error(
+                    f"fmi2GetRealOutputDerivatives: {name}, order 1: this output has no "
+                    f"derivative of that order (in {self._mode} mode)"
+                )
+                return [0.0] * len(vrs)
+            out.append(float(derivatives[port][i]))
+        return out
+
+    def _vr_names(self) -> dict[int, str]:
+        return {v.value_reference: v.name for v in self.vars.values()}
+
+    def output_derivatives(self) -> dict[str, np.ndarray]:
+        """The first time derivatives of outputs at the instance's time (none here).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Output port -> its derivative [unit/s] for the outputs that have one.
+        """
+        return {}
+
     # ----------------------------------------------------------------- FMU state
     @_guarded
     def _get_fmu_state(self) -> dict[str, Any]:
@@ -761,6 +850,7 @@ class Shell(Fmi2Slave):
             "mode": self._mode,
             "step_index": self._step_index,
             "clock": self._clock.get_state(),
+            "input_derivatives": self._din.copy(),
             "tunable_snapshot": copy.deepcopy(getattr(self, "_tunable_snapshot", [])),
             "setup_error": self._setup_error,
         }
@@ -785,6 +875,7 @@ class Shell(Fmi2Slave):
         self._step_index = state["step_index"]
         if "clock" in state:
             self._clock.set_state(state["clock"])
+        self._din[:] = state.get("input_derivatives", 0.0)
         self._tunable_snapshot = copy.deepcopy(state.get("tunable_snapshot", []))
         self._setup_error = state.get("setup_error")
         self._dirty = False

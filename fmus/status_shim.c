@@ -20,6 +20,11 @@
  * - fmi2FreeInstance of an instance that was not terminated (a host may free one after an
  *   error) terminates it first: the Python shells release their CasADi objects there.
  *
+ * - fmi2SetRealInputDerivatives and fmi2GetRealOutputDerivatives, which pythonfmu answers with
+ *   "not supported", are fmi2SetReal / fmi2GetReal of the value references plus
+ *   RCS_DERIVATIVE_VR (fmus/shell.py DERIVATIVE_VR), order 1 only; the shell logs an error
+ *   (fmi2Error here) for a variable without one, or when the FMU declares neither capability.
+ *
  * Memory comes from the host's callbacks. The only process-wide state is pythonfmu's library
  * handle and its function table, loaded once (pthread_once). Build: see fmus/build.py.
  */
@@ -340,14 +345,68 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     RCS_PLAIN(inner.GetDirectionalDerivative(INNER(c), vUnknown, nUnknown, vKnown, nKnown,
                                              dvKnown, dvUnknown));
 }
+/* The shell's derivative channel: value reference + RCS_DERIVATIVE_VR (fmus/shell.py). */
+#define RCS_DERIVATIVE_VR (1u << 30)
+
+/* `vr` shifted onto the derivative channel, in memory from the host (NULL after logging). */
+static fmi2ValueReference *derivative_vrs(shim *s, const char *fn, const fmi2ValueReference vr[],
+                                          size_t nvr, const fmi2Integer order[]) {
+    if (nvr > 0 && (vr == NULL || order == NULL)) {
+        shim_logger(s, "", fmi2Error, "logStatusError", "%s: vr or order is NULL with nvr = %zu",
+                    fn, nvr);
+        return NULL;
+    }
+    for (size_t i = 0; i < nvr; i++) {
+        if (order[i] != 1 || vr[i] >= RCS_DERIVATIVE_VR) {
+            shim_logger(s, "", fmi2Error, "logStatusError",
+                        "%s: value reference %u, order %d: expected order 1 (the largest this "
+                        "FMU gives or takes)", fn, (unsigned)vr[i], (int)order[i]);
+            return NULL;
+        }
+    }
+    fmi2ValueReference *shifted = s->host.allocateMemory(nvr > 0 ? nvr : 1, sizeof *shifted);
+    if (shifted == NULL) {
+        shim_logger(s, "", fmi2Error, "logStatusError", "%s: out of memory", fn);
+        return NULL;
+    }
+    for (size_t i = 0; i < nvr; i++) shifted[i] = vr[i] + RCS_DERIVATIVE_VR;
+    return shifted;
+}
+
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {
-    RCS_PLAIN(inner.SetRealInputDerivatives(INNER(c), vr, nvr, order, value));
+    if (c == NULL) return fmi2Error;
+    shim *s = c;
+    s->errors = 0;
+    if (nvr > 0 && value == NULL) {
+        shim_logger(s, "", fmi2Error, "logStatusError",
+                    "fmi2SetRealInputDerivatives: value is NULL with nvr = %zu", nvr);
+        return fmi2Error;
+    }
+    fmi2ValueReference *shifted = derivative_vrs(s, "fmi2SetRealInputDerivatives", vr, nvr, order);
+    if (shifted == NULL) return fmi2Error;
+    fmi2Status status = inner.SetReal(s->inner, shifted, nvr, value);
+    s->host.freeMemory(shifted);
+    return s->errors > 0 && status < fmi2Error ? fmi2Error : status;
 }
+
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                         size_t nvr, const fmi2Integer order[], fmi2Real value[]) {
-    RCS_PLAIN(inner.GetRealOutputDerivatives(INNER(c), vr, nvr, order, value));
+    if (c == NULL) return fmi2Error;
+    shim *s = c;
+    s->errors = 0;
+    if (nvr > 0 && value == NULL) {
+        shim_logger(s, "", fmi2Error, "logStatusError",
+                    "fmi2GetRealOutputDerivatives: value is NULL with nvr = %zu", nvr);
+        return fmi2Error;
+    }
+    fmi2ValueReference *shifted =
+        derivative_vrs(s, "fmi2GetRealOutputDerivatives", vr, nvr, order);
+    if (shifted == NULL) return fmi2Error;
+    fmi2Status status = inner.GetReal(s->inner, shifted, nvr, value);
+    s->host.freeMemory(shifted);
+    return s->errors > 0 && status < fmi2Error ? fmi2Error : status;
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,

@@ -10,7 +10,10 @@ the robot the FMU was built for (:mod:`fmus.embedded`, sized to its joints). The
 controller's robot model is ``robot`` with masses and inertias scaled by ``mass_scale``
 (:func:`controllers.scenario.perturbed_dynamics`). Commands are computed from the ``t_k``
 samples, held, and output at ``t_k + h`` (no direct feedthrough). State: the IK joint state and
-the sliding variable (``TrajectoryController.get_state``).
+the sliding variable (``TrajectoryController.get_state``). ``canInterpolateInputs``: given the
+derivative of ``a_r`` the IK follows the reference of the ramping acceleration (its step
+function ``trajectory_step_function(..., jerk=True)`` is built at the first such step and runs
+interpreted).
 """
 
 from __future__ import annotations
@@ -135,6 +138,7 @@ class TrajectoryController(ComponentShell):
 
     spec = SPEC
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
+    interpolates_inputs = True
 
     def setup(self) -> None:
         self._ntsm_fn, self.loaded_how = load_function(self.resources, "ntsm", FUNCTIONS["ntsm"])

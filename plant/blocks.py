@@ -12,6 +12,12 @@ shell can wrap it 1:1 and the monolithic reference simulation can step the very 
 - ``get_state()`` / ``set_state(state)``: every value that evolves (internal state, inputs and
   outputs) as plain data (dict of numpy arrays and floats); a restored block continues
   bit-identically.
+- derivatives (FMI ``canInterpolateInputs`` / ``maxOutputDerivativeOrder`` 1), optional: a
+  block with ``interpolates_inputs`` reads ``input_derivatives`` (arrays like ``inputs``, the
+  first time derivatives of the inputs at ``t`` [unit/s], zero unless set) in ``do_step`` and
+  integrates with the extrapolated input ``u + u' (τ - t)``; with every derivative zero it
+  behaves exactly as without. A block with ``max_output_derivative_order`` 1 returns the time
+  derivatives of some outputs at its current time from ``output_derivatives()``.
 
 Initial outputs (before the first step) are computed from parameters only. The plant and the
 human are thin wrappers over :mod:`plant` functions, integrated with
@@ -156,10 +162,28 @@ class SampleHoldBlock:
     input_signals: tuple[Signal, ...] = ()
     #: Output signals, in the order of the flat output array.
     output_signals: tuple[Signal, ...] = ()
+    #: Whether ``do_step`` integrates with ``input_derivatives`` (FMI canInterpolateInputs).
+    interpolates_inputs: bool = False
+    #: 1 when :meth:`output_derivatives` gives output derivatives (FMI
+    #: maxOutputDerivativeOrder), else 0.
+    max_output_derivative_order: int = 0
 
     def __init__(self, n: int = 0) -> None:
         self._inputs_flat, self.inputs = _flat_ports(port_sizes(self.input_signals, n))
         self._outputs_flat, self.outputs = _flat_ports(port_sizes(self.output_signals, n))
+        #: First time derivatives of the inputs [unit/s], laid out as ``inputs`` (zero: held).
+        self._din_flat, self.input_derivatives = _flat_ports(port_sizes(self.input_signals, n))
+
+    def output_derivatives(self) -> dict[str, np.ndarray]:
+        """The first time derivatives of outputs at the block's current time.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Output port -> its derivative [unit/s], for the outputs that have one (none unless
+            ``max_output_derivative_order`` is 1).
+        """
+        return {}
 
     def set_input(self, port: str, value: Any) -> None:
         """Write the input ``port`` in place.
@@ -208,6 +232,8 @@ class SampleHoldBlock:
         """
         s = {f"in.{k}": v.copy() for k, v in self.inputs.items()}
         s.update({f"out.{k}": v.copy() for k, v in self.outputs.items()})
+        if self.interpolates_inputs:
+            s["input_derivatives"] = self._din_flat.copy()
         return s
 
     def set_state(self, state: dict) -> None:
@@ -229,6 +255,10 @@ class SampleHoldBlock:
                     v[:] = np.asarray(state[prefix + k], dtype=float).ravel()
                 except KeyError:
                     raise ValueError(f"{self.name} state is missing {prefix + k!r}") from None
+        if "input_derivatives" in state:
+            self._din_flat[:] = np.asarray(state["input_derivatives"], dtype=float).ravel()
+        else:
+            self._din_flat[:] = 0.0
 
 
 # ---------------------------------------------------------------------------- disturbance
@@ -331,6 +361,7 @@ class PlantComponent(SampleHoldBlock):
     name = "plant"
     input_signals = PLANT_INPUTS
     output_signals = PLANT_OUTPUTS
+    max_output_derivative_order = 1
 
     def __init__(
         self,
@@ -355,6 +386,7 @@ class PlantComponent(SampleHoldBlock):
         self._out = BufferedCall(output_fn)
         self._step.args[2][:] = p_dyn
         self._out.args[1][:] = p_kin
+        self._ode: BufferedCall | None = None  # plant_ode, built at the first derivative asked
         qd0 = np.zeros(n) if qd0 is None else qd0
         self.state = np.concatenate([np.asarray(q0, float).ravel(), np.asarray(qd0, float).ravel()])
         if self.state.size != 2 * n:
@@ -395,6 +427,32 @@ class PlantComponent(SampleHoldBlock):
             raise FloatingPointError(f"plant: state not finite after the step at t = {t} s")
         self.state = b.res[0].copy()
         self._update_outputs()
+
+    def output_derivatives(self) -> dict[str, np.ndarray]:
+        """``dq/dt = qd``, ``dqd/dt`` the forward-dynamics acceleration of
+        :func:`plant.plant_model.plant_ode_function` at the current state and inputs, and
+        ``dx/dt = v`` (the tool velocity).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``"q"`` [rad/s], ``"qd"`` [rad/s²], ``"x"`` [m/s].
+        """
+        if self._ode is None:
+            from plant.plant_model import plant_ode_function
+
+            self._ode = BufferedCall(plant_ode_function(self.robot.structure))
+            self._ode.args[2][:] = self._step.args[2]
+        ode = self._ode
+        ode.args[0][:] = self.state
+        ode.args[1][:] = self._inputs_flat
+        ode()
+        n = self.robot.n
+        return {
+            "q": self.outputs["qd"].copy(),
+            "qd": ode.res[0][n:].copy(),
+            "x": self.outputs["v"].copy(),
+        }
 
     def get_state(self) -> dict:
         """The state ``x = [q; qd]`` and the ports' values.
@@ -459,7 +517,9 @@ class HumanComponent(SampleHoldBlock):
     Input ``x[3]`` [m] (:data:`plant.signals.HUMAN_INPUTS`); outputs ``f[3]`` [N] and the task
     trajectory ``x_d, v_d, a_d`` it follows (:data:`plant.signals.HUMAN_OUTPUTS`). Over a step
     the human uses its own ``x_d(t_k)`` and the input ``x(t_k)``, both held (as a Human FMU
-    with ``x_d`` as a held input).
+    with ``x_d`` as a held input); given the derivative ``x'`` (``input_derivatives``) it holds
+    ``x(t_k) + x' h/2``, the extrapolated position at the middle of the step (second order in
+    the coupling, as HumanNative).
 
     Parameters
     ----------
@@ -487,6 +547,8 @@ class HumanComponent(SampleHoldBlock):
     name = "human"
     input_signals = HUMAN_INPUTS
     output_signals = HUMAN_OUTPUTS
+    interpolates_inputs = True
+    max_output_derivative_order = 1
 
     def __init__(
         self,
@@ -508,10 +570,37 @@ class HumanComponent(SampleHoldBlock):
             [np.broadcast_to(np.asarray(k, float), (3,)) for k in (K_h, K_f, K_c)]
         )
         self.trajectory = trajectory
+        self._rate: BufferedCall | None = None  # human_force_rate, built when first asked
         self.outputs["f"][:] = 0.0 if f0 is None else f0
         self._set_trajectory(t0)
 
+    def output_derivatives(self) -> dict[str, np.ndarray]:
+        """``f' = (K_c (x_d - x) - K_f f) / K_h`` (:func:`plant.human.human_force_rate_function`)
+        at the current force, trajectory and input; ``x_d' = v_d``, ``v_d' = a_d`` and, when
+        the trajectory has a ``jerk(t)`` method (a buffered task trajectory), ``a_d'``.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``"f"`` [N/s], ``"x_d"`` [m/s], ``"v_d"`` [m/s²], ``"a_d"`` [m/s³].
+        """
+        if self._rate is None:
+            self._rate = BufferedCall(human_force_rate_function(3))
+        r, o = self._rate, self.outputs
+        r.args[0][:] = o["f"]
+        r.args[1][:] = o["x_d"]
+        r.args[2][:] = self.inputs["x"]
+        p = self._step.args[2]
+        r.args[3][:], r.args[4][:], r.args[5][:] = p[:3], p[3:6], p[6:]
+        r()
+        out = {"f": r.res[0].copy(), "x_d": o["v_d"].copy(), "v_d": o["a_d"].copy()}
+        jerk = getattr(self.trajectory, "jerk", None)
+        if jerk is not None:
+            out["a_d"] = jerk(self._t)
+        return out
+
     def _set_trajectory(self, t: float) -> None:
+        self._t = t
         x_d, v_d, a_d = self.trajectory(t)
         self.outputs["x_d"][:] = x_d
         self.outputs["v_d"][:] = v_d
@@ -537,7 +626,36 @@ class HumanComponent(SampleHoldBlock):
         b.args[0][:] = self.outputs["f"]
         b.args[1][:3] = self.outputs["x_d"]
         b.args[1][3:] = self.inputs["x"]
+        dx = self.input_derivatives["x"]
+        if dx.any():  # x extrapolated and held at the middle of the step: second order
+            b.args[1][3:] += dx * (0.5 * h)
         b.args[3][0] = h
         b()
         self.outputs["f"][:] = b.res[0]
         self._set_trajectory(t + h)
+
+    def get_state(self) -> dict:
+        """The ports' values and the time of the trajectory outputs.
+
+        Returns
+        -------
+        state : dict
+            ``"t"`` [s] and ``"in.<port>"`` / ``"out.<port>"`` arrays.
+        """
+        return {"t": self._t, **super().get_state()}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a :meth:`get_state` result.
+
+        Parameters
+        ----------
+        state : dict
+            A :meth:`get_state` result.
+
+        Raises
+        ------
+        ValueError
+            When a port entry is missing.
+        """
+        super().set_state(state)
+        self._t = float(state.get("t", self._t))

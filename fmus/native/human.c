@@ -7,6 +7,9 @@
  * human uses its own x_d(t) and the input x(t), both held. Outputs f [N] and the task trajectory
  * x_d [m], v_d [m/s], a_d [m/s2] (task_trajectory at t + h; at the start time initially).
  * The trajectory runs on the absolute time; omega = 2 pi / period. No state besides the outputs.
+ * Output derivatives (maxOutputDerivativeOrder 1): f' = human_force_rate(f, x_d, x) (the
+ * model's equation, at the current input), x_d' = v_d, v_d' = a_d, a_d' = task_jerk at the
+ * instance's time.
  */
 #include <math.h>
 #include <stdio.h>
@@ -28,9 +31,15 @@
 #define W_FS (W_P + 3 * NA)
 #define W_CASADI (W_FS + NA)
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
-#define CASADI_W MAX2(MAX2(human_step_1_SZ_W, human_step_4_SZ_W), task_trajectory_SZ_W)
-#define CASADI_ARG MAX2(human_step_1_SZ_ARG, task_trajectory_SZ_ARG)
-#define CASADI_RES MAX2(human_step_1_SZ_RES, task_trajectory_SZ_RES)
+#define CASADI_W                                                                           \
+    MAX2(MAX2(MAX2(human_step_1_SZ_W, human_step_4_SZ_W), task_trajectory_SZ_W),           \
+         MAX2(human_force_rate_SZ_W, task_jerk_SZ_W))
+#define CASADI_ARG                                                                         \
+    MAX2(MAX2(human_step_1_SZ_ARG, task_trajectory_SZ_ARG),                               \
+         MAX2(human_force_rate_SZ_ARG, task_jerk_SZ_ARG))
+#define CASADI_RES                                                                         \
+    MAX2(MAX2(human_step_1_SZ_RES, task_trajectory_SZ_RES),                               \
+         MAX2(human_force_rate_SZ_RES, task_jerk_SZ_RES))
 #define N_WORK (W_CASADI + CASADI_W)
 
 #if RCS_N_x != NA || RCS_N_f != NA || RCS_N_K_h != NA
@@ -168,8 +177,44 @@ static int human_do_step(rcs_instance *c, double t, double h) {
     return 0;
 }
 
+/* The output derivatives (header comment); the results go through w + W_FS (scratch). */
+static int human_output_derivative(const rcs_instance *c, int slot, double *value) {
+    const double *r = c->reals;
+    double *w = c->w;
+    const double *arg[CASADI_ARG];
+    double *res[CASADI_RES];
+    if (slot >= RCS_R_f && slot < RCS_R_f + NA) {
+        arg[0] = r + RCS_R_f;
+        arg[1] = r + RCS_R_x_d;
+        arg[2] = r + RCS_R_x;
+        arg[3] = r + RCS_R_K_h;
+        arg[4] = r + RCS_R_K_f;
+        arg[5] = r + RCS_R_K_c;
+        res[0] = w + W_FS;
+        human_force_rate(arg, res, NULL, w + W_CASADI, 0);
+        *value = w[W_FS + (slot - RCS_R_f)];
+    } else if (slot >= RCS_R_x_d && slot < RCS_R_x_d + NA) {
+        *value = r[RCS_R_v_d + (slot - RCS_R_x_d)];
+    } else if (slot >= RCS_R_v_d && slot < RCS_R_v_d + NA) {
+        *value = r[RCS_R_a_d + (slot - RCS_R_v_d)];
+    } else if (slot >= RCS_R_a_d && slot < RCS_R_a_d + NA) {
+        double omega = 2 * M_PI / r[RCS_R_period], t = c->time;
+        arg[0] = &t;
+        arg[1] = r + RCS_R_center;
+        arg[2] = r + RCS_R_amplitude;
+        arg[3] = &omega;
+        arg[4] = r + RCS_R_ramp;
+        res[0] = w + W_FS;
+        task_jerk(arg, res, NULL, w + W_CASADI, 0);
+        *value = w[W_FS + (slot - RCS_R_a_d)];
+    } else {
+        return 1;
+    }
+    return 0;
+}
+
 const rcs_model rcs_this_model = {
     RCS_MODEL_NAME, RCS_MODEL_IDENTIFIER, RCS_GUID, RCS_N_VARS, rcs_vars,
     RCS_N_REAL, RCS_N_INTEGER, RCS_N_STRING, rcs_real_start, rcs_integer_start, rcs_string_start,
-    0, N_WORK, human_initialize, human_do_step, NULL, 1,
+    0, N_WORK, human_initialize, human_do_step, human_output_derivative, 1,
 };

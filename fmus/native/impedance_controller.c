@@ -12,7 +12,8 @@
  * is), integrated exactly: v_r gains j h^2 / 2, x_r j h^3 / 6, and a_r is published at t + h.
  * With no derivative set (all zero) every operation is the held one, bit for bit.
  * Output derivatives (maxOutputDerivativeOrder 1): dx_r/dt = v_r and dv_r/dt = a_r (exact: the
- * reference is the integral of its acceleration), da_r/dt = j of the inputs' derivatives.
+ * reference is the integral of its acceleration), da_r/dt = j of the inputs' derivatives, and 0
+ * for M_d, B_d, K_d: the impedance of the gain in use, which is held over a step as the sample.
  *
  * What is CasADi in Python is CasADi-generated here: the soft blend (controllers.blend,
  * ioic_blend), the gain -> impedance map (controllers.ioic_model, ioic_impedance) and the
@@ -818,6 +819,10 @@ static int ioic_output_derivative(const rcs_instance *c, int slot, double *value
         *value = r[RCS_R_a_r + (slot - RCS_R_v_r)];
     } else if (slot >= RCS_R_a_r && slot < RCS_R_a_r + NA) {
         *value = input_jerk(c, slot - RCS_R_a_r);
+    } else if ((slot >= RCS_R_M_d && slot < RCS_R_M_d + NA) ||
+               (slot >= RCS_R_B_d && slot < RCS_R_B_d + NA) ||
+               (slot >= RCS_R_K_d && slot < RCS_R_K_d + NA)) {
+        *value = 0.0;
     } else {
         return 1;
     }

@@ -5,8 +5,9 @@ hand-written C model file and the extra tables that C file needs.
   with 4 substeps (the default, as shipped in the Python FMU) and with 1 substep (called
   ``substeps`` times with ``h / substeps`` for any other value: the same operations as the
   ``substeps``-step function), :func:`plant.blocks.plant_output_function`, the
-  Python FMU's ``plant_orientation`` and :func:`plant.plant_model.plant_ode_function` (the
-  acceleration, the derivative of the output ``qd``).
+  Python FMU's ``plant_orientation``, :func:`plant.plant_model.plant_ode_function` (the
+  acceleration, the derivative of the output ``qd``) and the Python FMU's
+  ``plant_output_rate`` (those of ``v`` and ``R_ee``).
 - ``TrajectoryControllerNative`` (model ``TrajectoryController``):
   :func:`controllers.trajectory.trajectory_step_function` for each supported ``ik_substeps``
   (``trajectory_step_<k>``, and ``trajectory_jstep_<k>`` with ``jerk``: the IK on the
@@ -17,7 +18,8 @@ hand-written C model file and the extra tables that C file needs.
   (:func:`fmus.native.codegen.pack_table`, :func:`~fmus.native.codegen.scaled_indices`).
 - ``HumanNative`` (model ``Human``): :func:`plant.blocks.human_step_function` (4 and
   1 substeps, as the plant) and the task trajectory of :class:`controllers.scenario.TaskTrajectory`
-  (``controllers.scenario.task_function``).
+  (``controllers.scenario.task_function``); for the output derivatives
+  :func:`plant.human.human_force_rate_function` and ``controllers.scenario.task_jerk_function``.
 - ``JointDisturbanceNative`` (model ``JointDisturbance``): the expression of
   :meth:`controllers.scenario.Disturbance.__call__` evaluated on CasADi symbols
   (:func:`disturbance_function`), and the random phases numpy draws for each seed
@@ -156,13 +158,19 @@ class NativeModel:
 
 
 def _plant_functions(n: int = PLANT_JOINTS) -> dict[str, ca.Function]:
-    from fmus.robot_plant_fmu import plant_orientation, plant_output, plant_step
+    from fmus.robot_plant_fmu import (
+        plant_orientation,
+        plant_output,
+        plant_output_rate,
+        plant_step,
+    )
     from plant.plant_model import plant_ode_function
 
     fns = {f"plant_step_{k}": plant_step(k, n) for k in PLANT_SUBSTEPS}
     fns["plant_output"] = plant_output(n)
     fns["plant_orientation"] = plant_orientation(n)
     fns["plant_ode"] = plant_ode_function(n)
+    fns["plant_output_rate"] = plant_output_rate(n)
     return fns
 
 
@@ -419,11 +427,14 @@ HUMAN_SUBSTEPS = (1, 4)
 
 
 def _human_functions() -> dict[str, ca.Function]:
-    from controllers.scenario import task_function
+    from controllers.scenario import task_function, task_jerk_function
     from plant.blocks import human_step_function
+    from plant.human import human_force_rate_function
 
     fns = {f"human_step_{k}": human_step_function(k) for k in HUMAN_SUBSTEPS}
     fns["task_trajectory"] = task_function()
+    fns["human_force_rate"] = human_force_rate_function(3)
+    fns["task_jerk"] = task_jerk_function()
     return fns
 
 
@@ -631,6 +642,7 @@ MODELS: dict[str, NativeModel] = {
         functions=_human_functions,
         extra_header=_human_header,
         extra_source=_human_source,
+        max_output_derivative_order=1,
         interpolates_inputs=True,
     ),
     "JointDisturbance": NativeModel(

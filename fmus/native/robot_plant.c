@@ -12,8 +12,9 @@
  *
  * Output derivatives (maxOutputDerivativeOrder 1), exact at the instance's time: dq/dt = qd,
  * dx/dt = v and dqd/dt = the forward-dynamics acceleration of plant_ode (the model's one
- * equation, plant.plant_model.plant_ode_function) at the current q, qd and inputs; it is
- * computed once for a given [q; qd; u] and kept in w.
+ * equation, plant.plant_model.plant_ode_function) at the current q, qd and inputs; dv/dt and
+ * dR_ee/dt from plant_output_rate (CasADi's forward mode of the tool outputs along
+ * [qd; qdd]). Both are computed once for a given [q; qd; u; p_dyn] and kept in w.
  */
 #include <math.h>
 #include <stdio.h>
@@ -44,12 +45,14 @@
 #define W_ACC_AT (W_R + 9)
 #define N_ACC_AT (NX + NU + RCS_N_DYN)
 #define W_XDOT (W_ACC_AT + N_ACC_AT)
-#define W_CASADI (W_XDOT + NX)
+#define W_RATE (W_XDOT + NX)      /* dv/dt (3), dR_ee/dt (9) */
+#define W_RATE_OK (W_RATE + 12)   /* 1 when W_RATE is that of W_ACC_AT */
+#define W_CASADI (W_RATE_OK + 1)
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
 #define CASADI_W                                                                           \
     MAX2(MAX2(MAX2(plant_step_1_SZ_W, plant_step_4_SZ_W),                                  \
               MAX2(plant_output_SZ_W, plant_orientation_SZ_W)),                            \
-         plant_ode_SZ_W)
+         MAX2(plant_ode_SZ_W, plant_output_rate_SZ_W))
 #define N_WORK (W_CASADI + CASADI_W)
 
 #if RCS_N_q != NJ || RCS_N_qd != NJ || RCS_N_tau != NJ || RCS_N_tau_d != NJ
@@ -191,6 +194,7 @@ static void acceleration(const rcs_instance *c) {
         return;
     }
     memcpy(w + W_ACC_AT, at, sizeof at);
+    w[W_RATE_OK] = 0.0;
     const double *arg[plant_ode_SZ_ARG];
     double *res[plant_ode_SZ_RES];
     arg[0] = w + W_ACC_AT;
@@ -200,13 +204,37 @@ static void acceleration(const rcs_instance *c) {
     plant_ode(arg, res, NULL, w + W_CASADI, 0);
 }
 
-/* Output derivatives: dx/dt = v (the tool velocity J(q) qd, an output itself), dq/dt = qd and
- * dqd/dt = qdd (acceleration). v and R_ee have none. */
+/* dv/dt and dR_ee/dt into w + W_RATE (after acceleration(c)), unless there already. */
+static void output_rate(const rcs_instance *c) {
+    double *w = c->w;
+    if (w[W_RATE_OK] == 1.0) {
+        return;
+    }
+    const double *arg[plant_output_rate_SZ_ARG];
+    double *res[plant_output_rate_SZ_RES];
+    arg[0] = w + W_ACC_AT;
+    arg[1] = w + W_XDOT;
+    arg[2] = w + W_ACC_AT + NX + NU; /* p_dyn starts with p_kin */
+    res[0] = w + W_RATE;
+    res[1] = w + W_RATE + 3;
+    plant_output_rate(arg, res, NULL, w + W_CASADI, 0);
+    w[W_RATE_OK] = 1.0;
+}
+
+/* Output derivatives: dx/dt = v (the tool velocity J(q) qd, an output itself), dq/dt = qd,
+ * dqd/dt = qdd (acceleration), dv/dt and dR_ee/dt (output_rate). */
 static int plant_output_derivative(const rcs_instance *c, int slot, double *value) {
     const double *r = c->reals;
     if (slot >= RCS_R_qd && slot < RCS_R_qd + NJ) {
         acceleration(c);
         *value = c->w[W_XDOT + NJ + (slot - RCS_R_qd)];
+        return 0;
+    }
+    if ((slot >= RCS_R_v && slot < RCS_R_v + 3) || (slot >= RCS_R_R_ee && slot < RCS_R_R_ee + 9)) {
+        acceleration(c);
+        output_rate(c);
+        *value = c->w[slot < RCS_R_v + 3 && slot >= RCS_R_v ? W_RATE + (slot - RCS_R_v)
+                                                             : W_RATE + 3 + (slot - RCS_R_R_ee)];
         return 0;
     }
     if (slot >= RCS_R_x && slot < RCS_R_x + 3) {

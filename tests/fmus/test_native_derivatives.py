@@ -1,7 +1,7 @@
 """Derivatives of the native FMUs.
 
-- RobotPlantNative gives the time derivatives of ``x``, ``q`` and ``qd``
-  (``maxOutputDerivativeOrder`` 1), checked against central finite differences of its own
+- RobotPlantNative gives the time derivatives of every output, ``x``, ``q``, ``qd``, ``v``,
+  ``R_ee`` (``maxOutputDerivativeOrder`` 1), checked against central finite differences of its own
   trajectory; that of ``qd`` (the forward-dynamics acceleration) also against the change of
   ``qd`` over one tiny step from the same state and inputs.
 - HumanNative takes the derivative of ``x`` (``canInterpolateInputs``) and integrates with the
@@ -39,7 +39,7 @@ def fmus():
     ("name", "order", "interpolates"),
     [
         ("RobotPlant", 1, False),
-        ("Human", 0, True),
+        ("Human", 1, True),
         ("ImpedanceController", 1, True),
         ("TrajectoryController", 0, True),
     ],
@@ -50,12 +50,13 @@ def test_model_descriptions_declare_the_capabilities(fmus, name, order, interpol
     assert cs.canInterpolateInputs == interpolates
 
 
-def test_plant_output_derivatives_are_the_time_derivatives_of_x_q_and_qd(fmus):
+def test_plant_output_derivatives_are_the_time_derivatives_of_every_output(fmus):
     ex = fmus["RobotPlant"]
     inst = ex.instance("der")
     inst.init({"substeps": 4})
     names = [f"x[{i}]" for i in (1, 2, 3)] + [f"q[{j}]" for j in range(1, 7)]
-    names += [f"qd[{j}]" for j in range(1, 7)]
+    names += [f"qd[{j}]" for j in range(1, 7)] + [f"v[{i}]" for i in (1, 2, 3)]
+    names += [f"R_ee[{i}]" for i in range(1, 10)]
     vr = inst.vrs(names)
     h, rows, slopes = 1e-4, [], []
     for k in range(400):  # falling under gravity: x and q accelerate
@@ -67,11 +68,6 @@ def test_plant_output_derivatives_are_the_time_derivatives_of_x_q_and_qd(fmus):
     scale = np.abs(slopes[1:-1]).max(axis=0) + 1e-3
     assert np.max(np.abs(slopes[1:-1] - central) / scale) < 1e-5
     assert np.abs(slopes[-1]).max() > 0.1  # it moves
-    from fmpy.fmi1 import FMICallException
-
-    with pytest.raises(FMICallException):  # v has no derivative: an error, logged
-        inst.slave.getRealOutputDerivatives(inst.vrs(["v[1]"]), [1])
-    assert any("v[1]" in m for _, _, m in inst.messages)
     inst.free()
 
 
@@ -99,6 +95,32 @@ def test_plant_qd_derivative_is_the_acceleration_of_a_tiny_step(fmus):
     richardson = 2 * steps[1] - steps[0]
     assert np.abs(acc).max() > 1.0
     assert np.max(np.abs(acc - richardson)) < 1e-6 * np.abs(acc).max() + 1e-7
+    inst.free()
+
+
+def test_human_output_derivatives_are_finite_differences(fmus):
+    """f' (the model's rate at the current input), x_d' = v_d, v_d' = a_d and a_d' against
+    central differences of the outputs, with x moving and its derivative set."""
+    ex = fmus["Human"]
+    inst = ex.instance("human_der")
+    inst.init({"ramp": 0.5, "period": 2.0})
+    names = [f"{p}[{i}]" for p in ("f", "x_d", "v_d", "a_d") for i in (1, 2, 3)]
+    xs = [f"x[{i}]" for i in (1, 2, 3)]
+    x0, rate = np.array(inst.get([f"x_d[{i}]" for i in (1, 2, 3)])), np.array([0.1, -0.2, 0.05])
+    h, rows, slopes = 1e-4, [], []
+    for k in range(300):
+        t = k * h
+        inst.set(dict(zip(xs, x0 + 0.01 + rate * t, strict=True)))
+        inst.slave.setRealInputDerivatives(inst.vrs(xs), [1, 1, 1], list(rate))
+        assert inst.step(t, h) == "ok"
+        inst.set(dict(zip(xs, x0 + 0.01 + rate * (t + h), strict=True)))  # x at t + h
+        rows.append(inst.get(names))
+        slopes.append(inst.slave.getRealOutputDerivatives(inst.vrs(names), [1] * len(names)))
+    rows, slopes = np.array(rows), np.array(slopes)
+    central = (rows[2:] - rows[:-2]) / (2 * h)
+    scale = np.abs(central).max(axis=0) + 1e-3
+    assert np.max(np.abs(slopes[1:-1] - central) / scale) < 1e-4
+    assert np.abs(slopes[:, :3]).max() > 1.0  # the force moves
     inst.free()
 
 
