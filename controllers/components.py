@@ -112,12 +112,16 @@ class BufferedTaskTrajectory:
         if self._jerk is None:
             from controllers.scenario import task_jerk_function
 
-            self._jerk = BufferedCall(task_jerk_function())
+            fn = task_jerk_function()
+            self._jerk = BufferedCall(fn)
+            self._jerk_rows = np.array(fn.sparsity_out(0).row(), dtype=int)
             for k in (1, 2, 3, 4):
                 self._jerk.args[k][:] = self._call.args[k]
         self._jerk.args[0][0] = t
         self._jerk()
-        return self._jerk.res[0].copy()
+        out = np.zeros(3)
+        out[self._jerk_rows] = self._jerk.res[0]  # structurally sparse, as the trajectory
+        return out
 
     def __call__(self, t: float) -> list[np.ndarray]:
         """``[x_d [m], v_d [m/s], a_d [m/s²]]`` at time ``t`` [s].

@@ -76,26 +76,20 @@ def task_function() -> ca.Function:
     )
 
 
-@cache
 def task_jerk_function() -> ca.Function:
     """``task_jerk(t, c(3), A, omega, T_ramp) -> j_d``: the time derivative of ``a_d`` of
-    :func:`task_function` [m/s³] (CasADi differentiates the same expression once more).
+    :func:`task_function` (by CasADi, from that function).
 
     Returns
     -------
     casadi.Function
-        The inputs of :func:`task_function`; output ``j_d`` (3).
+        The inputs of :func:`task_function`; output ``j_d`` [m/s³] (3).
     """
     t, c = ca.SX.sym("t"), ca.SX.sym("c", 3)
     A, omega, T_ramp = ca.SX.sym("A"), ca.SX.sym("omega"), ca.SX.sym("T_ramp")
-    a = task_function()(t, c, A, omega, T_ramp)[2]
-    return ca.Function(
-        "task_jerk",
-        [t, c, A, omega, T_ramp],
-        [ca.densify(ca.jacobian(a, t))],
-        ["t", "c", "A", "omega", "T_ramp"],
-        ["j_d"],
-    )
+    _, _, a = task_function()(t, c, A, omega, T_ramp)
+    return ca.Function("task_jerk", [t, c, A, omega, T_ramp], [ca.jacobian(a, t)],
+                       ["t", "c", "A", "omega", "T_ramp"], ["j_d"])
 
 
 @dataclass(frozen=True, eq=False)

@@ -328,6 +328,33 @@ def plant_output_function(n: object) -> ca.Function:
     return ca.Function("plant_output", [xs, p_kin], [pos, vel], ["x", "p_kin"], ["x_tool", "v"])
 
 
+def plant_tool_acceleration_function(n: object) -> ca.Function:
+    """The time derivative of the tool velocity of :func:`plant_output_function`.
+
+    ``a = d/dt v(q, qd) = (∂v/∂[q; qd]) [qd; qdd]`` (CasADi's ``jtimes`` of that function's
+    ``v``: ``J(q) qdd + J̇(q, qd) qd``).
+
+    Parameters
+    ----------
+    n : int or plant.structure.ChainStructure
+        The chain: a joint count (DH) or a structure (:func:`plant.structure.as_structure`).
+
+    Returns
+    -------
+    plant_tool_acceleration : casadi.Function
+        ``plant_tool_acceleration(x=[q; qd], xdot=[qd; qdd], p_kin) -> a [m/s²]`` in the world
+        frame.
+    """
+    chain = as_structure(n)
+    xs = ca.SX.sym("x", 2 * chain.n)
+    xdot = ca.SX.sym("xdot", 2 * chain.n)
+    p_kin = ca.SX.sym("p_kin", chain.n_kinematic_parameters)
+    _, vel = plant_output_function(chain)(xs, p_kin)
+    acc = ca.jtimes(vel, xs, xdot)
+    return ca.Function("plant_tool_acceleration", [xs, xdot, p_kin], [acc],
+                       ["x", "xdot", "p_kin"], ["a"])
+
+
 class PlantComponent(SampleHoldBlock):
     """RobotPlant: the (true) robot of :func:`plant.plant_model.plant_step_function`, RK4.
 
@@ -518,8 +545,8 @@ class HumanComponent(SampleHoldBlock):
     trajectory ``x_d, v_d, a_d`` it follows (:data:`plant.signals.HUMAN_OUTPUTS`). Over a step
     the human uses its own ``x_d(t_k)`` and the input ``x(t_k)``, both held (as a Human FMU
     with ``x_d`` as a held input); given the derivative ``x'`` (``input_derivatives``) it holds
-    ``x(t_k) + x' h/2``, the extrapolated position at the middle of the step (second order in
-    the coupling, as HumanNative).
+    ``x(t_k) + x' h/2`` and ``x_d(t_k) + v_d h/2`` on the axes that have one, the middle of the
+    step (second order in the coupling, as HumanNative).
 
     Parameters
     ----------
@@ -571,12 +598,14 @@ class HumanComponent(SampleHoldBlock):
         )
         self.trajectory = trajectory
         self._rate: BufferedCall | None = None  # human_force_rate, built when first asked
+        self._h_last = 0.0  # the last step [s]
         self.outputs["f"][:] = 0.0 if f0 is None else f0
         self._set_trajectory(t0)
 
     def output_derivatives(self) -> dict[str, np.ndarray]:
         """``f' = (K_c (x_d - x) - K_f f) / K_h`` (:func:`plant.human.human_force_rate_function`)
-        at the current force, trajectory and input; ``x_d' = v_d``, ``v_d' = a_d`` and, when
+        at the current force and trajectory and the input extrapolated over the last step,
+        ``x + x' h``; ``x_d' = v_d``, ``v_d' = a_d`` and, when
         the trajectory has a ``jerk(t)`` method (a buffered task trajectory), ``a_d'``.
 
         Returns
@@ -589,7 +618,9 @@ class HumanComponent(SampleHoldBlock):
         r, o = self._rate, self.outputs
         r.args[0][:] = o["f"]
         r.args[1][:] = o["x_d"]
-        r.args[2][:] = self.inputs["x"]
+        # the input position extrapolated over the last step (x as set at its start), as
+        # HumanNative
+        r.args[2][:] = self.inputs["x"] + self.input_derivatives["x"] * self._h_last
         p = self._step.args[2]
         r.args[3][:], r.args[4][:], r.args[5][:] = p[:3], p[3:6], p[6:]
         r()
@@ -627,12 +658,15 @@ class HumanComponent(SampleHoldBlock):
         b.args[1][:3] = self.outputs["x_d"]
         b.args[1][3:] = self.inputs["x"]
         dx = self.input_derivatives["x"]
-        if dx.any():  # x extrapolated and held at the middle of the step: second order
-            b.args[1][3:] += dx * (0.5 * h)
+        if dx.any():  # as HumanNative: x and x_d extrapolated to the middle of the step
+            moving = dx != 0.0
+            b.args[1][3:][moving] = (self.inputs["x"] + dx * (0.5 * h))[moving]
+            b.args[1][:3][moving] = (self.outputs["x_d"] + self.outputs["v_d"] * (0.5 * h))[moving]
         b.args[3][0] = h
         b()
         self.outputs["f"][:] = b.res[0]
         self._set_trajectory(t + h)
+        self._h_last = h
 
     def get_state(self) -> dict:
         """The ports' values and the time of the trajectory outputs.
@@ -640,9 +674,9 @@ class HumanComponent(SampleHoldBlock):
         Returns
         -------
         state : dict
-            ``"t"`` [s] and ``"in.<port>"`` / ``"out.<port>"`` arrays.
+            ``"t"`` [s], ``"h_last"`` [s] and ``"in.<port>"`` / ``"out.<port>"`` arrays.
         """
-        return {"t": self._t, **super().get_state()}
+        return {"t": self._t, "h_last": self._h_last, **super().get_state()}
 
     def set_state(self, state: dict) -> None:
         """Restore a :meth:`get_state` result.
@@ -659,3 +693,4 @@ class HumanComponent(SampleHoldBlock):
         """
         super().set_state(state)
         self._t = float(state.get("t", self._t))
+        self._h_last = float(state.get("h_last", 0.0))

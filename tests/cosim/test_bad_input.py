@@ -16,8 +16,8 @@ import pytest
 import tomli_w
 
 from cosim.cli import main
-from cosim.ssp import NS
-from cosim.validate import INT32
+from cosim.config.ssp import NS
+from cosim.config.validate import INT32
 from tests.cosim.conftest import write
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -117,7 +117,11 @@ def _edit(ssd: Path, fn) -> Path:
 def _set_annotation(root, **sim):
     import json
 
-    ann = next(a for a in root.iter(f"{{{NS['ssc']}}}Annotation"))
+    ann = next(
+        a
+        for a in root.iter(f"{{{NS['ssc']}}}Annotation")
+        if a.get("type") == "org.robocosim.settings"
+    )
     ann = ann[0] if len(ann) else ann  # the JSON is the text of its one element
     data = json.loads(ann.text)
     data["simulation"].update(sim)

@@ -1,4 +1,4 @@
-"""Input derivatives across connections (cosim/derivatives.py) against a closed form.
+"""Input derivatives across connections (cosim/engine/derivatives.py) against a closed form.
 
 Two first-order lags in a loop, each an FMU that steps exactly for an input extrapolated with
 its derivative (``tests/cosim/fmu_c/lag_fmu.c``): ``x_a' = -a_a x_a + b_a x_b``,
@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from cosim import kernel
-from cosim.derivatives import decide
-from cosim.master import Master
-from cosim.validate import load_and_validate
+from cosim.config.validate import load_and_validate
+from cosim.engine import kernel
+from cosim.engine.derivatives import decide
+from cosim.engine.master import Master
 from tests.cosim.c_fmus import build_all
 from tests.cosim.conftest import write
 
@@ -131,7 +131,7 @@ def test_validate_command_reports_each_connection(tmp_path, lag, capsys):
 
 
 def test_a_bad_input_derivatives_value_names_the_key(tmp_path, lag):
-    from cosim.problems import ConfigError
+    from cosim.common.problems import ConfigError
 
     cfg = config(tmp_path, lag, 0.1, "jacobi", "sometimes")
     with pytest.raises(ConfigError, match=r"simulation\.input_derivatives: expected one of"):
@@ -161,3 +161,28 @@ def test_error_estimate_matches_the_true_error(tmp_path, lag, capsys, mode):
         assert got["max"] == pytest.approx(error.max(), rel=0.1), name
         assert got["rms"] == pytest.approx(np.sqrt(np.mean(error**2)), rel=0.1), name
         assert abs(got["time_of_max"] - r.times[np.argmax(error)]) <= 0.1, name
+
+
+def test_a_target_gets_derivatives_of_all_its_inputs_or_of_none():
+    """Truth by construction: a target with one input from a source with derivatives and one
+    from a source without gets none (a held and an extrapolated input would disagree over the
+    step); with the second input unconnected (a constant) the first passes its derivative."""
+    from cosim.engine.mock import MockComponent, mock_system
+
+    def parts():
+        smooth = MockComponent("Smooth", outputs={"y": 1.0})
+        smooth.info.max_output_derivative_order = 1
+        held = MockComponent("Held", outputs={"y": 2.0})
+        target = MockComponent("Target", inputs={"u1": 0.0, "u2": 0.0}, outputs={"x": 0.0})
+        target.info.can_interpolate_inputs = True
+        return {"smooth": smooth, "held": held, "dst": target}
+
+    both = mock_system(parts(), ["smooth.y -> dst.u1", "held.y -> dst.u2"], stop=1.0,
+                       step=0.1, input_derivatives="auto")
+    assert [(d.order, d.reason) for d in decide(both)] == [
+        (0, "target dst holds its input u2 beside it: source held has maxOutputDerivativeOrder 0"),
+        (0, "source held has maxOutputDerivativeOrder 0"),
+    ]
+    one = mock_system(parts(), ["smooth.y -> dst.u1"], stop=1.0, step=0.1,
+                      input_derivatives="auto")
+    assert [d.order for d in decide(one)] == [1]

@@ -1,12 +1,14 @@
 """Derivatives of the native FMUs.
 
-- RobotPlantNative gives the time derivatives of every output, ``x``, ``q``, ``qd``, ``v``,
-  ``R_ee`` (``maxOutputDerivativeOrder`` 1), checked against central finite differences of its own
+- RobotPlantNative gives the time derivatives of ``x``, ``q``, ``qd`` and ``v``
+  (``maxOutputDerivativeOrder`` 1), checked against central finite differences of its own
   trajectory; that of ``qd`` (the forward-dynamics acceleration) also against the change of
   ``qd`` over one tiny step from the same state and inputs.
 - HumanNative takes the derivative of ``x`` (``canInterpolateInputs``) and integrates with the
   extrapolated position, so its error on a ramp falls with order 2 in the step, not 1 (against
-  a run at a hundredth of the step with the ramp set at every step).
+  a run at a hundredth of the step with the ramp set at every step), also on its moving
+  trajectory, whose own ``x_d`` it extrapolates alike (against the closed-form force of a
+  constant error rate).
 - ImpedanceControllerNative integrates a ramp of ``a_d`` given its derivative exactly (the
   closed form ``x_r = x0 + a0 t^2/2 + j t^3/6``), and its output derivatives are the finite
   differences of its outputs.
@@ -50,13 +52,12 @@ def test_model_descriptions_declare_the_capabilities(fmus, name, order, interpol
     assert cs.canInterpolateInputs == interpolates
 
 
-def test_plant_output_derivatives_are_the_time_derivatives_of_every_output(fmus):
+def test_plant_output_derivatives_are_the_time_derivatives_of_x_q_qd_and_v(fmus):
     ex = fmus["RobotPlant"]
     inst = ex.instance("der")
     inst.init({"substeps": 4})
     names = [f"x[{i}]" for i in (1, 2, 3)] + [f"q[{j}]" for j in range(1, 7)]
     names += [f"qd[{j}]" for j in range(1, 7)] + [f"v[{i}]" for i in (1, 2, 3)]
-    names += [f"R_ee[{i}]" for i in range(1, 10)]
     vr = inst.vrs(names)
     h, rows, slopes = 1e-4, [], []
     for k in range(400):  # falling under gravity: x and q accelerate
@@ -68,6 +69,11 @@ def test_plant_output_derivatives_are_the_time_derivatives_of_every_output(fmus)
     scale = np.abs(slopes[1:-1]).max(axis=0) + 1e-3
     assert np.max(np.abs(slopes[1:-1] - central) / scale) < 1e-5
     assert np.abs(slopes[-1]).max() > 0.1  # it moves
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException):  # the orientation has no derivative: an error, logged
+        inst.slave.getRealOutputDerivatives(inst.vrs(["R_ee[1]"]), [1])
+    assert any("R_ee[1]" in m for _, _, m in inst.messages)
     inst.free()
 
 
@@ -95,32 +101,6 @@ def test_plant_qd_derivative_is_the_acceleration_of_a_tiny_step(fmus):
     richardson = 2 * steps[1] - steps[0]
     assert np.abs(acc).max() > 1.0
     assert np.max(np.abs(acc - richardson)) < 1e-6 * np.abs(acc).max() + 1e-7
-    inst.free()
-
-
-def test_human_output_derivatives_are_finite_differences(fmus):
-    """f' (the model's rate at the current input), x_d' = v_d, v_d' = a_d and a_d' against
-    central differences of the outputs, with x moving and its derivative set."""
-    ex = fmus["Human"]
-    inst = ex.instance("human_der")
-    inst.init({"ramp": 0.5, "period": 2.0})
-    names = [f"{p}[{i}]" for p in ("f", "x_d", "v_d", "a_d") for i in (1, 2, 3)]
-    xs = [f"x[{i}]" for i in (1, 2, 3)]
-    x0, rate = np.array(inst.get([f"x_d[{i}]" for i in (1, 2, 3)])), np.array([0.1, -0.2, 0.05])
-    h, rows, slopes = 1e-4, [], []
-    for k in range(300):
-        t = k * h
-        inst.set(dict(zip(xs, x0 + 0.01 + rate * t, strict=True)))
-        inst.slave.setRealInputDerivatives(inst.vrs(xs), [1, 1, 1], list(rate))
-        assert inst.step(t, h) == "ok"
-        inst.set(dict(zip(xs, x0 + 0.01 + rate * (t + h), strict=True)))  # x at t + h
-        rows.append(inst.get(names))
-        slopes.append(inst.slave.getRealOutputDerivatives(inst.vrs(names), [1] * len(names)))
-    rows, slopes = np.array(rows), np.array(slopes)
-    central = (rows[2:] - rows[:-2]) / (2 * h)
-    scale = np.abs(central).max(axis=0) + 1e-3
-    assert np.max(np.abs(slopes[1:-1] - central) / scale) < 1e-4
-    assert np.abs(slopes[:, :3]).max() > 1.0  # the force moves
     inst.free()
 
 
@@ -153,6 +133,48 @@ def test_human_with_the_input_derivative_has_a_second_order_error(fmus):
     assert held[0] / held[1] == pytest.approx(2.0, rel=0.15)  # order 1 with the value held
     assert ramp[0] / ramp[1] > 3.3  # order 2 with the derivative
     assert ramp[1] < 0.05 * held[1]
+
+
+def _human_behind_its_trajectory(ex: Extracted, h: float, stop: float, slope: bool):
+    """The human's force at ``stop`` while the robot runs behind the human's own moving
+    trajectory by ``r t`` (``x = x_d(t) - r t``, set at each communication point from the
+    human's outputs ``x_d, v_d``, with the derivative ``v_d - r`` when ``slope``)."""
+    inst = ex.instance("behind")
+    inst.init({"amplitude": 0.2, "period": 2.0, "ramp": 0.5, "substeps": 4})
+    r = np.array([0.0, 0.3, -0.2])
+    xs, xds, vds = ([f"{p}[{i}]" for i in (1, 2, 3)] for p in ("x", "x_d", "v_d"))
+    for k in range(round(stop / h)):
+        t = k * h
+        x_d, v_d = np.array(inst.get(xds)), np.array(inst.get(vds))
+        inst.set(dict(zip(xs, x_d - r * t, strict=True)))
+        if slope:
+            inst.slave.setRealInputDerivatives(inst.vrs(xs), [1, 1, 1], list(v_d - r))
+        assert inst.step(t, h) == "ok"
+    f = np.array(inst.get(["f[1]", "f[2]", "f[3]"]))
+    inst.free()
+    return f, r
+
+
+def test_human_extrapolates_its_own_trajectory_with_the_input(fmus):
+    """Truth in closed form: with ``x_d - x = r t`` the force obeys ``K_h f' + K_f f = K_c r t``
+    (f(0) = 0), ``f = (K_c r / K_f) (t - T (1 - exp(-t / T)))``, ``T = K_h / K_f``, whatever
+    the trajectory. A human that held its own ``x_d`` while extrapolating ``x`` would perceive
+    an extra ``-v_d (t - t_k)``: a first-order error on the moving axes."""
+    ex = fmus["Human"]
+    stop, K_h, K_f, K_c = 1.0, 0.2, 1.0, 500.0  # the FMU's default human
+    T = K_h / K_f
+    errors = {}
+    for slope in (False, True):
+        errs = []
+        for h in (0.02, 0.01):
+            f, r = _human_behind_its_trajectory(ex, h, stop, slope)
+            truth = K_c * r / K_f * (stop - T * (1 - np.exp(-stop / T)))
+            errs.append(np.abs(f - truth).max() / np.abs(truth).max())
+        errors[slope] = errs
+    print("relative force error, held / with derivative:", errors)
+    assert errors[False][0] / errors[False][1] == pytest.approx(2.0, rel=0.15)  # order 1
+    assert errors[True][0] / errors[True][1] > 3.3  # order 2 on the moving axes too
+    assert errors[True][1] < 0.05 * errors[False][1]
 
 
 #: The IOIC's exploration (it must be > 0) 1e-12 m/s^2: its mark on x_r over a second ~1e-13 m.
@@ -279,3 +301,34 @@ def test_input_derivatives_are_part_of_the_fmu_state(fmus):
     assert kept[2] == pytest.approx(0.2 + 3.0 * 0.01, rel=1e-12)  # a_r = a_d + a_d' h
     for i in (inst, other):
         i.free()
+
+
+def test_human_output_derivatives_are_the_time_derivatives_of_its_outputs(fmus):
+    """x_d, v_d, a_d and f against central differences of the human's own outputs, with its
+    input on a smooth path ``x(t) = x_d(t) - 0.01 sin(3 t)`` set with its derivative at every
+    step (the force derivative extrapolates the input over the last step)."""
+    ex = fmus["Human"]
+    inst = ex.instance("outder")
+    inst.init({"amplitude": 0.2, "period": 2.0, "ramp": 0.5, "substeps": 4})
+    ports = [f"{p}[{i}]" for p in ("x_d", "v_d", "a_d", "f") for i in (1, 2, 3)]
+    vr = inst.vrs(ports)
+    xs = [f"x[{i}]" for i in (1, 2, 3)]
+    h, rows, slopes = 1e-3, [], []
+    for k in range(1200):
+        t = k * h
+        x_d, v_d = np.array(inst.get(ports[:3])), np.array(inst.get(ports[3:6]))
+        inst.set(dict(zip(xs, x_d - 0.01 * np.sin(3 * t), strict=True)))
+        inst.slave.setRealInputDerivatives(inst.vrs(xs), [1, 1, 1],
+                                           list(v_d - 0.03 * np.cos(3 * t)))
+        assert inst.step(t, h) == "ok"
+        rows.append(inst.get(ports))
+        slopes.append(inst.slave.getRealOutputDerivatives(vr, [1] * len(vr)))
+    rows, slopes = np.array(rows), np.array(slopes)
+    central = (rows[2:] - rows[:-2]) / (2 * h)
+    scale = np.abs(slopes[1:-1]).max(axis=0) + 1e-3
+    err = np.abs(slopes[1:-1] - central) / scale
+    t = h * np.arange(2, len(rows))  # the centre of each difference
+    smooth = np.abs(t - 0.5) > 3 * h  # the quintic ramp's jerk jumps where it ends (0.5 s)
+    assert np.max(err[smooth]) < 1e-3  # central differences: O(h^2)
+    assert np.abs(slopes[-1, 9:]).max() > 0.1  # the force moves
+    inst.free()

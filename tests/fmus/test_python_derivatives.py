@@ -26,7 +26,7 @@ pytestmark = pytest.mark.fmu
 TOL = 1e-9
 
 MODELS = {
-    "RobotPlant": (ROBOT_PLANT, ("q", "qd", "x", "v"), ("x", "q", "qd", "v", "R_ee")),
+    "RobotPlant": (ROBOT_PLANT, ("q", "qd", "x", "v"), ("x", "q", "qd", "v")),
     "Human": (HUMAN, ("f", "x_d"), ("f", "x_d", "v_d", "a_d")),
     "ImpedanceController": (
         IMPEDANCE, ("x_r", "v_r", "a_r", "K_d"), ("x_r", "v_r", "a_r", "M_d", "B_d", "K_d")
