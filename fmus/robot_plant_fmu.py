@@ -13,7 +13,10 @@ scenario at 1 ms and 10 ms; other values build it at initialisation, ~0.2 s, and
 interpreted unless the user's :mod:`plant.compiled` cache has it). Outputs ``q``, ``qd``, the
 tool position ``x``, velocity ``v`` (the component's) and orientation ``R_ee`` (row-major, from
 :func:`plant.kinematics.fk_function`) are the values at the end of the step (no direct
-feedthrough). State: the component's (``[q; qd]`` and its ports).
+feedthrough). State: the component's (``[q; qd]`` and its ports). Output derivatives
+(``maxOutputDerivativeOrder`` 1): ``q`` -> ``qd``, ``x`` -> ``v``, ``qd`` -> the acceleration of
+:func:`plant.plant_model.plant_ode_function` at the current state and inputs, ``v`` -> the tool
+acceleration (:func:`plant.blocks.plant_tool_acceleration_function`); ``R_ee`` has none.
 """
 
 from __future__ import annotations
@@ -197,6 +200,7 @@ class RobotPlant(ComponentShell):
 
     spec = SPEC
     default_experiment = DefaultExperiment(start_time=0.0, step_size=0.01)
+    max_output_derivative_order = 1
 
     def setup(self) -> None:
         from plant.compiled import BufferedCall
@@ -208,6 +212,7 @@ class RobotPlant(ComponentShell):
         self._rot = BufferedCall(rot)
         self._steps: dict[int, ca.Function] = {}
         self._robot = None
+        self._rate = None  # plant_tool_acceleration, built at the first derivative asked
 
     def extra_checks(self) -> list[str]:
         v = self.values
@@ -261,3 +266,29 @@ class RobotPlant(ComponentShell):
         r.args[1][:] = self.component._out.args[1]
         r()
         self.values["R_ee"][:] = r.res[0]
+
+    def output_derivatives(self) -> dict[str, np.ndarray]:
+        """Those of the block (``q``, ``qd``, ``x``) and of ``v``, the tool acceleration
+        (:func:`plant.blocks.plant_tool_acceleration_function` along ``[qd; qdd]``, as
+        RobotPlantNative); ``R_ee`` has none.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Output port -> its first time derivative.
+        """
+        from plant.blocks import plant_tool_acceleration_function
+        from plant.compiled import BufferedCall
+
+        out = super().output_derivatives()
+        if not out:
+            return out
+        if self._rate is None:
+            self._rate = BufferedCall(plant_tool_acceleration_function(CHAIN))
+        rate = self._rate
+        rate.args[0][:] = self.component.state
+        rate.args[1][:JOINTS] = out["q"]
+        rate.args[1][JOINTS:] = out["qd"]
+        rate.args[2][:] = self.component._out.args[1]
+        rate()
+        return {**out, "v": rate.res[0].copy()}
