@@ -282,7 +282,32 @@ def compile_status_shim(out: Path) -> Path | None:
     return out
 
 
-def _rewrite_fmu(fmu: Path, spec: FmuSpec, build_hash: str, shim: Path | None = None) -> None:
+def derivative_capabilities(shell: type) -> dict:
+    """The derivative flags of a shell class (:mod:`fmus.shell`, "Derivatives").
+
+    Parameters
+    ----------
+    shell : type
+        A :class:`fmus.shell.Shell` subclass.
+
+    Returns
+    -------
+    dict
+        ``canInterpolateInputs`` and ``maxOutputDerivativeOrder`` for ``<CoSimulation>``.
+    """
+    return {
+        "canInterpolateInputs": bool(shell.interpolates_inputs),
+        "maxOutputDerivativeOrder": int(shell.max_output_derivative_order),
+    }
+
+
+def _rewrite_fmu(
+    fmu: Path,
+    spec: FmuSpec,
+    build_hash: str,
+    shim: Path | None = None,
+    capabilities: dict | None = None,
+) -> None:
     tmp = fmu.with_suffix(".fmu.tmp")
     library = f"binaries/linux64/{spec.name}.so"
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
@@ -290,7 +315,7 @@ def _rewrite_fmu(fmu: Path, spec: FmuSpec, build_hash: str, shim: Path | None = 
             data = src.read(item.filename)
             name = item.filename
             if name == "modelDescription.xml":
-                data = postprocess_model_description(data, spec)
+                data = postprocess_model_description(data, spec, capabilities)
             elif name == library and shim is not None:
                 name = library[: -len(".so")] + INNER_SUFFIX
                 dst.writestr(library, shim.read_bytes())
@@ -363,7 +388,8 @@ def build_fmu(info: ShellInfo, out: Path, force: bool = False) -> tuple[Path, bo
             if str(stage) in sys.path:
                 sys.path.remove(str(stage))
         shim = compile_status_shim(Path(tmp) / "status_shim.so")
-        _rewrite_fmu(Path(built), info.spec, digest, shim)
+        shell = getattr(info.module, info.name)
+        _rewrite_fmu(Path(built), info.spec, digest, shim, derivative_capabilities(shell))
         shutil.move(str(built), fmu)
     return fmu, True
 
