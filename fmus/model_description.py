@@ -59,7 +59,9 @@ def _indices(root: ET.Element) -> dict[str, int]:
     return {sv.get("name"): i + 1 for i, sv in enumerate(variables.findall("ScalarVariable"))}
 
 
-def postprocess_model_description(xml_text: bytes, spec: FmuSpec) -> bytes:
+def postprocess_model_description(
+    xml_text: bytes, spec: FmuSpec, capabilities: dict | None = None
+) -> bytes:
     """Add units, UnitDefinitions, Outputs dependencies and InitialUnknowns from ``spec``.
 
     Also sets the :data:`CAPABILITIES` flags on ``<CoSimulation>`` and rewrites Real start
@@ -71,6 +73,9 @@ def postprocess_model_description(xml_text: bytes, spec: FmuSpec) -> bytes:
         A ``modelDescription.xml`` whose variables are ``spec``'s scalars.
     spec : fmus.ports.FmuSpec
         The port table.
+    capabilities : dict or None, optional
+        Further ``<CoSimulation>`` flags of this FMU (the derivative flags of a Python shell,
+        ``fmus.build.derivative_capabilities``), over :data:`CAPABILITIES`; default none.
 
     Returns
     -------
@@ -80,7 +85,7 @@ def postprocess_model_description(xml_text: bytes, spec: FmuSpec) -> bytes:
     """
     root = ET.fromstring(xml_text)
     cosim = root.find("CoSimulation")
-    for key, value in CAPABILITIES.items():
+    for key, value in {**CAPABILITIES, **(capabilities or {})}.items():
         cosim.set(key, str(value).lower())
 
     used_units = sorted({u for p in spec.ports for u in p.units() if u is not None})
