@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from fmus.ports import HUMAN, IMPEDANCE, ROBOT_PLANT, TRAJECTORY
+from fmus.controller_ports import IMPEDANCE, TRAJECTORY
+from fmus.ports import HUMAN, ROBOT_PLANT
 from tests.fmus.fmu_helpers import Extracted
 from tests.fmus.test_native import _ntsm_inputs, _plant_inputs, names, native_fmus
 
