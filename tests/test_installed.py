@@ -106,7 +106,11 @@ def test_examples_fmus_a_shipped_config_and_the_demo_from_the_wheel(installed, t
     proc = _run(installed, demo, work)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     report = (work / "out" / "demo" / "report.md").read_text()
-    assert report.count(": ok, real-time factor") == 4
+    run_lines = [line for line in report.partition("## Runs")[2].splitlines()
+                 if line.startswith("- ")]
+    # Three calibration-chain runs, the Python-FMU twin, and held / derivatives / 1 ms.
+    assert len(run_lines) == 7, run_lines
+    assert all(": ok, real-time factor" in line for line in run_lines), run_lines
     assert "configs/hri_kr5_native.toml" in report
     from plant.catalog import load_robot
 

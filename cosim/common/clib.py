@@ -15,12 +15,12 @@ Examples
 --------
 The ctypes mirrors have the sizes of the C structs in ``kernel.c`` (the library reports its
 own with ``rk_layout`` and is refused when they differ): an ``rk_op`` is four int32, two
-int64, five pointers and one int64; an ``rk_gather`` a pointer and two int32.
+int64, five pointers and one int64; an ``rk_gather`` a pointer, two int32 and a pointer.
 
 >>> import ctypes
 >>> from cosim.common.clib import Gather, Op
 >>> ptr = ctypes.sizeof(ctypes.c_void_p)
->>> ctypes.sizeof(Op) == 4 * 4 + 2 * 8 + 5 * ptr + 8, ctypes.sizeof(Gather) == ptr + 2 * 4
+>>> ctypes.sizeof(Op) == 4 * 4 + 2 * 8 + 5 * ptr + 8, ctypes.sizeof(Gather) == 2 * ptr + 2 * 4
 (True, True)
 """
 
