@@ -288,7 +288,7 @@ def derivative_capabilities(shell: type) -> dict:
 
     Parameters
     ----------
-    shell : type
+    shell : class
         A :class:`fmus.shell.Shell` subclass.
 
     Returns
