@@ -92,3 +92,26 @@ def ur5_fmus(tmp_path_factory) -> dict[str, Path]:
         shutil.copy2(made, out / made.name)  # left as they are when up to date
     build_robot_fmus(load_robot_file(UR5_URDF, UR5_TIP), out)
     return {p.stem: p for p in out.glob("*.fmu")}
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config) -> None:
+    """End the test process without the interpreter's teardown, once pytest has reported.
+
+    The FMU libraries the tests leave loaded can make the interpreter's teardown abort
+    ("corrupted double-linked list", exit 134) after every test has passed, depending on which
+    FMUs a run loaded; the command line ends the same way for the same reason
+    (:mod:`cosim.cli`): exit handlers run, then ``os._exit``. Every report is written by now.
+    """
+    import atexit
+    import sys
+
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(int(getattr(config, "_robocosim_exitstatus", 0)))
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    """Keep pytest's exit status for :func:`pytest_unconfigure`."""
+    session.config._robocosim_exitstatus = exitstatus
