@@ -13,19 +13,6 @@ import load_config``), imported on first use.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from cosim.common.lazy import reexport
 
-_SCHEMA = "cosim.config.schema"
-
-
-def __getattr__(name: str) -> Any:
-    if name.startswith("__"):
-        raise AttributeError(name)
-    module = importlib.import_module(_SCHEMA)
-    try:
-        value = getattr(module, name)
-    except AttributeError:
-        raise AttributeError(f"module 'cosim.config' has no attribute '{name}'") from None
-    globals()[name] = value
-    return value
+__getattr__ = reexport("cosim.config", "cosim.config.schema")

@@ -12,19 +12,6 @@ import write_results``), imported on first use.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from cosim.common.lazy import reexport
 
-_FILES = "cosim.results.files"
-
-
-def __getattr__(name: str) -> Any:
-    if name.startswith("__"):
-        raise AttributeError(name)
-    module = importlib.import_module(_FILES)
-    try:
-        value = getattr(module, name)
-    except AttributeError:
-        raise AttributeError(f"module 'cosim.results' has no attribute '{name}'") from None
-    globals()[name] = value
-    return value
+__getattr__ = reexport("cosim.results", "cosim.results.files")
